@@ -1,0 +1,257 @@
+//! Header scan: reads each file up to (not including) Pixel Data and
+//! extracts what series assembly needs, one [`SliceHeader`] per frame.
+
+use super::series::{PixelFormat, SliceHeader};
+use crate::io::LoadError;
+use crate::volume::Rescale;
+use dicom_core::Tag;
+use dicom_dictionary_std::tags;
+use dicom_object::mem::InMemDicomObject;
+use dicom_object::meta::FileMetaTable;
+use dicom_object::{OpenFileOptions, StandardDataDictionary};
+use glam::DVec3;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+type Object = InMemDicomObject<StandardDataDictionary>;
+
+/// Why a file found while scanning a folder does not contribute slices.
+#[derive(Debug)]
+pub enum Skip {
+    /// No `DICM` marker at byte 128: any other file in a DICOM folder.
+    NotDicom,
+    /// A DICOM object without an image (DICOMDIR, structured report, …).
+    NotImage(LoadError),
+    /// A DICOM image that cannot be read (truncated, unsupported encoding, …).
+    Failed(LoadError),
+}
+
+/// Scans one file: its frames' headers, or why it has none.
+pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
+    let file = std::fs::File::open(path).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    let mut reader = BufReader::new(file);
+    let mut preamble = [0u8; 132];
+    let n = crate::io::samples::read_fully(&mut reader, &mut preamble).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    if n < 132 || &preamble[128..132] != b"DICM" {
+        return Err(Skip::NotDicom);
+    }
+    let failed = |reason: String| Skip::Failed(LoadError::invalid(path, reason));
+    reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    let meta = FileMetaTable::from_reader(&mut reader)
+        .map_err(|e| failed(format!("unreadable DICOM file meta group: {}", crate::io::error_chain(&e))))?;
+    check_transfer_syntax(path, &meta).map_err(Skip::Failed)?;
+    reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    let obj = OpenFileOptions::new()
+        .read_until(tags::PIXEL_DATA)
+        .from_reader(reader.by_ref())
+        .map_err(|e| failed(format!("unreadable DICOM header: {}", crate::io::error_chain(&e))))?;
+    let sop_class = meta.media_storage_sop_class_uid().trim_end_matches('\0').to_string();
+    headers(path, &obj, &sop_class, meta.transfer_syntax().trim_end_matches('\0'))
+}
+
+/// Fails for a transfer syntax penumbra cannot decode pixels of.
+pub fn check_transfer_syntax(path: &Path, meta: &FileMetaTable) -> Result<(), LoadError> {
+    use dicom_encoding::transfer_syntax::TransferSyntaxIndex;
+    let uid = meta.transfer_syntax().trim_end_matches('\0');
+    let unsupported = |name: &str| LoadError::UnsupportedTransferSyntax {
+        path: path.to_path_buf(),
+        uid: uid.to_string(),
+        name: name.to_string(),
+    };
+    match dicom_transfer_syntax_registry::TransferSyntaxRegistry.get(uid) {
+        None => Err(unsupported("unknown")),
+        Some(ts) if !ts.can_decode_dataset() || ts.is_unsupported_pixel_encapsulation() => Err(unsupported(ts.name())),
+        Some(_) => Ok(()),
+    }
+}
+
+fn text(obj: &Object, tag: Tag) -> Option<String> {
+    let s = obj.get(tag)?.to_str().ok()?.trim().trim_end_matches('\0').to_string();
+    (!s.is_empty()).then_some(s)
+}
+
+fn int(obj: &Object, tag: Tag) -> Option<i64> {
+    obj.get(tag)?.to_int::<i64>().ok()
+}
+
+fn floats(obj: &Object, tag: Tag) -> Option<Vec<f64>> {
+    let v = obj.get(tag)?.to_multi_float64().ok()?;
+    (!v.is_empty() && v.iter().all(|x| x.is_finite())).then_some(v)
+}
+
+fn vec3(obj: &Object, tag: Tag) -> Option<DVec3> {
+    match floats(obj, tag)?.as_slice() {
+        [x, y, z] => Some(DVec3::new(*x, *y, *z)),
+        _ => None,
+    }
+}
+
+fn orientation(obj: &Object) -> Option<[DVec3; 2]> {
+    match floats(obj, tags::IMAGE_ORIENTATION_PATIENT)?.as_slice() {
+        [a, b, c, d, e, f] => Some([DVec3::new(*a, *b, *c), DVec3::new(*d, *e, *f)]),
+        _ => None,
+    }
+}
+
+fn pixel_spacing(obj: &Object) -> Option<[f64; 2]> {
+    match floats(obj, tags::PIXEL_SPACING)?.as_slice() {
+        [r, c] if *r > 0.0 && *c > 0.0 => Some([*r, *c]),
+        _ => None,
+    }
+}
+
+fn positive(obj: &Object, tag: Tag) -> Option<f64> {
+    obj.get(tag)?.to_float64().ok().filter(|v| v.is_finite() && *v > 0.0)
+}
+
+fn rescale(obj: &Object) -> Option<Rescale> {
+    let slope = obj.get(tags::RESCALE_SLOPE).and_then(|e| e.to_float64().ok());
+    let intercept = obj.get(tags::RESCALE_INTERCEPT).and_then(|e| e.to_float64().ok());
+    if slope.is_none() && intercept.is_none() {
+        return None;
+    }
+    let slope = slope.filter(|s| s.is_finite() && *s != 0.0).unwrap_or(1.0);
+    Some(Rescale { slope, intercept: intercept.filter(|i| i.is_finite()).unwrap_or(0.0) })
+}
+
+/// The first item of a sequence element, if any.
+fn first_item(obj: &Object, tag: Tag) -> Option<&Object> {
+    obj.get(tag)?.items()?.first()
+}
+
+/// Geometry and rescale that an enhanced multi-frame object keeps in
+/// functional groups (PS3.3 C.7.6.16): per frame, falling back to shared.
+#[derive(Default, Clone)]
+struct FrameGroups {
+    position: Option<DVec3>,
+    orientation: Option<[DVec3; 2]>,
+    pixel_spacing: Option<[f64; 2]>,
+    spacing_between: Option<f64>,
+    thickness: Option<f64>,
+    rescale: Option<Rescale>,
+}
+
+fn frame_groups(item: Option<&Object>) -> FrameGroups {
+    let Some(item) = item else { return FrameGroups::default() };
+    let position = first_item(item, tags::PLANE_POSITION_SEQUENCE).and_then(|p| vec3(p, tags::IMAGE_POSITION_PATIENT));
+    let orientation = first_item(item, tags::PLANE_ORIENTATION_SEQUENCE).and_then(orientation);
+    let measures = first_item(item, tags::PIXEL_MEASURES_SEQUENCE);
+    let rescale = first_item(item, tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE).and_then(rescale);
+    FrameGroups {
+        position,
+        orientation,
+        pixel_spacing: measures.and_then(pixel_spacing),
+        spacing_between: measures.and_then(|m| positive(m, tags::SPACING_BETWEEN_SLICES)),
+        thickness: measures.and_then(|m| positive(m, tags::SLICE_THICKNESS)),
+        rescale,
+    }
+}
+
+impl FrameGroups {
+    fn or(self, other: &FrameGroups) -> FrameGroups {
+        FrameGroups {
+            position: self.position.or(other.position),
+            orientation: self.orientation.or(other.orientation),
+            pixel_spacing: self.pixel_spacing.or(other.pixel_spacing),
+            spacing_between: self.spacing_between.or(other.spacing_between),
+            thickness: self.thickness.or(other.thickness),
+            rescale: self.rescale.or(other.rescale),
+        }
+    }
+}
+
+fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) -> Result<Vec<SliceHeader>, Skip> {
+    let (Some(rows), Some(columns)) = (int(obj, tags::ROWS), int(obj, tags::COLUMNS)) else {
+        return Err(Skip::NotImage(LoadError::NotAnImage { path: path.to_path_buf(), what: describe_sop_class(sop_class) }));
+    };
+    let failed = |reason: String| Skip::Failed(LoadError::invalid(path, reason));
+    if !(1..=65535).contains(&rows) || !(1..=65535).contains(&columns) {
+        return Err(failed(format!("Rows × Columns {rows}×{columns} is not a valid image size")));
+    }
+    let bits_allocated = int(obj, tags::BITS_ALLOCATED).unwrap_or(16) as u16;
+    let pixel = PixelFormat {
+        bits_allocated,
+        bits_stored: int(obj, tags::BITS_STORED).map(|b| b as u16).unwrap_or(bits_allocated),
+        high_bit: int(obj, tags::HIGH_BIT).map(|b| b as u16).unwrap_or(bits_allocated.saturating_sub(1)),
+        signed: int(obj, tags::PIXEL_REPRESENTATION) == Some(1),
+        samples_per_pixel: int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1) as u16,
+    };
+    pixel.validate().map_err(|reason| failed(reason))?;
+    let frames = int(obj, tags::NUMBER_OF_FRAMES).unwrap_or(1);
+    if !(1..=1 << 16).contains(&frames) {
+        return Err(failed(format!("NumberOfFrames {frames} is not usable")));
+    }
+    let base = SliceHeader {
+        path: path.to_path_buf(),
+        frame: 0,
+        frames_in_file: frames as u32,
+        sop_instance_uid: text(obj, tags::SOP_INSTANCE_UID).unwrap_or_else(|| path.display().to_string()),
+        series_uid: text(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
+        series_description: text(obj, tags::SERIES_DESCRIPTION).unwrap_or_default(),
+        modality: text(obj, tags::MODALITY).unwrap_or_default(),
+        instance_number: int(obj, tags::INSTANCE_NUMBER),
+        rows: rows as u32,
+        columns: columns as u32,
+        pixel,
+        photometric: text(obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_else(|| "MONOCHROME2".into()),
+        transfer_syntax: transfer_syntax.to_string(),
+        position_mm: vec3(obj, tags::IMAGE_POSITION_PATIENT),
+        orientation: orientation(obj),
+        pixel_spacing_mm: pixel_spacing(obj),
+        spacing_between_slices_mm: positive(obj, tags::SPACING_BETWEEN_SLICES),
+        slice_thickness_mm: positive(obj, tags::SLICE_THICKNESS),
+        rescale: rescale(obj),
+    };
+    if frames == 1 && obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).is_none() {
+        return Ok(vec![base]);
+    }
+    let shared = frame_groups(first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE));
+    let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
+    Ok((0..frames as u32)
+        .map(|f| {
+            let own = frame_groups(per_frame.and_then(|items| items.get(f as usize)));
+            let g = own.or(&shared);
+            SliceHeader {
+                frame: f,
+                position_mm: g.position.or(if frames == 1 { base.position_mm } else { None }),
+                orientation: g.orientation.or(base.orientation),
+                pixel_spacing_mm: g.pixel_spacing.or(base.pixel_spacing_mm),
+                spacing_between_slices_mm: g.spacing_between.or(base.spacing_between_slices_mm),
+                slice_thickness_mm: g.thickness.or(base.slice_thickness_mm),
+                rescale: g.rescale.or(base.rescale),
+                ..base.clone()
+            }
+        })
+        .collect())
+}
+
+/// `1.2.840.10008.5.1.4.1.1.88.11 (Basic Text SR Storage)`.
+pub fn describe_sop_class(uid: &str) -> String {
+    use dicom_core::dictionary::UidDictionary;
+    let name = dicom_dictionary_std::sop_class::StandardSopClassDictionary
+        .by_uid(uid)
+        .map(|e| e.name)
+        .unwrap_or("unknown SOP class");
+    format!("SOP class {uid}, {name}; no pixel data")
+}
+
+/// All files under `root`, recursively, in a stable order.
+pub fn walk(root: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let mut files = Vec::new();
+    let mut pending = vec![root.to_path_buf()];
+    while let Some(dir) = pending.pop() {
+        let entries = std::fs::read_dir(&dir).map_err(|e| LoadError::io(&dir, e))?;
+        for entry in entries {
+            let entry = entry.map_err(|e| LoadError::io(&dir, e))?;
+            let kind = entry.file_type().map_err(|e| LoadError::io(&entry.path(), e))?;
+            let path = entry.path();
+            if kind.is_dir() {
+                pending.push(path);
+            } else if kind.is_file() || (kind.is_symlink() && path.is_file()) {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    Ok(files)
+}

@@ -1,0 +1,570 @@
+//! Series assembly, pure: group slice headers into stacks, sort them along
+//! the slice normal, derive the geometry from positions, and find what is
+//! wrong with the stack (duplicates, gaps, uneven spacing, tilt, mixed sizes).
+//! No I/O here; [`super::decode`] fills the planned volume.
+
+use super::super::{LoadError, SeriesSummary};
+use crate::volume::{Rescale, VoxelType};
+use glam::{DAffine3, DMat3, DVec3};
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+/// How the samples of one frame are laid out (PS3.3 C.7.6.3.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelFormat {
+    pub bits_allocated: u16,
+    pub bits_stored: u16,
+    pub high_bit: u16,
+    pub signed: bool,
+    pub samples_per_pixel: u16,
+}
+
+impl PixelFormat {
+    pub fn validate(&self) -> Result<(), String> {
+        if ![8, 16, 32].contains(&self.bits_allocated) {
+            return Err(format!("BitsAllocated {} is not supported (8, 16 or 32)", self.bits_allocated));
+        }
+        if self.bits_stored == 0 || self.bits_stored > self.bits_allocated || self.high_bit >= self.bits_allocated || self.high_bit + 1 < self.bits_stored {
+            return Err(format!(
+                "BitsStored {} / HighBit {} do not fit BitsAllocated {}",
+                self.bits_stored, self.high_bit, self.bits_allocated
+            ));
+        }
+        if ![1, 3].contains(&self.samples_per_pixel) || (self.samples_per_pixel == 3 && self.bits_allocated != 8) {
+            return Err(format!("SamplesPerPixel {} with BitsAllocated {} is not supported", self.samples_per_pixel, self.bits_allocated));
+        }
+        Ok(())
+    }
+
+    /// The type stored values are kept in (colour is reduced to 8-bit grey).
+    pub fn voxel_type(&self) -> VoxelType {
+        match (self.bits_allocated, self.signed) {
+            (8, false) => VoxelType::U8,
+            (8, true) => VoxelType::I8,
+            (16, false) => VoxelType::U16,
+            (16, true) => VoxelType::I16,
+            (_, false) => VoxelType::U32,
+            (_, true) => VoxelType::I32,
+        }
+    }
+
+    /// The smallest and largest stored value the format can hold.
+    pub fn stored_limits(&self) -> (f64, f64) {
+        let bits = self.bits_stored as i32;
+        if self.signed {
+            (-(2f64.powi(bits - 1)), 2f64.powi(bits - 1) - 1.0)
+        } else {
+            (0.0, 2f64.powi(bits) - 1.0)
+        }
+    }
+}
+
+/// What the header scan learnt about one frame (a single-frame file is one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SliceHeader {
+    pub path: PathBuf,
+    pub frame: u32,
+    pub frames_in_file: u32,
+    pub sop_instance_uid: String,
+    pub series_uid: String,
+    pub series_description: String,
+    pub modality: String,
+    pub instance_number: Option<i64>,
+    pub rows: u32,
+    pub columns: u32,
+    pub pixel: PixelFormat,
+    pub photometric: String,
+    pub transfer_syntax: String,
+    pub position_mm: Option<DVec3>,
+    /// Image Orientation (Patient): the row direction (along increasing
+    /// column index) and the column direction (along increasing row index).
+    pub orientation: Option<[DVec3; 2]>,
+    /// Pixel Spacing: [between rows, between columns] in mm.
+    pub pixel_spacing_mm: Option<[f64; 2]>,
+    pub spacing_between_slices_mm: Option<f64>,
+    pub slice_thickness_mm: Option<f64>,
+    pub rescale: Option<Rescale>,
+}
+
+/// Slices of one series sharing one orientation: one candidate volume.
+#[derive(Clone, Debug)]
+pub struct Stack {
+    pub series_uid: String,
+    pub slices: Vec<SliceHeader>,
+}
+
+impl Stack {
+    pub fn summary(&self) -> SeriesSummary {
+        let first = &self.slices[0];
+        SeriesSummary {
+            uid: self.series_uid.clone(),
+            modality: first.modality.clone(),
+            description: first.series_description.clone(),
+            slices: self.slices.len(),
+            rows: first.rows,
+            columns: first.columns,
+        }
+    }
+}
+
+/// Orientations closer than this (in direction-cosine units) are the same.
+const ORIENTATION_TOLERANCE: f64 = 1e-3;
+
+/// Groups slices by Series Instance UID, then by orientation; largest first.
+pub fn group(slices: Vec<SliceHeader>) -> Vec<Stack> {
+    let mut by_key: BTreeMap<(String, [i64; 6]), Vec<SliceHeader>> = BTreeMap::new();
+    for s in slices {
+        let o = s.orientation.map(|[r, c]| [r.x, r.y, r.z, c.x, c.y, c.z]).unwrap_or([0.0; 6]);
+        let key = o.map(|v| (v / ORIENTATION_TOLERANCE).round() as i64);
+        by_key.entry((s.series_uid.clone(), key)).or_default().push(s);
+    }
+    let mut stacks: Vec<Stack> = by_key
+        .into_iter()
+        .map(|((series_uid, _), slices)| Stack { series_uid, slices })
+        .collect();
+    stacks.sort_by(|a, b| b.slices.len().cmp(&a.slices.len()));
+    stacks
+}
+
+/// How stored values become physical ones across the stack.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RescalePlan {
+    /// Every slice has the same rescale: keep stored values.
+    Uniform(Rescale),
+    /// Slices differ: decode to physical values in this type.
+    PerSlice(VoxelType),
+}
+
+/// A sorted, checked stack with the volume's geometry.
+#[derive(Clone, Debug)]
+pub struct SeriesPlan {
+    pub dims: [usize; 3],
+    pub world_from_index: DAffine3,
+    /// For each k, the slice that fills it; `None` for a missing slice.
+    pub slots: Vec<Option<SliceHeader>>,
+    pub rescale: RescalePlan,
+    pub voxel_type: VoxelType,
+    pub modality: String,
+    pub series_uid: String,
+    pub warnings: Vec<String>,
+}
+
+/// Relative spacing error tolerated before a gap counts as uneven.
+const SPACING_TOLERANCE: f64 = 0.01;
+/// Gaps of up to this many missing slices are filled; larger ones are uneven spacing.
+const MAX_FILLED_GAP: usize = 16;
+
+fn name(p: &Path) -> String {
+    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+}
+
+/// Sorts and checks a stack; `origin` names the input in errors.
+pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
+    let mut warnings = Vec::new();
+    let slices = dedupe(stack.slices, &mut warnings);
+    check_uniform(&slices, origin)?;
+    let first = slices[0].clone();
+
+    let [row_dir, col_dir] = match first.orientation {
+        Some([r, c]) if r.length() > 0.5 && c.length() > 0.5 => {
+            if r.dot(c).abs() > 1e-3 {
+                warnings.push(format!("ImageOrientationPatient rows and columns are not perpendicular (cos = {:.4})", r.dot(c)));
+            }
+            [r.normalize(), c.normalize()]
+        }
+        _ => {
+            warnings.push("no ImageOrientationPatient: axial orientation assumed".to_string());
+            [DVec3::X, DVec3::Y]
+        }
+    };
+    let normal = row_dir.cross(col_dir).normalize();
+    let pixel_spacing = first.pixel_spacing_mm.unwrap_or_else(|| {
+        warnings.push("no PixelSpacing: 1 mm assumed".to_string());
+        [1.0, 1.0]
+    });
+
+    let (sorted, positions) = sort_slices(slices, normal, &mut warnings);
+    check_duplicate_positions(&sorted, &positions, origin)?;
+    let (slots, step, origin_mm) = place(sorted, &positions, normal, &first, &mut warnings);
+
+    let rescales: Vec<Rescale> = slots.iter().flatten().map(|s| s.rescale.unwrap_or_default()).collect();
+    let rescale = if rescales.windows(2).all(|w| w[0] == w[1]) {
+        RescalePlan::Uniform(rescales[0])
+    } else {
+        let t = per_slice_type(&first.pixel, &rescales);
+        warnings.push(format!("rescale slope/intercept differ between slices: values converted to {t} physical values"));
+        RescalePlan::PerSlice(t)
+    };
+    let voxel_type = match &rescale {
+        RescalePlan::Uniform(_) => first.pixel.voxel_type(),
+        RescalePlan::PerSlice(t) => *t,
+    };
+    let matrix = DMat3::from_cols(row_dir * pixel_spacing[1], col_dir * pixel_spacing[0], step);
+    Ok(SeriesPlan {
+        dims: [first.columns as usize, first.rows as usize, slots.len()],
+        world_from_index: DAffine3::from_mat3_translation(matrix, origin_mm),
+        slots,
+        rescale,
+        voxel_type,
+        modality: first.modality.clone(),
+        series_uid: stack.series_uid,
+        warnings,
+    })
+}
+
+/// Drops repeated SOP Instance UIDs (the same image loaded twice, e.g. from
+/// two copies of a folder), keeping the first.
+fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHeader> {
+    let mut seen = HashSet::new();
+    let mut kept = Vec::with_capacity(slices.len());
+    let mut dropped = Vec::new();
+    for s in slices {
+        if seen.insert((s.sop_instance_uid.clone(), s.frame)) {
+            kept.push(s);
+        } else {
+            dropped.push(s);
+        }
+    }
+    if let Some(d) = dropped.first() {
+        let original = kept.iter().find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame).expect("kept first");
+        warnings.push(format!(
+            "{} duplicate SOP Instance UID{} ignored (e.g. {} in both {} and {})",
+            dropped.len(),
+            if dropped.len() == 1 { "" } else { "s" },
+            d.sop_instance_uid,
+            original.path.display(),
+            d.path.display()
+        ));
+    }
+    kept
+}
+
+fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError> {
+    let first = &slices[0];
+    if let Some(other) = slices.iter().find(|s| (s.rows, s.columns) != (first.rows, first.columns)) {
+        return Err(LoadError::invalid(
+            origin,
+            format!(
+                "series {}: mismatched Rows/Columns: {}×{} in {} but {}×{} in {}",
+                first.series_uid, first.columns, first.rows, name(&first.path), other.columns, other.rows, name(&other.path)
+            ),
+        ));
+    }
+    let layout = |p: &PixelFormat| (p.bits_allocated, p.signed, p.samples_per_pixel);
+    if let Some(other) = slices.iter().find(|s| layout(&s.pixel) != layout(&first.pixel)) {
+        return Err(LoadError::invalid(
+            origin,
+            format!(
+                "series {}: mixed pixel formats: {:?} in {} but {:?} in {}",
+                first.series_uid, first.pixel, name(&first.path), other.pixel, name(&other.path)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Sorts by position along the normal (C.7.6.2.1.1), or by instance and
+/// frame number where positions are missing. Returns the distance of each
+/// slice along the normal, `None` if unknown.
+fn sort_slices(mut slices: Vec<SliceHeader>, normal: DVec3, warnings: &mut Vec<String>) -> (Vec<SliceHeader>, Option<Vec<f64>>) {
+    let by_number = |a: &SliceHeader, b: &SliceHeader| {
+        (a.instance_number, &a.path, a.frame).cmp(&(b.instance_number, &b.path, b.frame))
+    };
+    if slices.iter().all(|s| s.position_mm.is_some()) {
+        let along = |s: &SliceHeader| s.position_mm.expect("checked").dot(normal);
+        slices.sort_by(|a, b| along(a).total_cmp(&along(b)).then_with(|| by_number(a, b)));
+        let d = slices.iter().map(along).collect();
+        (slices, Some(d))
+    } else {
+        if slices.len() > 1 {
+            warnings.push("no ImagePositionPatient for every slice: slices ordered by instance / frame number".to_string());
+        }
+        slices.sort_by(by_number);
+        (slices, None)
+    }
+}
+
+fn check_duplicate_positions(slices: &[SliceHeader], positions: &Option<Vec<f64>>, origin: &Path) -> Result<(), LoadError> {
+    let Some(d) = positions else { return Ok(()) };
+    for (i, w) in d.windows(2).enumerate() {
+        if (w[1] - w[0]).abs() < 1e-3 {
+            let (a, b) = (&slices[i], &slices[i + 1]);
+            return Err(LoadError::invalid(
+                origin,
+                format!(
+                    "series {}: {} and {} are both at {:.3} mm along the slice normal (different SOP Instance UIDs): the input mixes acquisitions; load one folder or choose the files",
+                    a.series_uid, describe(a), describe(b), w[0]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn describe(s: &SliceHeader) -> String {
+    if s.frames_in_file > 1 {
+        format!("{} frame {}", name(&s.path), s.frame + 1)
+    } else {
+        name(&s.path)
+    }
+}
+
+/// Lays the sorted slices on a regular grid along k. Returns the slots
+/// (with `None` for filled gaps), the step from one slot to the next in
+/// patient mm, and the position of slot 0.
+fn place(
+    sorted: Vec<SliceHeader>,
+    positions: &Option<Vec<f64>>,
+    normal: DVec3,
+    first: &SliceHeader,
+    warnings: &mut Vec<String>,
+) -> (Vec<Option<SliceHeader>>, DVec3, DVec3) {
+    let fallback_spacing = || {
+        first.spacing_between_slices_mm.or(first.slice_thickness_mm).unwrap_or(1.0)
+    };
+    let Some(d) = positions.as_ref().filter(|d| d.len() > 1) else {
+        let spacing = fallback_spacing();
+        if sorted.len() > 1 {
+            let source = if first.spacing_between_slices_mm.is_some() {
+                "SpacingBetweenSlices"
+            } else if first.slice_thickness_mm.is_some() {
+                "SliceThickness"
+            } else {
+                "a default"
+            };
+            warnings.push(format!("slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"));
+        }
+        let origin = sorted[0].position_mm.unwrap_or(DVec3::ZERO);
+        return (sorted.into_iter().map(Some).collect(), normal * spacing, origin);
+    };
+    let gaps: Vec<f64> = d.windows(2).map(|w| w[1] - w[0]).collect();
+    let spacing = median(&gaps);
+    let first_pos = sorted[0].position_mm.expect("positions known");
+    let last_pos = sorted[sorted.len() - 1].position_mm.expect("positions known");
+
+    // Gaps that are whole multiples of the spacing are missing slices.
+    let mut missing = Vec::new();
+    let mut uneven = false;
+    for (i, g) in gaps.iter().enumerate() {
+        let ratio = g / spacing;
+        let whole = ratio.round();
+        if (ratio - 1.0).abs() <= SPACING_TOLERANCE {
+            continue;
+        }
+        if whole >= 2.0 && (ratio - whole).abs() <= SPACING_TOLERANCE * whole && (whole as usize - 1) <= MAX_FILLED_GAP {
+            missing.push((i, whole as usize - 1));
+        } else {
+            uneven = true;
+        }
+    }
+    let total_missing: usize = missing.iter().map(|m| m.1).sum();
+    if uneven || total_missing > sorted.len() {
+        let (lo, hi) = gaps.iter().fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
+        let mean = (d[d.len() - 1] - d[0]) / (d.len() - 1) as f64;
+        warnings.push(format!(
+            "non-uniform slice spacing ({lo:.3}–{hi:.3} mm): the volume uses the mean spacing {mean:.3} mm, so slice positions are approximate"
+        ));
+        let step = (last_pos - first_pos) / (sorted.len() - 1) as f64;
+        return (sorted.into_iter().map(Some).collect(), step, first_pos);
+    }
+    let mut slots: Vec<Option<SliceHeader>> = Vec::with_capacity(sorted.len() + total_missing);
+    let mut next_gap = missing.iter().peekable();
+    for (i, s) in sorted.iter().enumerate() {
+        slots.push(Some(s.clone()));
+        if let Some((_, count)) = next_gap.next_if(|(g, _)| *g == i) {
+            warnings.push(format!(
+                "{count} missing slice{} between {} and {} ({:.3} mm gap, spacing {spacing:.3} mm): filled with the lowest value",
+                if *count == 1 { "" } else { "s" },
+                describe(s),
+                describe(&sorted[i + 1]),
+                gaps[i]
+            ));
+            slots.extend(std::iter::repeat_n(None, *count));
+        }
+    }
+    let step = (last_pos - first_pos) / (slots.len() - 1) as f64;
+    let tilt_deg = step.normalize().dot(normal).clamp(-1.0, 1.0).acos().to_degrees();
+    let step = if tilt_deg > 0.01 {
+        warnings.push(format!(
+            "slices are stacked at {tilt_deg:.2}° to their normal (gantry tilt or a sheared stack): placed exactly with a sheared world_from_index"
+        ));
+        step
+    } else {
+        normal * step.dot(normal)
+    };
+    (slots, step, first_pos)
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The narrowest type holding every slice's physical range exactly.
+fn per_slice_type(pixel: &PixelFormat, rescales: &[Rescale]) -> VoxelType {
+    let (lo, hi) = pixel.stored_limits();
+    let integral = rescales.iter().all(|r| r.slope.fract() == 0.0 && r.intercept.fract() == 0.0);
+    let (min, max) = rescales.iter().fold((f64::MAX, f64::MIN), |(min, max), r| {
+        let (a, b) = (r.apply(lo), r.apply(hi));
+        (min.min(a.min(b)), max.max(a.max(b)))
+    });
+    if !integral {
+        VoxelType::F32
+    } else if min >= i16::MIN as f64 && max <= i16::MAX as f64 {
+        VoxelType::I16
+    } else if min >= i32::MIN as f64 && max <= i32::MAX as f64 {
+        VoxelType::I32
+    } else {
+        VoxelType::F32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn slice(n: i64, z: f64) -> SliceHeader {
+        SliceHeader {
+            path: PathBuf::from(format!("s{n}.dcm")),
+            frame: 0,
+            frames_in_file: 1,
+            sop_instance_uid: format!("1.2.3.{n}"),
+            series_uid: "1.2.3".into(),
+            series_description: String::new(),
+            modality: "CT".into(),
+            instance_number: Some(n),
+            rows: 4,
+            columns: 5,
+            pixel: PixelFormat { bits_allocated: 16, bits_stored: 12, high_bit: 11, signed: false, samples_per_pixel: 1 },
+            photometric: "MONOCHROME2".into(),
+            transfer_syntax: "1.2.840.10008.1.2".into(),
+            position_mm: Some(DVec3::new(-10.0, -20.0, z)),
+            orientation: Some([DVec3::X, DVec3::Y]),
+            pixel_spacing_mm: Some([0.7, 0.6]),
+            spacing_between_slices_mm: None,
+            slice_thickness_mm: Some(3.0),
+            rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
+        }
+    }
+
+    fn stack(slices: Vec<SliceHeader>) -> Stack {
+        Stack { series_uid: "1.2.3".into(), slices }
+    }
+
+    #[test]
+    fn sorts_by_position_not_instance_number() {
+        // Instance numbers increase as z decreases, as in the Philips series.
+        let slices = vec![slice(1, 9.0), slice(3, 3.0), slice(2, 6.0), slice(4, 0.0)];
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let order: Vec<i64> = p.slots.iter().map(|s| s.as_ref().unwrap().instance_number.unwrap()).collect();
+        assert_eq!(order, vec![4, 3, 2, 1]);
+        assert_eq!(p.dims, [5, 4, 4]);
+        let m = p.world_from_index.matrix3;
+        assert_eq!(m.x_axis, DVec3::new(0.6, 0.0, 0.0), "columns step by the column spacing");
+        assert_eq!(m.y_axis, DVec3::new(0.0, 0.7, 0.0), "rows step by the row spacing");
+        assert!((m.z_axis - DVec3::new(0.0, 0.0, 3.0)).length() < 1e-12);
+        assert_eq!(p.world_from_index.translation, DVec3::new(-10.0, -20.0, 0.0));
+        assert_eq!(p.rescale, RescalePlan::Uniform(Rescale { slope: 1.0, intercept: -1000.0 }));
+        assert!(p.warnings.is_empty(), "{:?}", p.warnings);
+    }
+
+    #[test]
+    fn missing_slices_are_filled_and_reported() {
+        let slices = vec![slice(1, 0.0), slice(2, 3.0), slice(5, 12.0), slice(6, 15.0)];
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        assert_eq!(p.dims[2], 6);
+        assert_eq!(p.slots.iter().filter(|s| s.is_none()).count(), 2);
+        assert!(p.slots[2].is_none() && p.slots[3].is_none());
+        assert!(p.warnings.iter().any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")), "{:?}", p.warnings);
+    }
+
+    #[test]
+    fn uneven_spacing_is_reported() {
+        let slices = vec![slice(1, 0.0), slice(2, 3.0), slice(3, 7.0), slice(4, 10.0)];
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        assert_eq!(p.dims[2], 4);
+        assert!(p.warnings.iter().any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")), "{:?}", p.warnings);
+    }
+
+    #[test]
+    fn duplicates_are_dropped_with_a_warning() {
+        let mut copy = slice(2, 3.0);
+        copy.path = PathBuf::from("copy/s2.dcm");
+        let slices = vec![slice(1, 0.0), slice(2, 3.0), copy, slice(3, 6.0)];
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        assert_eq!(p.dims[2], 3);
+        assert!(p.warnings.iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")), "{:?}", p.warnings);
+    }
+
+    #[test]
+    fn same_position_twice_is_an_error() {
+        let mut other = slice(9, 3.0);
+        other.sop_instance_uid = "9.9.9".into();
+        let e = plan(stack(vec![slice(1, 0.0), slice(2, 3.0), other]), Path::new("dir")).unwrap_err();
+        assert!(e.to_string().contains("mixes acquisitions"), "{e}");
+    }
+
+    #[test]
+    fn mismatched_rows_columns_name_both_files() {
+        let mut odd = slice(2, 3.0);
+        odd.rows = 8;
+        let e = plan(stack(vec![slice(1, 0.0), odd]), Path::new("dir")).unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"), "{s}");
+    }
+
+    #[test]
+    fn gantry_tilt_gives_a_sheared_affine() {
+        // Each slice shifted 0.5 mm in y per 3 mm in z: about 9.46°.
+        let slices: Vec<_> = (0..4)
+            .map(|k| {
+                let mut s = slice(k, 3.0 * k as f64);
+                s.position_mm = Some(DVec3::new(-10.0, -20.0 + 0.5 * k as f64, 3.0 * k as f64));
+                s
+            })
+            .collect();
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.5, 3.0)).length() < 1e-12);
+        assert!(p.warnings.iter().any(|w| w.contains("9.46°")), "{:?}", p.warnings);
+    }
+
+    #[test]
+    fn differing_rescales_convert_to_physical() {
+        let mut b = slice(2, 3.0);
+        b.rescale = Some(Rescale { slope: 2.0, intercept: -1024.0 });
+        let p = plan(stack(vec![slice(1, 0.0), b]), Path::new("dir")).unwrap();
+        // 12-bit unsigned × 2 − 1024 reaches 7166: fits i16.
+        assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::I16));
+        let mut c = slice(3, 6.0);
+        c.rescale = Some(Rescale { slope: 0.5, intercept: 0.0 });
+        let p = plan(stack(vec![slice(1, 0.0), c]), Path::new("dir")).unwrap();
+        assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::F32));
+    }
+
+    #[test]
+    fn groups_by_series_and_orientation() {
+        let mut other_series = slice(5, 0.0);
+        other_series.series_uid = "4.5.6".into();
+        let mut sagittal = slice(6, 0.0);
+        sagittal.orientation = Some([DVec3::Y, -DVec3::Z]);
+        let stacks = group(vec![slice(1, 0.0), slice(2, 3.0), other_series, sagittal]);
+        assert_eq!(stacks.len(), 3);
+        assert_eq!(stacks[0].slices.len(), 2);
+    }
+
+    #[test]
+    fn missing_positions_fall_back_to_spacing_between_slices() {
+        let slices: Vec<_> = (0..3)
+            .map(|k| {
+                let mut s = slice(k, 0.0);
+                s.position_mm = None;
+                s.spacing_between_slices_mm = Some(1.2);
+                s
+            })
+            .collect();
+        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-12);
+        assert!(p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")), "{:?}", p.warnings);
+    }
+}

@@ -1,0 +1,160 @@
+//! Writes a volume as a DICOM series: one single-frame image per slice,
+//! Explicit VR Little Endian, 16-bit samples, geometry in IPP/IOP/PixelSpacing.
+//! Used by `penumbra convert --format dicom` and by tests that need series
+//! with known defects.
+
+use crate::io::SaveError;
+use crate::io::save::write_atomically;
+use crate::volume::{Modality, Volume, VoxelData};
+use dicom_core::value::{C, PrimitiveValue};
+use dicom_core::{DataElement, Tag, VR};
+use dicom_dictionary_std::{tags, uids};
+use dicom_object::InMemDicomObject;
+use dicom_object::meta::FileMetaTableBuilder;
+use std::hash::{BuildHasher, Hasher};
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, Default)]
+pub struct DicomWriteOptions {
+    /// Series Instance UID; a new `2.25.` UID when `None`.
+    pub series_uid: Option<String>,
+    pub study_uid: Option<String>,
+    pub series_description: Option<String>,
+}
+
+/// A new UID under the `2.25` root (PS3.5 B.2: a UUID as a decimal integer).
+pub fn new_uid() -> String {
+    let random = |salt: u64| {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(salt);
+        h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0));
+        h.write_u32(std::process::id());
+        h.finish()
+    };
+    let value = ((random(1) as u128) << 64 | random(2) as u128) >> 2;
+    format!("2.25.{value}")
+}
+
+/// A Decimal String of at most 16 characters (PS3.5 6.2).
+fn ds(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() <= 16 {
+        return plain;
+    }
+    (0..=10)
+        .rev()
+        .map(|decimals| format!("{v:.decimals$}"))
+        .find(|s| s.len() <= 16)
+        .unwrap_or_else(|| format!("{v:.6e}"))
+}
+
+fn strs(values: impl IntoIterator<Item = String>) -> PrimitiveValue {
+    PrimitiveValue::Strs(values.into_iter().collect())
+}
+
+fn element(tag: Tag, vr: VR, value: PrimitiveValue) -> DataElement<InMemDicomObject> {
+    DataElement::new(tag, vr, value)
+}
+
+/// Writes `volume` into `dir` as `IM00001.dcm` … and returns the files.
+/// `dir` is created; an existing non-empty folder needs `overwrite`.
+pub fn write_series(volume: &Volume, dir: &Path, options: &DicomWriteOptions, overwrite: bool) -> Result<Vec<PathBuf>, SaveError> {
+    let samples: Vec<u16> = match volume.voxels() {
+        VoxelData::U8(v) => v.iter().map(|&x| x as u16).collect(),
+        VoxelData::I8(v) => v.iter().map(|&x| x as i16 as u16).collect(),
+        VoxelData::U16(v) => v.clone(),
+        VoxelData::I16(v) => v.iter().map(|&x| x as u16).collect(),
+        other => {
+            return Err(SaveError::Unsupported {
+                path: dir.to_path_buf(),
+                reason: format!("DICOM export writes 8- and 16-bit integer volumes; this one is {}", other.voxel_type()),
+            });
+        }
+    };
+    let signed = matches!(volume.voxels(), VoxelData::I8(_) | VoxelData::I16(_));
+    if dir.exists() && !overwrite && std::fs::read_dir(dir).map_err(|e| SaveError::io(dir, e))?.next().is_some() {
+        return Err(SaveError::Exists { path: dir.to_path_buf() });
+    }
+    std::fs::create_dir_all(dir).map_err(|e| SaveError::io(dir, e))?;
+
+    let series_uid = options.series_uid.clone().unwrap_or_else(new_uid);
+    let study_uid = options.study_uid.clone().unwrap_or_else(new_uid);
+    let frame_uid = new_uid();
+    let [nx, ny, nz] = volume.dims();
+    let affine = volume.world_from_index();
+    let dir_cos = volume.direction();
+    let spacing = volume.spacing_mm();
+    let thickness = affine.matrix3.z_axis.dot(dir_cos.x_axis.cross(dir_cos.y_axis)).abs();
+    let (sop_class, modality) = match volume.modality() {
+        Modality::Ct => (uids::CT_IMAGE_STORAGE, "CT"),
+        Modality::Mr => (uids::MR_IMAGE_STORAGE, "MR"),
+        Modality::Us => (uids::ULTRASOUND_IMAGE_STORAGE, "US"),
+        Modality::Other => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
+    };
+    let rescale = volume.rescale();
+    let mut written = Vec::with_capacity(nz);
+    for k in 0..nz {
+        let position = affine.transform_point3(glam::DVec3::new(0.0, 0.0, k as f64));
+        let sop_uid = format!("{series_uid}.{}", k + 1);
+        let pixels: C<u16> = samples[k * nx * ny..(k + 1) * nx * ny].iter().copied().collect();
+        let obj = InMemDicomObject::from_element_iter([
+            element(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(sop_class)),
+            element(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_uid.as_str())),
+            element(tags::MODALITY, VR::CS, PrimitiveValue::from(modality)),
+            element(tags::SERIES_DESCRIPTION, VR::LO, PrimitiveValue::from(options.series_description.as_deref().unwrap_or("penumbra export"))),
+            element(tags::PATIENT_NAME, VR::PN, PrimitiveValue::from("PENUMBRA^EXPORT")),
+            element(tags::PATIENT_ID, VR::LO, PrimitiveValue::from("PENUMBRA")),
+            element(tags::STUDY_INSTANCE_UID, VR::UI, PrimitiveValue::from(study_uid.as_str())),
+            element(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(series_uid.as_str())),
+            element(tags::SERIES_NUMBER, VR::IS, PrimitiveValue::from("1")),
+            element(tags::INSTANCE_NUMBER, VR::IS, PrimitiveValue::from((k + 1).to_string())),
+            element(tags::IMAGE_POSITION_PATIENT, VR::DS, strs(position.to_array().map(ds))),
+            element(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, strs(dir_cos.x_axis.to_array().into_iter().chain(dir_cos.y_axis.to_array()).map(ds))),
+            element(tags::FRAME_OF_REFERENCE_UID, VR::UI, PrimitiveValue::from(frame_uid.as_str())),
+            element(tags::SLICE_THICKNESS, VR::DS, PrimitiveValue::from(ds(thickness))),
+            element(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+            element(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
+            element(tags::ROWS, VR::US, PrimitiveValue::from(ny as u16)),
+            element(tags::COLUMNS, VR::US, PrimitiveValue::from(nx as u16)),
+            element(tags::PIXEL_SPACING, VR::DS, strs([ds(spacing.y), ds(spacing.x)])),
+            element(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+            element(tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16)),
+            element(tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16)),
+            element(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(signed as u16)),
+            element(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(ds(rescale.intercept))),
+            element(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from(ds(rescale.slope))),
+            element(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(pixels)),
+        ]);
+        let file = obj
+            .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
+            .map_err(|e| SaveError::Unsupported { path: dir.to_path_buf(), reason: crate::io::error_chain(&e) })?;
+        let path = dir.join(format!("IM{:05}.dcm", k + 1));
+        write_atomically(&path, overwrite, |out| {
+            file.write_all(out).map_err(|e| std::io::Error::other(crate::io::error_chain(&e)))
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimal_strings_fit_sixteen_characters() {
+        assert_eq!(ds(3.0), "3");
+        assert_eq!(ds(-275.0), "-275");
+        assert!(ds(std::f64::consts::PI * 1000.0).len() <= 16);
+        assert!(ds(-1.0e-20).len() <= 16);
+        assert!(ds(123456789012345678.0).len() <= 16);
+    }
+
+    #[test]
+    fn uids_are_unique_and_valid() {
+        let a = new_uid();
+        let b = new_uid();
+        assert_ne!(a, b);
+        assert!(a.len() <= 64 && a.starts_with("2.25.") && a[5..].chars().all(|c| c.is_ascii_digit()), "{a}");
+    }
+}

@@ -1,0 +1,103 @@
+//! Refusing volumes that cannot fit, before allocating them.
+
+use super::{LoadError, LoadOptions};
+use crate::volume::VoxelType;
+use std::path::Path;
+
+/// Fraction of the currently available memory a single volume may take by default.
+const DEFAULT_MEMORY_FRACTION: f64 = 0.75;
+/// Used where available memory cannot be read (non-Linux hosts).
+const FALLBACK_LIMIT_BYTES: u64 = 8 << 30;
+
+/// The most bytes a decoded volume may occupy, and where that figure comes from.
+pub fn memory_limit(options: &LoadOptions) -> (u64, String) {
+    if let Some(limit) = options.max_bytes {
+        return (limit, "the configured limit".to_string());
+    }
+    match available_memory_bytes() {
+        Some(available) => (
+            (available as f64 * DEFAULT_MEMORY_FRACTION) as u64,
+            format!(
+                "{:.0}% of the {} of memory available",
+                DEFAULT_MEMORY_FRACTION * 100.0,
+                super::human_bytes(available)
+            ),
+        ),
+        None => (
+            FALLBACK_LIMIT_BYTES,
+            "the default limit; available memory is unknown".to_string(),
+        ),
+    }
+}
+
+/// `MemAvailable` from /proc/meminfo.
+pub fn available_memory_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Checks header dims: nonzero, product without overflow, bytes within the
+/// memory limit. Returns the dims as `usize` and the voxel count.
+pub fn check_dims(
+    path: &Path,
+    dims: [u64; 3],
+    voxel_type: VoxelType,
+    options: &LoadOptions,
+) -> Result<([usize; 3], usize), LoadError> {
+    if dims.contains(&0) {
+        return Err(LoadError::invalid(path, format!("dims {dims:?} contain a zero")));
+    }
+    let bytes = dims[0]
+        .checked_mul(dims[1])
+        .and_then(|n| n.checked_mul(dims[2]))
+        .and_then(|n| n.checked_mul(voxel_type.size_bytes() as u64));
+    let Some(bytes) = bytes else {
+        return Err(LoadError::invalid(
+            path,
+            format!("dims {dims:?} of {voxel_type} overflow a 64-bit byte count"),
+        ));
+    };
+    let (limit, limit_source) = memory_limit(options);
+    if bytes > limit || usize::try_from(bytes).is_err() {
+        return Err(LoadError::TooLarge {
+            path: path.to_path_buf(),
+            dims,
+            bytes_per_voxel: voxel_type.size_bytes(),
+            bytes,
+            limit,
+            limit_source,
+        });
+    }
+    let dims = dims.map(|d| d as usize);
+    Ok((dims, dims[0] * dims[1] * dims[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_zero_overflow_and_too_large() {
+        let p = Path::new("v.raw");
+        let opts = LoadOptions {
+            max_bytes: Some(1 << 20),
+            ..Default::default()
+        };
+        assert!(check_dims(p, [0, 1, 1], VoxelType::U8, &opts).is_err());
+        let e = check_dims(p, [u64::MAX, 2, 1], VoxelType::U8, &opts).unwrap_err();
+        assert!(e.to_string().contains("overflow"), "{e}");
+        let e = check_dims(p, [1024, 1024, 1], VoxelType::I16, &opts).unwrap_err();
+        assert!(matches!(e, LoadError::TooLarge { bytes: 2097152, .. }), "{e}");
+        let (dims, n) = check_dims(p, [512, 512, 2], VoxelType::U16, &opts).unwrap();
+        assert_eq!((dims, n), ([512, 512, 2], 524288));
+    }
+
+    #[test]
+    fn default_limit_comes_from_available_memory() {
+        let (limit, source) = memory_limit(&LoadOptions::default());
+        assert!(limit > 0);
+        assert!(!source.is_empty());
+    }
+}

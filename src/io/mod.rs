@@ -1,0 +1,159 @@
+//! Loaders: DICOM series, raw, NRRD, MetaImage and NIfTI, behind one
+//! [`load`] entry; writers for NRRD, MetaImage and DICOM series.
+//!
+//! Every loader checks the header's dims against the memory limit before it
+//! allocates ([`limits`]), reads samples straight into typed storage
+//! ([`samples`]) and names the file in every error ([`LoadError`]).
+
+pub mod dicom;
+mod error;
+mod limits;
+pub mod metaimage;
+pub mod nifti;
+pub mod nrrd;
+pub mod raw;
+mod samples;
+mod save;
+
+pub use error::{LoadError, SaveError, SeriesSummary, error_chain, human_bytes};
+pub use limits::{available_memory_bytes, memory_limit};
+pub use raw::RawOptions;
+pub use samples::Endian;
+pub use save::{SaveFormat, save};
+
+use crate::volume::Volume;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Progress of a long load: `done` of `total` units (slices, bytes) of `stage`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    pub stage: &'static str,
+    pub done: u64,
+    pub total: u64,
+}
+
+/// Called from loader threads, possibly several at once.
+pub type ProgressFn = Arc<dyn Fn(Progress) + Send + Sync>;
+
+/// How to load. The default loads whatever the path holds.
+#[derive(Clone, Default)]
+pub struct LoadOptions {
+    /// Read the file as headerless raw voxels with this layout.
+    pub raw: Option<RawOptions>,
+    /// With several DICOM series in the input, the one to load.
+    pub series_uid: Option<String>,
+    /// Ceiling on the decoded volume's bytes; by default a share of available memory.
+    pub max_bytes: Option<u64>,
+    pub progress: Option<ProgressFn>,
+}
+
+impl LoadOptions {
+    fn report(&self, stage: &'static str, done: u64, total: u64) {
+        if let Some(progress) = &self.progress {
+            progress(Progress { stage, done, total });
+        }
+    }
+}
+
+/// A file format penumbra reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Dicom,
+    Nrrd,
+    MetaImage,
+    Nifti,
+    Raw,
+}
+
+/// Loads the volume at `path`: a DICOM folder (searched recursively) or file,
+/// a `.nrrd`/`.nhdr`, `.mha`/`.mhd`, `.nii`/`.nii.gz`, or raw data when
+/// `options.raw` is set.
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
+    match detect_format(path, options)? {
+        Format::Dicom => dicom::load(&[path.to_path_buf()], options),
+        Format::Nrrd => nrrd::load(path, options),
+        Format::MetaImage => metaimage::load(path, options),
+        Format::Nifti => nifti::load(path, options),
+        Format::Raw => {
+            let raw = options.raw.as_ref().ok_or_else(|| {
+                LoadError::invalid(path, "raw data needs --dims, --type and --spacing")
+            })?;
+            raw::load(path, raw, options)
+        }
+    }
+}
+
+/// Loads several paths as one input: DICOM files and folders of one series
+/// (a single non-DICOM path is loaded as by [`load`]).
+pub fn load_paths(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadError> {
+    match paths {
+        [] => Err(LoadError::invalid(Path::new("."), "no input given")),
+        [one] => load(one, options),
+        many => {
+            for p in many {
+                if detect_format(p, options)? != Format::Dicom {
+                    return Err(LoadError::invalid(
+                        p,
+                        "only DICOM files and folders can be combined into one volume",
+                    ));
+                }
+            }
+            dicom::load(many, options)
+        }
+    }
+}
+
+/// Decides the format from the path (folders are DICOM), the extension, and
+/// failing those, the file's first bytes.
+pub fn detect_format(path: &Path, options: &LoadOptions) -> Result<Format, LoadError> {
+    let meta = std::fs::metadata(path).map_err(|e| LoadError::io(path, e))?;
+    if meta.is_dir() {
+        return Ok(Format::Dicom);
+    }
+    if options.raw.is_some() {
+        return Ok(Format::Raw);
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let by_extension = [
+        (".nrrd", Format::Nrrd),
+        (".nhdr", Format::Nrrd),
+        (".mha", Format::MetaImage),
+        (".mhd", Format::MetaImage),
+        (".nii", Format::Nifti),
+        (".nii.gz", Format::Nifti),
+        (".hdr", Format::Nifti),
+        (".dcm", Format::Dicom),
+        (".dicom", Format::Dicom),
+        (".ima", Format::Dicom),
+    ];
+    if let Some((_, f)) = by_extension.iter().find(|(ext, _)| name.ends_with(ext)) {
+        return Ok(*f);
+    }
+    sniff(path)
+}
+
+fn sniff(path: &Path) -> Result<Format, LoadError> {
+    let mut head = [0u8; 348];
+    let mut file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let n = samples::read_fully(&mut file, &mut head).map_err(|e| LoadError::io(path, e))?;
+    let head = &head[..n];
+    let text = String::from_utf8_lossy(&head[..n.min(64)]);
+    if head.starts_with(b"NRRD") {
+        Ok(Format::Nrrd)
+    } else if head.len() >= 132 && &head[128..132] == b"DICM" {
+        Ok(Format::Dicom)
+    } else if head.len() == 348 && (&head[344..347] == b"n+1" || &head[344..347] == b"ni1") {
+        Ok(Format::Nifti)
+    } else if ["ObjectType", "NDims"].iter().any(|k| text.trim_start().starts_with(k)) {
+        Ok(Format::MetaImage)
+    } else {
+        Err(LoadError::UnknownFormat {
+            path: path.to_path_buf(),
+            reason: "not a DICOM, NRRD, MetaImage or NIfTI file; for headerless raw data give --dims, --type and --spacing".into(),
+        })
+    }
+}

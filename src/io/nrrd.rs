@@ -1,0 +1,589 @@
+//! NRRD (`.nrrd` with attached data, `.nhdr` with detached data files),
+//! following the teem format specification, NRRD0001–NRRD0005.
+//!
+//! Read: dimension 2 or 3; raw, gzip and text encodings; endian; sizes,
+//! spacings, space directions / origin in LPS, RAS or LAS; detached data as one
+//! file, a `LIST`, or a `%d` pattern (one slice per file); line and byte
+//! skip. Written: attached gzip, LPS, physical values.
+
+use super::samples::{Endian, Layout, SampleType, read_part};
+use super::{LoadError, LoadOptions, limits};
+use crate::volume::{Modality, Volume, VoxelData, VoxelType};
+use glam::{DAffine3, DMat3, DVec3};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// Headers larger than this are not NRRD headers (binary data, most likely).
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+
+/// The fields of a NRRD header that penumbra uses.
+#[derive(Debug, Default)]
+struct Header {
+    fields: Vec<(String, String)>,
+    key_values: Vec<(String, String)>,
+    /// Filenames after `data file: LIST`.
+    list_files: Vec<String>,
+    /// Bytes from the file start to the attached data.
+    header_len: u64,
+}
+
+impl Header {
+    fn get(&self, name: &str) -> Option<&str> {
+        self.fields
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn key_value(&self, key: &str) -> Option<&str> {
+        self.key_values
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadError> {
+    let mut header = Header::default();
+    let mut line = Vec::new();
+    let mut first = true;
+    let mut in_list = false;
+    loop {
+        line.clear();
+        let n = reader
+            .take(MAX_HEADER_BYTES.saturating_sub(header.header_len))
+            .read_until(b'\n', &mut line)
+            .map_err(|e| LoadError::io(path, e))?;
+        header.header_len += n as u64;
+        if n == 0 {
+            if header.header_len >= MAX_HEADER_BYTES {
+                return Err(LoadError::invalid(path, "NRRD header does not end within 1 MiB"));
+            }
+            break; // EOF: a detached header
+        }
+        let text = String::from_utf8_lossy(&line);
+        let text = text.trim_end_matches(['\n', '\r']);
+        if first {
+            if !text.starts_with("NRRD000") {
+                return Err(LoadError::invalid(path, "not a NRRD file (no NRRD000x magic line)"));
+            }
+            first = false;
+            continue;
+        }
+        if text.is_empty() {
+            break; // the blank line before attached data
+        }
+        if text.starts_with('#') {
+            continue;
+        }
+        if in_list {
+            header.list_files.push(text.trim().to_string());
+            continue;
+        }
+        if let Some((k, v)) = text.split_once(":=") {
+            header.key_values.push((k.to_string(), v.to_string()));
+        } else if let Some((k, v)) = text.split_once(": ") {
+            let k = k.trim().to_ascii_lowercase();
+            let v = v.trim().to_string();
+            in_list = (k == "data file" || k == "datafile") && v.starts_with("LIST");
+            header.fields.push((k, v));
+        } else {
+            return Err(LoadError::invalid(path, format!("malformed NRRD header line '{text}'")));
+        }
+    }
+    Ok(header)
+}
+
+fn sample_type(path: &Path, name: &str) -> Result<SampleType, LoadError> {
+    let t = match name.to_ascii_lowercase().as_str() {
+        "signed char" | "int8" | "int8_t" => SampleType::Stored(VoxelType::I8),
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => SampleType::Stored(VoxelType::U8),
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            SampleType::Stored(VoxelType::I16)
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
+            SampleType::Stored(VoxelType::U16)
+        }
+        "int" | "signed int" | "int32" | "int32_t" => SampleType::Stored(VoxelType::I32),
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => SampleType::Stored(VoxelType::U32),
+        "float" => SampleType::Stored(VoxelType::F32),
+        "double" => SampleType::F64,
+        other => {
+            return Err(LoadError::invalid(path, format!("NRRD type '{other}' is not supported")));
+        }
+    };
+    Ok(t)
+}
+
+fn parse_numbers(path: &Path, field: &str, value: &str) -> Result<Vec<f64>, LoadError> {
+    value
+        .split(|c: char| c.is_whitespace() || c == ',' || c == '(' || c == ')')
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse::<f64>()
+                .map_err(|_| LoadError::invalid(path, format!("NRRD field '{field}': '{s}' is not a number")))
+        })
+        .collect()
+}
+
+/// `(1,0,0) (0,1,0) none` → one entry per axis.
+fn parse_vectors(path: &Path, field: &str, value: &str) -> Result<Vec<Option<DVec3>>, LoadError> {
+    value
+        .split_whitespace()
+        .map(|token| {
+            if token == "none" {
+                return Ok(None);
+            }
+            let v = parse_numbers(path, field, token)?;
+            match v.as_slice() {
+                [x, y, z] => Ok(Some(DVec3::new(*x, *y, *z))),
+                _ => Err(LoadError::invalid(path, format!("NRRD field '{field}': '{token}' is not a 3-vector"))),
+            }
+        })
+        .collect()
+}
+
+/// Sign flips taking the header's space to LPS, or `None` for a space that
+/// is not a patient frame.
+fn space_to_lps(space: &str) -> Option<DVec3> {
+    match space.to_ascii_lowercase().as_str() {
+        "left-posterior-superior" | "lps" => Some(DVec3::new(1.0, 1.0, 1.0)),
+        "right-anterior-superior" | "ras" => Some(DVec3::new(-1.0, -1.0, 1.0)),
+        "left-anterior-superior" | "las" => Some(DVec3::new(1.0, -1.0, 1.0)),
+        _ => None,
+    }
+}
+
+/// Geometry from `space directions` / `spacings`, `space origin`, `space`.
+fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) -> Result<DAffine3, LoadError> {
+    let flip = match h.get("space") {
+        Some(space) => space_to_lps(space).unwrap_or_else(|| {
+            warnings.push(format!("NRRD space '{space}' is not a patient frame; treated as LPS"));
+            DVec3::ONE
+        }),
+        None => DVec3::ONE,
+    };
+    let mut axes = [DVec3::X, DVec3::Y, DVec3::Z];
+    if let Some(dirs) = h.get("space directions") {
+        let dirs = parse_vectors(path, "space directions", dirs)?;
+        if dirs.len() != ndim {
+            return Err(LoadError::invalid(
+                path,
+                format!("NRRD 'space directions' has {} entries for dimension {ndim}", dirs.len()),
+            ));
+        }
+        for (axis, d) in axes.iter_mut().zip(&dirs) {
+            *axis = d.ok_or_else(|| LoadError::invalid(path, "NRRD 'space directions' has 'none' for a spatial axis"))? * flip;
+        }
+        if ndim == 2 {
+            axes[2] = axes[0].cross(axes[1]).normalize_or(DVec3::Z);
+        }
+    } else if let Some(spacings) = h.get("spacings") {
+        let s = parse_numbers(path, "spacings", spacings)?;
+        if s.len() != ndim {
+            return Err(LoadError::invalid(path, format!("NRRD 'spacings' has {} entries for dimension {ndim}", s.len())));
+        }
+        for (i, v) in s.iter().enumerate() {
+            axes[i] *= if v.is_finite() && *v > 0.0 { *v } else { 1.0 };
+        }
+    } else {
+        warnings.push("NRRD header gives no spacing; 1 mm assumed".to_string());
+    }
+    let origin = match h.get("space origin") {
+        Some(o) => {
+            let v = parse_numbers(path, "space origin", o)?;
+            if v.len() != 3 {
+                return Err(LoadError::invalid(path, "NRRD 'space origin' is not a 3-vector"));
+            }
+            DVec3::new(v[0], v[1], v[2]) * flip
+        }
+        None => DVec3::ZERO,
+    };
+    Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Encoding {
+    Raw,
+    Gzip,
+    Text,
+}
+
+fn encoding(path: &Path, h: &Header) -> Result<Encoding, LoadError> {
+    let value = h.get("encoding").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'encoding'"))?;
+    match value.to_ascii_lowercase().as_str() {
+        "raw" => Ok(Encoding::Raw),
+        "gzip" | "gz" => Ok(Encoding::Gzip),
+        "text" | "txt" | "ascii" => Ok(Encoding::Text),
+        other => Err(LoadError::invalid(path, format!("NRRD encoding '{other}' is not supported (use raw, gzip or text)"))),
+    }
+}
+
+/// The data files of a detached header, each holding an equal share of the voxels.
+fn data_files(path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>, LoadError> {
+    let Some(spec) = h.get("data file").or_else(|| h.get("datafile")) else {
+        return Ok(None);
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut parts = spec.split_whitespace();
+    let first = parts.next().unwrap_or("");
+    let names: Vec<String> = if first == "LIST" {
+        h.list_files.clone()
+    } else if first.contains('%') {
+        let nums: Vec<i64> = parts
+            .take(3)
+            .map(|s| s.parse().map_err(|_| LoadError::invalid(path, format!("NRRD 'data file' pattern: '{s}' is not an integer"))))
+            .collect::<Result<_, _>>()?;
+        let [min, max, step] = nums[..] else {
+            return Err(LoadError::invalid(path, "NRRD 'data file' pattern needs <min> <max> <step>"));
+        };
+        if step == 0 || (max - min).signum() * step.signum() < 0 || (max - min) / step > 1 << 20 {
+            return Err(LoadError::invalid(path, format!("NRRD 'data file' range {min} {max} {step} is not usable")));
+        }
+        let mut names = Vec::new();
+        let mut i = min;
+        while (step > 0 && i <= max) || (step < 0 && i >= max) {
+            names.push(format_index(first, i).ok_or_else(|| {
+                LoadError::invalid(path, format!("NRRD 'data file' pattern '{first}' needs one %d"))
+            })?);
+            i += step;
+        }
+        names
+    } else {
+        vec![spec.to_string()]
+    };
+    if names.is_empty() {
+        return Err(LoadError::invalid(path, "NRRD 'data file' names no files"));
+    }
+    Ok(Some(names.into_iter().map(|n| dir.join(n)).collect()))
+}
+
+/// printf-style `%d`, `%03d` substitution.
+fn format_index(pattern: &str, i: i64) -> Option<String> {
+    let start = pattern.find('%')?;
+    let rest = &pattern[start + 1..];
+    let end = rest.find('d')?;
+    let spec = &rest[..end];
+    let width: usize = if spec.is_empty() { 0 } else { spec.trim_start_matches('0').parse().ok().unwrap_or(0) };
+    let number = if spec.starts_with('0') { format!("{i:0width$}") } else { format!("{i:width$}") };
+    Some(format!("{}{}{}", &pattern[..start], number, &rest[end + 1..]))
+}
+
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
+    let file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let mut reader = BufReader::new(file);
+    let header = read_header(path, &mut reader)?;
+    let mut warnings = Vec::new();
+
+    let ndim: usize = header
+        .get("dimension")
+        .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'dimension'"))?
+        .parse()
+        .map_err(|_| LoadError::invalid(path, "NRRD 'dimension' is not an integer"))?;
+    if !(2..=3).contains(&ndim) {
+        return Err(LoadError::invalid(path, format!("NRRD dimension {ndim} is not supported (2 or 3)")));
+    }
+    let sizes = parse_numbers(path, "sizes", header.get("sizes").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'sizes'"))?)?;
+    if sizes.len() != ndim || sizes.iter().any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64) {
+        return Err(LoadError::invalid(path, format!("NRRD 'sizes' {sizes:?} do not give {ndim} positive integers")));
+    }
+    let mut dims = [1u64; 3];
+    for (d, s) in dims.iter_mut().zip(&sizes) {
+        *d = *s as u64;
+    }
+    let sample = sample_type(path, header.get("type").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?)?;
+    let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
+    let endian = match header.get("endian") {
+        Some(e) => e.parse().map_err(|e: String| LoadError::invalid(path, e))?,
+        None if sample.size_bytes() > 1 && encoding(path, &header)? != Encoding::Text => {
+            return Err(LoadError::invalid(path, "NRRD header has no 'endian' for multi-byte samples"));
+        }
+        None => Endian::NATIVE,
+    };
+    let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
+    let layout = Layout { sample_type: sample, dims, endian };
+    let voxels = read_data(path, &header, &mut reader, layout, count, options)?;
+    warnings.extend(sample.conversion_warning());
+
+    let mut volume = Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
+    if let Some(m) = header.key_value("modality") {
+        volume = volume.with_modality(Modality::from_dicom(m));
+        if volume.modality() == Modality::Ct {
+            volume = volume.with_unit(crate::volume::ValueUnit::Hounsfield);
+        }
+    }
+    for w in warnings {
+        volume.push_warning(w);
+    }
+    Ok(volume)
+}
+
+fn read_data(
+    path: &Path,
+    header: &Header,
+    attached: &mut BufReader<std::fs::File>,
+    layout: Layout,
+    count: usize,
+    options: &LoadOptions,
+) -> Result<VoxelData, LoadError> {
+    let encoding = encoding(path, header)?;
+    let line_skip: u64 = parse_skip(path, header, "line skip")?.max(0) as u64;
+    let byte_skip = parse_skip(path, header, "byte skip")?;
+    if byte_skip < 0 && (byte_skip != -1 || encoding != Encoding::Raw) {
+        return Err(LoadError::invalid(path, "NRRD 'byte skip' may only be -1, and only with raw encoding"));
+    }
+    let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
+    let Some(files) = data_files(path, header)? else {
+        if header.header_len >= attached.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len() && count > 0 {
+            return Err(LoadError::DataLength {
+                path: path.to_path_buf(),
+                dims: layout.dims,
+                sample_type: layout.sample_type.name().into(),
+                expected: (count * layout.sample_type.size_bytes()) as u64,
+                actual: 0,
+            });
+        }
+        let part = Part { first: 0, count, line_skip, byte_skip };
+        read_piece(path, attached, &mut data, part, layout, encoding)?;
+        return Ok(data);
+    };
+    if count % files.len() != 0 {
+        return Err(LoadError::invalid(
+            path,
+            format!("{} data files cannot share {count} voxels equally", files.len()),
+        ));
+    }
+    let per_file = count / files.len();
+    for (n, file_path) in files.iter().enumerate() {
+        let file = std::fs::File::open(file_path).map_err(|e| LoadError::io(file_path, e))?;
+        let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
+        read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;
+        options.report("reading NRRD data files", n as u64 + 1, files.len() as u64);
+    }
+    Ok(data)
+}
+
+fn parse_skip(path: &Path, header: &Header, field: &str) -> Result<i64, LoadError> {
+    header
+        .get(field)
+        .map(|v| v.parse::<i64>().map_err(|_| LoadError::invalid(path, format!("NRRD '{field}' is not an integer"))))
+        .transpose()
+        .map(|v| v.unwrap_or(0))
+}
+
+/// Where one data file's voxels go, and what to skip before them.
+struct Part {
+    first: usize,
+    count: usize,
+    line_skip: u64,
+    byte_skip: i64,
+}
+
+/// Reads one data file's share of the voxels, positioned at its start.
+fn read_piece(
+    path: &Path,
+    reader: &mut BufReader<std::fs::File>,
+    data: &mut VoxelData,
+    part: Part,
+    layout: Layout,
+    encoding: Encoding,
+) -> Result<(), LoadError> {
+    for _ in 0..part.line_skip {
+        let mut skipped = Vec::new();
+        reader.read_until(b'\n', &mut skipped).map_err(|e| LoadError::io(path, e))?;
+    }
+    let bytes = (part.count * layout.sample_type.size_bytes()) as u64;
+    match encoding {
+        Encoding::Raw => {
+            let start = reader.stream_position().map_err(|e| LoadError::io(path, e))?;
+            let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
+            let start = if part.byte_skip == -1 { len.saturating_sub(bytes) } else { start + part.byte_skip as u64 };
+            reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
+            if len.saturating_sub(start) != bytes {
+                return Err(LoadError::DataLength {
+                    path: path.to_path_buf(),
+                    dims: layout.dims,
+                    sample_type: layout.sample_type.name().into(),
+                    expected: bytes,
+                    actual: len.saturating_sub(start),
+                });
+            }
+            read_part(path, reader, data, part.first, part.count, layout, true)
+        }
+        Encoding::Gzip => {
+            let mut decoder = flate2::bufread::MultiGzDecoder::new(reader);
+            let skipped = std::io::copy(&mut (&mut decoder).take(part.byte_skip as u64), &mut std::io::sink());
+            skipped.map_err(|e| LoadError::invalid(path, format!("corrupt gzip data: {e}")))?;
+            read_part(path, &mut decoder, data, part.first, part.count, layout, true)
+        }
+        Encoding::Text => read_text(path, reader, data, part, layout),
+    }
+}
+
+/// Whitespace-separated numbers, converted to the sample type.
+fn read_text(path: &Path, reader: &mut impl Read, data: &mut VoxelData, part: Part, layout: Layout) -> Result<(), LoadError> {
+    use crate::volume::Voxel;
+    fn fill<T: Voxel>(path: &Path, text: &str, out: &mut [T]) -> Result<usize, LoadError> {
+        let mut n = 0;
+        for token in text.split_ascii_whitespace() {
+            let v: f64 = token.parse().map_err(|_| LoadError::invalid(path, format!("'{token}' in NRRD text data is not a number")))?;
+            *out.get_mut(n).ok_or_else(|| LoadError::invalid(path, "NRRD text data has more values than the header's dims"))? = T::from_f64(v);
+            n += 1;
+        }
+        Ok(n)
+    }
+    let mut text = String::new();
+    // 32 bytes per value is far more than any number needs; bounds the read.
+    let limit = (part.count as u64).saturating_mul(32) + 4096;
+    let mut bytes = Vec::new();
+    reader.take(limit).read_to_end(&mut bytes).map_err(|e| LoadError::io(path, e))?;
+    text.push_str(&String::from_utf8_lossy(&bytes));
+    let range = part.first..part.first + part.count;
+    let n = crate::with_voxels!(data, |s| fill(path, &text, &mut s[range]))?;
+    if n != part.count {
+        return Err(LoadError::invalid(
+            path,
+            format!("NRRD text data has {n} values; the header's dims {:?} need {}", layout.dims, part.count),
+        ));
+    }
+    Ok(())
+}
+
+fn nrrd_type(t: VoxelType) -> &'static str {
+    match t {
+        VoxelType::U8 => "uint8",
+        VoxelType::I8 => "int8",
+        VoxelType::U16 => "uint16",
+        VoxelType::I16 => "int16",
+        VoxelType::U32 => "uint32",
+        VoxelType::I32 => "int32",
+        VoxelType::F32 => "float",
+    }
+}
+
+/// Writes an attached, gzip-compressed NRRD in LPS with the voxels given
+/// (the caller has already mapped them to physical values).
+pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::io::Result<()> {
+    let d = volume.dims();
+    let m = volume.world_from_index().matrix3;
+    let o = volume.origin_mm();
+    let vec = |v: DVec3| format!("({},{},{})", v.x, v.y, v.z);
+    writeln!(out, "NRRD0004")?;
+    writeln!(out, "# written by penumbra {}", env!("CARGO_PKG_VERSION"))?;
+    writeln!(out, "type: {}", nrrd_type(voxels.voxel_type()))?;
+    writeln!(out, "dimension: 3")?;
+    writeln!(out, "space: left-posterior-superior")?;
+    writeln!(out, "sizes: {} {} {}", d[0], d[1], d[2])?;
+    writeln!(out, "space directions: {} {} {}", vec(m.x_axis), vec(m.y_axis), vec(m.z_axis))?;
+    writeln!(out, "kinds: domain domain domain")?;
+    writeln!(out, "endian: {}", if Endian::NATIVE == Endian::Little { "little" } else { "big" })?;
+    writeln!(out, "encoding: gzip")?;
+    writeln!(out, "space origin: {}", vec(o))?;
+    if volume.modality() != Modality::Other {
+        writeln!(out, "modality:={}", volume.modality())?;
+    }
+    writeln!(out)?;
+    let mut gz = flate2::write::GzEncoder::new(out, flate2::Compression::fast());
+    gz.write_all(voxels.as_bytes())?;
+    gz.finish()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load_text(dir: &Path, name: &str, header: &str, data: &[u8]) -> Result<Volume, LoadError> {
+        let path = dir.join(name);
+        let mut bytes = header.as_bytes().to_vec();
+        bytes.extend_from_slice(data);
+        std::fs::write(&path, bytes).unwrap();
+        load(&path, &LoadOptions::default())
+    }
+
+    #[test]
+    fn ras_space_is_flipped_to_lps() {
+        let dir = tempfile::tempdir().unwrap();
+        let v = load_text(
+            dir.path(),
+            "a.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 3\nspace: right-anterior-superior\nsizes: 2 1 1\n\
+             space directions: (0.5,0,0) (0,2,0) (0,0,3)\nspace origin: (10,20,30)\nencoding: raw\n\n",
+            &[7, 9],
+        )
+        .unwrap();
+        assert_eq!(v.origin_mm(), DVec3::new(-10.0, -20.0, 30.0));
+        assert_eq!(v.world_from_index().matrix3.x_axis, DVec3::new(-0.5, 0.0, 0.0));
+        assert_eq!(v.spacing_mm(), DVec3::new(0.5, 2.0, 3.0));
+        assert_eq!(v.voxels(), &VoxelData::U8(vec![7, 9]));
+    }
+
+    #[test]
+    fn text_encoding_and_2d() {
+        let dir = tempfile::tempdir().unwrap();
+        let v = load_text(
+            dir.path(),
+            "t.nrrd",
+            "NRRD0001\ntype: short\ndimension: 2\nsizes: 3 2\nspacings: 0.5 0.25\nencoding: ascii\n\n",
+            b"1 -2 3\n4 5 -600\n",
+        )
+        .unwrap();
+        assert_eq!(v.dims(), [3, 2, 1]);
+        assert_eq!(v.voxels(), &VoxelData::I16(vec![1, -2, 3, 4, 5, -600]));
+        assert_eq!(v.spacing_mm(), DVec3::new(0.5, 0.25, 1.0));
+    }
+
+    #[test]
+    fn pattern_data_files_and_index_formatting() {
+        assert_eq!(format_index("q.%d", 7).unwrap(), "q.7");
+        assert_eq!(format_index("s%03d.raw", 7).unwrap(), "s007.raw");
+        let dir = tempfile::tempdir().unwrap();
+        for k in 1..=3u8 {
+            std::fs::write(dir.path().join(format!("s{k}.raw")), [k, k + 10]).unwrap();
+        }
+        let v = load_text(
+            dir.path(),
+            "h.nhdr",
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 3\nencoding: raw\ndata file: s%d.raw 1 3 1\n",
+            b"",
+        )
+        .unwrap();
+        assert_eq!(v.voxels(), &VoxelData::U8(vec![1, 11, 2, 12, 3, 13]));
+    }
+
+    #[test]
+    fn header_errors_name_the_problem() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = load_text(dir.path(), "a.nrrd", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n\n", &[0; 4])
+            .unwrap_err();
+        assert!(e.to_string().contains("'sizes'"), "{e}");
+        let e = load_text(dir.path(), "b.nrrd", "NRRD0004\ntype: complex\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", &[0])
+            .unwrap_err();
+        assert!(e.to_string().contains("complex"), "{e}");
+        let e = load_text(dir.path(), "c.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 1 1\nencoding: raw\n\n", &[0; 4])
+            .unwrap_err();
+        assert!(e.to_string().contains("endian"), "{e}");
+        let e = load_text(dir.path(), "d.nrrd", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n", &[0; 5])
+            .unwrap_err();
+        assert!(matches!(e, LoadError::DataLength { expected: 8, actual: 5, .. }), "{e}");
+    }
+
+    #[test]
+    fn write_then_read_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.nrrd");
+        let m = DMat3::from_cols(DVec3::new(0.0, 0.7, 0.0), DVec3::new(-0.7, 0.0, 0.0), DVec3::new(0.0, 0.0, 2.5));
+        let voxels = VoxelData::I16((0..24).map(|v| v * 100 - 1000).collect());
+        let v = Volume::new([2, 3, 4], voxels, DAffine3::from_mat3_translation(m, DVec3::new(1.0, -2.0, 3.0)))
+            .unwrap()
+            .with_modality(Modality::Ct);
+        let mut f = std::fs::File::create(&path).unwrap();
+        write(&v, v.voxels(), &mut f).unwrap();
+        drop(f);
+        assert!(std::fs::read(&path).unwrap().starts_with(b"NRRD0004\n"));
+        let back = load(&path, &LoadOptions::default()).unwrap();
+        assert_eq!(back.voxels(), v.voxels());
+        assert_eq!(back.world_from_index(), v.world_from_index());
+        assert_eq!(back.modality(), Modality::Ct);
+    }
+}

@@ -1,0 +1,7 @@
+//! penumbra: a CT and 3D ultrasound volume viewer with multidirectional
+//! occlusion shading. The library holds everything but the binary's
+//! argument parsing; data flows `io` → `volume` → (renderers).
+
+pub mod io;
+pub mod phantom;
+pub mod volume;
