@@ -4,7 +4,8 @@
 use super::series::{PixelFormat, SliceHeader};
 use crate::io::LoadError;
 use crate::volume::Rescale;
-use dicom_core::Tag;
+use dicom_core::value::{PrimitiveValue, Value as DicomValue};
+use dicom_core::{Tag, VR};
 use dicom_dictionary_std::tags;
 use dicom_object::mem::InMemDicomObject;
 use dicom_object::meta::FileMetaTable;
@@ -65,17 +66,58 @@ pub fn check_transfer_syntax(path: &Path, meta: &FileMetaTable) -> Result<(), Lo
     }
 }
 
+/// The bytes of an element stored with VR UN (some transcoders write
+/// standard attributes so; PS3.5 6.2.2 says to read them by the dictionary VR).
+fn unknown_vr_bytes(obj: &Object, tag: Tag) -> Option<&[u8]> {
+    let e = obj.get(tag)?;
+    if e.vr() != VR::UN {
+        return None;
+    }
+    match e.value() {
+        DicomValue::Primitive(PrimitiveValue::U8(bytes)) => Some(bytes),
+        _ => None,
+    }
+}
+
 fn text(obj: &Object, tag: Tag) -> Option<String> {
-    let s = obj.get(tag)?.to_str().ok()?.trim().trim_end_matches('\0').to_string();
+    let s = match unknown_vr_bytes(obj, tag) {
+        Some(bytes) => String::from_utf8_lossy(bytes).into_owned(),
+        None => obj.get(tag)?.to_str().ok()?.into_owned(),
+    };
+    let s = s.trim_matches(|c: char| c.is_whitespace() || c == '\0').to_string();
     (!s.is_empty()).then_some(s)
 }
 
+/// Integer attributes: US in binary, IS as text; either may come as UN.
 fn int(obj: &Object, tag: Tag) -> Option<i64> {
+    if let Some(bytes) = unknown_vr_bytes(obj, tag) {
+        return match bytes {
+            [a, b] if BINARY_US.contains(&tag) => Some(u16::from_le_bytes([*a, *b]) as i64),
+            _ => String::from_utf8_lossy(bytes).trim_matches(|c: char| c.is_whitespace() || c == '\0').parse().ok(),
+        };
+    }
     obj.get(tag)?.to_int::<i64>().ok()
 }
 
+/// The US attributes read here, for decoding them from UN.
+const BINARY_US: [Tag; 7] = [
+    tags::ROWS,
+    tags::COLUMNS,
+    tags::BITS_ALLOCATED,
+    tags::BITS_STORED,
+    tags::HIGH_BIT,
+    tags::PIXEL_REPRESENTATION,
+    tags::SAMPLES_PER_PIXEL,
+];
+
 fn floats(obj: &Object, tag: Tag) -> Option<Vec<f64>> {
-    let v = obj.get(tag)?.to_multi_float64().ok()?;
+    let v = match unknown_vr_bytes(obj, tag) {
+        Some(bytes) => String::from_utf8_lossy(bytes)
+            .split('\\')
+            .map(|s| s.trim_matches(|c: char| c.is_whitespace() || c == '\0').parse::<f64>().ok())
+            .collect::<Option<Vec<f64>>>()?,
+        None => obj.get(tag)?.to_multi_float64().ok()?,
+    };
     (!v.is_empty() && v.iter().all(|x| x.is_finite())).then_some(v)
 }
 
@@ -101,12 +143,12 @@ fn pixel_spacing(obj: &Object) -> Option<[f64; 2]> {
 }
 
 fn positive(obj: &Object, tag: Tag) -> Option<f64> {
-    obj.get(tag)?.to_float64().ok().filter(|v| v.is_finite() && *v > 0.0)
+    floats(obj, tag)?.first().copied().filter(|v| *v > 0.0)
 }
 
 fn rescale(obj: &Object) -> Option<Rescale> {
-    let slope = obj.get(tags::RESCALE_SLOPE).and_then(|e| e.to_float64().ok());
-    let intercept = obj.get(tags::RESCALE_INTERCEPT).and_then(|e| e.to_float64().ok());
+    let slope = floats(obj, tags::RESCALE_SLOPE).and_then(|v| v.first().copied());
+    let intercept = floats(obj, tags::RESCALE_INTERCEPT).and_then(|v| v.first().copied());
     if slope.is_none() && intercept.is_none() {
         return None;
     }

@@ -1,0 +1,118 @@
+//! The input options shared by subcommands that load a volume.
+
+use super::progress;
+use clap::Args;
+use penumbra::io::{self, Endian, LoadOptions, RawOptions};
+use penumbra::volume::{Modality, Volume, VoxelType};
+use std::path::PathBuf;
+
+#[derive(Args, Clone)]
+pub struct InputArgs {
+    /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, or raw data.
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
+    /// With several DICOM series in the input, the one to load.
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
+    /// Raw input: voxels per axis, X,Y,Z.
+    #[arg(long, value_parser = parse_u64_triple, requires = "voxel_type")]
+    pub dims: Option<[u64; 3]>,
+    /// Raw input: voxel type (u8, i8, u16, i16, u32, i32, f32).
+    #[arg(long = "type", id = "voxel_type", requires = "dims")]
+    pub voxel_type: Option<VoxelType>,
+    /// Raw input: voxel spacing in mm, S or X,Y,Z (default 1).
+    #[arg(long, value_parser = parse_spacing)]
+    pub spacing: Option<[f64; 3]>,
+    /// Raw input: byte order of multi-byte voxels.
+    #[arg(long, default_value = "little")]
+    pub endian: Endian,
+    /// Raw input: bytes to skip before the first voxel.
+    #[arg(long, default_value_t = 0)]
+    pub header_bytes: u64,
+    /// Raw input: the modality (CT values are taken as HU).
+    #[arg(long, value_parser = ["ct", "mr", "us", "other"])]
+    pub modality: Option<String>,
+}
+
+impl InputArgs {
+    pub fn options(&self) -> LoadOptions {
+        let raw = self.dims.zip(self.voxel_type).map(|(dims, voxel_type)| {
+            let mut raw = RawOptions::new(dims, voxel_type);
+            raw.spacing_mm = self.spacing.unwrap_or([1.0; 3]);
+            raw.endian = self.endian;
+            raw.header_bytes = self.header_bytes;
+            raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
+            raw
+        });
+        LoadOptions {
+            raw,
+            series_uid: self.series.clone(),
+            max_bytes: None,
+            progress: progress::bar(),
+        }
+    }
+
+    pub fn load(&self) -> anyhow::Result<Volume> {
+        let options = self.options();
+        let result = io::load_paths(&self.paths, &options);
+        progress::finish();
+        Ok(result?)
+    }
+}
+
+fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
+    s.split([',', 'x', '×'])
+        .map(|p| p.trim().parse::<T>().map_err(|_| format!("'{p}' is not a valid number")))
+        .collect()
+}
+
+/// `N` (a cube) or `X,Y,Z`.
+pub fn parse_size(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<usize> = parse_list(s)?;
+    let dims = match v.as_slice() {
+        [n] => [*n; 3],
+        [x, y, z] => [*x, *y, *z],
+        _ => return Err(format!("'{s}': give N or X,Y,Z")),
+    };
+    if dims.iter().any(|&d| d == 0 || d > 4096) {
+        return Err(format!("'{s}': each size must be in 1..=4096"));
+    }
+    Ok(dims)
+}
+
+fn parse_u64_triple(s: &str) -> Result<[u64; 3], String> {
+    match parse_list::<u64>(s)?.as_slice() {
+        [x, y, z] => Ok([*x, *y, *z]),
+        _ => Err(format!("'{s}': give X,Y,Z")),
+    }
+}
+
+fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s.split(',').map(|p| p.trim().parse::<f64>().map_err(|_| format!("'{p}' is not a number"))).collect::<Result<_, _>>()?;
+    let spacing = match v.as_slice() {
+        [d] => [*d; 3],
+        [x, y, z] => [*x, *y, *z],
+        _ => return Err(format!("'{s}': give S or X,Y,Z")),
+    };
+    if spacing.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+        return Err(format!("'{s}': spacings must be positive"));
+    }
+    Ok(spacing)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_spacings() {
+        assert_eq!(parse_size("64"), Ok([64; 3]));
+        assert_eq!(parse_size("512,512,88"), Ok([512, 512, 88]));
+        assert_eq!(parse_size("256x256x128"), Ok([256, 256, 128]));
+        assert!(parse_size("0").is_err());
+        assert!(parse_size("1,2").is_err());
+        assert_eq!(parse_spacing("3.2,3.2,1.5"), Ok([3.2, 3.2, 1.5]));
+        assert!(parse_spacing("-1").is_err());
+        assert_eq!(parse_u64_triple("64,64,93"), Ok([64, 64, 93]));
+    }
+}

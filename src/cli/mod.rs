@@ -1,0 +1,110 @@
+//! Command-line interface: `info`, `phantom`, `convert`.
+
+mod info;
+mod input;
+mod progress;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use penumbra::io::{self, SaveFormat};
+use penumbra::phantom::PhantomKind;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "penumbra", version, about = "CT and 3D ultrasound volume viewer with multidirectional occlusion shading")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a volume's geometry, voxel type, value range and warnings.
+    Info(info::InfoArgs),
+    /// Write a synthetic volume (NRRD or MetaImage).
+    Phantom(PhantomArgs),
+    /// Convert any loadable input to NRRD, MetaImage or a DICOM series.
+    Convert(ConvertArgs),
+}
+
+#[derive(Args)]
+struct PhantomArgs {
+    /// shepp-logan, shadow-scene, ultrasound or gecko-like.
+    kind: PhantomKind,
+    /// Voxels per axis: N (a cube) or X,Y,Z. Default 128³ (gecko-like: 512×512×88).
+    #[arg(long, value_parser = input::parse_size)]
+    size: Option<[usize; 3]>,
+    /// Output file: .nrrd (gzip) or .mha (zlib).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+struct ConvertArgs {
+    #[command(flatten)]
+    input: input::InputArgs,
+    /// Output: a .nrrd or .mha file, or a folder with --format dicom.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Output format; by default from the output's extension.
+    #[arg(long, value_parser = ["nrrd", "mha", "dicom"])]
+    format: Option<String>,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(args) => info::run(args),
+        Command::Phantom(args) => phantom(args),
+        Command::Convert(args) => convert(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("penumbra: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn save_format(path: &std::path::Path, explicit: Option<&str>) -> Result<SaveFormat> {
+    match explicit {
+        Some("nrrd") => Ok(SaveFormat::Nrrd),
+        Some("mha") => Ok(SaveFormat::MetaImage),
+        Some("dicom") => Ok(SaveFormat::Dicom),
+        _ => SaveFormat::from_path(path).with_context(|| {
+            format!("{}: cannot tell the output format; use .nrrd or .mha, or --format dicom for a folder", path.display())
+        }),
+    }
+}
+
+fn phantom(args: PhantomArgs) -> Result<()> {
+    let format = save_format(&args.output, None)?;
+    let dims = args.size.unwrap_or(args.kind.default_dims());
+    let volume = args.kind.generate(dims);
+    io::save(&volume, &args.output, format, args.force)?;
+    let [x, y, z] = dims;
+    eprintln!("wrote {} ({}, {x}×{y}×{z})", args.output.display(), args.kind.description());
+    Ok(())
+}
+
+fn convert(args: ConvertArgs) -> Result<()> {
+    let format = save_format(&args.output, args.format.as_deref())?;
+    let volume = args.input.load()?;
+    let files = io::save(&volume, &args.output, format, args.force)?;
+    for w in volume.warnings() {
+        eprintln!("warning: {w}");
+    }
+    match files.as_slice() {
+        [one] => eprintln!("wrote {}", one.display()),
+        many => eprintln!("wrote {} files to {}", many.len(), args.output.display()),
+    }
+    Ok(())
+}
