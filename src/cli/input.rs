@@ -41,7 +41,11 @@ impl InputArgs {
             raw.spacing_mm = self.spacing.unwrap_or([1.0; 3]);
             raw.endian = self.endian;
             raw.header_bytes = self.header_bytes;
-            raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
+            raw.modality = self
+                .modality
+                .as_deref()
+                .map(Modality::from_dicom)
+                .unwrap_or(Modality::Other);
             raw
         });
         LoadOptions {
@@ -62,7 +66,11 @@ impl InputArgs {
 
 fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
     s.split([',', 'x', '×'])
-        .map(|p| p.trim().parse::<T>().map_err(|_| format!("'{p}' is not a valid number")))
+        .map(|p| {
+            p.trim()
+                .parse::<T>()
+                .map_err(|_| format!("'{p}' is not a valid number"))
+        })
         .collect()
 }
 
@@ -88,7 +96,10 @@ fn parse_u64_triple(s: &str) -> Result<[u64; 3], String> {
 }
 
 fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> = s.split(',').map(|p| p.trim().parse::<f64>().map_err(|_| format!("'{p}' is not a number"))).collect::<Result<_, _>>()?;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("'{p}' is not a number")))
+        .collect::<Result<_, _>>()?;
     let spacing = match v.as_slice() {
         [d] => [*d; 3],
         [x, y, z] => [*x, *y, *z],

@@ -12,7 +12,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "penumbra", version, about = "CT and 3D ultrasound volume viewer with multidirectional occlusion shading")]
+#[command(
+    name = "penumbra",
+    version,
+    about = "CT and 3D ultrasound volume viewer with multidirectional occlusion shading"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -80,7 +84,10 @@ fn save_format(path: &std::path::Path, explicit: Option<&str>) -> Result<SaveFor
         Some("mha") => Ok(SaveFormat::MetaImage),
         Some("dicom") => Ok(SaveFormat::Dicom),
         _ => SaveFormat::from_path(path).with_context(|| {
-            format!("{}: cannot tell the output format; use .nrrd or .mha, or --format dicom for a folder", path.display())
+            format!(
+                "{}: cannot tell the output format; use .nrrd or .mha, or --format dicom for a folder",
+                path.display()
+            )
         }),
     }
 }
@@ -91,7 +98,11 @@ fn phantom(args: PhantomArgs) -> Result<()> {
     let volume = args.kind.generate(dims);
     io::save(&volume, &args.output, format, args.force)?;
     let [x, y, z] = dims;
-    eprintln!("wrote {} ({}, {x}×{y}×{z})", args.output.display(), args.kind.description());
+    eprintln!(
+        "wrote {} ({}, {x}×{y}×{z})",
+        args.output.display(),
+        args.kind.description()
+    );
     Ok(())
 }
 

@@ -34,11 +34,8 @@ impl std::fmt::Display for SeriesSummary {
 
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    #[error("{}: {source}", .path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("{}: {error}", .path.display())]
+    Io { path: PathBuf, error: std::io::Error },
     /// The file's content is malformed or inconsistent.
     #[error("{}: {reason}", .path.display())]
     Invalid { path: PathBuf, reason: String },
@@ -66,11 +63,7 @@ pub enum LoadError {
         limit_source: String,
     },
     #[error("{}: transfer syntax {uid} ({name}) is not supported", .path.display())]
-    UnsupportedTransferSyntax {
-        path: PathBuf,
-        uid: String,
-        name: String,
-    },
+    UnsupportedTransferSyntax { path: PathBuf, uid: String, name: String },
     #[error("{}: not an image ({what})", .path.display())]
     NotAnImage { path: PathBuf, what: String },
     #[error("{}: no DICOM images found ({details})", .path.display())]
@@ -79,10 +72,7 @@ pub enum LoadError {
         "{}: {} series found; choose one with --series UID:\n{}",
         .path.display(), .series.len(), list_series(.series)
     )]
-    MultipleSeries {
-        path: PathBuf,
-        series: Vec<SeriesSummary>,
-    },
+    MultipleSeries { path: PathBuf, series: Vec<SeriesSummary> },
     #[error(
         "{}: no series with UID {uid}; found:\n{}",
         .path.display(), list_series(.series)
@@ -104,10 +94,10 @@ impl LoadError {
         }
     }
 
-    pub fn io(path: &Path, source: std::io::Error) -> LoadError {
+    pub fn io(path: &Path, error: std::io::Error) -> LoadError {
         LoadError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 
@@ -129,11 +119,7 @@ impl LoadError {
 }
 
 fn list_series(series: &[SeriesSummary]) -> String {
-    series
-        .iter()
-        .map(|s| format!("  {s}"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    series.iter().map(|s| format!("  {s}")).collect::<Vec<_>>().join("\n")
 }
 
 /// `1.5 GiB`-style sizes for messages.
@@ -171,11 +157,8 @@ pub fn error_chain(error: &dyn std::error::Error) -> String {
 /// Why a volume could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum SaveError {
-    #[error("{}: {source}", .path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("{}: {error}", .path.display())]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{}: already exists (pass --force to overwrite)", .path.display())]
     Exists { path: PathBuf },
     #[error("{}: {reason}", .path.display())]
@@ -183,10 +166,10 @@ pub enum SaveError {
 }
 
 impl SaveError {
-    pub fn io(path: &Path, source: std::io::Error) -> SaveError {
+    pub fn io(path: &Path, error: std::io::Error) -> SaveError {
         SaveError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 }

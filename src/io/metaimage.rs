@@ -45,7 +45,10 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
             .read_until(b'\n', &mut line)
             .map_err(|e| LoadError::io(path, e))?;
         if n == 0 {
-            return Err(LoadError::invalid(path, "MetaImage header ends without an ElementDataFile line"));
+            return Err(LoadError::invalid(
+                path,
+                "MetaImage header ends without an ElementDataFile line",
+            ));
         }
         header_len += n as u64;
         let text = String::from_utf8_lossy(&line);
@@ -54,7 +57,10 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
             continue;
         }
         let Some((k, v)) = text.split_once('=') else {
-            return Err(LoadError::invalid(path, format!("malformed MetaImage header line '{text}'")));
+            return Err(LoadError::invalid(
+                path,
+                format!("malformed MetaImage header line '{text}'"),
+            ));
         };
         let key = k.trim().to_string();
         let done = key.eq_ignore_ascii_case("ElementDataFile");
@@ -69,10 +75,16 @@ fn numbers(path: &Path, h: &Header, key: &str, count: usize) -> Result<Option<Ve
     let Some(v) = h.get(key) else { return Ok(None) };
     let values: Vec<f64> = v
         .split_whitespace()
-        .map(|s| s.parse::<f64>().map_err(|_| LoadError::invalid(path, format!("MetaImage {key}: '{s}' is not a number"))))
+        .map(|s| {
+            s.parse::<f64>()
+                .map_err(|_| LoadError::invalid(path, format!("MetaImage {key}: '{s}' is not a number")))
+        })
         .collect::<Result<_, _>>()?;
     if values.len() != count {
-        return Err(LoadError::invalid(path, format!("MetaImage {key} has {} values, expected {count}", values.len())));
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage {key} has {} values, expected {count}", values.len()),
+        ));
     }
     Ok(Some(values))
 }
@@ -87,7 +99,12 @@ fn sample_type(path: &Path, name: &str) -> Result<SampleType, LoadError> {
         "MET_INT" | "MET_LONG" => VoxelType::I32,
         "MET_FLOAT" => VoxelType::F32,
         "MET_DOUBLE" => return Ok(SampleType::F64),
-        other => return Err(LoadError::invalid(path, format!("MetaImage ElementType '{other}' is not supported"))),
+        other => {
+            return Err(LoadError::invalid(
+                path,
+                format!("MetaImage ElementType '{other}' is not supported"),
+            ));
+        }
     };
     Ok(SampleType::Stored(t))
 }
@@ -110,13 +127,26 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let h = read_header(path, &mut reader)?;
     let mut warnings = Vec::new();
 
-    let ndims = h.get("NDims").and_then(|v| v.parse::<usize>().ok()).ok_or_else(|| LoadError::invalid(path, "MetaImage header has no valid NDims"))?;
+    let ndims = h
+        .get("NDims")
+        .and_then(|v| v.parse::<usize>().ok())
+        .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no valid NDims"))?;
     if !(2..=3).contains(&ndims) {
-        return Err(LoadError::invalid(path, format!("MetaImage NDims {ndims} is not supported (2 or 3)")));
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage NDims {ndims} is not supported (2 or 3)"),
+        ));
     }
-    let size = numbers(path, &h, "DimSize", ndims)?.ok_or_else(|| LoadError::invalid(path, "MetaImage header has no DimSize"))?;
-    if size.iter().any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64) {
-        return Err(LoadError::invalid(path, format!("MetaImage DimSize {size:?} is not a list of positive integers")));
+    let size = numbers(path, &h, "DimSize", ndims)?
+        .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no DimSize"))?;
+    if size
+        .iter()
+        .any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64)
+    {
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage DimSize {size:?} is not a list of positive integers"),
+        ));
     }
     let mut dims = [1u64; 3];
     for (d, s) in dims.iter_mut().zip(&size) {
@@ -125,15 +155,26 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     if let Some(c) = h.get("ElementNumberOfChannels")
         && c.trim() != "1"
     {
-        return Err(LoadError::invalid(path, format!("MetaImage with {c} channels per voxel is not supported")));
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage with {c} channels per voxel is not supported"),
+        ));
     }
-    let sample = sample_type(path, h.get("ElementType").ok_or_else(|| LoadError::invalid(path, "MetaImage header has no ElementType"))?)?;
+    let sample = sample_type(
+        path,
+        h.get("ElementType")
+            .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no ElementType"))?,
+    )?;
     let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
     let msb = h.flag("BinaryDataByteOrderMSB") || h.flag("ElementByteOrderMSB");
     let endian = if msb { Endian::Big } else { Endian::Little };
     let world_from_index = geometry(path, &h, ndims)?;
 
-    let layout = Layout { sample_type: sample, dims, endian };
+    let layout = Layout {
+        sample_type: sample,
+        dims,
+        endian,
+    };
     let compressed = h.flag("CompressedData");
     let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
     let voxels = if data_spec.eq_ignore_ascii_case("LOCAL") {
@@ -144,7 +185,10 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
             let file = std::fs::File::open(&files[0]).map_err(|e| LoadError::io(&files[0], e))?;
             let mut r = BufReader::new(file);
             r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
-            let h0 = Header { fields: h.fields.clone(), header_len: 0 };
+            let h0 = Header {
+                fields: h.fields.clone(),
+                header_len: 0,
+            };
             read_payload(&files[0], r, &h0, layout, compressed)?
         } else {
             read_slices(path, &files, layout, count, compressed, options)?
@@ -152,7 +196,8 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     };
     warnings.extend(sample.conversion_warning());
 
-    let mut volume = Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
+    let mut volume =
+        Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
     if let Some(m) = h.get("Modality") {
         let modality = match m {
             "MET_MOD_CT" => Modality::Ct,
@@ -172,9 +217,14 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
 }
 
 fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError> {
-    let spacing = numbers(path, h, "ElementSpacing", ndims)?.or(numbers(path, h, "ElementSize", ndims)?).unwrap_or(vec![1.0; ndims]);
+    let spacing = numbers(path, h, "ElementSpacing", ndims)?
+        .or(numbers(path, h, "ElementSize", ndims)?)
+        .unwrap_or(vec![1.0; ndims]);
     if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(LoadError::invalid(path, format!("MetaImage ElementSpacing {spacing:?} must be positive")));
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage ElementSpacing {spacing:?} must be positive"),
+        ));
     }
     let matrix = ["TransformMatrix", "Rotation", "Orientation"]
         .iter()
@@ -203,23 +253,38 @@ fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError
             origin[i] = *v;
         }
     }
-    Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
+    Ok(DAffine3::from_mat3_translation(
+        DMat3::from_cols(axes[0], axes[1], axes[2]),
+        origin,
+    ))
 }
 
 /// The data after a header (or a whole separate file), raw or zlib.
-fn read_payload(path: &Path, mut reader: BufReader<std::fs::File>, h: &Header, layout: Layout, compressed: bool) -> Result<VoxelData, LoadError> {
+fn read_payload(
+    path: &Path,
+    mut reader: BufReader<std::fs::File>,
+    h: &Header,
+    layout: Layout,
+    compressed: bool,
+) -> Result<VoxelData, LoadError> {
     let header_size: i64 = h.get("HeaderSize").and_then(|v| v.parse().ok()).unwrap_or(0);
     let count = layout.dims.iter().product::<usize>();
     let bytes = (count * layout.sample_type.size_bytes()) as u64;
     if compressed {
         let skip = header_size.max(0) as u64;
-        reader.seek(SeekFrom::Start(h.header_len + skip)).map_err(|e| LoadError::io(path, e))?;
+        reader
+            .seek(SeekFrom::Start(h.header_len + skip))
+            .map_err(|e| LoadError::io(path, e))?;
         let mut z = flate2::bufread::ZlibDecoder::new(reader);
         return read_voxels(path, &mut z, layout.sample_type, layout.dims, layout.endian, true);
     }
     let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
     // HeaderSize = -1: the data are the last bytes of the file.
-    let start = if header_size == -1 { len.saturating_sub(bytes) } else { h.header_len + header_size.max(0) as u64 };
+    let start = if header_size == -1 {
+        len.saturating_sub(bytes)
+    } else {
+        h.header_len + header_size.max(0) as u64
+    };
     if len.saturating_sub(start) != bytes {
         return Err(LoadError::DataLength {
             path: path.to_path_buf(),
@@ -229,7 +294,9 @@ fn read_payload(path: &Path, mut reader: BufReader<std::fs::File>, h: &Header, l
             actual: len.saturating_sub(start),
         });
     }
-    reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
+    reader
+        .seek(SeekFrom::Start(start))
+        .map_err(|e| LoadError::io(path, e))?;
     read_voxels(path, &mut reader, layout.sample_type, layout.dims, layout.endian, true)
 }
 
@@ -238,32 +305,64 @@ fn data_files(path: &Path, spec: &str) -> Result<Vec<PathBuf>, LoadError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let parts: Vec<&str> = spec.split_whitespace().collect();
     if parts.len() >= 3 && parts[0].contains('%') {
-        let n = |s: &str| s.parse::<i64>().map_err(|_| LoadError::invalid(path, format!("MetaImage ElementDataFile: '{s}' is not an integer")));
+        let n = |s: &str| {
+            s.parse::<i64>()
+                .map_err(|_| LoadError::invalid(path, format!("MetaImage ElementDataFile: '{s}' is not an integer")))
+        };
         let (min, max) = (n(parts[1])?, n(parts[2])?);
         let step = if parts.len() > 3 { n(parts[3])? } else { 1 };
         if step <= 0 || max < min || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(path, format!("MetaImage ElementDataFile range '{spec}' is not usable")));
+            return Err(LoadError::invalid(
+                path,
+                format!("MetaImage ElementDataFile range '{spec}' is not usable"),
+            ));
         }
         let (prefix, rest) = parts[0].split_once('%').expect("checked above");
-        let (width, suffix) = rest.split_once('d').ok_or_else(|| LoadError::invalid(path, "MetaImage ElementDataFile pattern needs %d"))?;
+        let (width, suffix) = rest
+            .split_once('d')
+            .ok_or_else(|| LoadError::invalid(path, "MetaImage ElementDataFile pattern needs %d"))?;
         let width: usize = width.trim_start_matches('0').parse().unwrap_or(0);
-        return Ok((min..=max).step_by(step as usize).map(|i| dir.join(format!("{prefix}{i:0width$}{suffix}"))).collect());
+        return Ok((min..=max)
+            .step_by(step as usize)
+            .map(|i| dir.join(format!("{prefix}{i:0width$}{suffix}")))
+            .collect());
     }
     if spec.eq_ignore_ascii_case("LIST") {
-        return Err(LoadError::invalid(path, "MetaImage ElementDataFile LIST is not supported; use a %d pattern"));
+        return Err(LoadError::invalid(
+            path,
+            "MetaImage ElementDataFile LIST is not supported; use a %d pattern",
+        ));
     }
     Ok(vec![dir.join(spec)])
 }
 
-fn read_slices(path: &Path, files: &[PathBuf], layout: Layout, count: usize, compressed: bool, options: &LoadOptions) -> Result<VoxelData, LoadError> {
-    if compressed || count % files.len() != 0 {
-        return Err(LoadError::invalid(path, format!("{} MetaImage data files cannot share {count} voxels", files.len())));
+fn read_slices(
+    path: &Path,
+    files: &[PathBuf],
+    layout: Layout,
+    count: usize,
+    compressed: bool,
+    options: &LoadOptions,
+) -> Result<VoxelData, LoadError> {
+    if compressed || !count.is_multiple_of(files.len()) {
+        return Err(LoadError::invalid(
+            path,
+            format!("{} MetaImage data files cannot share {count} voxels", files.len()),
+        ));
     }
     let per_file = count / files.len();
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     for (n, f) in files.iter().enumerate() {
         let file = std::fs::File::open(f).map_err(|e| LoadError::io(f, e))?;
-        read_part(f, &mut BufReader::new(file), &mut data, n * per_file, per_file, layout, true)?;
+        read_part(
+            f,
+            &mut BufReader::new(file),
+            &mut data,
+            n * per_file,
+            per_file,
+            layout,
+            true,
+        )?;
         options.report("reading MetaImage data files", n as u64 + 1, files.len() as u64);
     }
     Ok(data)
@@ -312,7 +411,11 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     writeln!(out, "ObjectType = Image")?;
     writeln!(out, "NDims = 3")?;
     writeln!(out, "BinaryData = True")?;
-    writeln!(out, "BinaryDataByteOrderMSB = {}", if Endian::NATIVE == Endian::Big { "True" } else { "False" })?;
+    writeln!(
+        out,
+        "BinaryDataByteOrderMSB = {}",
+        if Endian::NATIVE == Endian::Big { "True" } else { "False" }
+    )?;
     writeln!(out, "CompressedData = True")?;
     writeln!(out, "CompressedDataSize = {}", compressed.len())?;
     writeln!(out, "TransformMatrix = {}", matrix.join(" "))?;
@@ -368,9 +471,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mha");
         let voxels = VoxelData::F32((0..24).map(|v| v as f32 * 0.25).collect());
-        let v = Volume::axis_aligned([4, 3, 2], voxels, DVec3::new(0.3, 0.4, 1.5), DVec3::new(-1.0, 2.0, -3.0))
-            .unwrap()
-            .with_modality(Modality::Us);
+        let v = Volume::axis_aligned(
+            [4, 3, 2],
+            voxels,
+            DVec3::new(0.3, 0.4, 1.5),
+            DVec3::new(-1.0, 2.0, -3.0),
+        )
+        .unwrap()
+        .with_modality(Modality::Us);
         let mut f = std::fs::File::create(&path).unwrap();
         write(&v, v.voxels(), &mut f).unwrap();
         drop(f);
@@ -385,7 +493,13 @@ mod tests {
     fn truncated_compressed_data_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mha");
-        let v = Volume::axis_aligned([16, 16, 16], VoxelData::U8((0..4096).map(|i| (i * 7 % 251) as u8).collect()), DVec3::ONE, DVec3::ZERO).unwrap();
+        let v = Volume::axis_aligned(
+            [16, 16, 16],
+            VoxelData::U8((0..4096).map(|i| (i * 7 % 251) as u8).collect()),
+            DVec3::ONE,
+            DVec3::ZERO,
+        )
+        .unwrap();
         let mut bytes = Vec::new();
         write(&v, v.voxels(), &mut bytes).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();

@@ -76,9 +76,10 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         Format::MetaImage => metaimage::load(path, options),
         Format::Nifti => nifti::load(path, options),
         Format::Raw => {
-            let raw = options.raw.as_ref().ok_or_else(|| {
-                LoadError::invalid(path, "raw data needs --dims, --type and --spacing")
-            })?;
+            let raw = options
+                .raw
+                .as_ref()
+                .ok_or_else(|| LoadError::invalid(path, "raw data needs --dims, --type and --spacing"))?;
             raw::load(path, raw, options)
         }
     }
@@ -153,7 +154,9 @@ fn sniff(path: &Path) -> Result<Format, LoadError> {
     } else {
         Err(LoadError::UnknownFormat {
             path: path.to_path_buf(),
-            reason: "not a DICOM, NRRD, MetaImage or NIfTI file; for headerless raw data give --dims, --type and --spacing".into(),
+            reason:
+                "not a DICOM, NRRD, MetaImage or NIfTI file; for headerless raw data give --dims, --type and --spacing"
+                    .into(),
         })
     }
 }

@@ -29,17 +29,11 @@ struct Header {
 
 impl Header {
     fn get(&self, name: &str) -> Option<&str> {
-        self.fields
-            .iter()
-            .find(|(k, _)| k == name)
-            .map(|(_, v)| v.as_str())
+        self.fields.iter().find(|(k, _)| k == name).map(|(_, v)| v.as_str())
     }
 
     fn key_value(&self, key: &str) -> Option<&str> {
-        self.key_values
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
+        self.key_values.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 }
 
@@ -109,7 +103,10 @@ fn sample_type(path: &Path, name: &str) -> Result<SampleType, LoadError> {
         "float" => SampleType::Stored(VoxelType::F32),
         "double" => SampleType::F64,
         other => {
-            return Err(LoadError::invalid(path, format!("NRRD type '{other}' is not supported")));
+            return Err(LoadError::invalid(
+                path,
+                format!("NRRD type '{other}' is not supported"),
+            ));
         }
     };
     Ok(t)
@@ -137,7 +134,10 @@ fn parse_vectors(path: &Path, field: &str, value: &str) -> Result<Vec<Option<DVe
             let v = parse_numbers(path, field, token)?;
             match v.as_slice() {
                 [x, y, z] => Ok(Some(DVec3::new(*x, *y, *z))),
-                _ => Err(LoadError::invalid(path, format!("NRRD field '{field}': '{token}' is not a 3-vector"))),
+                _ => Err(LoadError::invalid(
+                    path,
+                    format!("NRRD field '{field}': '{token}' is not a 3-vector"),
+                )),
             }
         })
         .collect()
@@ -169,11 +169,16 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
         if dirs.len() != ndim {
             return Err(LoadError::invalid(
                 path,
-                format!("NRRD 'space directions' has {} entries for dimension {ndim}", dirs.len()),
+                format!(
+                    "NRRD 'space directions' has {} entries for dimension {ndim}",
+                    dirs.len()
+                ),
             ));
         }
         for (axis, d) in axes.iter_mut().zip(&dirs) {
-            *axis = d.ok_or_else(|| LoadError::invalid(path, "NRRD 'space directions' has 'none' for a spatial axis"))? * flip;
+            *axis = d
+                .ok_or_else(|| LoadError::invalid(path, "NRRD 'space directions' has 'none' for a spatial axis"))?
+                * flip;
         }
         if ndim == 2 {
             axes[2] = axes[0].cross(axes[1]).normalize_or(DVec3::Z);
@@ -181,7 +186,10 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
     } else if let Some(spacings) = h.get("spacings") {
         let s = parse_numbers(path, "spacings", spacings)?;
         if s.len() != ndim {
-            return Err(LoadError::invalid(path, format!("NRRD 'spacings' has {} entries for dimension {ndim}", s.len())));
+            return Err(LoadError::invalid(
+                path,
+                format!("NRRD 'spacings' has {} entries for dimension {ndim}", s.len()),
+            ));
         }
         for (i, v) in s.iter().enumerate() {
             axes[i] *= if v.is_finite() && *v > 0.0 { *v } else { 1.0 };
@@ -199,7 +207,10 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
         }
         None => DVec3::ZERO,
     };
-    Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
+    Ok(DAffine3::from_mat3_translation(
+        DMat3::from_cols(axes[0], axes[1], axes[2]),
+        origin,
+    ))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -210,12 +221,17 @@ enum Encoding {
 }
 
 fn encoding(path: &Path, h: &Header) -> Result<Encoding, LoadError> {
-    let value = h.get("encoding").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'encoding'"))?;
+    let value = h
+        .get("encoding")
+        .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'encoding'"))?;
     match value.to_ascii_lowercase().as_str() {
         "raw" => Ok(Encoding::Raw),
         "gzip" | "gz" => Ok(Encoding::Gzip),
         "text" | "txt" | "ascii" => Ok(Encoding::Text),
-        other => Err(LoadError::invalid(path, format!("NRRD encoding '{other}' is not supported (use raw, gzip or text)"))),
+        other => Err(LoadError::invalid(
+            path,
+            format!("NRRD encoding '{other}' is not supported (use raw, gzip or text)"),
+        )),
     }
 }
 
@@ -232,20 +248,31 @@ fn data_files(path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>, LoadError
     } else if first.contains('%') {
         let nums: Vec<i64> = parts
             .take(3)
-            .map(|s| s.parse().map_err(|_| LoadError::invalid(path, format!("NRRD 'data file' pattern: '{s}' is not an integer"))))
+            .map(|s| {
+                s.parse()
+                    .map_err(|_| LoadError::invalid(path, format!("NRRD 'data file' pattern: '{s}' is not an integer")))
+            })
             .collect::<Result<_, _>>()?;
         let [min, max, step] = nums[..] else {
-            return Err(LoadError::invalid(path, "NRRD 'data file' pattern needs <min> <max> <step>"));
+            return Err(LoadError::invalid(
+                path,
+                "NRRD 'data file' pattern needs <min> <max> <step>",
+            ));
         };
         if step == 0 || (max - min).signum() * step.signum() < 0 || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(path, format!("NRRD 'data file' range {min} {max} {step} is not usable")));
+            return Err(LoadError::invalid(
+                path,
+                format!("NRRD 'data file' range {min} {max} {step} is not usable"),
+            ));
         }
         let mut names = Vec::new();
         let mut i = min;
         while (step > 0 && i <= max) || (step < 0 && i >= max) {
-            names.push(format_index(first, i).ok_or_else(|| {
-                LoadError::invalid(path, format!("NRRD 'data file' pattern '{first}' needs one %d"))
-            })?);
+            names.push(
+                format_index(first, i).ok_or_else(|| {
+                    LoadError::invalid(path, format!("NRRD 'data file' pattern '{first}' needs one %d"))
+                })?,
+            );
             i += step;
         }
         names
@@ -264,8 +291,16 @@ fn format_index(pattern: &str, i: i64) -> Option<String> {
     let rest = &pattern[start + 1..];
     let end = rest.find('d')?;
     let spec = &rest[..end];
-    let width: usize = if spec.is_empty() { 0 } else { spec.trim_start_matches('0').parse().ok().unwrap_or(0) };
-    let number = if spec.starts_with('0') { format!("{i:0width$}") } else { format!("{i:width$}") };
+    let width: usize = if spec.is_empty() {
+        0
+    } else {
+        spec.trim_start_matches('0').parse().ok().unwrap_or(0)
+    };
+    let number = if spec.starts_with('0') {
+        format!("{i:0width$}")
+    } else {
+        format!("{i:width$}")
+    };
     Some(format!("{}{}{}", &pattern[..start], number, &rest[end + 1..]))
 }
 
@@ -281,31 +316,60 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         .parse()
         .map_err(|_| LoadError::invalid(path, "NRRD 'dimension' is not an integer"))?;
     if !(2..=3).contains(&ndim) {
-        return Err(LoadError::invalid(path, format!("NRRD dimension {ndim} is not supported (2 or 3)")));
+        return Err(LoadError::invalid(
+            path,
+            format!("NRRD dimension {ndim} is not supported (2 or 3)"),
+        ));
     }
-    let sizes = parse_numbers(path, "sizes", header.get("sizes").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'sizes'"))?)?;
-    if sizes.len() != ndim || sizes.iter().any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64) {
-        return Err(LoadError::invalid(path, format!("NRRD 'sizes' {sizes:?} do not give {ndim} positive integers")));
+    let sizes = parse_numbers(
+        path,
+        "sizes",
+        header
+            .get("sizes")
+            .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'sizes'"))?,
+    )?;
+    if sizes.len() != ndim
+        || sizes
+            .iter()
+            .any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64)
+    {
+        return Err(LoadError::invalid(
+            path,
+            format!("NRRD 'sizes' {sizes:?} do not give {ndim} positive integers"),
+        ));
     }
     let mut dims = [1u64; 3];
     for (d, s) in dims.iter_mut().zip(&sizes) {
         *d = *s as u64;
     }
-    let sample = sample_type(path, header.get("type").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?)?;
+    let sample = sample_type(
+        path,
+        header
+            .get("type")
+            .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?,
+    )?;
     let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
     let endian = match header.get("endian") {
         Some(e) => e.parse().map_err(|e: String| LoadError::invalid(path, e))?,
         None if sample.size_bytes() > 1 && encoding(path, &header)? != Encoding::Text => {
-            return Err(LoadError::invalid(path, "NRRD header has no 'endian' for multi-byte samples"));
+            return Err(LoadError::invalid(
+                path,
+                "NRRD header has no 'endian' for multi-byte samples",
+            ));
         }
         None => Endian::NATIVE,
     };
     let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
-    let layout = Layout { sample_type: sample, dims, endian };
+    let layout = Layout {
+        sample_type: sample,
+        dims,
+        endian,
+    };
     let voxels = read_data(path, &header, &mut reader, layout, count, options)?;
     warnings.extend(sample.conversion_warning());
 
-    let mut volume = Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
+    let mut volume =
+        Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
     if let Some(m) = header.key_value("modality") {
         volume = volume.with_modality(Modality::from_dicom(m));
         if volume.modality() == Modality::Ct {
@@ -330,7 +394,10 @@ fn read_data(
     let line_skip: u64 = parse_skip(path, header, "line skip")?.max(0) as u64;
     let byte_skip = parse_skip(path, header, "byte skip")?;
     if byte_skip < 0 && (byte_skip != -1 || encoding != Encoding::Raw) {
-        return Err(LoadError::invalid(path, "NRRD 'byte skip' may only be -1, and only with raw encoding"));
+        return Err(LoadError::invalid(
+            path,
+            "NRRD 'byte skip' may only be -1, and only with raw encoding",
+        ));
     }
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     let Some(files) = data_files(path, header)? else {
@@ -343,11 +410,16 @@ fn read_data(
                 actual: 0,
             });
         }
-        let part = Part { first: 0, count, line_skip, byte_skip };
+        let part = Part {
+            first: 0,
+            count,
+            line_skip,
+            byte_skip,
+        };
         read_piece(path, attached, &mut data, part, layout, encoding)?;
         return Ok(data);
     };
-    if count % files.len() != 0 {
+    if !count.is_multiple_of(files.len()) {
         return Err(LoadError::invalid(
             path,
             format!("{} data files cannot share {count} voxels equally", files.len()),
@@ -356,7 +428,12 @@ fn read_data(
     let per_file = count / files.len();
     for (n, file_path) in files.iter().enumerate() {
         let file = std::fs::File::open(file_path).map_err(|e| LoadError::io(file_path, e))?;
-        let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
+        let part = Part {
+            first: n * per_file,
+            count: per_file,
+            line_skip,
+            byte_skip,
+        };
         read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;
         options.report("reading NRRD data files", n as u64 + 1, files.len() as u64);
     }
@@ -366,7 +443,10 @@ fn read_data(
 fn parse_skip(path: &Path, header: &Header, field: &str) -> Result<i64, LoadError> {
     header
         .get(field)
-        .map(|v| v.parse::<i64>().map_err(|_| LoadError::invalid(path, format!("NRRD '{field}' is not an integer"))))
+        .map(|v| {
+            v.parse::<i64>()
+                .map_err(|_| LoadError::invalid(path, format!("NRRD '{field}' is not an integer")))
+        })
         .transpose()
         .map(|v| v.unwrap_or(0))
 }
@@ -390,15 +470,23 @@ fn read_piece(
 ) -> Result<(), LoadError> {
     for _ in 0..part.line_skip {
         let mut skipped = Vec::new();
-        reader.read_until(b'\n', &mut skipped).map_err(|e| LoadError::io(path, e))?;
+        reader
+            .read_until(b'\n', &mut skipped)
+            .map_err(|e| LoadError::io(path, e))?;
     }
     let bytes = (part.count * layout.sample_type.size_bytes()) as u64;
     match encoding {
         Encoding::Raw => {
             let start = reader.stream_position().map_err(|e| LoadError::io(path, e))?;
             let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
-            let start = if part.byte_skip == -1 { len.saturating_sub(bytes) } else { start + part.byte_skip as u64 };
-            reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
+            let start = if part.byte_skip == -1 {
+                len.saturating_sub(bytes)
+            } else {
+                start + part.byte_skip as u64
+            };
+            reader
+                .seek(SeekFrom::Start(start))
+                .map_err(|e| LoadError::io(path, e))?;
             if len.saturating_sub(start) != bytes {
                 return Err(LoadError::DataLength {
                     path: path.to_path_buf(),
@@ -421,13 +509,23 @@ fn read_piece(
 }
 
 /// Whitespace-separated numbers, converted to the sample type.
-fn read_text(path: &Path, reader: &mut impl Read, data: &mut VoxelData, part: Part, layout: Layout) -> Result<(), LoadError> {
+fn read_text(
+    path: &Path,
+    reader: &mut impl Read,
+    data: &mut VoxelData,
+    part: Part,
+    layout: Layout,
+) -> Result<(), LoadError> {
     use crate::volume::Voxel;
     fn fill<T: Voxel>(path: &Path, text: &str, out: &mut [T]) -> Result<usize, LoadError> {
         let mut n = 0;
         for token in text.split_ascii_whitespace() {
-            let v: f64 = token.parse().map_err(|_| LoadError::invalid(path, format!("'{token}' in NRRD text data is not a number")))?;
-            *out.get_mut(n).ok_or_else(|| LoadError::invalid(path, "NRRD text data has more values than the header's dims"))? = T::from_f64(v);
+            let v: f64 = token
+                .parse()
+                .map_err(|_| LoadError::invalid(path, format!("'{token}' in NRRD text data is not a number")))?;
+            *out.get_mut(n)
+                .ok_or_else(|| LoadError::invalid(path, "NRRD text data has more values than the header's dims"))? =
+                T::from_f64(v);
             n += 1;
         }
         Ok(n)
@@ -436,14 +534,20 @@ fn read_text(path: &Path, reader: &mut impl Read, data: &mut VoxelData, part: Pa
     // 32 bytes per value is far more than any number needs; bounds the read.
     let limit = (part.count as u64).saturating_mul(32) + 4096;
     let mut bytes = Vec::new();
-    reader.take(limit).read_to_end(&mut bytes).map_err(|e| LoadError::io(path, e))?;
+    reader
+        .take(limit)
+        .read_to_end(&mut bytes)
+        .map_err(|e| LoadError::io(path, e))?;
     text.push_str(&String::from_utf8_lossy(&bytes));
     let range = part.first..part.first + part.count;
     let n = crate::with_voxels!(data, |s| fill(path, &text, &mut s[range]))?;
     if n != part.count {
         return Err(LoadError::invalid(
             path,
-            format!("NRRD text data has {n} values; the header's dims {:?} need {}", layout.dims, part.count),
+            format!(
+                "NRRD text data has {n} values; the header's dims {:?} need {}",
+                layout.dims, part.count
+            ),
         ));
     }
     Ok(())
@@ -474,9 +578,23 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     writeln!(out, "dimension: 3")?;
     writeln!(out, "space: left-posterior-superior")?;
     writeln!(out, "sizes: {} {} {}", d[0], d[1], d[2])?;
-    writeln!(out, "space directions: {} {} {}", vec(m.x_axis), vec(m.y_axis), vec(m.z_axis))?;
+    writeln!(
+        out,
+        "space directions: {} {} {}",
+        vec(m.x_axis),
+        vec(m.y_axis),
+        vec(m.z_axis)
+    )?;
     writeln!(out, "kinds: domain domain domain")?;
-    writeln!(out, "endian: {}", if Endian::NATIVE == Endian::Little { "little" } else { "big" })?;
+    writeln!(
+        out,
+        "endian: {}",
+        if Endian::NATIVE == Endian::Little {
+            "little"
+        } else {
+            "big"
+        }
+    )?;
     writeln!(out, "encoding: gzip")?;
     writeln!(out, "space origin: {}", vec(o))?;
     if volume.modality() != Modality::Other {
@@ -554,29 +672,67 @@ mod tests {
     #[test]
     fn header_errors_name_the_problem() {
         let dir = tempfile::tempdir().unwrap();
-        let e = load_text(dir.path(), "a.nrrd", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n\n", &[0; 4])
-            .unwrap_err();
+        let e = load_text(
+            dir.path(),
+            "a.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n\n",
+            &[0; 4],
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("'sizes'"), "{e}");
-        let e = load_text(dir.path(), "b.nrrd", "NRRD0004\ntype: complex\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", &[0])
-            .unwrap_err();
+        let e = load_text(
+            dir.path(),
+            "b.nrrd",
+            "NRRD0004\ntype: complex\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n",
+            &[0],
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("complex"), "{e}");
-        let e = load_text(dir.path(), "c.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 1 1\nencoding: raw\n\n", &[0; 4])
-            .unwrap_err();
+        let e = load_text(
+            dir.path(),
+            "c.nrrd",
+            "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 1 1\nencoding: raw\n\n",
+            &[0; 4],
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("endian"), "{e}");
-        let e = load_text(dir.path(), "d.nrrd", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n", &[0; 5])
-            .unwrap_err();
-        assert!(matches!(e, LoadError::DataLength { expected: 8, actual: 5, .. }), "{e}");
+        let e = load_text(
+            dir.path(),
+            "d.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n",
+            &[0; 5],
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LoadError::DataLength {
+                    expected: 8,
+                    actual: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     #[test]
     fn write_then_read_round_trips() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.nrrd");
-        let m = DMat3::from_cols(DVec3::new(0.0, 0.7, 0.0), DVec3::new(-0.7, 0.0, 0.0), DVec3::new(0.0, 0.0, 2.5));
+        let m = DMat3::from_cols(
+            DVec3::new(0.0, 0.7, 0.0),
+            DVec3::new(-0.7, 0.0, 0.0),
+            DVec3::new(0.0, 0.0, 2.5),
+        );
         let voxels = VoxelData::I16((0..24).map(|v| v * 100 - 1000).collect());
-        let v = Volume::new([2, 3, 4], voxels, DAffine3::from_mat3_translation(m, DVec3::new(1.0, -2.0, 3.0)))
-            .unwrap()
-            .with_modality(Modality::Ct);
+        let v = Volume::new(
+            [2, 3, 4],
+            voxels,
+            DAffine3::from_mat3_translation(m, DVec3::new(1.0, -2.0, 3.0)),
+        )
+        .unwrap()
+        .with_modality(Modality::Ct);
         let mut f = std::fs::File::create(&path).unwrap();
         write(&v, v.voxels(), &mut f).unwrap();
         drop(f);

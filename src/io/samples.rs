@@ -65,8 +65,7 @@ impl SampleType {
 
     /// The warning a loader attaches when it narrowed the samples.
     pub fn conversion_warning(self) -> Option<String> {
-        (self == SampleType::F64)
-            .then(|| "f64 samples stored as f32 (about 7 significant digits kept)".to_string())
+        (self == SampleType::F64).then(|| "f64 samples stored as f32 (about 7 significant digits kept)".to_string())
     }
 }
 
@@ -97,7 +96,11 @@ pub fn read_voxels(
 ) -> Result<VoxelData, LoadError> {
     let count = dims[0] * dims[1] * dims[2];
     let mut data = VoxelData::zeroed(sample_type.storage(), count);
-    let layout = Layout { sample_type, dims, endian };
+    let layout = Layout {
+        sample_type,
+        dims,
+        endian,
+    };
     read_part(path, reader, &mut data, 0, count, layout, expect_end)?;
     Ok(data)
 }
@@ -148,8 +151,8 @@ pub fn read_part(
         return Err(mismatch(got as u64));
     }
     if expect_end {
-        let extra = std::io::copy(&mut reader.take(1 << 30), &mut std::io::sink())
-            .map_err(|e| stream_error(path, e))?;
+        let extra =
+            std::io::copy(&mut reader.take(1 << 30), &mut std::io::sink()).map_err(|e| stream_error(path, e))?;
         if extra > 0 {
             return Err(mismatch(got as u64 + extra));
         }
@@ -191,9 +194,7 @@ fn stream_error(path: &Path, e: std::io::Error) -> LoadError {
         std::io::ErrorKind::InvalidInput | std::io::ErrorKind::InvalidData => {
             LoadError::invalid(path, format!("corrupt compressed data: {e}"))
         }
-        std::io::ErrorKind::UnexpectedEof => {
-            LoadError::invalid(path, format!("compressed data ends early: {e}"))
-        }
+        std::io::ErrorKind::UnexpectedEof => LoadError::invalid(path, format!("compressed data ends early: {e}")),
         _ => LoadError::io(path, e),
     }
 }
@@ -222,10 +223,23 @@ mod tests {
             be.extend(v.to_be_bytes());
         }
         let want = VoxelData::F32(vec![1.5, -2.0, 1e10]);
-        assert_eq!(read(&le, SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap(), want);
+        assert_eq!(
+            read(&le, SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap(),
+            want
+        );
         assert_eq!(read(&be, SampleType::F64, [3, 1, 1], Endian::Big, true).unwrap(), want);
         let e = read(&le[..20], SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(matches!(e, LoadError::DataLength { expected: 24, actual: 20, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                LoadError::DataLength {
+                    expected: 24,
+                    actual: 20,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -233,9 +247,29 @@ mod tests {
         let bytes = [0u8; 5];
         let u16s = SampleType::Stored(VoxelType::U16);
         let e = read(&bytes, u16s, [3, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(matches!(e, LoadError::DataLength { expected: 6, actual: 5, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                LoadError::DataLength {
+                    expected: 6,
+                    actual: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = read(&bytes, u16s, [2, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(matches!(e, LoadError::DataLength { expected: 4, actual: 5, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                LoadError::DataLength {
+                    expected: 4,
+                    actual: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         // Without `expect_end` trailing bytes are fine (e.g. a footer).
         assert!(read(&bytes, u16s, [2, 1, 1], Endian::Little, false).is_ok());
     }

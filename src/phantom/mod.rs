@@ -29,7 +29,12 @@ pub enum PhantomKind {
 }
 
 impl PhantomKind {
-    pub const ALL: [PhantomKind; 4] = [PhantomKind::SheppLogan, PhantomKind::ShadowScene, PhantomKind::Ultrasound, PhantomKind::GeckoLike];
+    pub const ALL: [PhantomKind; 4] = [
+        PhantomKind::SheppLogan,
+        PhantomKind::ShadowScene,
+        PhantomKind::Ultrasound,
+        PhantomKind::GeckoLike,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -43,8 +48,12 @@ impl PhantomKind {
     pub fn description(self) -> &'static str {
         match self {
             PhantomKind::SheppLogan => "3D Shepp–Logan head in HU: skull 1000, brain 40, ventricles 10, lesions 70",
-            PhantomKind::ShadowScene => "opaque sphere floating above a plate, plus a rod, inside faint soft tissue (HU)",
-            PhantomKind::Ultrasound => "Rayleigh speckle in a pyramidal fan, dark fluid cavity with bright walls (8-bit)",
+            PhantomKind::ShadowScene => {
+                "opaque sphere floating above a plate, plus a rod, inside faint soft tissue (HU)"
+            }
+            PhantomKind::Ultrasound => {
+                "Rayleigh speckle in a pyramidal fan, dark fluid cavity with bright walls (8-bit)"
+            }
             PhantomKind::GeckoLike => "CT-like lizard on a bed, anisotropic voxels, bone/tissue/lung in HU",
         }
     }

@@ -16,7 +16,9 @@ const FIELD_OF_VIEW_MM: f64 = 256.0;
 const HALF_WIDTH_MM: f64 = 120.0;
 
 /// (HU contribution, semi-axes a b c, centre x y z, Euler angles φ θ ψ in degrees).
-const ELLIPSOIDS: [(f64, [f64; 3], [f64; 3], [f64; 3]); 10] = [
+type Ellipsoid = (f64, [f64; 3], [f64; 3], [f64; 3]);
+
+const ELLIPSOIDS: [Ellipsoid; 10] = [
     (2000.0, [0.69, 0.92, 0.81], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]), // skull: air → bone
     (-960.0, [0.6624, 0.874, 0.78], [0.0, -0.0184, 0.0], [0.0, 0.0, 0.0]), // brain
     (-30.0, [0.11, 0.31, 0.22], [0.22, 0.0, 0.0], [-18.0, 0.0, 10.0]), // right ventricle
@@ -66,7 +68,8 @@ pub fn scene() -> Scene {
 pub fn generate(dims: [usize; 3]) -> Volume {
     let spacing = FIELD_OF_VIEW_MM / dims.iter().copied().max().unwrap_or(1) as f64;
     let scene = scene();
-    scene.rasterize::<i16>(dims, DVec3::splat(spacing))
+    scene
+        .rasterize::<i16>(dims, DVec3::splat(spacing))
         .with_modality(Modality::Ct)
         .with_unit(ValueUnit::Hounsfield)
 }

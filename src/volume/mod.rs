@@ -130,11 +130,7 @@ pub enum VolumeError {
 impl Volume {
     /// Builds a volume; `world_from_index` maps voxel indices to patient mm
     /// (columns = direction cosines × spacing, translation = centre of voxel 0).
-    pub fn new(
-        dims: [usize; 3],
-        voxels: VoxelData,
-        world_from_index: DAffine3,
-    ) -> Result<Volume, VolumeError> {
+    pub fn new(dims: [usize; 3], voxels: VoxelData, world_from_index: DAffine3) -> Result<Volume, VolumeError> {
         let expected = voxel_count(dims).ok_or(VolumeError::BadDims(dims))?;
         if expected == 0 {
             return Err(VolumeError::BadDims(dims));
@@ -227,11 +223,7 @@ impl Volume {
     /// Unit direction of each index axis in patient space (columns of the matrix).
     pub fn direction(&self) -> DMat3 {
         let m = self.world_from_index.matrix3;
-        DMat3::from_cols(
-            m.x_axis.normalize(),
-            m.y_axis.normalize(),
-            m.z_axis.normalize(),
-        )
+        DMat3::from_cols(m.x_axis.normalize(), m.y_axis.normalize(), m.z_axis.normalize())
     }
 
     /// Patient position of the centre of voxel (0, 0, 0), in mm.
@@ -353,7 +345,13 @@ mod tests {
         assert_eq!(v.stored(1, 0, 0), -3.0);
         assert_eq!(v.value(1, 0, 0), -1006.0);
         assert_eq!(v.stored_range(), ValueRange { min: -4.0, max: 19.0 });
-        assert_eq!(v.value_range(), ValueRange { min: -1008.0, max: -962.0 });
+        assert_eq!(
+            v.value_range(),
+            ValueRange {
+                min: -1008.0,
+                max: -962.0
+            }
+        );
     }
 
     #[test]
@@ -368,7 +366,14 @@ mod tests {
     #[test]
     fn rejects_inconsistent_parts() {
         let e = Volume::axis_aligned([2, 2, 2], VoxelData::U8(vec![0; 7]), DVec3::ONE, DVec3::ZERO);
-        assert!(matches!(e, Err(VolumeError::LengthMismatch { expected: 8, actual: 7, .. })));
+        assert!(matches!(
+            e,
+            Err(VolumeError::LengthMismatch {
+                expected: 8,
+                actual: 7,
+                ..
+            })
+        ));
         let e = Volume::axis_aligned([0, 2, 2], VoxelData::U8(vec![]), DVec3::ONE, DVec3::ZERO);
         assert!(matches!(e, Err(VolumeError::BadDims(_))));
         let e = Volume::axis_aligned(

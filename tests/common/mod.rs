@@ -10,7 +10,10 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     if dir.join("MANIFEST.md").is_file() {
         Some(dir)
     } else {
-        eprintln!("SKIPPED {test}: {} not found (the real-data set is not present on this machine)", dir.display());
+        eprintln!(
+            "SKIPPED {test}: {} not found (the real-data set is not present on this machine)",
+            dir.display()
+        );
         None
     }
 }
@@ -18,4 +21,63 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
 /// The `penumbra` binary built for these tests.
 pub fn penumbra() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_penumbra"))
+}
+
+/// Runs `penumbra` with `args`, killing it after `limit` (a hang is a
+/// failure too). Returns the exit code (`None` if killed by a signal) and stderr.
+pub fn run(args: &[&std::ffi::OsStr], limit: std::time::Duration) -> (Option<i32>, String, String) {
+    run_command(penumbra().args(args), limit)
+}
+
+pub fn run_command(cmd: &mut std::process::Command, limit: std::time::Duration) -> (Option<i32>, String, String) {
+    use std::io::Read;
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn penumbra");
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            break status;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("penumbra {:?} ran past {limit:?}", cmd.get_args().collect::<Vec<_>>());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    let mut out = String::new();
+    let mut err = String::new();
+    child
+        .stdout
+        .take()
+        .expect("piped")
+        .read_to_string(&mut out)
+        .expect("stdout");
+    child
+        .stderr
+        .take()
+        .expect("piped")
+        .read_to_string(&mut err)
+        .expect("stderr");
+    (status.code(), out, err)
+}
+
+/// Rewrites a DICOM file after `edit` changed its data set.
+pub fn edit_dicom(path: &std::path::Path, edit: impl FnOnce(&mut dicom_object::DefaultDicomObject)) {
+    let mut obj = dicom_object::open_file(path).expect("open written DICOM");
+    edit(&mut obj);
+    obj.write_to_file(path).expect("rewrite DICOM");
+}
+
+/// Puts a Decimal String element.
+pub fn put_ds(obj: &mut dicom_object::DefaultDicomObject, tag: dicom_core::Tag, values: &[f64]) {
+    use dicom_core::value::PrimitiveValue;
+    let strs: dicom_core::value::C<String> = values.iter().map(|v| v.to_string()).collect();
+    obj.put(dicom_core::DataElement::new(
+        tag,
+        dicom_core::VR::DS,
+        PrimitiveValue::Strs(strs),
+    ));
 }

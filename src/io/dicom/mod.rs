@@ -37,7 +37,12 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     }
     let (slices, skipped) = scan_all(&files, options);
     if slices.is_empty() {
-        return Err(no_images(origin, &files, explicit_file.is_some() && paths.len() == 1, skipped));
+        return Err(no_images(
+            origin,
+            &files,
+            explicit_file.is_some() && paths.len() == 1,
+            skipped,
+        ));
     }
     let (stack, mut warnings) = choose_stack(origin, series::group(slices), options)?;
     warnings.extend(skipped_warning(&skipped));
@@ -99,16 +104,29 @@ fn no_images(origin: &Path, files: &[PathBuf], single_file: bool, mut skipped: V
         };
     }
     let not_dicom = skipped.iter().filter(|(_, s)| matches!(s, Skip::NotDicom)).count();
-    let mut not_image = skipped.iter().filter_map(|(_, s)| if let Skip::NotImage(e) = s { Some(e) } else { None }).peekable();
-    let failed: Vec<&LoadError> = skipped.iter().filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None }).collect();
+    let mut not_image = skipped
+        .iter()
+        .filter_map(|(_, s)| if let Skip::NotImage(e) = s { Some(e) } else { None })
+        .peekable();
+    let failed: Vec<&LoadError> = skipped
+        .iter()
+        .filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None })
+        .collect();
     if let (Some(first), true) = (failed.first(), not_dicom == 0 && not_image.peek().is_none()) {
         // Every candidate was an image that could not be read: that is the news.
         return match failed.len() {
             1 => LoadError::invalid(first.path(), first.to_string()),
-            n => LoadError::invalid(origin, format!("none of {n} DICOM images could be read; the first: {first}")),
+            n => LoadError::invalid(
+                origin,
+                format!("none of {n} DICOM images could be read; the first: {first}"),
+            ),
         };
     }
-    let mut details = format!("{} file{} searched", files.len(), if files.len() == 1 { "" } else { "s" });
+    let mut details = format!(
+        "{} file{} searched",
+        files.len(),
+        if files.len() == 1 { "" } else { "s" }
+    );
     if not_dicom > 0 {
         details.push_str(&format!(", {not_dicom} not DICOM"));
     }
@@ -119,12 +137,24 @@ fn no_images(origin: &Path, files: &[PathBuf], single_file: bool, mut skipped: V
     if let Some(e) = failed.first() {
         details.push_str(&format!(", {} unreadable (e.g. {e})", failed.len()));
     }
-    LoadError::NoImages { path: origin.to_path_buf(), details }
+    LoadError::NoImages {
+        path: origin.to_path_buf(),
+        details,
+    }
 }
 
 fn skipped_warning(skipped: &[(PathBuf, Skip)]) -> Option<String> {
-    let failed: Vec<&LoadError> = skipped.iter().filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None }).collect();
-    failed.first().map(|e| format!("{} DICOM file{} could not be read and were skipped; the first: {e}", failed.len(), if failed.len() == 1 { "" } else { "s" }))
+    let failed: Vec<&LoadError> = skipped
+        .iter()
+        .filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None })
+        .collect();
+    failed.first().map(|e| {
+        format!(
+            "{} DICOM file{} could not be read and were skipped; the first: {e}",
+            failed.len(),
+            if failed.len() == 1 { "" } else { "s" }
+        )
+    })
 }
 
 /// Picks the stack to load: the requested series, or the only one.
@@ -136,11 +166,20 @@ fn choose_stack(origin: &Path, stacks: Vec<Stack>, options: &LoadOptions) -> Res
     let wanted = match &options.series_uid {
         Some(uid) => {
             if !uids.contains(&uid.as_str()) {
-                return Err(LoadError::SeriesNotFound { path: origin.to_path_buf(), uid: uid.clone(), series: summaries() });
+                return Err(LoadError::SeriesNotFound {
+                    path: origin.to_path_buf(),
+                    uid: uid.clone(),
+                    series: summaries(),
+                });
             }
             uid.clone()
         }
-        None if uids.len() > 1 => return Err(LoadError::MultipleSeries { path: origin.to_path_buf(), series: summaries() }),
+        None if uids.len() > 1 => {
+            return Err(LoadError::MultipleSeries {
+                path: origin.to_path_buf(),
+                series: summaries(),
+            });
+        }
         None => uids[0].to_string(),
     };
     let mut candidates: Vec<Stack> = stacks.into_iter().filter(|s| s.series_uid == wanted).collect();

@@ -22,16 +22,26 @@ pub struct PixelFormat {
 impl PixelFormat {
     pub fn validate(&self) -> Result<(), String> {
         if ![8, 16, 32].contains(&self.bits_allocated) {
-            return Err(format!("BitsAllocated {} is not supported (8, 16 or 32)", self.bits_allocated));
+            return Err(format!(
+                "BitsAllocated {} is not supported (8, 16 or 32)",
+                self.bits_allocated
+            ));
         }
-        if self.bits_stored == 0 || self.bits_stored > self.bits_allocated || self.high_bit >= self.bits_allocated || self.high_bit + 1 < self.bits_stored {
+        if self.bits_stored == 0
+            || self.bits_stored > self.bits_allocated
+            || self.high_bit >= self.bits_allocated
+            || self.high_bit + 1 < self.bits_stored
+        {
             return Err(format!(
                 "BitsStored {} / HighBit {} do not fit BitsAllocated {}",
                 self.bits_stored, self.high_bit, self.bits_allocated
             ));
         }
         if ![1, 3].contains(&self.samples_per_pixel) || (self.samples_per_pixel == 3 && self.bits_allocated != 8) {
-            return Err(format!("SamplesPerPixel {} with BitsAllocated {} is not supported", self.samples_per_pixel, self.bits_allocated));
+            return Err(format!(
+                "SamplesPerPixel {} with BitsAllocated {} is not supported",
+                self.samples_per_pixel, self.bits_allocated
+            ));
         }
         Ok(())
     }
@@ -114,7 +124,10 @@ const ORIENTATION_TOLERANCE: f64 = 1e-3;
 pub fn group(slices: Vec<SliceHeader>) -> Vec<Stack> {
     let mut by_key: BTreeMap<(String, [i64; 6]), Vec<SliceHeader>> = BTreeMap::new();
     for s in slices {
-        let o = s.orientation.map(|[r, c]| [r.x, r.y, r.z, c.x, c.y, c.z]).unwrap_or([0.0; 6]);
+        let o = s
+            .orientation
+            .map(|[r, c]| [r.x, r.y, r.z, c.x, c.y, c.z])
+            .unwrap_or([0.0; 6]);
         let key = o.map(|v| (v / ORIENTATION_TOLERANCE).round() as i64);
         by_key.entry((s.series_uid.clone(), key)).or_default().push(s);
     }
@@ -122,7 +135,7 @@ pub fn group(slices: Vec<SliceHeader>) -> Vec<Stack> {
         .into_iter()
         .map(|((series_uid, _), slices)| Stack { series_uid, slices })
         .collect();
-    stacks.sort_by(|a, b| b.slices.len().cmp(&a.slices.len()));
+    stacks.sort_by_key(|s| std::cmp::Reverse(s.slices.len()));
     stacks
 }
 
@@ -155,7 +168,9 @@ const SPACING_TOLERANCE: f64 = 0.01;
 const MAX_FILLED_GAP: usize = 16;
 
 fn name(p: &Path) -> String {
-    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
 }
 
 /// Sorts and checks a stack; `origin` names the input in errors.
@@ -168,7 +183,10 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
     let [row_dir, col_dir] = match first.orientation {
         Some([r, c]) if r.length() > 0.5 && c.length() > 0.5 => {
             if r.dot(c).abs() > 1e-3 {
-                warnings.push(format!("ImageOrientationPatient rows and columns are not perpendicular (cos = {:.4})", r.dot(c)));
+                warnings.push(format!(
+                    "ImageOrientationPatient rows and columns are not perpendicular (cos = {:.4})",
+                    r.dot(c)
+                ));
             }
             [r.normalize(), c.normalize()]
         }
@@ -192,7 +210,9 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
         RescalePlan::Uniform(rescales[0])
     } else {
         let t = per_slice_type(&first.pixel, &rescales);
-        warnings.push(format!("rescale slope/intercept differ between slices: values converted to {t} physical values"));
+        warnings.push(format!(
+            "rescale slope/intercept differ between slices: values converted to {t} physical values"
+        ));
         RescalePlan::PerSlice(t)
     };
     let voxel_type = match &rescale {
@@ -226,7 +246,10 @@ fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHead
         }
     }
     if let Some(d) = dropped.first() {
-        let original = kept.iter().find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame).expect("kept first");
+        let original = kept
+            .iter()
+            .find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame)
+            .expect("kept first");
         warnings.push(format!(
             "{} duplicate SOP Instance UID{} ignored (e.g. {} in both {} and {})",
             dropped.len(),
@@ -241,12 +264,21 @@ fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHead
 
 fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError> {
     let first = &slices[0];
-    if let Some(other) = slices.iter().find(|s| (s.rows, s.columns) != (first.rows, first.columns)) {
+    if let Some(other) = slices
+        .iter()
+        .find(|s| (s.rows, s.columns) != (first.rows, first.columns))
+    {
         return Err(LoadError::invalid(
             origin,
             format!(
                 "series {}: mismatched Rows/Columns: {}×{} in {} but {}×{} in {}",
-                first.series_uid, first.columns, first.rows, name(&first.path), other.columns, other.rows, name(&other.path)
+                first.series_uid,
+                first.columns,
+                first.rows,
+                name(&first.path),
+                other.columns,
+                other.rows,
+                name(&other.path)
             ),
         ));
     }
@@ -256,7 +288,11 @@ fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError>
             origin,
             format!(
                 "series {}: mixed pixel formats: {:?} in {} but {:?} in {}",
-                first.series_uid, first.pixel, name(&first.path), other.pixel, name(&other.path)
+                first.series_uid,
+                first.pixel,
+                name(&first.path),
+                other.pixel,
+                name(&other.path)
             ),
         ));
     }
@@ -266,7 +302,11 @@ fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError>
 /// Sorts by position along the normal (C.7.6.2.1.1), or by instance and
 /// frame number where positions are missing. Returns the distance of each
 /// slice along the normal, `None` if unknown.
-fn sort_slices(mut slices: Vec<SliceHeader>, normal: DVec3, warnings: &mut Vec<String>) -> (Vec<SliceHeader>, Option<Vec<f64>>) {
+fn sort_slices(
+    mut slices: Vec<SliceHeader>,
+    normal: DVec3,
+    warnings: &mut Vec<String>,
+) -> (Vec<SliceHeader>, Option<Vec<f64>>) {
     let by_number = |a: &SliceHeader, b: &SliceHeader| {
         (a.instance_number, &a.path, a.frame).cmp(&(b.instance_number, &b.path, b.frame))
     };
@@ -277,14 +317,19 @@ fn sort_slices(mut slices: Vec<SliceHeader>, normal: DVec3, warnings: &mut Vec<S
         (slices, Some(d))
     } else {
         if slices.len() > 1 {
-            warnings.push("no ImagePositionPatient for every slice: slices ordered by instance / frame number".to_string());
+            warnings
+                .push("no ImagePositionPatient for every slice: slices ordered by instance / frame number".to_string());
         }
         slices.sort_by(by_number);
         (slices, None)
     }
 }
 
-fn check_duplicate_positions(slices: &[SliceHeader], positions: &Option<Vec<f64>>, origin: &Path) -> Result<(), LoadError> {
+fn check_duplicate_positions(
+    slices: &[SliceHeader],
+    positions: &Option<Vec<f64>>,
+    origin: &Path,
+) -> Result<(), LoadError> {
     let Some(d) = positions else { return Ok(()) };
     for (i, w) in d.windows(2).enumerate() {
         if (w[1] - w[0]).abs() < 1e-3 {
@@ -293,7 +338,10 @@ fn check_duplicate_positions(slices: &[SliceHeader], positions: &Option<Vec<f64>
                 origin,
                 format!(
                     "series {}: {} and {} are both at {:.3} mm along the slice normal (different SOP Instance UIDs): the input mixes acquisitions; load one folder or choose the files",
-                    a.series_uid, describe(a), describe(b), w[0]
+                    a.series_uid,
+                    describe(a),
+                    describe(b),
+                    w[0]
                 ),
             ));
         }
@@ -320,7 +368,10 @@ fn place(
     warnings: &mut Vec<String>,
 ) -> (Vec<Option<SliceHeader>>, DVec3, DVec3) {
     let fallback_spacing = || {
-        first.spacing_between_slices_mm.or(first.slice_thickness_mm).unwrap_or(1.0)
+        first
+            .spacing_between_slices_mm
+            .or(first.slice_thickness_mm)
+            .unwrap_or(1.0)
     };
     let Some(d) = positions.as_ref().filter(|d| d.len() > 1) else {
         let spacing = fallback_spacing();
@@ -332,7 +383,9 @@ fn place(
             } else {
                 "a default"
             };
-            warnings.push(format!("slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"));
+            warnings.push(format!(
+                "slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"
+            ));
         }
         let origin = sorted[0].position_mm.unwrap_or(DVec3::ZERO);
         return (sorted.into_iter().map(Some).collect(), normal * spacing, origin);
@@ -351,7 +404,8 @@ fn place(
         if (ratio - 1.0).abs() <= SPACING_TOLERANCE {
             continue;
         }
-        if whole >= 2.0 && (ratio - whole).abs() <= SPACING_TOLERANCE * whole && (whole as usize - 1) <= MAX_FILLED_GAP {
+        if whole >= 2.0 && (ratio - whole).abs() <= SPACING_TOLERANCE * whole && (whole as usize - 1) <= MAX_FILLED_GAP
+        {
             missing.push((i, whole as usize - 1));
         } else {
             uneven = true;
@@ -359,7 +413,9 @@ fn place(
     }
     let total_missing: usize = missing.iter().map(|m| m.1).sum();
     if uneven || total_missing > sorted.len() {
-        let (lo, hi) = gaps.iter().fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
+        let (lo, hi) = gaps
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
         let mean = (d[d.len() - 1] - d[0]) / (d.len() - 1) as f64;
         warnings.push(format!(
             "non-uniform slice spacing ({lo:.3}–{hi:.3} mm): the volume uses the mean spacing {mean:.3} mm, so slice positions are approximate"
@@ -404,7 +460,9 @@ fn median(values: &[f64]) -> f64 {
 /// The narrowest type holding every slice's physical range exactly.
 fn per_slice_type(pixel: &PixelFormat, rescales: &[Rescale]) -> VoxelType {
     let (lo, hi) = pixel.stored_limits();
-    let integral = rescales.iter().all(|r| r.slope.fract() == 0.0 && r.intercept.fract() == 0.0);
+    let integral = rescales
+        .iter()
+        .all(|r| r.slope.fract() == 0.0 && r.intercept.fract() == 0.0);
     let (min, max) = rescales.iter().fold((f64::MAX, f64::MIN), |(min, max), r| {
         let (a, b) = (r.apply(lo), r.apply(hi));
         (min.min(a.min(b)), max.max(a.max(b)))
@@ -436,7 +494,13 @@ mod tests {
             instance_number: Some(n),
             rows: 4,
             columns: 5,
-            pixel: PixelFormat { bits_allocated: 16, bits_stored: 12, high_bit: 11, signed: false, samples_per_pixel: 1 },
+            pixel: PixelFormat {
+                bits_allocated: 16,
+                bits_stored: 12,
+                high_bit: 11,
+                signed: false,
+                samples_per_pixel: 1,
+            },
             photometric: "MONOCHROME2".into(),
             transfer_syntax: "1.2.840.10008.1.2".into(),
             position_mm: Some(DVec3::new(-10.0, -20.0, z)),
@@ -444,12 +508,18 @@ mod tests {
             pixel_spacing_mm: Some([0.7, 0.6]),
             spacing_between_slices_mm: None,
             slice_thickness_mm: Some(3.0),
-            rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
+            rescale: Some(Rescale {
+                slope: 1.0,
+                intercept: -1000.0,
+            }),
         }
     }
 
     fn stack(slices: Vec<SliceHeader>) -> Stack {
-        Stack { series_uid: "1.2.3".into(), slices }
+        Stack {
+            series_uid: "1.2.3".into(),
+            slices,
+        }
     }
 
     #[test]
@@ -457,15 +527,29 @@ mod tests {
         // Instance numbers increase as z decreases, as in the Philips series.
         let slices = vec![slice(1, 9.0), slice(3, 3.0), slice(2, 6.0), slice(4, 0.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
-        let order: Vec<i64> = p.slots.iter().map(|s| s.as_ref().unwrap().instance_number.unwrap()).collect();
+        let order: Vec<i64> = p
+            .slots
+            .iter()
+            .map(|s| s.as_ref().unwrap().instance_number.unwrap())
+            .collect();
         assert_eq!(order, vec![4, 3, 2, 1]);
         assert_eq!(p.dims, [5, 4, 4]);
         let m = p.world_from_index.matrix3;
-        assert_eq!(m.x_axis, DVec3::new(0.6, 0.0, 0.0), "columns step by the column spacing");
+        assert_eq!(
+            m.x_axis,
+            DVec3::new(0.6, 0.0, 0.0),
+            "columns step by the column spacing"
+        );
         assert_eq!(m.y_axis, DVec3::new(0.0, 0.7, 0.0), "rows step by the row spacing");
         assert!((m.z_axis - DVec3::new(0.0, 0.0, 3.0)).length() < 1e-12);
         assert_eq!(p.world_from_index.translation, DVec3::new(-10.0, -20.0, 0.0));
-        assert_eq!(p.rescale, RescalePlan::Uniform(Rescale { slope: 1.0, intercept: -1000.0 }));
+        assert_eq!(
+            p.rescale,
+            RescalePlan::Uniform(Rescale {
+                slope: 1.0,
+                intercept: -1000.0
+            })
+        );
         assert!(p.warnings.is_empty(), "{:?}", p.warnings);
     }
 
@@ -476,7 +560,13 @@ mod tests {
         assert_eq!(p.dims[2], 6);
         assert_eq!(p.slots.iter().filter(|s| s.is_none()).count(), 2);
         assert!(p.slots[2].is_none() && p.slots[3].is_none());
-        assert!(p.warnings.iter().any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")), "{:?}", p.warnings);
+        assert!(
+            p.warnings
+                .iter()
+                .any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")),
+            "{:?}",
+            p.warnings
+        );
     }
 
     #[test]
@@ -484,7 +574,13 @@ mod tests {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), slice(3, 7.0), slice(4, 10.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 4);
-        assert!(p.warnings.iter().any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")), "{:?}", p.warnings);
+        assert!(
+            p.warnings
+                .iter()
+                .any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")),
+            "{:?}",
+            p.warnings
+        );
     }
 
     #[test]
@@ -494,7 +590,13 @@ mod tests {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), copy, slice(3, 6.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 3);
-        assert!(p.warnings.iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")), "{:?}", p.warnings);
+        assert!(
+            p.warnings
+                .iter()
+                .any(|w| w.contains("1 duplicate SOP Instance UID ignored")),
+            "{:?}",
+            p.warnings
+        );
     }
 
     #[test]
@@ -511,7 +613,10 @@ mod tests {
         odd.rows = 8;
         let e = plan(stack(vec![slice(1, 0.0), odd]), Path::new("dir")).unwrap_err();
         let s = e.to_string();
-        assert!(s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"), "{s}");
+        assert!(
+            s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"),
+            "{s}"
+        );
     }
 
     #[test]
@@ -532,12 +637,18 @@ mod tests {
     #[test]
     fn differing_rescales_convert_to_physical() {
         let mut b = slice(2, 3.0);
-        b.rescale = Some(Rescale { slope: 2.0, intercept: -1024.0 });
+        b.rescale = Some(Rescale {
+            slope: 2.0,
+            intercept: -1024.0,
+        });
         let p = plan(stack(vec![slice(1, 0.0), b]), Path::new("dir")).unwrap();
         // 12-bit unsigned × 2 − 1024 reaches 7166: fits i16.
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::I16));
         let mut c = slice(3, 6.0);
-        c.rescale = Some(Rescale { slope: 0.5, intercept: 0.0 });
+        c.rescale = Some(Rescale {
+            slope: 0.5,
+            intercept: 0.0,
+        });
         let p = plan(stack(vec![slice(1, 0.0), c]), Path::new("dir")).unwrap();
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::F32));
     }
@@ -565,6 +676,10 @@ mod tests {
             .collect();
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-12);
-        assert!(p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")), "{:?}", p.warnings);
+        assert!(
+            p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")),
+            "{:?}",
+            p.warnings
+        );
     }
 }
