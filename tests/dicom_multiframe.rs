@@ -1,0 +1,177 @@
+//! Enhanced multi-frame DICOM (per-frame and shared functional groups,
+//! PS3.3 C.7.6.16), deflated data sets, and the loader's progress reports.
+
+mod common;
+
+use dicom_core::value::{DataSetSequence, PrimitiveValue};
+use dicom_core::{DataElement, VR};
+use dicom_dictionary_std::{tags, uids};
+use dicom_object::InMemDicomObject;
+use dicom_object::meta::FileMetaTableBuilder;
+use glam::DVec3;
+use penumbra::io::dicom::{DicomWriteOptions, write_series};
+use penumbra::io::{self, LoadOptions, Progress};
+use penumbra::phantom::PhantomKind;
+use penumbra::volume::{Modality, Rescale};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+fn ds(values: &[f64]) -> PrimitiveValue {
+    PrimitiveValue::Strs(values.iter().map(|v| v.to_string()).collect())
+}
+
+fn item(elements: Vec<DataElement<InMemDicomObject>>) -> InMemDicomObject {
+    InMemDicomObject::from_element_iter(elements)
+}
+
+fn sequence(tag: dicom_core::Tag, items: Vec<InMemDicomObject>) -> DataElement<InMemDicomObject> {
+    DataElement::new(tag, VR::SQ, DataSetSequence::from(items))
+}
+
+/// Three 4×2 frames stored out of order (z = 6, 0, 3); frame f holds value 10·(f+1).
+fn enhanced_ct(path: &Path) {
+    let positions = [6.0, 0.0, 3.0];
+    let per_frame = positions
+        .iter()
+        .map(|z| {
+            item(vec![sequence(
+                tags::PLANE_POSITION_SEQUENCE,
+                vec![item(vec![DataElement::new(
+                    tags::IMAGE_POSITION_PATIENT,
+                    VR::DS,
+                    ds(&[-5.0, -6.0, *z]),
+                )])],
+            )])
+        })
+        .collect();
+    let shared = item(vec![
+        sequence(
+            tags::PIXEL_MEASURES_SEQUENCE,
+            vec![item(vec![
+                DataElement::new(tags::PIXEL_SPACING, VR::DS, ds(&[0.5, 0.25])),
+                DataElement::new(tags::SLICE_THICKNESS, VR::DS, ds(&[3.0])),
+            ])],
+        ),
+        sequence(
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            vec![item(vec![DataElement::new(
+                tags::IMAGE_ORIENTATION_PATIENT,
+                VR::DS,
+                ds(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]),
+            )])],
+        ),
+        sequence(
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            vec![item(vec![
+                DataElement::new(tags::RESCALE_INTERCEPT, VR::DS, ds(&[-100.0])),
+                DataElement::new(tags::RESCALE_SLOPE, VR::DS, ds(&[2.0])),
+            ])],
+        ),
+    ]);
+    let pixels: dicom_core::value::C<u16> = (0..3u16).flat_map(|f| std::iter::repeat_n(10 * (f + 1), 8)).collect();
+    let obj = InMemDicomObject::from_element_iter([
+        DataElement::new(
+            tags::SOP_CLASS_UID,
+            VR::UI,
+            PrimitiveValue::from(uids::ENHANCED_CT_IMAGE_STORAGE),
+        ),
+        DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77.1")),
+        DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
+        DataElement::new(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77")),
+        DataElement::new(tags::NUMBER_OF_FRAMES, VR::IS, PrimitiveValue::from("3")),
+        sequence(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared]),
+        sequence(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame),
+        DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+        DataElement::new(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME2"),
+        ),
+        DataElement::new(tags::ROWS, VR::US, PrimitiveValue::from(2u16)),
+        DataElement::new(tags::COLUMNS, VR::US, PrimitiveValue::from(4u16)),
+        DataElement::new(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+        DataElement::new(tags::BITS_STORED, VR::US, PrimitiveValue::from(12u16)),
+        DataElement::new(tags::HIGH_BIT, VR::US, PrimitiveValue::from(11u16)),
+        DataElement::new(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(0u16)),
+        DataElement::new(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(pixels)),
+    ]);
+    obj.with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
+        .unwrap()
+        .write_to_file(path)
+        .unwrap();
+}
+
+#[test]
+fn enhanced_ct_geometry_comes_from_functional_groups() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("enhanced.dcm");
+    enhanced_ct(&path);
+    let v = io::load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(v.dims(), [4, 2, 3]);
+    assert_eq!(v.spacing_mm(), DVec3::new(0.25, 0.5, 3.0));
+    assert_eq!(v.origin_mm(), DVec3::new(-5.0, -6.0, 0.0));
+    assert_eq!(
+        v.rescale(),
+        Rescale {
+            slope: 2.0,
+            intercept: -100.0
+        }
+    );
+    assert_eq!(v.modality(), Modality::Ct);
+    // Sorted by position: z = 0 is frame 2 (value 20), z = 3 frame 3, z = 6 frame 1.
+    assert_eq!(
+        [v.stored(0, 0, 0), v.stored(0, 0, 1), v.stored(3, 1, 2)],
+        [20.0, 30.0, 10.0]
+    );
+    assert_eq!(v.value(0, 0, 0), -60.0);
+    assert!(v.warnings().is_empty(), "{:?}", v.warnings());
+}
+
+#[test]
+fn deflated_explicit_little_endian_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let volume = PhantomKind::SheppLogan.generate([12, 10, 3]);
+    let files = write_series(&volume, &dir.path().join("s"), &DicomWriteOptions::default(), false).unwrap();
+    for f in &files {
+        common::edit_dicom(f, |obj| {
+            obj.meta_mut().set_transfer_syntax(
+                &dicom_transfer_syntax_registry::entries::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN.erased(),
+            );
+        });
+    }
+    let meta = dicom_object::open_file(&files[0])
+        .unwrap()
+        .meta()
+        .transfer_syntax()
+        .trim_end_matches('\0')
+        .to_string();
+    assert_eq!(meta, uids::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN);
+    let back = io::load(&dir.path().join("s"), &LoadOptions::default()).unwrap();
+    assert_eq!(back.voxels(), volume.voxels());
+}
+
+#[test]
+fn progress_reaches_every_slice() {
+    let dir = tempfile::tempdir().unwrap();
+    write_series(
+        &PhantomKind::ShadowScene.generate([8, 8, 6]),
+        dir.path(),
+        &DicomWriteOptions::default(),
+        false,
+    )
+    .unwrap();
+    let seen: Arc<Mutex<Vec<Progress>>> = Arc::default();
+    let sink = seen.clone();
+    let options = LoadOptions {
+        progress: Some(Arc::new(move |p| sink.lock().unwrap().push(p))),
+        ..Default::default()
+    };
+    io::load(dir.path(), &options).unwrap();
+    let seen = seen.lock().unwrap();
+    for stage in ["reading headers", "decoding slices"] {
+        let done: Vec<u64> = seen.iter().filter(|p| p.stage == stage).map(|p| p.done).collect();
+        assert_eq!(done.len(), 6, "{stage}: {seen:?}");
+        assert_eq!(done.iter().max(), Some(&6));
+        assert!(seen.iter().filter(|p| p.stage == stage).all(|p| p.total == 6));
+    }
+}
