@@ -2,6 +2,12 @@
 //! occlusion shading. The library holds everything but the binary's
 //! argument parsing; data flows `io` → `volume` → (renderers).
 
+pub mod frame;
+pub mod geometry;
 pub mod io;
 pub mod phantom;
+pub mod reference;
+pub mod render;
+pub mod shading;
+pub mod transfer;
 pub mod volume;

@@ -9,7 +9,6 @@ use std::path::PathBuf;
 #[derive(Args, Clone)]
 pub struct InputArgs {
     /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, or raw data.
-    #[arg(required = true)]
     pub paths: Vec<PathBuf>,
     /// With several DICOM series in the input, the one to load.
     #[arg(long, value_name = "UID")]
@@ -57,6 +56,9 @@ impl InputArgs {
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {
+        if self.paths.is_empty() {
+            anyhow::bail!("no input given: pass a DICOM folder or files, or a volume file");
+        }
         let options = self.options();
         let result = io::load_paths(&self.paths, &options);
         progress::finish();

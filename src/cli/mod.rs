@@ -3,6 +3,7 @@
 mod info;
 mod input;
 mod progress;
+mod render;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -30,6 +31,8 @@ enum Command {
     Phantom(PhantomArgs),
     /// Convert any loadable input to NRRD, MetaImage or a DICOM series.
     Convert(ConvertArgs),
+    /// Render one frame headless to PNG.
+    Render(Box<render::RenderArgs>),
 }
 
 #[derive(Args)]
@@ -68,6 +71,7 @@ pub fn main() -> ExitCode {
         Command::Info(args) => info::run(args),
         Command::Phantom(args) => phantom(args),
         Command::Convert(args) => convert(args),
+        Command::Render(args) => render::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -19,7 +19,7 @@ pub use error::{LoadError, SaveError, SeriesSummary, error_chain, human_bytes};
 pub use limits::{available_memory_bytes, memory_limit};
 pub use raw::RawOptions;
 pub use samples::Endian;
-pub use save::{SaveFormat, save};
+pub use save::{SaveFormat, save, write_atomically};
 
 use crate::volume::Volume;
 use std::path::{Path, PathBuf};

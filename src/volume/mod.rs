@@ -4,6 +4,7 @@
 //! +y posterior, +z superior), in millimetres. Index space has voxel centres
 //! at integer coordinates (i, j, k) with i fastest in memory.
 
+mod resample;
 mod stats;
 mod voxels;
 

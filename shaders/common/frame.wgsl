@@ -1,0 +1,51 @@
+// Per-frame uniforms, shared by every pass.
+//
+// Keep in sync with `src/render/uniforms.rs` (FrameUniforms).
+//
+// Spaces: view space is right-handed, +x right, +y up, the camera looks
+// along −z, in mm. Index space has voxel centres at integer coordinates.
+// Pixels have their origin at the top-left corner, y down; a fragment's
+// @builtin(position).xy is its pixel centre.
+//
+// Bindings: @group(0) @binding(0) frame.
+
+struct Frame {
+    // View-space point → continuous voxel index.
+    index_from_view: mat4x4<f32>,
+    // Index-space gradient → view-space gradient.
+    normal_from_index: mat3x3<f32>,
+    // width, height, 1 / width, 1 / height (pixels).
+    viewport: vec4<f32>,
+    // Half-extents of the view in x and y: mm (orthographic) or per mm of
+    // depth (perspective); z is 1 for perspective.
+    view_scale: vec4<f32>,
+    // View depth of slice 0, slice spacing, slice count, opacity reference distance (mm).
+    slices: vec4<f32>,
+    // Footprint rectangle x0, y0, x1, y1 (pixels).
+    footprint: vec4<f32>,
+    // Stored → physical: slope, intercept; physical → table: first value, entries per unit.
+    value_map: vec4<f32>,
+    // Largest voxel index per axis; last table entry.
+    volume_max: vec4<f32>,
+    // Unit vector towards the light, view space.
+    light: vec4<f32>,
+    // Blinn–Phong: ambient, diffuse, specular, specular power.
+    shading: vec4<f32>,
+    // Linear RGBA behind the volume (straight alpha).
+    background: vec4<f32>,
+    // x: 1 when samples are lit by gradients (phong, raycast).
+    mode: vec4<u32>,
+}
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+
+// The view-space point seen through `pixel` on the plane at `depth` mm.
+fn view_point(pixel: vec2<f32>, depth: f32) -> vec3<f32> {
+    let ndc = vec2<f32>(pixel.x * frame.viewport.z * 2.0 - 1.0, 1.0 - pixel.y * frame.viewport.w * 2.0);
+    let scale = select(1.0, depth, frame.view_scale.z > 0.5);
+    return vec3<f32>(ndc.x * frame.view_scale.x * scale, ndc.y * frame.view_scale.y * scale, -depth);
+}
+
+fn slice_depth(slice: u32) -> f32 {
+    return frame.slices.x + f32(slice) * frame.slices.y;
+}

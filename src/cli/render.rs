@@ -1,0 +1,232 @@
+//! `penumbra render`: one frame, headless, to PNG.
+
+use super::input::{InputArgs, parse_size};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use glam::DVec3;
+use penumbra::frame::{FrameParams, FramePlan, Mode};
+use penumbra::geometry::{Camera, Light, LightFrame, Projection};
+use penumbra::phantom::PhantomKind;
+use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
+use penumbra::shading::Falloff;
+use penumbra::transfer::TransferFunction;
+use penumbra::volume::Volume;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    input: OptionalInput,
+    /// Render a built-in phantom instead of a file.
+    #[arg(long, conflicts_with = "paths")]
+    phantom: Option<PhantomKind>,
+    /// Phantom size: N or X,Y,Z.
+    #[arg(long, value_parser = parse_size, requires = "phantom")]
+    phantom_size: Option<[usize; 3]>,
+    #[arg(long, default_value = "mdos")]
+    mode: Mode,
+    /// Light cone half-angle θ.
+    #[arg(long, default_value_t = 37.0)]
+    aperture_deg: f64,
+    /// Light tilt α from the view direction (clamped below 90° − θ).
+    #[arg(long, default_value_t = 37.0)]
+    tilt_deg: f64,
+    /// Light direction on screen, counter-clockwise from the right (135 = top-left).
+    #[arg(long, default_value_t = 135.0)]
+    rotation_deg: f64,
+    /// camera: the light moves with the view; patient: tilt and rotation are
+    /// taken in the anterior view and the light stays with the patient.
+    #[arg(long, default_value = "camera", value_parser = ["camera", "patient"])]
+    light: String,
+    #[arg(long, default_value = "linear", value_parser = ["linear", "gaussian"])]
+    falloff: String,
+    /// Distance between slices (default half the smallest voxel spacing).
+    #[arg(long)]
+    slice_spacing_mm: Option<f64>,
+    /// Image size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "768x407", value_parser = parse_image_size)]
+    size: (u32, u32),
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    azimuth_deg: f64,
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    elevation_deg: f64,
+    #[arg(long, default_value_t = 1.0)]
+    zoom: f64,
+    /// Perspective projection with this vertical field of view (default orthographic).
+    #[arg(long)]
+    perspective_deg: Option<f64>,
+    /// black, white, transparent, #rrggbb or r,g,b in 0..1.
+    #[arg(long, default_value = "black", value_parser = parse_background)]
+    background: [f32; 4],
+    /// gpu (a real GPU, else Mesa's software Vulkan) or cpu (the reference renderer).
+    #[arg(long, default_value = "gpu", value_parser = ["gpu", "cpu"])]
+    backend: String,
+    /// Output PNG.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+}
+
+/// The input of `render`: files are optional when a phantom is given.
+#[derive(Args)]
+struct OptionalInput {
+    #[command(flatten)]
+    inner: InputArgs,
+}
+
+fn parse_image_size(s: &str) -> Result<(u32, u32), String> {
+    let parts: Vec<u32> = s
+        .split(['x', ',', '×'])
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}': give WIDTHxHEIGHT"))?;
+    match parts.as_slice() {
+        [w, h] if (1..=16384).contains(w) && (1..=16384).contains(h) => Ok((*w, *h)),
+        _ => Err(format!("'{s}': give WIDTHxHEIGHT, each 1..=16384")),
+    }
+}
+
+fn parse_background(s: &str) -> Result<[f32; 4], String> {
+    match s {
+        "black" => return Ok([0.0, 0.0, 0.0, 1.0]),
+        "white" => return Ok([1.0, 1.0, 1.0, 1.0]),
+        "transparent" => return Ok([0.0, 0.0, 0.0, 0.0]),
+        _ => {}
+    }
+    if let Some(hex) = s.strip_prefix('#')
+        && hex.len() == 6
+        && let Ok(v) = u32::from_str_radix(hex, 16)
+    {
+        let c = |shift: u32| ((v >> shift) & 0xff) as f32 / 255.0;
+        return Ok([c(16), c(8), c(0), 1.0]);
+    }
+    let parts: Vec<f32> = s.split(',').filter_map(|p| p.trim().parse().ok()).collect();
+    match parts.as_slice() {
+        [r, g, b] if [r, g, b].iter().all(|v| (0.0..=1.0).contains(*v)) => Ok([*r, *g, *b, 1.0]),
+        _ => Err(format!(
+            "'{s}': use black, white, transparent, #rrggbb or r,g,b in 0..1"
+        )),
+    }
+}
+
+impl RenderArgs {
+    fn volume(&self) -> Result<Volume> {
+        match self.phantom {
+            Some(kind) => Ok(kind.generate(self.phantom_size.unwrap_or(kind.default_dims()))),
+            None if self.input.inner.paths.is_empty() => bail!("give a volume to render, or --phantom KIND"),
+            None => self.input.inner.load(),
+        }
+    }
+
+    fn params(&self) -> FrameParams {
+        let camera = Camera {
+            azimuth_rad: self.azimuth_deg.to_radians(),
+            elevation_rad: self.elevation_deg.to_radians(),
+            zoom: self.zoom,
+            projection: match self.perspective_deg {
+                Some(fov) => Projection::Perspective {
+                    fov_y_rad: fov.to_radians(),
+                },
+                None => Projection::Orthographic,
+            },
+            ..Default::default()
+        };
+        let (tilt, rotation) = (self.tilt_deg.to_radians(), self.rotation_deg.to_radians());
+        let frame = if self.light == "patient" {
+            // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
+            let d = Light::direction_in_view(tilt, rotation);
+            LightFrame::Patient {
+                direction_in_world: DVec3::new(d.x, -d.z, d.y),
+            }
+        } else {
+            LightFrame::Camera
+        };
+        FrameParams {
+            width: self.size.0,
+            height: self.size.1,
+            camera,
+            light: Light {
+                aperture_rad: self.aperture_deg.to_radians(),
+                tilt_rad: tilt,
+                rotation_rad: rotation,
+                frame,
+            },
+            mode: self.mode,
+            falloff: if self.falloff == "gaussian" {
+                Falloff::Gaussian
+            } else {
+                Falloff::Linear
+            },
+            slice_spacing_mm: self.slice_spacing_mm,
+            background: self.background,
+            ..Default::default()
+        }
+    }
+}
+
+fn cpu(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> (image::RgbaImage, std::time::Duration) {
+    let start = Instant::now();
+    let image = penumbra::reference::render(volume, tf, plan);
+    (image, start.elapsed())
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    if !args.force && args.output.exists() {
+        bail!("{}: already exists (pass --force to overwrite)", args.output.display());
+    }
+    let volume = args.volume()?;
+    for w in volume.warnings() {
+        eprintln!("warning: {w}");
+    }
+    let params = args.params();
+    let tf = TransferFunction::default_for(volume.modality(), volume.value_range());
+    let plan = FramePlan::for_volume(&volume, &params);
+    for w in &plan.warnings {
+        eprintln!("warning: {w}");
+    }
+    let (image, elapsed) = match args.backend.as_str() {
+        "gpu" => match GpuContext::headless(AdapterPreference::HighPerformance) {
+            Ok(ctx) => {
+                eprintln!("backend: GPU, {}", ctx.describe());
+                let mut renderer = Renderer::new(ctx);
+                for w in renderer.set_volume(&volume)? {
+                    eprintln!("warning: {w}");
+                }
+                renderer.set_transfer_function(&tf, volume.value_range());
+                let frame = renderer.render(&params)?;
+                (frame.image, frame.gpu_time)
+            }
+            Err(RenderError::NoAdapter) => {
+                eprintln!("backend: no GPU adapter found; using the CPU reference renderer");
+                cpu(&volume, &tf, &plan)
+            }
+            Err(e) => return Err(e.into()),
+        },
+        _ => {
+            eprintln!(
+                "backend: CPU reference renderer ({} threads)",
+                rayon::current_num_threads()
+            );
+            cpu(&volume, &tf, &plan)
+        }
+    };
+    eprintln!(
+        "{} {}×{}: {} slices, frame {:.1} ms",
+        params.mode,
+        params.width,
+        params.height,
+        plan.slice_count,
+        elapsed.as_secs_f64() * 1000.0
+    );
+    penumbra::io::write_atomically(&args.output, args.force, |out| {
+        image
+            .write_to(out, image::ImageFormat::Png)
+            .map_err(std::io::Error::other)
+    })
+    .with_context(|| format!("writing {}", args.output.display()))?;
+    eprintln!("wrote {}", args.output.display());
+    Ok(())
+}

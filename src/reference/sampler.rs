@@ -1,0 +1,187 @@
+//! Per-sample work of the CPU reference: where a pixel's sample lies on a
+//! slice, trilinear interpolation, classification, gradient shading.
+//! Keep in sync with `shaders/common/*.wgsl` (names match).
+
+use crate::frame::FramePlan;
+use crate::volume::Voxel;
+use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
+
+/// WGSL's `mix`: a·(1 − t) + b·t (not a + (b − a)·t, which rounds differently).
+#[inline]
+fn mix(a: f32, b: f32, t: f32) -> f32 {
+    a * (1.0 - t) + b * t
+}
+
+pub struct Sampler<'a, T> {
+    values: &'a [T],
+    lut: &'a [[f32; 4]],
+    plan: &'a FramePlan,
+    dims: [usize; 3],
+    max_index: Vec3,
+}
+
+/// Ray casting stops once the accumulated opacity reaches this.
+pub const EARLY_TERMINATION_ALPHA: f32 = 0.99;
+
+impl<'a, T: Voxel> Sampler<'a, T> {
+    pub fn new(values: &'a [T], lut: &'a [[f32; 4]], plan: &'a FramePlan) -> Self {
+        let dims = plan.dims.map(|d| d as usize);
+        Sampler {
+            values,
+            lut,
+            plan,
+            dims,
+            max_index: Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0),
+        }
+    }
+
+    /// `view_point`: the view-space point seen through `pixel` at `depth`.
+    fn view_point(&self, pixel: Vec2, depth: f32) -> Vec3 {
+        let v = &self.plan.view;
+        let ndc = Vec2::new(
+            pixel.x * (1.0 / v.width as f32) * 2.0 - 1.0,
+            1.0 - pixel.y * (1.0 / v.height as f32) * 2.0,
+        );
+        let [sx, sy] = self.plan.view_scale();
+        let scale = if self.plan.perspective() { depth } else { 1.0 };
+        Vec3::new(ndc.x * sx * scale, ndc.y * sy * scale, -depth)
+    }
+
+    /// `index_point`
+    fn index_point(&self, view: Vec3) -> Vec3 {
+        (self.plan.index_from_view * view.extend(1.0)).xyz()
+    }
+
+    /// `inside_volume`: within the box the voxels fill.
+    fn inside(&self, idx: Vec3) -> bool {
+        idx.cmpge(Vec3::splat(-0.5)).all() && idx.cmple(self.max_index + 0.5).all()
+    }
+
+    fn load(&self, i: usize, j: usize, k: usize) -> f32 {
+        self.values[i + self.dims[0] * (j + self.dims[1] * k)].to_f64() as f32
+    }
+
+    /// `sample_stored`: trilinear, clamped at the edges.
+    fn stored(&self, idx: Vec3) -> f32 {
+        let p = idx.clamp(Vec3::ZERO, self.max_index);
+        let i0 = p.floor();
+        let f = p - i0;
+        let i1 = (i0 + 1.0).min(self.max_index);
+        let (x0, y0, z0) = (i0.x as usize, i0.y as usize, i0.z as usize);
+        let (x1, y1, z1) = (i1.x as usize, i1.y as usize, i1.z as usize);
+        let lerp = mix;
+        let c00 = lerp(self.load(x0, y0, z0), self.load(x1, y0, z0), f.x);
+        let c10 = lerp(self.load(x0, y1, z0), self.load(x1, y1, z0), f.x);
+        let c01 = lerp(self.load(x0, y0, z1), self.load(x1, y0, z1), f.x);
+        let c11 = lerp(self.load(x0, y1, z1), self.load(x1, y1, z1), f.x);
+        lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+    }
+
+    /// `physical_value`
+    fn physical(&self, idx: Vec3) -> f32 {
+        let m = &self.plan.value_map;
+        self.stored(idx) * m.slope + m.intercept
+    }
+
+    /// `classify`: linear RGB and reference opacity from the lookup table.
+    fn classify(&self, value: f32) -> Vec4 {
+        let m = &self.plan.value_map;
+        let last = (self.lut.len() - 1) as f32;
+        let u = ((value - m.lut_min) * m.lut_scale).clamp(0.0, last);
+        let i0 = u.floor();
+        let f = u - i0;
+        let i1 = (i0 + 1.0).min(last);
+        let a = Vec4::from_array(self.lut[i0 as usize]);
+        let b = Vec4::from_array(self.lut[i1 as usize]);
+        a * (1.0 - f) + b * f
+    }
+
+    /// `step_length`: the distance between slices along this pixel's ray.
+    fn step_length(&self, pixel: Vec2) -> f32 {
+        let d = self.plan.slice_spacing_mm;
+        if self.plan.perspective() {
+            let v = self.view_point(pixel, 1.0);
+            d * v.length() / v.z.abs()
+        } else {
+            d
+        }
+    }
+
+    /// `gradient_in_view`: central differences of physical values, in view space.
+    fn gradient(&self, idx: Vec3) -> Vec3 {
+        let g = Vec3::new(
+            self.physical(idx + Vec3::X) - self.physical(idx - Vec3::X),
+            self.physical(idx + Vec3::Y) - self.physical(idx - Vec3::Y),
+            self.physical(idx + Vec3::Z) - self.physical(idx - Vec3::Z),
+        ) * 0.5;
+        self.plan.normal_from_index * g
+    }
+
+    /// `blinn_phong`: two-sided, the light from the plan.
+    fn blinn_phong(&self, colour: Vec3, idx: Vec3, view: Vec3) -> Vec3 {
+        let sh = &self.plan.params.shading;
+        let to_eye = if self.plan.perspective() {
+            -view.normalize()
+        } else {
+            Vec3::Z
+        };
+        let g = self.gradient(idx);
+        let mut normal = if g.length() > 1e-6 { -g.normalize() } else { to_eye };
+        if normal.dot(to_eye) < 0.0 {
+            normal = -normal;
+        }
+        let light = self.plan.light.direction_in_view.as_vec3();
+        let diffuse = normal.dot(light).max(0.0);
+        let half = (light + to_eye).normalize();
+        let specular = normal.dot(half).max(0.0).powf(sh.specular_power);
+        colour * (sh.ambient + sh.diffuse * diffuse) + Vec3::splat(sh.specular * specular)
+    }
+
+    /// `slice_sample`: colour (before occlusion) and corrected opacity of
+    /// `pixel`'s sample on slice `i`; zero opacity outside the volume.
+    pub fn slice_sample(&self, pixel: Vec2, i: u32) -> (Vec3, f32) {
+        let view = self.view_point(pixel, self.plan.slice_depth(i));
+        let idx = self.index_point(view);
+        if !self.inside(idx) {
+            return (Vec3::ZERO, 0.0);
+        }
+        let c = self.classify(self.physical(idx));
+        let alpha = crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm);
+        let colour = if self.plan.params.mode.gradient_lit() && alpha > 0.0 {
+            self.blinn_phong(c.xyz(), idx, view)
+        } else {
+            c.xyz()
+        };
+        (colour, alpha)
+    }
+
+    /// `raycast`: the same samples as Phong slicing, one ray per pixel, with
+    /// early termination.
+    pub fn raycast(&self, pixel: Vec2) -> Vec4 {
+        let mut acc = Vec4::ZERO;
+        for i in 0..self.plan.slice_count {
+            let (colour, alpha) = self.slice_sample(pixel, i);
+            acc = super::under(acc, (colour * alpha).extend(alpha));
+            if acc.w >= EARLY_TERMINATION_ALPHA {
+                break;
+            }
+        }
+        acc
+    }
+
+    /// `mip`: the transfer function's colour and opacity at the ray's maximum.
+    pub fn mip(&self, pixel: Vec2) -> Vec4 {
+        let mut best = f32::NEG_INFINITY;
+        for i in 0..self.plan.slice_count {
+            let idx = self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
+            if self.inside(idx) {
+                best = best.max(self.physical(idx));
+            }
+        }
+        if best == f32::NEG_INFINITY {
+            return Vec4::ZERO;
+        }
+        let c = self.classify(best);
+        (c.xyz() * c.w).extend(c.w)
+    }
+}

@@ -1,0 +1,87 @@
+//! WGSL sources, embedded at compile time and composed from the shared
+//! pieces in `shaders/common/` (WGSL has no includes).
+
+use crate::volume::VoxelType;
+
+const FRAME: &str = include_str!("../../shaders/common/frame.wgsl");
+const FOOTPRINT: &str = include_str!("../../shaders/common/footprint.wgsl");
+const VOLUME: &str = include_str!("../../shaders/common/volume.wgsl");
+const OCCLUSION: &str = include_str!("../../shaders/common/occlusion.wgsl");
+const SLICE: &str = include_str!("../../shaders/slice.wgsl");
+const RAYCAST: &str = include_str!("../../shaders/raycast.wgsl");
+const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
+
+/// How volume texels are read: the texture's sample type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SampleKind {
+    Float,
+    Uint,
+    Sint,
+}
+
+impl SampleKind {
+    pub const ALL: [SampleKind; 3] = [SampleKind::Float, SampleKind::Uint, SampleKind::Sint];
+
+    pub fn of(voxel_type: VoxelType) -> SampleKind {
+        match voxel_type {
+            VoxelType::U8 | VoxelType::U16 | VoxelType::U32 => SampleKind::Uint,
+            VoxelType::I8 | VoxelType::I16 | VoxelType::I32 => SampleKind::Sint,
+            VoxelType::F32 => SampleKind::Float,
+        }
+    }
+
+    fn wgsl_type(self) -> &'static str {
+        match self {
+            SampleKind::Float => "texture_3d<f32>",
+            SampleKind::Uint => "texture_3d<u32>",
+            SampleKind::Sint => "texture_3d<i32>",
+        }
+    }
+}
+
+/// The shader programs, each one WGSL module.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Program {
+    /// fs_slice, fs_occlusion.
+    Slice,
+    /// fs_raycast, fs_mip.
+    Raycast,
+    /// fs_resolve.
+    Resolve,
+}
+
+impl Program {
+    pub const ALL: [Program; 3] = [Program::Slice, Program::Raycast, Program::Resolve];
+}
+
+/// The composed source of `program` for volumes read as `kind`.
+pub fn source(program: Program, kind: SampleKind) -> String {
+    let parts: &[&str] = match program {
+        Program::Slice => &[FRAME, FOOTPRINT, VOLUME, OCCLUSION, SLICE],
+        Program::Raycast => &[FRAME, FOOTPRINT, VOLUME, RAYCAST],
+        Program::Resolve => &[FRAME, FOOTPRINT, RESOLVE],
+    };
+    parts.join("\n").replace("VOLUME_TEXTURE", kind.wgsl_type())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every composed module parses and validates with naga, so a broken
+    /// shader fails `cargo test` without a GPU.
+    #[test]
+    fn every_shader_validates() {
+        use wgpu::naga;
+        for program in Program::ALL {
+            for kind in SampleKind::ALL {
+                let src = source(program, kind);
+                let module = naga::front::wgsl::parse_str(&src)
+                    .unwrap_or_else(|e| panic!("{program:?}/{kind:?}: {}", e.emit_to_string(&src)));
+                naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+                    .validate(&module)
+                    .unwrap_or_else(|e| panic!("{program:?}/{kind:?}: {}", e.emit_to_string(&src)));
+            }
+        }
+    }
+}

@@ -1,0 +1,78 @@
+//! GPU mirrors of the per-frame data.
+
+use crate::frame::FramePlan;
+use crate::transfer::LUT_SIZE;
+
+/// Keep in sync with `shaders/common/frame.wgsl` (struct Frame).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FrameUniforms {
+    pub index_from_view: [[f32; 4]; 4],
+    /// mat3x3 columns, each padded to 16 bytes.
+    pub normal_from_index: [[f32; 4]; 3],
+    pub viewport: [f32; 4],
+    pub view_scale: [f32; 4],
+    pub slices: [f32; 4],
+    pub footprint: [f32; 4],
+    pub value_map: [f32; 4],
+    pub volume_max: [f32; 4],
+    pub light: [f32; 4],
+    pub shading: [f32; 4],
+    pub background: [f32; 4],
+    pub mode: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 272);
+
+impl FrameUniforms {
+    pub fn new(plan: &FramePlan) -> FrameUniforms {
+        let (w, h) = (plan.view.width as f32, plan.view.height as f32);
+        let n = plan.normal_from_index;
+        let r = plan.footprint;
+        let l = plan.light.direction_in_view.as_vec3();
+        let s = plan.params.shading;
+        let m = plan.value_map;
+        let [sx, sy] = plan.view_scale();
+        FrameUniforms {
+            index_from_view: plan.index_from_view.to_cols_array_2d(),
+            normal_from_index: [
+                n.x_axis.extend(0.0).into(),
+                n.y_axis.extend(0.0).into(),
+                n.z_axis.extend(0.0).into(),
+            ],
+            viewport: [w, h, 1.0 / w, 1.0 / h],
+            view_scale: [sx, sy, if plan.perspective() { 1.0 } else { 0.0 }, 0.0],
+            slices: [
+                plan.first_depth_mm,
+                plan.slice_spacing_mm,
+                plan.slice_count as f32,
+                plan.opacity_reference_mm,
+            ],
+            footprint: [r.x0 as f32, r.y0 as f32, r.x1 as f32, r.y1 as f32],
+            value_map: [m.slope, m.intercept, m.lut_min, m.lut_scale],
+            volume_max: [
+                plan.dims[0] as f32 - 1.0,
+                plan.dims[1] as f32 - 1.0,
+                plan.dims[2] as f32 - 1.0,
+                (LUT_SIZE - 1) as f32,
+            ],
+            light: [l.x, l.y, l.z, 0.0],
+            shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
+            background: plan.params.background,
+            mode: [plan.params.mode.gradient_lit() as u32, 0, 0, 0],
+        }
+    }
+}
+
+/// The kernels of a plan as GPU arrays: taps (dx, dy, weight, 0) and, per
+/// slice, (first tap, tap count).
+pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 2]>) {
+    let mut taps = Vec::new();
+    let mut starts = Vec::with_capacity(plan.kernels.len());
+    for k in &plan.kernels {
+        starts.push([taps.len() as u32, k.taps.len() as u32]);
+        taps.extend(k.taps.iter().map(|t| [t.dx as f32, t.dy as f32, t.weight, 0.0]));
+    }
+    let ranges = plan.kernel_of_slice.iter().map(|&k| starts[k as usize]).collect();
+    (taps, ranges)
+}
