@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod render;
+
 use std::path::PathBuf;
 
 /// `../shared/data` relative to the repository root, or `None` (with the

@@ -1,0 +1,179 @@
+//! Rendering helpers for the GPU and phantom tests: one shared lavapipe
+//! renderer, image comparison with the tolerance table, shadow measurements.
+#![allow(dead_code)]
+
+use glam::{DVec2, DVec3};
+use penumbra::frame::{FrameParams, FramePlan, Mode};
+use penumbra::geometry::Camera;
+use penumbra::render::{AdapterPreference, GpuContext, Renderer};
+use penumbra::transfer::{ColourPoint, OpacityPoint, TransferFunction};
+use penumbra::volume::Volume;
+use std::path::PathBuf;
+use std::sync::{Mutex, OnceLock};
+
+/// The software adapter first (re_renderer's test context does the same):
+/// deterministic images. A machine without any Vulkan driver fails here
+/// with the reason, rather than skipping the GPU tests.
+pub fn renderer() -> std::sync::MutexGuard<'static, Renderer> {
+    static RENDERER: OnceLock<Mutex<Renderer>> = OnceLock::new();
+    RENDERER
+        .get_or_init(|| {
+            let ctx = GpuContext::headless(AdapterPreference::Software)
+                .expect("GPU tests need a Vulkan driver: install mesa-vulkan-drivers (see .ci/run)");
+            eprintln!("GPU tests on: {}", ctx.describe());
+            Mutex::new(Renderer::new(ctx))
+        })
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+}
+
+pub fn gpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> image::RgbaImage {
+    let mut r = renderer();
+    r.set_volume(volume).expect("upload");
+    r.set_transfer_function(tf, volume.value_range());
+    r.render(params).expect("render").image
+}
+
+pub fn cpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> image::RgbaImage {
+    penumbra::reference::render(volume, tf, &FramePlan::for_volume(volume, params))
+}
+
+/// Opaque white above 500 HU, transparent below: sphere, plate and rod
+/// only, so shadows on the plate are all there is to see.
+pub fn bone_white() -> TransferFunction {
+    TransferFunction::new(
+        vec![
+            ColourPoint {
+                value: -1000.0,
+                rgb: [1.0; 3],
+            },
+            ColourPoint {
+                value: 2000.0,
+                rgb: [1.0; 3],
+            },
+        ],
+        vec![
+            OpacityPoint {
+                value: 500.0,
+                alpha: 0.0,
+            },
+            OpacityPoint {
+                value: 900.0,
+                alpha: 1.0,
+            },
+        ],
+    )
+}
+
+/// Looking down on the shadow scene's plate from superior.
+pub fn top_view(mode: Mode, size: (u32, u32)) -> FrameParams {
+    FrameParams {
+        width: size.0,
+        height: size.1,
+        camera: Camera {
+            elevation_rad: std::f64::consts::FRAC_PI_2,
+            zoom: 1.6,
+            ..Default::default()
+        },
+        mode,
+        ..Default::default()
+    }
+}
+
+/// Per-pixel absolute differences, all channels.
+pub struct Difference {
+    pub mean: f64,
+    pub p999: f64,
+    pub max: u8,
+}
+
+pub fn difference(a: &image::RgbaImage, b: &image::RgbaImage) -> Difference {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let mut d: Vec<u8> = a.as_raw().iter().zip(b.as_raw()).map(|(x, y)| x.abs_diff(*y)).collect();
+    let mean = d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64;
+    d.sort_unstable();
+    let p999 = d[((d.len() as f64 * 0.999) as usize).min(d.len() - 1)] as f64;
+    Difference {
+        mean,
+        p999,
+        max: *d.last().unwrap_or(&0),
+    }
+}
+
+/// Where failing comparisons write their images for a person to look at.
+pub fn output_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/test-output");
+    std::fs::create_dir_all(&dir).expect("create target/test-output");
+    dir
+}
+
+/// Writes `actual`, `expected` and a ×8 amplified difference image.
+pub fn write_diff(name: &str, actual: &image::RgbaImage, expected: &image::RgbaImage) -> PathBuf {
+    let dir = output_dir();
+    actual.save(dir.join(format!("{name}-actual.png"))).expect("save");
+    expected.save(dir.join(format!("{name}-expected.png"))).expect("save");
+    let diff = image::RgbaImage::from_fn(actual.width(), actual.height(), |x, y| {
+        let (a, e) = (actual.get_pixel(x, y), expected.get_pixel(x, y));
+        let c = |i: usize| (a[i].abs_diff(e[i]) as u32 * 8).min(255) as u8;
+        image::Rgba([c(0), c(1), c(2), 255])
+    });
+    let path = dir.join(format!("{name}-diff.png"));
+    diff.save(&path).expect("save");
+    path
+}
+
+/// Mean of R, G, B in [0, 1].
+pub fn luminance(img: &image::RgbaImage, x: u32, y: u32) -> f64 {
+    let p = img.get_pixel(x, y);
+    (p[0] as f64 + p[1] as f64 + p[2] as f64) / (3.0 * 255.0)
+}
+
+/// Pixel position of a world point in a frame.
+pub fn pixel_of(plan: &FramePlan, world: DVec3) -> DVec2 {
+    plan.view.pixel_of(plan.view.view_from_world.transform_point3(world))
+}
+
+/// Darkening of `shaded` against `unshaded` on the plate: for each pixel not
+/// within `exclude` (centre, radius) discs, 1 − shaded/unshaded where the
+/// unshaded image shows the plate. Returns (weight, pixel) pairs.
+pub fn plate_darkening(
+    shaded: &image::RgbaImage,
+    unshaded: &image::RgbaImage,
+    exclude: &[(DVec2, f64)],
+) -> Vec<(f64, DVec2)> {
+    let mut out = Vec::new();
+    for y in 0..shaded.height() {
+        for x in 0..shaded.width() {
+            let p = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+            if exclude.iter().any(|(c, r)| (p - *c).length() < *r) {
+                continue;
+            }
+            let base = luminance(unshaded, x, y);
+            if base < 0.5 {
+                continue; // not the plate
+            }
+            let dark = (1.0 - luminance(shaded, x, y) / base).max(0.0);
+            if dark > 0.0 {
+                out.push((dark, p));
+            }
+        }
+    }
+    out
+}
+
+/// Weighted centroid and RMS radius of darkening above `threshold`.
+pub fn shadow_moments(darkening: &[(f64, DVec2)], threshold: f64) -> Option<(DVec2, f64, f64)> {
+    let pts: Vec<&(f64, DVec2)> = darkening.iter().filter(|(d, _)| *d > threshold).collect();
+    let total: f64 = pts.iter().map(|(d, _)| d).sum();
+    if total <= 0.0 {
+        return None;
+    }
+    let centroid = pts.iter().map(|(d, p)| *p * *d).sum::<DVec2>() / total;
+    let spread = (pts
+        .iter()
+        .map(|(d, p)| (*p - centroid).length_squared() * d)
+        .sum::<f64>()
+        / total)
+        .sqrt();
+    Some((centroid, spread, total))
+}

@@ -1,0 +1,146 @@
+//! The GPU passes (on lavapipe) and the CPU reference implement the same
+//! discrete algorithm: their images agree for every mode within
+//! mean |Δ| ≤ 1/255 and 99.9th percentile ≤ 4/255 per channel. On failure
+//! both images and an amplified difference are written to target/test-output/.
+
+mod common;
+
+use common::render::{bone_white, cpu, difference, gpu, top_view, write_diff};
+use penumbra::frame::{FrameParams, Mode};
+use penumbra::geometry::{Camera, LightFrame, Projection};
+use penumbra::phantom::PhantomKind;
+use penumbra::shading::Falloff;
+use penumbra::transfer::TransferFunction;
+use penumbra::volume::{Volume, VoxelData};
+
+/// The tolerance the issue sets, in 8-bit levels.
+const MEAN_LEVELS: f64 = 1.0;
+const P999_LEVELS: f64 = 4.0;
+
+fn agree(name: &str, volume: &Volume, tf: &TransferFunction, params: &FrameParams) {
+    let g = gpu(volume, tf, params);
+    let c = cpu(volume, tf, params);
+    let d = difference(&g, &c);
+    let opaque = c
+        .pixels()
+        .filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8))
+        .count();
+    assert!(
+        opaque > 100,
+        "{name}: the reference image is nearly empty ({opaque} lit pixels) — the test would prove nothing"
+    );
+    if d.mean > MEAN_LEVELS || d.p999 > P999_LEVELS {
+        let path = write_diff(name, &g, &c);
+        panic!(
+            "{name}: GPU vs CPU mean {:.3}, p99.9 {}, max {} levels; see {}",
+            d.mean,
+            d.p999,
+            d.max,
+            path.display()
+        );
+    }
+    eprintln!("{name}: mean {:.4}, p99.9 {}, max {}", d.mean, d.p999, d.max);
+}
+
+#[test]
+fn every_mode_on_the_shadow_scene() {
+    let v = PhantomKind::ShadowScene.generate([64, 64, 64]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    for mode in Mode::ALL {
+        agree(&format!("shadow-{mode}"), &v, &tf, &top_view(mode, (192, 108)));
+    }
+}
+
+#[test]
+fn opaque_bone_with_tilted_light_and_gaussian_falloff() {
+    let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
+    let mut params = top_view(Mode::Mdos, (160, 120));
+    params.falloff = Falloff::Gaussian;
+    params.light.tilt_rad = 45f64.to_radians();
+    params.light.aperture_rad = 20f64.to_radians();
+    agree("bone-gaussian", &v, &bone_white(), &params);
+}
+
+#[test]
+fn perspective_views() {
+    let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    for mode in [Mode::Mdos, Mode::Raycast] {
+        let mut params = top_view(mode, (160, 100));
+        params.camera.projection = Projection::Perspective {
+            fov_y_rad: 40f64.to_radians(),
+        };
+        params.camera.azimuth_rad = 0.5;
+        agree(&format!("perspective-{mode}"), &v, &tf, &params);
+    }
+}
+
+#[test]
+fn eight_bit_ultrasound_with_a_patient_fixed_light() {
+    let v = PhantomKind::Ultrasound.generate([48, 48, 48]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    let mut params = FrameParams {
+        width: 128,
+        height: 96,
+        ..Default::default()
+    };
+    params.light.frame = LightFrame::Patient {
+        direction_in_world: glam::DVec3::new(-0.4, -0.8, 0.5),
+    };
+    params.camera = Camera {
+        azimuth_rad: 0.3,
+        elevation_rad: 0.2,
+        zoom: 1.3,
+        ..Default::default()
+    };
+    for mode in [Mode::Mdos, Mode::Mip] {
+        params.mode = mode;
+        agree(&format!("ultrasound-{mode}"), &v, &tf, &params);
+    }
+}
+
+#[test]
+fn signed_head_and_float_volumes() {
+    let head = PhantomKind::SheppLogan.generate([48, 48, 48]);
+    let tf = TransferFunction::default_for(head.modality(), head.value_range());
+    let params = FrameParams {
+        width: 128,
+        height: 96,
+        camera: Camera {
+            azimuth_rad: 0.6,
+            elevation_rad: 0.3,
+            zoom: 1.4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    agree(
+        "head-phong",
+        &head,
+        &tf,
+        &FrameParams {
+            mode: Mode::Phong,
+            ..params
+        },
+    );
+    let VoxelData::I16(values) = head.voxels() else {
+        panic!("Shepp–Logan is i16")
+    };
+    let float = Volume::new(
+        head.dims(),
+        VoxelData::F32(values.iter().map(|&v| v as f32).collect()),
+        head.world_from_index(),
+    )
+    .unwrap()
+    .with_modality(head.modality());
+    agree(
+        "head-f32-mdos",
+        &float,
+        &tf,
+        &FrameParams {
+            mode: Mode::Mdos,
+            background: [0.0; 4],
+            ..params
+        },
+    );
+}
