@@ -47,7 +47,7 @@ impl Default for ShadowScene {
             rod_radius_mm: 5.0,
             tissue_radius_mm: 62.0,
             air_hu: -1000.0,
-            tissue_hu: 0.0,
+            tissue_hu: 20.0,
             object_hu: 1000.0,
         }
     }

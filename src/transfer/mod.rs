@@ -64,11 +64,14 @@ impl TransferFunction {
     }
 
     /// A sensible look for a modality when no preset is given: for CT, bone
-    /// (Slicer's CT-Bone: opacity rising from −16 to 641 HU); otherwise a
-    /// ramp over the upper part of `range` in warm grey.
+    /// (opacity rising from 250 to 800 HU, Slicer's CT-Bone colours);
+    /// otherwise a ramp over the upper part of `range` in warm grey.
     pub fn default_for(modality: Modality, range: ValueRange) -> TransferFunction {
         match modality {
-            // 3D Slicer's CT-Bone preset (presets.xml, VolumeProperty "CT-Bone").
+            // 3D Slicer's CT-Bone colours (presets.xml, VolumeProperty
+            // "CT-Bone"); its opacity ramp starts at −16 HU, which turns a
+            // whole abdomen's soft tissue opaque, so bone here starts at 250 HU
+            // (trabecular bone; contrast-filled vessels and organs stay below).
             Modality::Ct => TransferFunction::new(
                 vec![
                     ColourPoint {
@@ -94,11 +97,11 @@ impl TransferFunction {
                         alpha: 0.0,
                     },
                     OpacityPoint {
-                        value: -16.4458,
+                        value: 250.0,
                         alpha: 0.0,
                     },
                     OpacityPoint {
-                        value: 641.385,
+                        value: 800.0,
                         alpha: 0.715686,
                     },
                     OpacityPoint {
@@ -219,7 +222,7 @@ mod tests {
                 max: 2000.0,
             },
         );
-        assert!(tf.evaluate(-100.0)[3] == 0.0 && tf.evaluate(40.0)[3] < 0.07);
-        assert!(tf.evaluate(700.0)[3] > 0.7);
+        assert_eq!(tf.evaluate(40.0)[3], 0.0);
+        assert!(tf.evaluate(900.0)[3] > 0.7);
     }
 }
