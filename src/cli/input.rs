@@ -34,6 +34,20 @@ pub struct InputArgs {
 }
 
 impl InputArgs {
+    /// No input options: paths to be filled in.
+    pub fn none() -> InputArgs {
+        InputArgs {
+            paths: Vec::new(),
+            series: None,
+            dims: None,
+            voxel_type: None,
+            spacing: None,
+            endian: Endian::Little,
+            header_bytes: 0,
+            modality: None,
+        }
+    }
+
     pub fn options(&self) -> LoadOptions {
         let raw = self.dims.zip(self.voxel_type).map(|(dims, voxel_type)| {
             let mut raw = RawOptions::new(dims, voxel_type);

@@ -1,5 +1,6 @@
 //! Command-line interface: `info`, `phantom`, `convert`.
 
+mod bench;
 mod info;
 mod input;
 mod progress;
@@ -33,6 +34,8 @@ enum Command {
     Convert(ConvertArgs),
     /// Render one frame headless to PNG.
     Render(Box<render::RenderArgs>),
+    /// Time every mode on built-in configurations (or a file).
+    Bench(bench::BenchArgs),
 }
 
 #[derive(Args)]
@@ -72,6 +75,7 @@ pub fn main() -> ExitCode {
         Command::Phantom(args) => phantom(args),
         Command::Convert(args) => convert(args),
         Command::Render(args) => render::run(*args),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

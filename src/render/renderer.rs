@@ -147,31 +147,8 @@ impl Renderer {
     /// Renders one frame and reads it back.
     pub fn render(&mut self, params: &FrameParams) -> Result<RenderedFrame, RenderError> {
         let plan = self.plan(params)?;
-        self.prepare(&plan);
-        let mut encoder = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.encode(&mut encoder, &plan);
-        let t = self.targets.as_ref().expect("prepared");
-        encoder.copy_texture_to_buffer(
-            t.output.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &t.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(t.padded_row),
-                    rows_per_image: Some(t.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: t.width,
-                height: t.height,
-                depth_or_array_layers: 1,
-            },
-        );
         let start = Instant::now();
-        self.ctx.queue.submit([encoder.finish()]);
+        self.submit(&plan, true)?;
         let image = self.read_back()?;
         Ok(RenderedFrame {
             image,
@@ -179,6 +156,49 @@ impl Renderer {
             slices: plan.slice_count,
             warnings: plan.warnings,
         })
+    }
+
+    /// Renders one frame and waits for the GPU to finish, without reading
+    /// the image back (for benchmarks: the viewer does not read back either).
+    pub fn render_and_wait(&mut self, params: &FrameParams) -> Result<Duration, RenderError> {
+        let plan = self.plan(params)?;
+        let start = Instant::now();
+        self.submit(&plan, false)?;
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Device(e.to_string()))?;
+        Ok(start.elapsed())
+    }
+
+    fn submit(&mut self, plan: &FramePlan, copy_out: bool) -> Result<(), RenderError> {
+        self.prepare(plan);
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.encode(&mut encoder, plan);
+        if copy_out {
+            let t = self.targets.as_ref().expect("prepared");
+            encoder.copy_texture_to_buffer(
+                t.output.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &t.readback,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(t.padded_row),
+                        rows_per_image: Some(t.height),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: t.width,
+                    height: t.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        self.ctx.queue.submit([encoder.finish()]);
+        Ok(())
     }
 
     /// Writes the plan's uniforms and kernels; sizes the targets.

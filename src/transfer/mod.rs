@@ -63,6 +63,50 @@ impl TransferFunction {
             .collect()
     }
 
+    /// 3D Slicer's "CT-Bone" preset exactly as published (presets.xml): the
+    /// bone-like function of the paper's benchmarks, and of
+    /// `../shared/peers/vtk_bench.py`, so both render the same look.
+    pub fn slicer_ct_bone() -> TransferFunction {
+        TransferFunction::new(
+            vec![
+                ColourPoint {
+                    value: -3024.0,
+                    rgb: [0.0, 0.0, 0.0],
+                },
+                ColourPoint {
+                    value: -16.4458,
+                    rgb: [0.729412, 0.254902, 0.301961],
+                },
+                ColourPoint {
+                    value: 641.385,
+                    rgb: [0.905882, 0.815686, 0.552941],
+                },
+                ColourPoint {
+                    value: 3071.0,
+                    rgb: [1.0, 1.0, 1.0],
+                },
+            ],
+            vec![
+                OpacityPoint {
+                    value: -3024.0,
+                    alpha: 0.0,
+                },
+                OpacityPoint {
+                    value: -16.4458,
+                    alpha: 0.0,
+                },
+                OpacityPoint {
+                    value: 641.385,
+                    alpha: 0.715686,
+                },
+                OpacityPoint {
+                    value: 3071.0,
+                    alpha: 0.705882,
+                },
+            ],
+        )
+    }
+
     /// A sensible look for a modality when no preset is given: for CT, bone
     /// (opacity rising from 250 to 800 HU, Slicer's CT-Bone colours);
     /// otherwise a ramp over the upper part of `range` in warm grey.
@@ -72,44 +116,30 @@ impl TransferFunction {
             // "CT-Bone"); its opacity ramp starts at −16 HU, which turns a
             // whole abdomen's soft tissue opaque, so bone here starts at 250 HU
             // (trabecular bone; contrast-filled vessels and organs stay below).
-            Modality::Ct => TransferFunction::new(
-                vec![
-                    ColourPoint {
-                        value: -3024.0,
-                        rgb: [0.0, 0.0, 0.0],
-                    },
-                    ColourPoint {
-                        value: -16.4458,
-                        rgb: [0.729412, 0.254902, 0.301961],
-                    },
-                    ColourPoint {
-                        value: 641.385,
-                        rgb: [0.905882, 0.815686, 0.552941],
-                    },
-                    ColourPoint {
-                        value: 3071.0,
-                        rgb: [1.0, 1.0, 1.0],
-                    },
-                ],
-                vec![
-                    OpacityPoint {
-                        value: -3024.0,
-                        alpha: 0.0,
-                    },
-                    OpacityPoint {
-                        value: 250.0,
-                        alpha: 0.0,
-                    },
-                    OpacityPoint {
-                        value: 800.0,
-                        alpha: 0.715686,
-                    },
-                    OpacityPoint {
-                        value: 3071.0,
-                        alpha: 0.705882,
-                    },
-                ],
-            ),
+            Modality::Ct => {
+                let bone = TransferFunction::slicer_ct_bone();
+                TransferFunction::new(
+                    bone.colour.clone(),
+                    vec![
+                        OpacityPoint {
+                            value: -3024.0,
+                            alpha: 0.0,
+                        },
+                        OpacityPoint {
+                            value: 250.0,
+                            alpha: 0.0,
+                        },
+                        OpacityPoint {
+                            value: 800.0,
+                            alpha: 0.715686,
+                        },
+                        OpacityPoint {
+                            value: 3071.0,
+                            alpha: 0.705882,
+                        },
+                    ],
+                )
+            }
             _ => {
                 let at = |f: f64| range.min + f * range.width();
                 TransferFunction::new(

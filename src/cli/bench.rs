@@ -1,0 +1,178 @@
+//! `penumbra bench`: frame times of every mode, ratios from one run.
+
+use super::input::InputArgs;
+use anyhow::{Result, bail};
+use clap::Args;
+use penumbra::bench::{self, BenchConfig, BenchOptions, ConfigResult};
+use penumbra::geometry::Camera;
+use penumbra::phantom::PhantomKind;
+use penumbra::render::{AdapterPreference, GpuContext, Renderer};
+use serde_json::json;
+use std::io::Write;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Timed frames per mode (the camera turns 1° per frame; the light, for mdos_light_moving).
+    #[arg(long, default_value_t = 10)]
+    frames: usize,
+    /// Untimed frames before each series.
+    #[arg(long, default_value_t = 2)]
+    warmup: usize,
+    /// Frames of the CPU reference renderer (0 skips it).
+    #[arg(long, default_value_t = 2)]
+    cpu_frames: usize,
+    /// gecko or foot; all built-in configurations by default.
+    #[arg(long, value_parser = ["gecko", "foot"])]
+    config: Option<String>,
+    /// Only these series (slicing, dos, mdos, phong, raycast, mip,
+    /// mdos_light_moving, cpu_reference_mdos), comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Benchmark a file instead (768×407, anterior view).
+    #[arg(long = "input", num_args = 1.., value_name = "PATH")]
+    input: Vec<std::path::PathBuf>,
+}
+
+fn configs(args: &BenchArgs) -> Vec<BenchConfig> {
+    BenchConfig::builtin()
+        .into_iter()
+        .filter(|c| args.config.as_deref().is_none_or(|n| n == c.name))
+        .collect()
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let ctx = GpuContext::headless(AdapterPreference::HighPerformance)?;
+    let adapter = ctx.describe();
+    let (driver, device_type) = (ctx.info.driver.clone(), format!("{:?}", ctx.info.device_type));
+    let mut renderer = Renderer::new(ctx);
+    let opts = BenchOptions {
+        warmup: args.warmup,
+        frames: args.frames.max(1),
+        cpu_frames: args.cpu_frames,
+        only: args.only.clone(),
+    };
+    let mut jobs: Vec<(BenchConfig, penumbra::volume::Volume)> = Vec::new();
+    if !args.input.is_empty() {
+        let input = InputArgs {
+            paths: args.input.clone(),
+            ..InputArgs::none()
+        };
+        let volume = input.load()?;
+        let d = volume.dims();
+        let config = BenchConfig {
+            name: "input",
+            description: "the given volume, anterior view, 768×407",
+            phantom: PhantomKind::GeckoLike,
+            dims: d,
+            width: 768,
+            height: 407,
+            camera: Camera::default(),
+        };
+        jobs.push((config, volume));
+    } else {
+        for c in configs(&args) {
+            let v = c.volume();
+            jobs.push((c, v));
+        }
+    }
+    if jobs.is_empty() {
+        bail!("no configuration selected");
+    }
+    eprintln!("adapter: {adapter}");
+    let mut results = Vec::new();
+    for (config, volume) in &jobs {
+        eprintln!("{}: {}", config.name, config.description);
+        let mut progress = |name: &str| {
+            eprint!("  {name} …");
+            let _ = std::io::stderr().flush();
+            eprintln!();
+        };
+        results.push(bench::run(&mut renderer, config, volume, &opts, &mut progress)?);
+    }
+    let rss = bench::peak_rss_bytes();
+    if args.json {
+        let configs: Vec<_> = results.iter().map(config_json).collect();
+        let out = json!({
+            "adapter": adapter,
+            "driver": driver,
+            "device_type": device_type,
+            "frames": opts.frames,
+            "configs": configs,
+            "host_peak_rss_bytes": rss,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("adapter: {adapter}");
+        for r in &results {
+            print_table(r);
+        }
+        if let Some(rss) = rss {
+            println!("host peak RSS: {}", penumbra::io::human_bytes(rss));
+        }
+    }
+    Ok(())
+}
+
+fn config_json(r: &ConfigResult) -> serde_json::Value {
+    let modes: serde_json::Map<String, serde_json::Value> = r
+        .timings
+        .iter()
+        .map(|t| {
+            (
+                t.name.clone(),
+                json!({ "median_ms": t.median_ms, "min_ms": t.min_ms, "first_ms": t.first_ms, "frames": t.frames }),
+            )
+        })
+        .collect();
+    json!({
+        "name": r.config.name,
+        "description": r.config.description,
+        "dims": r.config.dims,
+        "viewport": [r.config.width, r.config.height],
+        "slices": r.slices,
+        "coverage": r.coverage,
+        "modes": modes,
+        "ratios": {
+            "mdos_over_slicing": r.mdos_over_slicing(),
+            "light_moving_over_static": r.light_moving_over_static(),
+            "raycast_over_slicing": r.raycast_over_slicing(),
+        },
+        "gpu_memory_bytes": r.gpu_bytes,
+    })
+}
+
+fn print_table(r: &ConfigResult) {
+    let c = &r.config;
+    println!(
+        "\n{} — {}×{}×{} at {}×{}, {} slices, coverage {:.0} %, GPU memory {}",
+        c.name,
+        c.dims[0],
+        c.dims[1],
+        c.dims[2],
+        c.width,
+        c.height,
+        r.slices,
+        r.coverage * 100.0,
+        penumbra::io::human_bytes(r.gpu_bytes)
+    );
+    println!(
+        "  {:<20} {:>10} {:>10} {:>10} {:>7}",
+        "mode", "median ms", "min ms", "first ms", "frames"
+    );
+    for t in &r.timings {
+        println!(
+            "  {:<20} {:>10.1} {:>10.1} {:>10.1} {:>7}",
+            t.name, t.median_ms, t.min_ms, t.first_ms, t.frames
+        );
+    }
+    let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
+    println!(
+        "  mdos/slicing {}   light moving/static {}   raycast/slicing {}",
+        f(r.mdos_over_slicing()),
+        f(r.light_moving_over_static()),
+        f(r.raycast_over_slicing())
+    );
+}
