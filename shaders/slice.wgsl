@@ -3,7 +3,7 @@
 // fs_slice (slicing, phong): all slices in one pass; the colour target
 // blends front to back (src × (1 − dst.a) + dst).
 // fs_occlusion (mdos, dos): one pass per slice, reading the previous
-// opacity buffer (group 1) and writing the next one at location 1.
+// opacity buffer and writing the next one (group 1, storage).
 // Inputs: VertexOut from vs_footprint (slice = instance index).
 
 @fragment
@@ -12,15 +12,12 @@ fn fs_slice(in: VertexOut) -> @location(0) vec4<f32> {
     return vec4<f32>(s.rgb * s.a, s.a);
 }
 
-struct OcclusionOut {
-    @location(0) colour: vec4<f32>,
-    @location(1) occlusion: f32,
-}
-
 @fragment
-fn fs_occlusion(in: VertexOut) -> OcclusionOut {
-    let blurred = blur_occlusion(vec2<i32>(floor(in.position.xy)), in.slice);
+fn fs_occlusion(in: VertexOut) -> @location(0) vec4<f32> {
+    let pixel = vec2<i32>(floor(in.position.xy));
+    let blurred = blur_occlusion(pixel, in.slice);
     let s = slice_sample(in.position.xy, in.slice);
+    store_occlusion(pixel, in.slice, blurred + s.a); // eq. 14
     let lambda = 1.0 / (1.0 + blurred); // eq. 13
-    return OcclusionOut(vec4<f32>(s.rgb * lambda * s.a, s.a), blurred + s.a); // eq. 14
+    return vec4<f32>(s.rgb * lambda * s.a, s.a);
 }

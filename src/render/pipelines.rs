@@ -16,7 +16,6 @@ const UNDER: wgpu::BlendState = wgpu::BlendState {
     },
 };
 
-pub const OCCLUSION_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 pub const OUTPUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
@@ -76,7 +75,16 @@ pub struct VolumePipelines {
 pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("occlusion"),
-        entries: &[texture_entry(0, UNFILTERED, wgpu::TextureViewDimension::D2)],
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }],
     })
 }
 
@@ -179,7 +187,7 @@ impl VolumePipelines {
                 &two,
                 &slice_module,
                 ("vs_footprint", "fs_occlusion"),
-                &[target(accum, Some(UNDER)), target(OCCLUSION_FORMAT, None)],
+                &[target(accum, Some(UNDER))],
             ),
             raycast: pipeline(
                 device,

@@ -1,7 +1,7 @@
 //! The `Renderer`: long-lived pipelines, textures and buffers; a frame is
 //! drawn from a plain [`FrameParams`] value.
 
-use super::pipelines::{self, OCCLUSION_FORMAT, OUTPUT_FORMAT, VolumePipelines};
+use super::pipelines::{self, OUTPUT_FORMAT, VolumePipelines};
 use super::upload::{GpuVolume, upload};
 use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
 use crate::frame::{FrameParams, FramePlan, Mode};
@@ -24,9 +24,9 @@ struct Targets {
     width: u32,
     height: u32,
     accum: wgpu::TextureView,
-    occlusion: [wgpu::TextureView; 2],
-    /// `occlusion_reads[n]` binds `occlusion[n]` for reading.
-    occlusion_reads: [wgpu::BindGroup; 2],
+    /// Two opacity buffers of width × height f32, one after the other.
+    occlusion: wgpu::Buffer,
+    occlusion_bind_group: wgpu::BindGroup,
     output: wgpu::Texture,
     output_view: wgpu::TextureView,
     resolve: wgpu::BindGroup,
@@ -106,7 +106,9 @@ impl Renderer {
         let volume = self.volume.as_ref().map_or(0, |v| v.bytes);
         let targets = self.targets.as_ref().map_or(0, |t| {
             let px = t.width as u64 * t.height as u64;
-            px * (self.accum_format.block_copy_size(None).unwrap_or(16) as u64 + 2 * 4 + 4) + t.readback.size()
+            px * (self.accum_format.block_copy_size(None).unwrap_or(16) as u64 + 4)
+                + t.occlusion.size()
+                + t.readback.size()
         });
         volume + targets + self.lut.size() + self.taps.size() + self.ranges.size()
     }
@@ -278,21 +280,20 @@ impl Renderer {
         let attach_and_read = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
         let view = |t: wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
         let accum = view(texture("accum", self.accum_format, attach_and_read));
-        let occlusion = [
-            view(texture("occlusion 0", OCCLUSION_FORMAT, attach_and_read)),
-            view(texture("occlusion 1", OCCLUSION_FORMAT, attach_and_read)),
-        ];
-        let read = |v: &wgpu::TextureView| {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("occlusion read"),
-                layout: &self.occlusion_layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(v),
-                }],
-            })
-        };
-        let occlusion_reads = [read(&occlusion[0]), read(&occlusion[1])];
+        let occlusion = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("occlusion"),
+            size: 2 * 4 * width as u64 * height as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let occlusion_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("occlusion"),
+            layout: &self.occlusion_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: occlusion.as_entire_binding(),
+            }],
+        });
         let output = texture(
             "output",
             OUTPUT_FORMAT,
@@ -325,7 +326,7 @@ impl Renderer {
             height,
             accum,
             occlusion,
-            occlusion_reads,
+            occlusion_bind_group,
             output,
             output_view,
             resolve,
@@ -373,24 +374,15 @@ impl Renderer {
         match plan.params.mode {
             Mode::Mdos | Mode::Dos => {
                 // Both opacity buffers start at zero; outside the footprint they stay so.
-                pass(
-                    encoder,
-                    &[
-                        attachment(&t.accum, clear),
-                        attachment(&t.occlusion[0], clear),
-                        attachment(&t.occlusion[1], clear),
-                    ],
-                );
+                encoder.clear_buffer(&t.occlusion, 0, None);
+                pass(encoder, &[attachment(&t.accum, clear)]);
                 if drawable {
+                    // One pass per slice: slice i reads the opacity slice i − 1 wrote.
                     for i in 0..plan.slice_count {
-                        let (read, write) = ((i % 2) as usize, ((i + 1) % 2) as usize);
-                        let mut rp = pass(
-                            encoder,
-                            &[attachment(&t.accum, keep), attachment(&t.occlusion[write], keep)],
-                        );
+                        let mut rp = pass(encoder, &[attachment(&t.accum, keep)]);
                         rp.set_pipeline(&p.occlusion);
                         rp.set_bind_group(0, frame, &[]);
-                        rp.set_bind_group(1, &t.occlusion_reads[read], &[]);
+                        rp.set_bind_group(1, &t.occlusion_bind_group, &[]);
                         rp.draw(0..6, i..i + 1);
                     }
                 }

@@ -69,8 +69,10 @@ fn spread(weights: &mut BTreeMap<(i32, i32), f64>, p: DVec2, w: f64) {
 /// Fine samples per pixel along each axis, and the cap on samples per axis.
 const SAMPLES_PER_PIXEL: f64 = 4.0;
 const MAX_SAMPLES_PER_AXIS: usize = 96;
-/// Taps lighter than this share of the total are dropped (and the rest renormalised).
-const MIN_TAP_WEIGHT: f64 = 1e-5;
+/// Taps lighter than this share of the total are dropped (and the rest
+/// renormalised): a sub-pixel kernel spreads thin tails onto up to a dozen
+/// pixels, and every tap is a load per pixel per slice.
+const MIN_TAP_WEIGHT: f64 = 0.005;
 
 /// The larger real root k of eq. 11, (x − (1−k)|OC|)²/A² + y²/B² = k², in the
 /// frame centred at C with x from C towards O; `None` outside ε (k > 1).
