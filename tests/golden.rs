@@ -14,8 +14,9 @@ use std::path::PathBuf;
 
 /// (mode, mean |Δ|, 99.9th percentile |Δ|) in 8-bit levels. Set on
 /// lavapipe (Mesa 22.3.6, LLVM 15), where the images are reproduced
-/// exactly; the margin is for other drivers' rounding of pow/exp and of
-/// float-to-unorm conversion, within the GPU-vs-CPU bound.
+/// exactly; the margin is for other drivers' texture filtering precision
+/// (real GPUs interpolate with 8-bit sub-texel weights) and their rounding
+/// of pow and of float-to-unorm conversion, within the GPU-vs-CPU bound.
 const TOLERANCES: [(Mode, f64, f64); 6] = [
     (Mode::Mdos, 1.0, 4.0),
     (Mode::Dos, 1.0, 4.0),

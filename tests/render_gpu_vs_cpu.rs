@@ -144,3 +144,30 @@ fn signed_head_and_float_volumes() {
         },
     );
 }
+
+#[test]
+fn exact_loads_where_the_adapter_cannot_filter() {
+    // Without 16-bit normalised or filterable float textures the volume is
+    // read with exact loads and interpolated in the shader.
+    use penumbra::render::{AdapterPreference, GpuContext, Renderer};
+    let mut ctx = GpuContext::headless(AdapterPreference::Software).expect("a Vulkan driver (see .ci/run)");
+    ctx.features
+        .remove(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE);
+    let mut renderer = Renderer::new(ctx);
+    for kind in [PhantomKind::ShadowScene, PhantomKind::Ultrasound] {
+        let v = kind.generate([40, 40, 40]);
+        let tf = TransferFunction::default_for(v.modality(), v.value_range());
+        renderer.set_volume(&v).unwrap();
+        renderer.set_transfer_function(&tf, v.value_range());
+        let params = top_view(Mode::Mdos, (128, 96));
+        let g = renderer.render(&params).unwrap().image;
+        let c = cpu(&v, &tf, &params);
+        let d = difference(&g, &c);
+        assert!(
+            d.mean <= MEAN_LEVELS && d.p999 <= P999_LEVELS,
+            "{kind}: mean {:.3}, p99.9 {}",
+            d.mean,
+            d.p999
+        );
+    }
+}

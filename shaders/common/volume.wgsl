@@ -2,11 +2,10 @@
 // sample on one slice.
 //
 // Mirrors `src/reference/sampler.rs` function by function (names match).
-// Bindings: @group(0) @binding(1) volume (stored values, exact texel loads;
-// VOLUME_TEXTURE is texture_3d<f32>, <u32> or <i32> by voxel type),
-// @binding(2) lut (RGBA, linear RGB and opacity per reference distance).
+// Needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl).
+// Bindings: @group(0) @binding(2) lut (RGBA, linear RGB and opacity per
+// reference distance).
 
-@group(0) @binding(1) var volume: VOLUME_TEXTURE;
 @group(0) @binding(2) var<storage, read> lut: array<vec4<f32>>;
 
 fn index_point(view: vec3<f32>) -> vec3<f32> {
@@ -18,27 +17,9 @@ fn inside_volume(idx: vec3<f32>) -> bool {
     return all(idx >= vec3<f32>(-0.5)) && all(idx <= frame.volume_max.xyz + vec3<f32>(0.5));
 }
 
-fn load_stored(p: vec3<i32>) -> f32 {
-    return f32(textureLoad(volume, p, 0).x);
-}
-
-// Trilinear interpolation from exact texel loads, clamped at the edges
-// (hardware filtering's fixed-point weights would differ from the CPU's).
-fn sample_stored(idx: vec3<f32>) -> f32 {
-    let p = clamp(idx, vec3<f32>(0.0), frame.volume_max.xyz);
-    let i0 = floor(p);
-    let f = p - i0;
-    let a = vec3<i32>(i0);
-    let b = vec3<i32>(min(i0 + vec3<f32>(1.0), frame.volume_max.xyz));
-    let c00 = mix(load_stored(vec3<i32>(a.x, a.y, a.z)), load_stored(vec3<i32>(b.x, a.y, a.z)), f.x);
-    let c10 = mix(load_stored(vec3<i32>(a.x, b.y, a.z)), load_stored(vec3<i32>(b.x, b.y, a.z)), f.x);
-    let c01 = mix(load_stored(vec3<i32>(a.x, a.y, b.z)), load_stored(vec3<i32>(b.x, a.y, b.z)), f.x);
-    let c11 = mix(load_stored(vec3<i32>(a.x, b.y, b.z)), load_stored(vec3<i32>(b.x, b.y, b.z)), f.x);
-    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
-}
-
+// Texel units → physical units (the slope includes the texel format's scale).
 fn physical_value(idx: vec3<f32>) -> f32 {
-    return sample_stored(idx) * frame.value_map.x + frame.value_map.y;
+    return sample_texel(idx) * frame.value_map.x + frame.value_map.y;
 }
 
 // Linear RGB and reference opacity, interpolated between table entries.

@@ -47,7 +47,12 @@ impl GpuContext {
     /// Opens a device with the adapter's own limits (3D textures up to what
     /// it supports, not wgpu's default 2048) and the features penumbra uses.
     pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<GpuContext, RenderError> {
-        let features = adapter.features() & wgpu::Features::FLOAT32_BLENDABLE;
+        // Float32 blending keeps the colour sum exact; 16-bit normalised and
+        // filterable float formats let the texture unit interpolate the volume.
+        let wanted = wgpu::Features::FLOAT32_BLENDABLE
+            | wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
+            | wgpu::Features::FLOAT32_FILTERABLE;
+        let features = adapter.features() & wanted;
         let limits = adapter.limits();
         let descriptor = wgpu::DeviceDescriptor {
             label: Some("penumbra"),

@@ -156,19 +156,29 @@ impl VolumePipelines {
         occlusion: &wgpu::BindGroupLayout,
     ) -> Self {
         let sample_type = match kind {
+            SampleKind::Filtered => wgpu::TextureSampleType::Float { filterable: true },
             SampleKind::Float => UNFILTERED,
             SampleKind::Uint => wgpu::TextureSampleType::Uint,
             SampleKind::Sint => wgpu::TextureSampleType::Sint,
         };
+        let mut entries = vec![
+            uniform_entry(0),
+            texture_entry(1, sample_type, wgpu::TextureViewDimension::D3),
+            storage_entry(2),
+            storage_entry(3),
+            storage_entry(4),
+        ];
+        if kind == SampleKind::Filtered {
+            entries.push(wgpu::BindGroupLayoutEntry {
+                binding: 5,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            });
+        }
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("frame"),
-            entries: &[
-                uniform_entry(0),
-                texture_entry(1, sample_type, wgpu::TextureViewDimension::D3),
-                storage_entry(2),
-                storage_entry(3),
-                storage_entry(4),
-            ],
+            entries: &entries,
         });
         let slice_module = module(device, Program::Slice, kind);
         let ray_module = module(device, Program::Raycast, kind);

@@ -42,6 +42,8 @@ pub struct Renderer {
     resolve_pipeline: wgpu::RenderPipeline,
     pipelines: HashMap<SampleKind, VolumePipelines>,
     uniforms: wgpu::Buffer,
+    /// Trilinear, clamped to the edge texels (filtered volumes).
+    sampler: wgpu::Sampler,
     lut: wgpu::Buffer,
     taps: wgpu::Buffer,
     ranges: wgpu::Buffer,
@@ -82,6 +84,12 @@ impl Renderer {
                 wgpu::BufferUsages::UNIFORM,
             ),
             lut: buffer(device, "lut", (LUT_SIZE * 16) as u64, storage),
+            sampler: device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("volume"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
             taps: buffer(device, "taps", 1024 * 16, storage),
             ranges: buffer(device, "kernel ranges", 1024 * 8, storage),
             accum_format,
@@ -210,7 +218,14 @@ impl Renderer {
             self.targets = Some(self.create_targets(w, h));
         }
         let queue = &self.ctx.queue;
-        queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&FrameUniforms::new(plan)));
+        queue.write_buffer(
+            &self.uniforms,
+            0,
+            bytemuck::bytes_of(&FrameUniforms::new(
+                plan,
+                self.volume.as_ref().map_or(1.0, |v| v.texel_scale),
+            )),
+        );
         let (taps, ranges) = kernel_arrays(plan);
         let (tap_bytes, range_bytes) = ((taps.len() * 16) as u64, (ranges.len() * 8) as u64);
         if tap_bytes > self.taps.size() || range_bytes > self.ranges.size() || self.frame_bind_group.is_none() {
@@ -231,31 +246,38 @@ impl Renderer {
     fn create_frame_bind_group(&self) -> wgpu::BindGroup {
         let volume = self.volume.as_ref().expect("a volume is set");
         let layout = &self.pipelines[&volume.kind].frame_layout;
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&volume.view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: self.lut.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: self.taps.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: self.ranges.as_entire_binding(),
+            },
+        ];
+        if volume.kind == SampleKind::Filtered {
+            entries.push(wgpu::BindGroupEntry {
+                binding: 5,
+                resource: wgpu::BindingResource::Sampler(&self.sampler),
+            });
+        }
         self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
             layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&volume.view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: self.lut.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: self.taps.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: self.ranges.as_entire_binding(),
-                },
-            ],
+            entries: &entries,
         })
     }
 

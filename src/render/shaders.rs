@@ -6,23 +6,34 @@ use crate::volume::VoxelType;
 const FRAME: &str = include_str!("../../shaders/common/frame.wgsl");
 const FOOTPRINT: &str = include_str!("../../shaders/common/footprint.wgsl");
 const VOLUME: &str = include_str!("../../shaders/common/volume.wgsl");
+const SAMPLE_FILTERED: &str = include_str!("../../shaders/common/sample_filtered.wgsl");
+const SAMPLE_EXACT: &str = include_str!("../../shaders/common/sample_exact.wgsl");
 const OCCLUSION: &str = include_str!("../../shaders/common/occlusion.wgsl");
 const SLICE: &str = include_str!("../../shaders/slice.wgsl");
 const RAYCAST: &str = include_str!("../../shaders/raycast.wgsl");
 const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
 
-/// How volume texels are read: the texture's sample type.
+/// How volume texels are read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SampleKind {
+    /// Hardware trilinear filtering of a normalised or float texture.
+    Filtered,
+    /// Exact loads and trilinear in the shader, from a texture of this type.
     Float,
     Uint,
     Sint,
 }
 
 impl SampleKind {
-    pub const ALL: [SampleKind; 3] = [SampleKind::Float, SampleKind::Uint, SampleKind::Sint];
+    pub const ALL: [SampleKind; 4] = [
+        SampleKind::Filtered,
+        SampleKind::Float,
+        SampleKind::Uint,
+        SampleKind::Sint,
+    ];
 
-    pub fn of(voxel_type: VoxelType) -> SampleKind {
+    /// The exact-load kind for a voxel type.
+    pub fn exact(voxel_type: VoxelType) -> SampleKind {
         match voxel_type {
             VoxelType::U8 | VoxelType::U16 | VoxelType::U32 => SampleKind::Uint,
             VoxelType::I8 | VoxelType::I16 | VoxelType::I32 => SampleKind::Sint,
@@ -32,9 +43,16 @@ impl SampleKind {
 
     fn wgsl_type(self) -> &'static str {
         match self {
-            SampleKind::Float => "texture_3d<f32>",
+            SampleKind::Filtered | SampleKind::Float => "texture_3d<f32>",
             SampleKind::Uint => "texture_3d<u32>",
             SampleKind::Sint => "texture_3d<i32>",
+        }
+    }
+
+    fn sampling(self) -> &'static str {
+        match self {
+            SampleKind::Filtered => SAMPLE_FILTERED,
+            _ => SAMPLE_EXACT,
         }
     }
 }
@@ -56,9 +74,10 @@ impl Program {
 
 /// The composed source of `program` for volumes read as `kind`.
 pub fn source(program: Program, kind: SampleKind) -> String {
+    let sampling = kind.sampling();
     let parts: &[&str] = match program {
-        Program::Slice => &[FRAME, FOOTPRINT, VOLUME, OCCLUSION, SLICE],
-        Program::Raycast => &[FRAME, FOOTPRINT, VOLUME, RAYCAST],
+        Program::Slice => &[FRAME, FOOTPRINT, sampling, VOLUME, OCCLUSION, SLICE],
+        Program::Raycast => &[FRAME, FOOTPRINT, sampling, VOLUME, RAYCAST],
         Program::Resolve => &[FRAME, FOOTPRINT, RESOLVE],
     };
     parts.join("\n").replace("VOLUME_TEXTURE", kind.wgsl_type())

@@ -25,7 +25,8 @@ pub struct FrameUniforms {
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 272);
 
 impl FrameUniforms {
-    pub fn new(plan: &FramePlan) -> FrameUniforms {
+    /// `texel_scale`: stored value per texel unit of the volume texture.
+    pub fn new(plan: &FramePlan, texel_scale: f32) -> FrameUniforms {
         let (w, h) = (plan.view.width as f32, plan.view.height as f32);
         let n = plan.normal_from_index;
         let r = plan.footprint;
@@ -49,7 +50,7 @@ impl FrameUniforms {
                 plan.opacity_reference_mm,
             ],
             footprint: [r.x0 as f32, r.y0 as f32, r.x1 as f32, r.y1 as f32],
-            value_map: [m.slope, m.intercept, m.lut_min, m.lut_scale],
+            value_map: [m.slope * texel_scale, m.intercept, m.lut_min, m.lut_scale],
             volume_max: [
                 plan.dims[0] as f32 - 1.0,
                 plan.dims[1] as f32 - 1.0,

@@ -8,20 +8,57 @@ use crate::volume::{Volume, VoxelType};
 pub struct GpuVolume {
     pub view: wgpu::TextureView,
     pub kind: SampleKind,
+    /// Stored value per texel unit (a normalised format reads s / (2ⁿ⁻¹ − 1)).
+    pub texel_scale: f32,
     pub geometry: VolumeGeometry,
     pub bytes: u64,
 }
 
-fn texel_format(t: VoxelType) -> wgpu::TextureFormat {
+/// How a voxel type goes to the GPU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TexelLayout {
+    format: wgpu::TextureFormat,
+    kind: SampleKind,
+    texel_scale: f32,
+    /// Converted to f32 while uploading (32-bit integers, or 16-bit ones
+    /// where the adapter lacks 16-bit normalised formats).
+    to_f32: bool,
+}
+
+/// Filterable formats where the adapter has them, exact-load formats otherwise.
+fn texel_layout(t: VoxelType, features: wgpu::Features) -> TexelLayout {
     use wgpu::TextureFormat as F;
+    let norm16 = features.contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
+    let float_filter = features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+    let filtered = |format, texel_scale| TexelLayout {
+        format,
+        kind: SampleKind::Filtered,
+        texel_scale,
+        to_f32: false,
+    };
+    let float = TexelLayout {
+        format: F::R32Float,
+        kind: SampleKind::Filtered,
+        texel_scale: 1.0,
+        to_f32: t != VoxelType::F32,
+    };
+    let exact = |format| TexelLayout {
+        format,
+        kind: SampleKind::exact(t),
+        texel_scale: 1.0,
+        to_f32: false,
+    };
     match t {
-        VoxelType::U8 => F::R8Uint,
-        VoxelType::I8 => F::R8Sint,
-        VoxelType::U16 => F::R16Uint,
-        VoxelType::I16 => F::R16Sint,
-        VoxelType::U32 => F::R32Uint,
-        VoxelType::I32 => F::R32Sint,
-        VoxelType::F32 => F::R32Float,
+        VoxelType::U8 => filtered(F::R8Unorm, 255.0),
+        VoxelType::I8 => filtered(F::R8Snorm, 127.0),
+        VoxelType::U16 if norm16 => filtered(F::R16Unorm, 65535.0),
+        VoxelType::I16 if norm16 => filtered(F::R16Snorm, 32767.0),
+        _ if float_filter => float,
+        VoxelType::U16 => exact(F::R16Uint),
+        VoxelType::I16 => exact(F::R16Sint),
+        VoxelType::U32 => exact(F::R32Uint),
+        VoxelType::I32 => exact(F::R32Sint),
+        VoxelType::F32 => exact(F::R32Float),
     }
 }
 
@@ -51,7 +88,8 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                 dims[0], dims[1], dims[2], d[0], d[1], d[2]
             ));
         }
-        match create_and_fill(ctx, v) {
+        let layout = texel_layout(v.voxel_type(), ctx.features);
+        match create_and_fill(ctx, v, layout) {
             Ok((texture, bytes)) => {
                 let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
                 let geometry = VolumeGeometry {
@@ -61,15 +99,14 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                     // The original's range: the transfer function applies as on the full volume.
                     value_map: ValueMap::for_volume(volume),
                 };
-                return Ok((
-                    GpuVolume {
-                        view,
-                        kind: SampleKind::of(v.voxel_type()),
-                        geometry,
-                        bytes,
-                    },
-                    warnings,
-                ));
+                let volume = GpuVolume {
+                    view,
+                    kind: layout.kind,
+                    texel_scale: layout.texel_scale,
+                    geometry,
+                    bytes,
+                };
+                return Ok((volume, warnings));
             }
             Err(RenderError::OutOfMemory(what)) if d.iter().all(|&x| x >= 2 * MIN_DIM) => {
                 factors = factors.map(|f| f * 2);
@@ -80,9 +117,9 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
     }
 }
 
-fn create_and_fill(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::Texture, u64), RenderError> {
+fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<(wgpu::Texture, u64), RenderError> {
     let d = v.dims();
-    let format = texel_format(v.voxel_type());
+    let format = layout.format;
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("volume"),
@@ -107,12 +144,21 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::Texture, u64),
             v.voxel_type()
         )));
     }
-    let bytes = v.voxels().as_bytes();
-    let row = d[0] * v.voxel_type().size_bytes();
-    let slice = row * d[1];
-    let slab = (SLAB_BYTES / slice).max(1);
+    let texel_bytes = if layout.to_f32 { 4 } else { v.voxel_type().size_bytes() };
+    let row = d[0] * texel_bytes;
+    let slice_voxels = d[0] * d[1];
+    let slab = (SLAB_BYTES / (slice_voxels * texel_bytes)).max(1);
     for z0 in (0..d[2]).step_by(slab) {
         let n = slab.min(d[2] - z0);
+        let voxels = z0 * slice_voxels..(z0 + n) * slice_voxels;
+        let converted: Vec<f32>;
+        let data: &[u8] = if layout.to_f32 {
+            converted = voxels.map(|i| v.voxels().get_f64(i) as f32).collect();
+            bytemuck::cast_slice(&converted)
+        } else {
+            let size = v.voxel_type().size_bytes();
+            &v.voxels().as_bytes()[voxels.start * size..voxels.end * size]
+        };
         ctx.queue.write_texture(
             wgpu::TexelCopyTextureInfo {
                 texture: &texture,
@@ -124,7 +170,7 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::Texture, u64),
                 },
                 aspect: wgpu::TextureAspect::All,
             },
-            &bytes[z0 * slice..(z0 + n) * slice],
+            data,
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
                 bytes_per_row: Some(row as u32),
@@ -137,5 +183,5 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::Texture, u64),
             },
         );
     }
-    Ok((texture, bytes.len() as u64))
+    Ok((texture, (v.voxel_count() * texel_bytes) as u64))
 }
