@@ -124,6 +124,10 @@ impl ConfigResult {
     pub fn raycast_over_slicing(&self) -> Option<f64> {
         self.ratio("raycast", "slicing")
     }
+
+    pub fn interactive_over_full(&self) -> Option<f64> {
+        self.ratio("mdos_interactive", "mdos")
+    }
 }
 
 /// How many frames to time, and of which series.
@@ -143,25 +147,51 @@ impl BenchOptions {
     }
 }
 
-/// Calls `frame(i)` for the warm-up and then the timed frames.
-fn series(
-    name: &str,
-    opts: &BenchOptions,
-    mut frame: impl FnMut(usize) -> Result<Duration, RenderError>,
-) -> Result<Timing, RenderError> {
-    let first = frame(0)?;
-    for i in 1..opts.warmup {
-        frame(i)?;
-    }
-    let mut times = Vec::with_capacity(opts.frames);
-    for i in 0..opts.frames {
-        times.push(frame(opts.warmup.max(1) + i)?);
-    }
-    Ok(Timing::of(name, first, &times))
+/// A series' frame parameters in round `i`.
+type Frames = Box<dyn Fn(usize) -> FrameParams>;
+
+/// The GPU series: each mode with the camera turning 1° per frame, MDOS with
+/// the light turning instead, and MDOS as the viewer draws it while the
+/// camera moves (half the resolution, twice the slice spacing, shadows kept).
+fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Frames)> {
+    let turned = move |mode: Mode| {
+        move |i: usize| {
+            let mut p = FrameParams { mode, ..base };
+            p.camera.azimuth_rad += (i as f64).to_radians();
+            p
+        }
+    };
+    let mut list: Vec<(&'static str, Frames)> = Mode::ALL
+        .into_iter()
+        .map(|m| (m.name(), Box::new(turned(m)) as Frames))
+        .collect();
+    list.push((
+        "mdos_light_moving",
+        Box::new(move |i| {
+            let mut p = FrameParams {
+                mode: Mode::Mdos,
+                ..base
+            };
+            p.light.rotation_rad += (i as f64).to_radians();
+            p
+        }),
+    ));
+    list.push((
+        "mdos_interactive",
+        Box::new(move |i| FrameParams {
+            width: (base.width / 2).max(1),
+            height: (base.height / 2).max(1),
+            slice_spacing_mm: Some(2.0 * default_spacing_mm),
+            ..turned(Mode::Mdos)(i)
+        }),
+    ));
+    list
 }
 
-/// Measures every mode on `volume` as `config` sets it up; `progress` hears
-/// each series' name before it starts.
+/// Measures every mode on `volume` as `config` sets it up. The series are
+/// timed round-robin — one frame of each, then the next round — so that a
+/// slow spell on a shared machine hits all of them alike and the ratios stay
+/// fair. `progress` hears about each round.
 pub fn run(
     renderer: &mut Renderer,
     config: &BenchConfig,
@@ -178,56 +208,53 @@ pub fn run(
         camera: config.camera,
         ..FrameParams::default()
     };
-    let turned = |params: FrameParams, i: usize| {
-        let mut p = params;
-        p.camera.azimuth_rad += (i as f64).to_radians();
-        p
-    };
-    let background = renderer.render(&base)?.image;
+    let default_spacing = renderer.plan(&base)?.slice_spacing_mm as f64;
+    let image = renderer.render(&base)?.image;
     let coverage =
-        background.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
-    let mut timings = Vec::new();
-    for mode in [
-        Mode::Slicing,
-        Mode::Dos,
-        Mode::Mdos,
-        Mode::Phong,
-        Mode::Raycast,
-        Mode::Mip,
-    ] {
-        if !opts.wants(mode.name()) {
-            continue;
+        image.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
+
+    let series: Vec<_> = gpu_series(base, default_spacing)
+        .into_iter()
+        .filter(|(name, _)| opts.wants(name))
+        .collect();
+    let mut first = vec![Duration::ZERO; series.len()];
+    let mut times = vec![Vec::with_capacity(opts.frames); series.len()];
+    let rounds = opts.warmup.max(1) + opts.frames;
+    for round in 0..rounds {
+        progress(&format!("round {}/{rounds}", round + 1));
+        for (n, (_, f)) in series.iter().enumerate() {
+            let t = renderer.render_and_wait(&f(round))?;
+            if round == 0 {
+                first[n] = t;
+            }
+            if round >= opts.warmup.max(1) {
+                times[n].push(t);
+            }
         }
-        progress(mode.name());
-        let p = FrameParams { mode, ..base };
-        timings.push(series(mode.name(), opts, |i| renderer.render_and_wait(&turned(p, i)))?);
     }
-    let mdos = FrameParams {
-        mode: Mode::Mdos,
-        ..base
-    };
-    if opts.wants("mdos_light_moving") {
-        progress("mdos_light_moving");
-        timings.push(series("mdos_light_moving", opts, |i| {
-            let mut p = mdos;
-            p.light.rotation_rad += (i as f64).to_radians();
-            renderer.render_and_wait(&p)
-        })?);
-    }
+    let mut timings: Vec<Timing> = series
+        .iter()
+        .zip(first)
+        .zip(&times)
+        .map(|(((name, _), first), t)| Timing::of(name, first, t))
+        .collect();
+
     if opts.cpu_frames > 0 && opts.wants("cpu_reference_mdos") {
         progress("cpu_reference_mdos");
-        let cpu_opts = BenchOptions {
-            warmup: 1,
-            frames: opts.cpu_frames,
-            cpu_frames: 0,
-            only: Vec::new(),
+        let mdos = FrameParams {
+            mode: Mode::Mdos,
+            ..base
         };
-        timings.push(series("cpu_reference_mdos", &cpu_opts, |i| {
-            let plan = FramePlan::for_volume(volume, &turned(mdos, i));
+        let mut cpu = Vec::new();
+        for i in 0..=opts.cpu_frames {
+            let mut p = mdos;
+            p.camera.azimuth_rad += (i as f64).to_radians();
+            let plan = FramePlan::for_volume(volume, &p);
             let start = Instant::now();
             crate::reference::render(volume, &tf, &plan);
-            Ok(start.elapsed())
-        })?);
+            cpu.push(start.elapsed());
+        }
+        timings.push(Timing::of("cpu_reference_mdos", cpu[0], &cpu[1..]));
     }
     let slices = renderer.plan(&base)?.slice_count;
     Ok(ConfigResult {

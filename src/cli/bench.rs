@@ -8,7 +8,6 @@ use penumbra::geometry::Camera;
 use penumbra::phantom::PhantomKind;
 use penumbra::render::{AdapterPreference, GpuContext, Renderer};
 use serde_json::json;
-use std::io::Write;
 
 #[derive(Args)]
 pub struct BenchArgs {
@@ -28,7 +27,7 @@ pub struct BenchArgs {
     #[arg(long, value_parser = ["gecko", "foot"])]
     config: Option<String>,
     /// Only these series (slicing, dos, mdos, phong, raycast, mip,
-    /// mdos_light_moving, cpu_reference_mdos), comma-separated.
+    /// mdos_light_moving, mdos_interactive, cpu_reference_mdos), comma-separated.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
     /// Benchmark a file instead (768×407, anterior view).
@@ -85,11 +84,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut results = Vec::new();
     for (config, volume) in &jobs {
         eprintln!("{}: {}", config.name, config.description);
-        let mut progress = |name: &str| {
-            eprint!("  {name} …");
-            let _ = std::io::stderr().flush();
-            eprintln!();
-        };
+        let mut progress = |name: &str| eprintln!("  {name}");
         results.push(bench::run(&mut renderer, config, volume, &opts, &mut progress)?);
     }
     let rss = bench::peak_rss_bytes();
@@ -139,6 +134,7 @@ fn config_json(r: &ConfigResult) -> serde_json::Value {
             "mdos_over_slicing": r.mdos_over_slicing(),
             "light_moving_over_static": r.light_moving_over_static(),
             "raycast_over_slicing": r.raycast_over_slicing(),
+            "interactive_over_full": r.interactive_over_full(),
         },
         "gpu_memory_bytes": r.gpu_bytes,
     })
@@ -170,9 +166,10 @@ fn print_table(r: &ConfigResult) {
     }
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     println!(
-        "  mdos/slicing {}   light moving/static {}   raycast/slicing {}",
+        "  mdos/slicing {}   light moving/static {}   raycast/slicing {}   interactive/full {}",
         f(r.mdos_over_slicing()),
         f(r.light_moving_over_static()),
-        f(r.raycast_over_slicing())
+        f(r.raycast_over_slicing()),
+        f(r.interactive_over_full())
     );
 }
