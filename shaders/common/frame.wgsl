@@ -33,7 +33,8 @@ struct Frame {
     shading: vec4<f32>,
     // Linear RGBA behind the volume (straight alpha).
     background: vec4<f32>,
-    // x: 1 when samples are lit by gradients (phong, raycast).
+    // x: 1 when samples are lit by gradients (phong, raycast); z: 1 when
+    // the table's opacities are corrected for a uniform step.
     mode: vec4<u32>,
 }
 
