@@ -41,10 +41,7 @@ fn truncate(path: &Path, keep: f64) {
 }
 
 fn dicom_series(dir: &Path, uid: &str) -> Vec<PathBuf> {
-    let options = DicomWriteOptions {
-        series_uid: Some(uid.into()),
-        ..Default::default()
-    };
+    let options = DicomWriteOptions { series_uid: Some(uid.into()), ..Default::default() };
     write_series(&PhantomKind::ShadowScene.generate([16, 16, 4]), dir, &options, false).unwrap()
 }
 
@@ -99,18 +96,10 @@ fn a_folder_without_images() {
     non_image(&dir.path().join("sub/report.dcm"), uids::BASIC_TEXT_SR_STORAGE);
     expect_error(
         &[dir.path().as_os_str()],
-        &[
-            "no DICOM images found",
-            "2 files searched",
-            "1 not DICOM",
-            "1 without pixel data",
-        ],
+        &["no DICOM images found", "2 files searched", "1 not DICOM", "1 without pixel data"],
     );
     let empty = tempfile::tempdir().unwrap();
-    expect_error(
-        &[empty.path().as_os_str()],
-        &["no DICOM images found", "0 files searched"],
-    );
+    expect_error(&[empty.path().as_os_str()], &["no DICOM images found", "0 files searched"]);
 }
 
 #[test]
@@ -118,18 +107,10 @@ fn mixed_series_without_a_choice() {
     let dir = tempfile::tempdir().unwrap();
     dicom_series(&dir.path().join("a"), "2.25.201");
     dicom_series(&dir.path().join("b"), "2.25.202");
-    let err = expect_error(
-        &[dir.path().as_os_str()],
-        &["2 series found", "--series", "2.25.201", "2.25.202"],
-    );
+    let err = expect_error(&[dir.path().as_os_str()], &["2 series found", "--series", "2.25.201", "2.25.202"]);
     assert!(err.contains(&dir.path().display().to_string()));
     let (code, out, _) = common::run(
-        &[
-            OsStr::new("info"),
-            dir.path().as_os_str(),
-            OsStr::new("--series"),
-            OsStr::new("2.25.202"),
-        ],
+        &[OsStr::new("info"), dir.path().as_os_str(), OsStr::new("--series"), OsStr::new("2.25.202")],
         Duration::from_secs(20),
     );
     assert_eq!(code, Some(0));
@@ -158,13 +139,7 @@ fn header_dims_that_do_not_match_the_data() {
     let raw = dir.path().join("data.raw");
     std::fs::write(&raw, [0u8; 1000]).unwrap();
     expect_error(
-        &[
-            raw.as_os_str(),
-            OsStr::new("--dims"),
-            OsStr::new("10,10,10"),
-            OsStr::new("--type"),
-            OsStr::new("i16"),
-        ],
+        &[raw.as_os_str(), OsStr::new("--dims"), OsStr::new("10,10,10"), OsStr::new("--type"), OsStr::new("i16")],
         &["data.raw", "1000 bytes", "2000 bytes"],
     );
 
@@ -187,10 +162,7 @@ fn huge_or_overflowing_dims_are_refused_before_allocating() {
         "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nendian: little\nencoding: raw\n\n",
     )
     .unwrap();
-    expect_error(
-        &[huge.as_os_str()],
-        &["huge.nrrd", "refused before allocating", "of memory available"],
-    );
+    expect_error(&[huge.as_os_str()], &["huge.nrrd", "refused before allocating", "of memory available"]);
     let overflow = dir.path().join("overflow.mha");
     std::fs::write(&overflow, "ObjectType = Image\nNDims = 3\nDimSize = 4294967295 4294967295 4294967295\nElementType = MET_DOUBLE\nElementDataFile = LOCAL\n").unwrap();
     expect_error(&[overflow.as_os_str()], &["overflow.mha", "overflow"]);
@@ -218,10 +190,7 @@ fn an_unknown_transfer_syntax() {
     let at = bytes.windows(explicit.len()).position(|w| w == explicit).unwrap();
     bytes[at..at + explicit.len()].copy_from_slice(b"1.2.840.99999.9.9.9");
     std::fs::write(&files[0], bytes).unwrap();
-    expect_error(
-        &[files[0].as_os_str()],
-        &["IM00001.dcm", "transfer syntax 1.2.840.99999.9.9.9", "not supported"],
-    );
+    expect_error(&[files[0].as_os_str()], &["IM00001.dcm", "transfer syntax 1.2.840.99999.9.9.9", "not supported"]);
 }
 
 #[test]
@@ -233,20 +202,11 @@ fn a_directory_that_cannot_be_read() {
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(base.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
     std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o000)).unwrap();
-    let root = std::process::Command::new("id")
-        .arg("-u")
-        .output()
-        .map(|o| o.stdout == b"0\n")
-        .unwrap_or(false);
+    let root = std::process::Command::new("id").arg("-u").output().map(|o| o.stdout == b"0\n").unwrap_or(false);
     let mut cmd = if root {
         // Root reads any directory: run as nobody to see the permission error.
         let mut c = std::process::Command::new("setpriv");
-        c.args([
-            "--reuid=65534",
-            "--regid=65534",
-            "--clear-groups",
-            env!("CARGO_BIN_EXE_penumbra"),
-        ]);
+        c.args(["--reuid=65534", "--regid=65534", "--clear-groups", env!("CARGO_BIN_EXE_penumbra")]);
         c
     } else {
         common::penumbra()

@@ -26,14 +26,7 @@ fn info_json(path: &Path) -> serde_json::Value {
 fn info_json_has_the_documented_keys() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("s.nrrd");
-    ok(&[
-        os("phantom"),
-        os("shadow-scene"),
-        os("--size"),
-        os("32,24,16"),
-        os("-o"),
-        path.as_os_str(),
-    ]);
+    ok(&[os("phantom"), os("shadow-scene"), os("--size"), os("32,24,16"), os("-o"), path.as_os_str()]);
     let j = info_json(&path);
     for key in [
         "dims",
@@ -51,10 +44,7 @@ fn info_json_has_the_documented_keys() {
     assert_eq!(j["dims"], serde_json::json!([32, 24, 16]));
     assert_eq!(j["spacing_mm"], serde_json::json!([4.0, 4.0, 4.0]));
     assert_eq!(j["origin_mm"], serde_json::json!([-62.0, -46.0, -30.0]));
-    assert_eq!(
-        j["direction"],
-        serde_json::json!([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    );
+    assert_eq!(j["direction"], serde_json::json!([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]));
     assert_eq!(j["voxel_type"], "i16");
     assert_eq!(j["value_range"], serde_json::json!([-1000.0, 1000.0]));
     assert_eq!(j["modality"], "CT");
@@ -66,14 +56,7 @@ fn info_json_has_the_documented_keys() {
 fn info_text_reports_geometry_and_range() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("u.mha");
-    ok(&[
-        os("phantom"),
-        os("ultrasound"),
-        os("--size"),
-        os("24"),
-        os("-o"),
-        path.as_os_str(),
-    ]);
+    ok(&[os("phantom"), os("ultrasound"), os("--size"), os("24"), os("-o"), path.as_os_str()]);
     let (out, _) = ok(&[os("info"), path.as_os_str()]);
     for expected in [
         "dims         24 × 24 × 24 voxels",
@@ -92,28 +75,13 @@ fn phantom_never_overwrites_without_force() {
     let path = dir.path().join("p.nrrd");
     std::fs::write(&path, "keep me").unwrap();
     let (code, _, err) = common::run(
-        &[
-            os("phantom"),
-            os("shepp-logan"),
-            os("--size"),
-            os("16"),
-            os("-o"),
-            path.as_os_str(),
-        ],
+        &[os("phantom"), os("shepp-logan"), os("--size"), os("16"), os("-o"), path.as_os_str()],
         Duration::from_secs(60),
     );
     assert_eq!(code, Some(1));
     assert!(err.contains("already exists") && err.contains("--force"), "{err}");
     assert_eq!(std::fs::read_to_string(&path).unwrap(), "keep me");
-    ok(&[
-        os("phantom"),
-        os("shepp-logan"),
-        os("--size"),
-        os("16"),
-        os("-o"),
-        path.as_os_str(),
-        os("--force"),
-    ]);
+    ok(&[os("phantom"), os("shepp-logan"), os("--size"), os("16"), os("-o"), path.as_os_str(), os("--force")]);
     assert_eq!(info_json(&path)["dims"], serde_json::json!([16, 16, 16]));
 }
 
@@ -122,21 +90,11 @@ fn every_phantom_kind_writes() {
     let dir = tempfile::tempdir().unwrap();
     for kind in ["shepp-logan", "shadow-scene", "ultrasound", "gecko-like"] {
         let path = dir.path().join(format!("{kind}.nrrd"));
-        ok(&[
-            os("phantom"),
-            os(kind),
-            os("--size"),
-            os("20,18,12"),
-            os("-o"),
-            path.as_os_str(),
-        ]);
+        ok(&[os("phantom"), os(kind), os("--size"), os("20,18,12"), os("-o"), path.as_os_str()]);
         let j = info_json(&path);
         assert_eq!(j["dims"], serde_json::json!([20, 18, 12]), "{kind}");
     }
-    let (code, _, err) = common::run(
-        &[os("phantom"), os("cube"), os("-o"), os("x.nrrd")],
-        Duration::from_secs(10),
-    );
+    let (code, _, err) = common::run(&[os("phantom"), os("cube"), os("-o"), os("x.nrrd")], Duration::from_secs(10));
     assert_eq!(code, Some(2));
     assert!(err.contains("unknown phantom 'cube'"), "{err}");
 }
@@ -145,25 +103,11 @@ fn every_phantom_kind_writes() {
 fn convert_round_trips_through_every_format() {
     let dir = tempfile::tempdir().unwrap();
     let nrrd = dir.path().join("a.nrrd");
-    ok(&[
-        os("phantom"),
-        os("gecko-like"),
-        os("--size"),
-        os("32,32,8"),
-        os("-o"),
-        nrrd.as_os_str(),
-    ]);
+    ok(&[os("phantom"), os("gecko-like"), os("--size"), os("32,32,8"), os("-o"), nrrd.as_os_str()]);
     let mha = dir.path().join("b.mha");
     ok(&[os("convert"), nrrd.as_os_str(), os("-o"), mha.as_os_str()]);
     let series = dir.path().join("series");
-    ok(&[
-        os("convert"),
-        mha.as_os_str(),
-        os("-o"),
-        series.as_os_str(),
-        os("--format"),
-        os("dicom"),
-    ]);
+    ok(&[os("convert"), mha.as_os_str(), os("-o"), series.as_os_str(), os("--format"), os("dicom")]);
     let back = dir.path().join("c.nrrd");
     ok(&[os("convert"), series.as_os_str(), os("-o"), back.as_os_str()]);
     let (a, c) = (info_json(&nrrd), info_json(&back));
@@ -177,14 +121,9 @@ fn convert_round_trips_through_every_format() {
             .zip(y.as_array().unwrap())
             .all(|(p, q)| (p.as_f64().unwrap() - q.as_f64().unwrap()).abs() < 1e-4)
     };
-    assert!(
-        close(&a["spacing_mm"], &c["spacing_mm"]) && close(&a["origin_mm"], &c["origin_mm"]),
-        "{a} vs {c}"
-    );
-    let (code, _, err) = common::run(
-        &[os("convert"), nrrd.as_os_str(), os("-o"), os("out.xyz")],
-        Duration::from_secs(10),
-    );
+    assert!(close(&a["spacing_mm"], &c["spacing_mm"]) && close(&a["origin_mm"], &c["origin_mm"]), "{a} vs {c}");
+    let (code, _, err) =
+        common::run(&[os("convert"), nrrd.as_os_str(), os("-o"), os("out.xyz")], Duration::from_secs(10));
     assert_eq!(code, Some(1));
     assert!(err.contains("cannot tell the output format"), "{err}");
 }
@@ -196,12 +135,7 @@ fn real_ct_series_converts_to_hu_nrrd() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ct.nrrd");
-    ok(&[
-        os("convert"),
-        data.join("ct_pancreas_philips/rle_lossless").as_os_str(),
-        os("-o"),
-        out.as_os_str(),
-    ]);
+    ok(&[os("convert"), data.join("ct_pancreas_philips/rle_lossless").as_os_str(), os("-o"), out.as_os_str()]);
     let j = info_json(&out);
     // Stored u16 with intercept −1000 is written as HU in i16.
     assert_eq!(j["voxel_type"], "i16");

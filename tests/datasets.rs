@@ -19,19 +19,9 @@ fn close(a: DVec3, b: DVec3) -> bool {
 /// Asserts what every dataset entry of the manifest states.
 fn check(v: &Volume, dims: [usize; 3], spacing: [f64; 3], voxel_type: VoxelType, range: [f64; 2]) {
     assert_eq!(v.dims(), dims);
-    assert!(
-        close(v.spacing_mm(), DVec3::from_array(spacing)),
-        "spacing {}",
-        v.spacing_mm()
-    );
+    assert!(close(v.spacing_mm(), DVec3::from_array(spacing)), "spacing {}", v.spacing_mm());
     assert_eq!(v.voxel_type(), voxel_type);
-    assert_eq!(
-        v.value_range(),
-        ValueRange {
-            min: range[0],
-            max: range[1]
-        }
-    );
+    assert_eq!(v.value_range(), ValueRange { min: range[0], max: range[1] });
 }
 
 #[test]
@@ -41,13 +31,7 @@ fn ct_pancreas_every_transfer_syntax_loads_to_identical_voxels() {
     };
     let dir = data.join("ct_pancreas_philips");
     let reference = load(&dir.join("uncompressed"));
-    check(
-        &reference,
-        [512, 512, 32],
-        [1.07421875, 1.07421875, 3.0],
-        VoxelType::U16,
-        [-1000.0, 1365.0],
-    );
+    check(&reference, [512, 512, 32], [1.07421875, 1.07421875, 3.0], VoxelType::U16, [-1000.0, 1365.0]);
     assert_eq!(reference.stored_range(), ValueRange { min: 0.0, max: 2365.0 });
     assert_eq!(reference.modality(), Modality::Ct);
     assert_eq!(reference.unit(), ValueUnit::Hounsfield);
@@ -72,13 +56,7 @@ fn ct_pancreas_all_variants_at_once_dedupe_by_sop_instance_uid() {
     };
     let v = load(&data.join("ct_pancreas_philips"));
     assert_eq!(v.dims(), [512, 512, 32]);
-    assert!(
-        v.warnings()
-            .iter()
-            .any(|w| w.contains("128 duplicate SOP Instance UIDs ignored")),
-        "{:?}",
-        v.warnings()
-    );
+    assert!(v.warnings().iter().any(|w| w.contains("128 duplicate SOP Instance UIDs ignored")), "{:?}", v.warnings());
 }
 
 #[test]
@@ -87,20 +65,8 @@ fn single_signed_ct_slice() {
         return;
     };
     let v = load(&data.join("dicom_single_ct_signed/CT_small.dcm"));
-    check(
-        &v,
-        [128, 128, 1],
-        [0.661468, 0.661468, 5.0],
-        VoxelType::I16,
-        [128.0 - 1024.0, 2191.0 - 1024.0],
-    );
-    assert_eq!(
-        v.stored_range(),
-        ValueRange {
-            min: 128.0,
-            max: 2191.0
-        }
-    );
+    check(&v, [128, 128, 1], [0.661468, 0.661468, 5.0], VoxelType::I16, [128.0 - 1024.0, 2191.0 - 1024.0]);
+    assert_eq!(v.stored_range(), ValueRange { min: 128.0, max: 2191.0 });
 }
 
 #[test]
@@ -114,17 +80,9 @@ fn enhanced_mr_multiframe_four_encodings() {
     assert_eq!(reference.modality(), Modality::Mr);
     // No pixel measures or functional groups: the defaults are reported.
     for expected in ["no PixelSpacing", "SpacingBetweenSlices"] {
-        assert!(
-            reference.warnings().iter().any(|w| w.contains(expected)),
-            "{expected}: {:?}",
-            reference.warnings()
-        );
+        assert!(reference.warnings().iter().any(|w| w.contains(expected)), "{expected}: {:?}", reference.warnings());
     }
-    for name in [
-        "emri_small_RLE.dcm",
-        "emri_small_jpeg_ls_lossless.dcm",
-        "emri_small_big_endian.dcm",
-    ] {
+    for name in ["emri_small_RLE.dcm", "emri_small_jpeg_ls_lossless.dcm", "emri_small_big_endian.dcm"] {
         let v = load(&dir.join(name));
         assert_eq!(v.voxels(), reference.voxels(), "{name}");
         assert_eq!(v.world_from_index(), reference.world_from_index(), "{name}");
@@ -161,10 +119,7 @@ fn engine_as_headerless_raw() {
         return;
     };
     let path = data.join("raw_engine/engine_256x256x128_uint8.raw.gz");
-    let options = LoadOptions {
-        raw: Some(io::RawOptions::new([256, 256, 128], VoxelType::U8)),
-        ..Default::default()
-    };
+    let options = LoadOptions { raw: Some(io::RawOptions::new([256, 256, 128], VoxelType::U8)), ..Default::default() };
     let v = io::load(&path, &options).unwrap();
     let from_header = load(&data.join("raw_engine/engine_256x256x128_uint8.nhdr"));
     assert_eq!(v.voxels(), from_header.voxels());
@@ -182,10 +137,7 @@ fn headsq_slice_stack_both_headers() {
     assert_eq!(original.voxels(), fixed.voxels());
     assert!(original.warnings().iter().any(|w| w.contains("3D-left-handed")));
     // One slice as headerless raw: quarter.1 is the first z slice.
-    let options = LoadOptions {
-        raw: Some(io::RawOptions::new([64, 64, 1], VoxelType::I16)),
-        ..Default::default()
-    };
+    let options = LoadOptions { raw: Some(io::RawOptions::new([64, 64, 1], VoxelType::I16)), ..Default::default() };
     let first = io::load(&data.join("raw_headsq/quarter.1"), &options).unwrap();
     for i in [0, 17, 2000, 4095] {
         assert_eq!(first.voxels().get_f64(i), fixed.voxels().get_f64(i));
@@ -208,17 +160,8 @@ fn brain_mr_nrrd_gzip_with_negative_y_direction() {
         return;
     };
     let v = load(&data.join("mr_brain_nrrd/brain1_image.nrrd"));
-    check(
-        &v,
-        [256, 256, 25],
-        [0.78125, 0.78125, 6.5],
-        VoxelType::I16,
-        [0.0, 3057.0],
-    );
-    assert!(close(
-        v.world_from_index().matrix3.y_axis,
-        DVec3::new(0.0, -0.78125, 0.0)
-    ));
+    check(&v, [256, 256, 25], [0.78125, 0.78125, 6.5], VoxelType::I16, [0.0, 3057.0]);
+    assert!(close(v.world_from_index().matrix3.y_axis, DVec3::new(0.0, -0.78125, 0.0)));
     assert!(close(v.origin_mm(), DVec3::new(-99.609375, 99.609375, -78.0)));
 }
 
@@ -230,9 +173,6 @@ fn big_endian_nifti_in_lps() {
     let v = load(&data.join("nifti_bigendian/anatomical.nii"));
     check(&v, [33, 41, 25], [2.0, 2.0, 2.0], VoxelType::I16, [-610.0, 30393.0]);
     // RAS affine diag(−2, 2, 2) + (32, −40, −16) is LPS diag(2, −2, 2) + (−32, 40, −16).
-    assert_eq!(
-        v.world_from_index().matrix3,
-        DMat3::from_diagonal(DVec3::new(2.0, -2.0, 2.0))
-    );
+    assert_eq!(v.world_from_index().matrix3, DMat3::from_diagonal(DVec3::new(2.0, -2.0, 2.0)));
     assert!(close(v.origin_mm(), DVec3::new(-32.0, 40.0, -16.0)));
 }

@@ -36,11 +36,7 @@ fn enhanced_ct(path: &Path) {
         .map(|z| {
             item(vec![sequence(
                 tags::PLANE_POSITION_SEQUENCE,
-                vec![item(vec![DataElement::new(
-                    tags::IMAGE_POSITION_PATIENT,
-                    VR::DS,
-                    ds(&[-5.0, -6.0, *z]),
-                )])],
+                vec![item(vec![DataElement::new(tags::IMAGE_POSITION_PATIENT, VR::DS, ds(&[-5.0, -6.0, *z]))])],
             )])
         })
         .collect();
@@ -70,11 +66,7 @@ fn enhanced_ct(path: &Path) {
     ]);
     let pixels: dicom_core::value::C<u16> = (0..3u16).flat_map(|f| std::iter::repeat_n(10 * (f + 1), 8)).collect();
     let obj = InMemDicomObject::from_element_iter([
-        DataElement::new(
-            tags::SOP_CLASS_UID,
-            VR::UI,
-            PrimitiveValue::from(uids::ENHANCED_CT_IMAGE_STORAGE),
-        ),
+        DataElement::new(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(uids::ENHANCED_CT_IMAGE_STORAGE)),
         DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77.1")),
         DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
         DataElement::new(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77")),
@@ -82,11 +74,7 @@ fn enhanced_ct(path: &Path) {
         sequence(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared]),
         sequence(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame),
         DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
-        DataElement::new(
-            tags::PHOTOMETRIC_INTERPRETATION,
-            VR::CS,
-            PrimitiveValue::from("MONOCHROME2"),
-        ),
+        DataElement::new(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
         DataElement::new(tags::ROWS, VR::US, PrimitiveValue::from(2u16)),
         DataElement::new(tags::COLUMNS, VR::US, PrimitiveValue::from(4u16)),
         DataElement::new(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
@@ -110,19 +98,10 @@ fn enhanced_ct_geometry_comes_from_functional_groups() {
     assert_eq!(v.dims(), [4, 2, 3]);
     assert_eq!(v.spacing_mm(), DVec3::new(0.25, 0.5, 3.0));
     assert_eq!(v.origin_mm(), DVec3::new(-5.0, -6.0, 0.0));
-    assert_eq!(
-        v.rescale(),
-        Rescale {
-            slope: 2.0,
-            intercept: -100.0
-        }
-    );
+    assert_eq!(v.rescale(), Rescale { slope: 2.0, intercept: -100.0 });
     assert_eq!(v.modality(), Modality::Ct);
     // Sorted by position: z = 0 is frame 2 (value 20), z = 3 frame 3, z = 6 frame 1.
-    assert_eq!(
-        [v.stored(0, 0, 0), v.stored(0, 0, 1), v.stored(3, 1, 2)],
-        [20.0, 30.0, 10.0]
-    );
+    assert_eq!([v.stored(0, 0, 0), v.stored(0, 0, 1), v.stored(3, 1, 2)], [20.0, 30.0, 10.0]);
     assert_eq!(v.value(0, 0, 0), -60.0);
     assert!(v.warnings().is_empty(), "{:?}", v.warnings());
 }
@@ -139,12 +118,7 @@ fn deflated_explicit_little_endian_loads() {
             );
         });
     }
-    let meta = dicom_object::open_file(&files[0])
-        .unwrap()
-        .meta()
-        .transfer_syntax()
-        .trim_end_matches('\0')
-        .to_string();
+    let meta = dicom_object::open_file(&files[0]).unwrap().meta().transfer_syntax().trim_end_matches('\0').to_string();
     assert_eq!(meta, uids::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN);
     let back = io::load(&dir.path().join("s"), &LoadOptions::default()).unwrap();
     assert_eq!(back.voxels(), volume.voxels());
@@ -153,19 +127,11 @@ fn deflated_explicit_little_endian_loads() {
 #[test]
 fn progress_reaches_every_slice() {
     let dir = tempfile::tempdir().unwrap();
-    write_series(
-        &PhantomKind::ShadowScene.generate([8, 8, 6]),
-        dir.path(),
-        &DicomWriteOptions::default(),
-        false,
-    )
-    .unwrap();
+    write_series(&PhantomKind::ShadowScene.generate([8, 8, 6]), dir.path(), &DicomWriteOptions::default(), false)
+        .unwrap();
     let seen: Arc<Mutex<Vec<Progress>>> = Arc::default();
     let sink = seen.clone();
-    let options = LoadOptions {
-        progress: Some(Arc::new(move |p| sink.lock().unwrap().push(p))),
-        ..Default::default()
-    };
+    let options = LoadOptions { progress: Some(Arc::new(move |p| sink.lock().unwrap().push(p))), ..Default::default() };
     io::load(dir.path(), &options).unwrap();
     let seen = seen.lock().unwrap();
     for stage in ["reading headers", "decoding slices"] {

@@ -16,10 +16,7 @@ fn load(path: &Path) -> Result<Volume, LoadError> {
 }
 
 fn write(volume: &Volume, dir: &Path, series_uid: &str) -> Vec<PathBuf> {
-    let options = DicomWriteOptions {
-        series_uid: Some(series_uid.into()),
-        ..Default::default()
-    };
+    let options = DicomWriteOptions { series_uid: Some(series_uid.into()), ..Default::default() };
     dicom::write_series(volume, dir, &options, false).unwrap()
 }
 
@@ -28,15 +25,8 @@ fn phantom() -> Volume {
 }
 
 fn assert_affine_close(a: DAffine3, b: DAffine3) {
-    let d = (a.matrix3 - b.matrix3)
-        .to_cols_array()
-        .iter()
-        .map(|x| x.abs())
-        .fold(0.0, f64::max);
-    assert!(
-        d < 1e-6 && (a.translation - b.translation).length() < 1e-4,
-        "{a:?} vs {b:?}"
-    );
+    let d = (a.matrix3 - b.matrix3).to_cols_array().iter().map(|x| x.abs()).fold(0.0, f64::max);
+    assert!(d < 1e-6 && (a.translation - b.translation).length() < 1e-4, "{a:?} vs {b:?}");
 }
 
 #[test]
@@ -73,19 +63,14 @@ fn oblique_and_flipped_geometry_survives() {
     write(&v, dir.path(), "2.25.2");
     let back = load(dir.path()).unwrap();
     let world = |vol: &Volume, i: usize, j: usize, k: usize| {
-        vol.world_from_index()
-            .transform_point3(DVec3::new(i as f64, j as f64, k as f64))
+        vol.world_from_index().transform_point3(DVec3::new(i as f64, j as f64, k as f64))
     };
     for (i, j, k) in [(0, 0, 0), (5, 4, 3), (2, 1, 3)] {
         let p = world(&v, i, j, k);
         let idx = back.index_from_world().transform_point3(p).round();
         let (bi, bj, bk) = (idx.x as usize, idx.y as usize, idx.z as usize);
         assert!((world(&back, bi, bj, bk) - p).length() < 1e-4);
-        assert_eq!(
-            back.stored(bi, bj, bk),
-            v.stored(i, j, k),
-            "voxel ({i}, {j}, {k}) lands where it was"
-        );
+        assert_eq!(back.stored(bi, bj, bk), v.stored(i, j, k), "voxel ({i}, {j}, {k}) lands where it was");
     }
 }
 
@@ -97,9 +82,7 @@ fn a_removed_slice_is_filled_and_reported() {
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims(), [16, 12, 8], "geometry stays exact");
     assert!(
-        back.warnings()
-            .iter()
-            .any(|w| w.contains("1 missing slice between IM00003.dcm and IM00005.dcm")),
+        back.warnings().iter().any(|w| w.contains("1 missing slice between IM00003.dcm and IM00005.dcm")),
         "{:?}",
         back.warnings()
     );
@@ -115,9 +98,7 @@ fn a_copied_file_is_a_duplicate_not_a_slice() {
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims()[2], 8);
     assert!(
-        back.warnings()
-            .iter()
-            .any(|w| w.contains("1 duplicate SOP Instance UID ignored")),
+        back.warnings().iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")),
         "{:?}",
         back.warnings()
     );
@@ -129,15 +110,9 @@ fn uneven_spacing_is_reported() {
     let v = phantom();
     let files = write(&v, dir.path(), "2.25.5");
     let p = v.world_from_index().transform_point3(DVec3::new(0.0, 0.0, 4.3));
-    common::edit_dicom(&files[4], |obj| {
-        common::put_ds(obj, tags::IMAGE_POSITION_PATIENT, &p.to_array())
-    });
+    common::edit_dicom(&files[4], |obj| common::put_ds(obj, tags::IMAGE_POSITION_PATIENT, &p.to_array()));
     let back = load(dir.path()).unwrap();
-    assert!(
-        back.warnings().iter().any(|w| w.contains("non-uniform slice spacing")),
-        "{:?}",
-        back.warnings()
-    );
+    assert!(back.warnings().iter().any(|w| w.contains("non-uniform slice spacing")), "{:?}", back.warnings());
 }
 
 #[test]
@@ -149,11 +124,7 @@ fn gantry_tilt_is_placed_exactly_and_reported() {
     let back = load(dir.path()).unwrap();
     assert_affine_close(back.world_from_index(), v.world_from_index());
     assert_eq!(back.voxels(), v.voxels());
-    assert!(
-        back.warnings().iter().any(|w| w.contains("gantry tilt")),
-        "{:?}",
-        back.warnings()
-    );
+    assert!(back.warnings().iter().any(|w| w.contains("gantry tilt")), "{:?}", back.warnings());
 }
 
 #[test]
@@ -166,27 +137,11 @@ fn several_series_need_a_choice() {
     let e = load(dir.path()).unwrap_err();
     let msg = e.to_string();
     assert!(matches!(e, LoadError::MultipleSeries { .. }), "{msg}");
-    assert!(
-        msg.contains("2.25.71") && msg.contains("2.25.72") && msg.contains("--series"),
-        "{msg}"
-    );
-    let chosen = io::load(
-        dir.path(),
-        &LoadOptions {
-            series_uid: Some("2.25.72".into()),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    assert!(msg.contains("2.25.71") && msg.contains("2.25.72") && msg.contains("--series"), "{msg}");
+    let chosen =
+        io::load(dir.path(), &LoadOptions { series_uid: Some("2.25.72".into()), ..Default::default() }).unwrap();
     assert_eq!(chosen.voxels(), b.voxels());
-    let e = io::load(
-        dir.path(),
-        &LoadOptions {
-            series_uid: Some("9.9".into()),
-            ..Default::default()
-        },
-    )
-    .unwrap_err();
+    let e = io::load(dir.path(), &LoadOptions { series_uid: Some("9.9".into()), ..Default::default() }).unwrap_err();
     assert!(matches!(e, LoadError::SeriesNotFound { .. }), "{e}");
 }
 
@@ -195,21 +150,13 @@ fn mismatched_rows_and_columns_are_an_error() {
     let dir = tempfile::tempdir().unwrap();
     write(&phantom(), dir.path(), "2.25.8");
     // One more slice of the same series, 10×10, above the others.
-    let odd = Volume::axis_aligned(
-        [10, 10, 1],
-        VoxelData::I16(vec![0; 100]),
-        DVec3::ONE,
-        DVec3::new(0.0, 0.0, 500.0),
-    )
-    .unwrap();
+    let odd = Volume::axis_aligned([10, 10, 1], VoxelData::I16(vec![0; 100]), DVec3::ONE, DVec3::new(0.0, 0.0, 500.0))
+        .unwrap();
     let odd_dir = dir.path().join("odd");
     let files = dicom::write_series(
         &odd,
         &odd_dir,
-        &DicomWriteOptions {
-            series_uid: Some("2.25.8".into()),
-            ..Default::default()
-        },
+        &DicomWriteOptions { series_uid: Some("2.25.8".into()), ..Default::default() },
         false,
     )
     .unwrap();
@@ -221,10 +168,7 @@ fn mismatched_rows_and_columns_are_an_error() {
         ));
     });
     let e = load(dir.path()).unwrap_err().to_string();
-    assert!(
-        e.contains("mismatched Rows/Columns") && e.contains("10×10") && e.contains("16×12"),
-        "{e}"
-    );
+    assert!(e.contains("mismatched Rows/Columns") && e.contains("10×10") && e.contains("16×12"), "{e}");
 }
 
 #[test]
@@ -233,23 +177,14 @@ fn per_slice_rescale_becomes_physical_values() {
     let v = Volume::axis_aligned([2, 2, 3], VoxelData::U16(vec![100; 12]), DVec3::ONE, DVec3::ZERO)
         .unwrap()
         .with_modality(Modality::Ct)
-        .with_rescale(Rescale {
-            slope: 1.0,
-            intercept: -1024.0,
-        });
+        .with_rescale(Rescale { slope: 1.0, intercept: -1024.0 });
     let files = write(&v, dir.path(), "2.25.9");
     common::edit_dicom(&files[1], |obj| common::put_ds(obj, tags::RESCALE_SLOPE, &[2.0]));
     let back = load(dir.path()).unwrap();
     assert_eq!(back.rescale(), Rescale::IDENTITY);
     assert_eq!(back.value(0, 0, 0), -924.0);
     assert_eq!(back.value(0, 0, 1), -824.0, "2 × 100 − 1024");
-    assert!(
-        back.warnings()
-            .iter()
-            .any(|w| w.contains("rescale slope/intercept differ")),
-        "{:?}",
-        back.warnings()
-    );
+    assert!(back.warnings().iter().any(|w| w.contains("rescale slope/intercept differ")), "{:?}", back.warnings());
 }
 
 #[test]
@@ -265,10 +200,7 @@ fn two_orientations_of_one_series_load_the_largest() {
     let files = dicom::write_series(
         &sagittal,
         &dir.path().join("localizer"),
-        &DicomWriteOptions {
-            series_uid: Some("2.25.10".into()),
-            ..Default::default()
-        },
+        &DicomWriteOptions { series_uid: Some("2.25.10".into()), ..Default::default() },
         false,
     )
     .unwrap();
@@ -283,9 +215,5 @@ fn two_orientations_of_one_series_load_the_largest() {
     }
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims(), [16, 12, 8]);
-    assert!(
-        back.warnings().iter().any(|w| w.contains("2 orientations")),
-        "{:?}",
-        back.warnings()
-    );
+    assert!(back.warnings().iter().any(|w| w.contains("2 orientations")), "{:?}", back.warnings());
 }

@@ -21,23 +21,14 @@ fn agree(name: &str, volume: &Volume, tf: &TransferFunction, params: &FrameParam
     let g = gpu(volume, tf, params);
     let c = cpu(volume, tf, params);
     let d = difference(&g, &c);
-    let opaque = c
-        .pixels()
-        .filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8))
-        .count();
+    let opaque = c.pixels().filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8)).count();
     assert!(
         opaque > 100,
         "{name}: the reference image is nearly empty ({opaque} lit pixels) — the test would prove nothing"
     );
     if d.mean > MEAN_LEVELS || d.p999 > P999_LEVELS {
         let path = write_diff(name, &g, &c);
-        panic!(
-            "{name}: GPU vs CPU mean {:.3}, p99.9 {}, max {} levels; see {}",
-            d.mean,
-            d.p999,
-            d.max,
-            path.display()
-        );
+        panic!("{name}: GPU vs CPU mean {:.3}, p99.9 {}, max {} levels; see {}", d.mean, d.p999, d.max, path.display());
     }
     eprintln!("{name}: mean {:.4}, p99.9 {}, max {}", d.mean, d.p999, d.max);
 }
@@ -67,9 +58,7 @@ fn perspective_views() {
     let tf = TransferFunction::default_for(v.modality(), v.value_range());
     for mode in [Mode::Mdos, Mode::Raycast] {
         let mut params = top_view(mode, (160, 100));
-        params.camera.projection = Projection::Perspective {
-            fov_y_rad: 40f64.to_radians(),
-        };
+        params.camera.projection = Projection::Perspective { fov_y_rad: 40f64.to_radians() };
         params.camera.azimuth_rad = 0.5;
         agree(&format!("perspective-{mode}"), &v, &tf, &params);
     }
@@ -79,20 +68,9 @@ fn perspective_views() {
 fn eight_bit_ultrasound_with_a_patient_fixed_light() {
     let v = PhantomKind::Ultrasound.generate([48, 48, 48]);
     let tf = TransferFunction::default_for(v.modality(), v.value_range());
-    let mut params = FrameParams {
-        width: 128,
-        height: 96,
-        ..Default::default()
-    };
-    params.light.frame = LightFrame::Patient {
-        direction_in_world: glam::DVec3::new(-0.4, -0.8, 0.5),
-    };
-    params.camera = Camera {
-        azimuth_rad: 0.3,
-        elevation_rad: 0.2,
-        zoom: 1.3,
-        ..Default::default()
-    };
+    let mut params = FrameParams { width: 128, height: 96, ..Default::default() };
+    params.light.frame = LightFrame::Patient { direction_in_world: glam::DVec3::new(-0.4, -0.8, 0.5) };
+    params.camera = Camera { azimuth_rad: 0.3, elevation_rad: 0.2, zoom: 1.3, ..Default::default() };
     for mode in [Mode::Mdos, Mode::Mip] {
         params.mode = mode;
         agree(&format!("ultrasound-{mode}"), &v, &tf, &params);
@@ -106,43 +84,16 @@ fn signed_head_and_float_volumes() {
     let params = FrameParams {
         width: 128,
         height: 96,
-        camera: Camera {
-            azimuth_rad: 0.6,
-            elevation_rad: 0.3,
-            zoom: 1.4,
-            ..Default::default()
-        },
+        camera: Camera { azimuth_rad: 0.6, elevation_rad: 0.3, zoom: 1.4, ..Default::default() },
         ..Default::default()
     };
-    agree(
-        "head-phong",
-        &head,
-        &tf,
-        &FrameParams {
-            mode: Mode::Phong,
-            ..params
-        },
-    );
-    let VoxelData::I16(values) = head.voxels() else {
-        panic!("Shepp–Logan is i16")
-    };
-    let float = Volume::new(
-        head.dims(),
-        VoxelData::F32(values.iter().map(|&v| v as f32).collect()),
-        head.world_from_index(),
-    )
-    .unwrap()
-    .with_modality(head.modality());
-    agree(
-        "head-f32-mdos",
-        &float,
-        &tf,
-        &FrameParams {
-            mode: Mode::Mdos,
-            background: [0.0; 4],
-            ..params
-        },
-    );
+    agree("head-phong", &head, &tf, &FrameParams { mode: Mode::Phong, ..params });
+    let VoxelData::I16(values) = head.voxels() else { panic!("Shepp–Logan is i16") };
+    let float =
+        Volume::new(head.dims(), VoxelData::F32(values.iter().map(|&v| v as f32).collect()), head.world_from_index())
+            .unwrap()
+            .with_modality(head.modality());
+    agree("head-f32-mdos", &float, &tf, &FrameParams { mode: Mode::Mdos, background: [0.0; 4], ..params });
 }
 
 #[test]
@@ -151,8 +102,7 @@ fn exact_loads_where_the_adapter_cannot_filter() {
     // read with exact loads and interpolated in the shader.
     use penumbra::render::{AdapterPreference, GpuContext, Renderer};
     let mut ctx = GpuContext::headless(AdapterPreference::Software).expect("a Vulkan driver (see .ci/run)");
-    ctx.features
-        .remove(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE);
+    ctx.features.remove(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE);
     let mut renderer = Renderer::new(ctx);
     for kind in [PhantomKind::ShadowScene, PhantomKind::Ultrasound] {
         let v = kind.generate([40, 40, 40]);
@@ -163,11 +113,6 @@ fn exact_loads_where_the_adapter_cannot_filter() {
         let g = renderer.render(&params).unwrap().image;
         let c = cpu(&v, &tf, &params);
         let d = difference(&g, &c);
-        assert!(
-            d.mean <= MEAN_LEVELS && d.p999 <= P999_LEVELS,
-            "{kind}: mean {:.3}, p99.9 {}",
-            d.mean,
-            d.p999
-        );
+        assert!(d.mean <= MEAN_LEVELS && d.p999 <= P999_LEVELS, "{kind}: mean {:.3}, p99.9 {}", d.mean, d.p999);
     }
 }

@@ -15,10 +15,7 @@ const SIZE: (u32, u32) = (160, 160);
 
 /// The scene without its rod, so the sphere's is the only shadow.
 fn scene() -> (ShadowScene, Volume) {
-    let s = ShadowScene {
-        rod_radius_mm: 0.0,
-        ..Default::default()
-    };
+    let s = ShadowScene { rod_radius_mm: 0.0, ..Default::default() };
     let v = s.generate([64, 64, 64]);
     (s, v)
 }
@@ -26,12 +23,7 @@ fn scene() -> (ShadowScene, Volume) {
 /// The same scene without the sphere: the plate as it looks unshadowed
 /// (the model darkens an opaque surface's own interior too).
 fn empty_plate() -> Volume {
-    ShadowScene {
-        rod_radius_mm: 0.0,
-        sphere_radius_mm: 0.0,
-        ..Default::default()
-    }
-    .generate([64, 64, 64])
+    ShadowScene { rod_radius_mm: 0.0, sphere_radius_mm: 0.0, ..Default::default() }.generate([64, 64, 64])
 }
 
 fn params(mode: Mode, tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> FrameParams {
@@ -79,23 +71,15 @@ fn shadow_falls_away_from_the_light_and_turns_with_it() {
         let (offset, _, total) = shadow(Mode::Mdos, 37.0, 20.0, rotation);
         let expected = (rotation + 180.0) % 360.0;
         let got = angle_deg(offset);
-        assert!(
-            angle_between(got, expected) < 20.0,
-            "light at {rotation}°: shadow at {got:.1}°, expected {expected}°"
-        );
-        assert!(
-            offset.length() > 15.0 && total > 50.0,
-            "a visible, displaced shadow: {offset} {total}"
-        );
+        assert!(angle_between(got, expected) < 20.0, "light at {rotation}°: shadow at {got:.1}°, expected {expected}°");
+        assert!(offset.length() > 15.0 && total > 50.0, "a visible, displaced shadow: {offset} {total}");
     }
 }
 
 #[test]
 fn offset_grows_with_tilt() {
     let (s, v) = scene();
-    let px_per_mm = FramePlan::for_volume(&v, &params(Mode::Mdos, 0.0, 20.0, 135.0))
-        .view
-        .pixels_per_mm(1.0);
+    let px_per_mm = FramePlan::for_volume(&v, &params(Mode::Mdos, 0.0, 20.0, 135.0)).view.pixels_per_mm(1.0);
     let height_mm = s.sphere_centre_mm.z - s.plate_top_z_mm();
     let mut last = 0.0;
     for tilt in [15.0f64, 30.0, 45.0] {
@@ -126,16 +110,10 @@ fn plain_slicing_casts_no_shadow() {
         common::render::luminance(&img, px.x as u32, px.y as u32)
     };
     let (a, b) = (lum(shadow), lum(mirror));
-    assert!(
-        a > 0.5 && (a - b).abs() < 0.02,
-        "plate {a:.3} where the shadow would be, {b:.3} opposite"
-    );
+    assert!(a > 0.5 && (a - b).abs() < 0.02, "plate {a:.3} where the shadow would be, {b:.3} opposite");
     let mdos = gpu(&v, &bone_white(), &FrameParams { mode: Mode::Mdos, ..p });
     let px = pixel_of(&plan, shadow);
-    assert!(
-        common::render::luminance(&mdos, px.x as u32, px.y as u32) < 0.8 * a,
-        "MDOS darkens the same spot"
-    );
+    assert!(common::render::luminance(&mdos, px.x as u32, px.y as u32) < 0.8 * a, "MDOS darkens the same spot");
 }
 
 #[test]
@@ -143,10 +121,7 @@ fn headlight_shadow_falls_straight_behind() {
     // DOS is MDOS with the light at the eye: any darkening around the
     // sphere is a symmetric halo about its centre.
     let (offset, _, _) = shadow(Mode::Dos, 0.0, 30.0, 135.0);
-    assert!(
-        offset.length() < 2.0,
-        "DOS darkening centred on the sphere, off by {offset}"
-    );
+    assert!(offset.length() < 2.0, "DOS darkening centred on the sphere, off by {offset}");
 }
 
 /// The width over which the shadow's side edge falls from 90 % to 10 % of
@@ -186,8 +161,5 @@ fn penumbra_widens_with_aperture() {
     let medium = edge_width(Mode::Mdos, 25.0, 20.0);
     let wide = edge_width(Mode::Mdos, 25.0, 40.0);
     eprintln!("penumbra 90–10 % widths: {narrow:.1}, {medium:.1}, {wide:.1} px at 5°, 20°, 40°");
-    assert!(
-        narrow < medium && medium < wide,
-        "edge widths {narrow:.1}, {medium:.1}, {wide:.1} px at 5°, 20°, 40°"
-    );
+    assert!(narrow < medium && medium < wide, "edge widths {narrow:.1}, {medium:.1}, {wide:.1} px at 5°, 20°, 40°");
 }

@@ -34,11 +34,7 @@ impl BenchConfig {
                 dims: [512, 512, 88],
                 width: 768,
                 height: 407,
-                camera: Camera {
-                    elevation_rad: std::f64::consts::FRAC_PI_2,
-                    zoom: 1.3,
-                    ..Camera::default()
-                },
+                camera: Camera { elevation_rad: std::f64::consts::FRAC_PI_2, zoom: 1.3, ..Camera::default() },
             },
             BenchConfig {
                 name: "foot",
@@ -47,10 +43,7 @@ impl BenchConfig {
                 dims: [256, 256, 256],
                 width: 531,
                 height: 311,
-                camera: Camera {
-                    zoom: 1.4,
-                    ..Camera::default()
-                },
+                camera: Camera { zoom: 1.4, ..Camera::default() },
             },
         ]
     }
@@ -161,17 +154,12 @@ fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, 
             p
         }
     };
-    let mut list: Vec<(&'static str, Frames)> = Mode::ALL
-        .into_iter()
-        .map(|m| (m.name(), Box::new(turned(m)) as Frames))
-        .collect();
+    let mut list: Vec<(&'static str, Frames)> =
+        Mode::ALL.into_iter().map(|m| (m.name(), Box::new(turned(m)) as Frames)).collect();
     list.push((
         "mdos_light_moving",
         Box::new(move |i| {
-            let mut p = FrameParams {
-                mode: Mode::Mdos,
-                ..base
-            };
+            let mut p = FrameParams { mode: Mode::Mdos, ..base };
             p.light.rotation_rad += (i as f64).to_radians();
             p
         }),
@@ -202,21 +190,14 @@ pub fn run(
     renderer.set_volume(volume)?;
     let tf = TransferFunction::slicer_ct_bone();
     renderer.set_transfer_function(&tf, volume.value_range());
-    let base = FrameParams {
-        width: config.width,
-        height: config.height,
-        camera: config.camera,
-        ..FrameParams::default()
-    };
+    let base =
+        FrameParams { width: config.width, height: config.height, camera: config.camera, ..FrameParams::default() };
     let default_spacing = renderer.plan(&base)?.slice_spacing_mm as f64;
     let image = renderer.render(&base)?.image;
     let coverage =
         image.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
 
-    let series: Vec<_> = gpu_series(base, default_spacing)
-        .into_iter()
-        .filter(|(name, _)| opts.wants(name))
-        .collect();
+    let series: Vec<_> = gpu_series(base, default_spacing).into_iter().filter(|(name, _)| opts.wants(name)).collect();
     let mut first = vec![Duration::ZERO; series.len()];
     let mut times = vec![Vec::with_capacity(opts.frames); series.len()];
     let rounds = opts.warmup.max(1) + opts.frames;
@@ -232,19 +213,12 @@ pub fn run(
             }
         }
     }
-    let mut timings: Vec<Timing> = series
-        .iter()
-        .zip(first)
-        .zip(&times)
-        .map(|(((name, _), first), t)| Timing::of(name, first, t))
-        .collect();
+    let mut timings: Vec<Timing> =
+        series.iter().zip(first).zip(&times).map(|(((name, _), first), t)| Timing::of(name, first, t)).collect();
 
     if opts.cpu_frames > 0 && opts.wants("cpu_reference_mdos") {
         progress("cpu_reference_mdos");
-        let mdos = FrameParams {
-            mode: Mode::Mdos,
-            ..base
-        };
+        let mdos = FrameParams { mode: Mode::Mdos, ..base };
         let mut cpu = Vec::new();
         for i in 0..=opts.cpu_frames {
             let mut p = mdos;
@@ -257,13 +231,7 @@ pub fn run(
         timings.push(Timing::of("cpu_reference_mdos", cpu[0], &cpu[1..]));
     }
     let slices = renderer.plan(&base)?.slice_count;
-    Ok(ConfigResult {
-        config: *config,
-        slices,
-        coverage,
-        timings,
-        gpu_bytes: renderer.gpu_bytes(),
-    })
+    Ok(ConfigResult { config: *config, slices, coverage, timings, gpu_bytes: renderer.gpu_bytes() })
 }
 
 /// Peak resident memory of this process (`VmHWM`), in bytes.

@@ -36,10 +36,7 @@ pub struct BenchArgs {
 }
 
 fn configs(args: &BenchArgs) -> Vec<BenchConfig> {
-    BenchConfig::builtin()
-        .into_iter()
-        .filter(|c| args.config.as_deref().is_none_or(|n| n == c.name))
-        .collect()
+    BenchConfig::builtin().into_iter().filter(|c| args.config.as_deref().is_none_or(|n| n == c.name)).collect()
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -55,10 +52,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     };
     let mut jobs: Vec<(BenchConfig, penumbra::volume::Volume)> = Vec::new();
     if !args.input.is_empty() {
-        let input = InputArgs {
-            paths: args.input.clone(),
-            ..InputArgs::none()
-        };
+        let input = InputArgs { paths: args.input.clone(), ..InputArgs::none() };
         let volume = input.load()?;
         let d = volume.dims();
         let config = BenchConfig {
@@ -154,15 +148,9 @@ fn print_table(r: &ConfigResult) {
         r.coverage * 100.0,
         penumbra::io::human_bytes(r.gpu_bytes)
     );
-    println!(
-        "  {:<20} {:>10} {:>10} {:>10} {:>7}",
-        "mode", "median ms", "min ms", "first ms", "frames"
-    );
+    println!("  {:<20} {:>10} {:>10} {:>10} {:>7}", "mode", "median ms", "min ms", "first ms", "frames");
     for t in &r.timings {
-        println!(
-            "  {:<20} {:>10.1} {:>10.1} {:>10.1} {:>7}",
-            t.name, t.median_ms, t.min_ms, t.first_ms, t.frames
-        );
+        println!("  {:<20} {:>10.1} {:>10.1} {:>10.1} {:>7}", t.name, t.median_ms, t.min_ms, t.first_ms, t.frames);
     }
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     println!(

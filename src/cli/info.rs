@@ -18,13 +18,7 @@ pub struct InfoArgs {
 
 pub fn run(args: InfoArgs) -> Result<()> {
     let volume = args.input.load()?;
-    let name = args
-        .input
-        .paths
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect::<Vec<_>>()
-        .join(" ");
+    let name = args.input.paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ");
     if args.json {
         println!("{}", serde_json::to_string_pretty(&to_json(&name, &volume))?);
     } else {
@@ -91,14 +85,7 @@ pub fn to_text(name: &str, v: &Volume) -> String {
     line("direction", format!("[{}]", row(rows[0])));
     line("", format!("[{}]", row(rows[1])));
     line("", format!("[{}]", row(rows[2])));
-    line(
-        "voxel type",
-        format!(
-            "{} ({})",
-            v.voxel_type(),
-            human_bytes(v.voxels().as_bytes().len() as u64)
-        ),
-    );
+    line("voxel type", format!("{} ({})", v.voxel_type(), human_bytes(v.voxels().as_bytes().len() as u64)));
     if !r.is_identity() {
         line("rescale", format!("stored × {} + {}", r.slope, r.intercept));
     }

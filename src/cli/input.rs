@@ -54,19 +54,10 @@ impl InputArgs {
             raw.spacing_mm = self.spacing.unwrap_or([1.0; 3]);
             raw.endian = self.endian;
             raw.header_bytes = self.header_bytes;
-            raw.modality = self
-                .modality
-                .as_deref()
-                .map(Modality::from_dicom)
-                .unwrap_or(Modality::Other);
+            raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
             raw
         });
-        LoadOptions {
-            raw,
-            series_uid: self.series.clone(),
-            max_bytes: None,
-            progress: progress::bar(),
-        }
+        LoadOptions { raw, series_uid: self.series.clone(), max_bytes: None, progress: progress::bar() }
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {
@@ -82,11 +73,7 @@ impl InputArgs {
 
 fn parse_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
     s.split([',', 'x', '×'])
-        .map(|p| {
-            p.trim()
-                .parse::<T>()
-                .map_err(|_| format!("'{p}' is not a valid number"))
-        })
+        .map(|p| p.trim().parse::<T>().map_err(|_| format!("'{p}' is not a valid number")))
         .collect()
 }
 

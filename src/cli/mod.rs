@@ -106,11 +106,7 @@ fn phantom(args: PhantomArgs) -> Result<()> {
     let volume = args.kind.generate(dims);
     io::save(&volume, &args.output, format, args.force)?;
     let [x, y, z] = dims;
-    eprintln!(
-        "wrote {} ({}, {x}×{y}×{z})",
-        args.output.display(),
-        args.kind.description()
-    );
+    eprintln!("wrote {} ({}, {x}×{y}×{z})", args.output.display(), args.kind.description());
     Ok(())
 }
 

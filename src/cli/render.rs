@@ -106,9 +106,7 @@ fn parse_background(s: &str) -> Result<[f32; 4], String> {
     let parts: Vec<f32> = s.split(',').filter_map(|p| p.trim().parse().ok()).collect();
     match parts.as_slice() {
         [r, g, b] if [r, g, b].iter().all(|v| (0.0..=1.0).contains(*v)) => Ok([*r, *g, *b, 1.0]),
-        _ => Err(format!(
-            "'{s}': use black, white, transparent, #rrggbb or r,g,b in 0..1"
-        )),
+        _ => Err(format!("'{s}': use black, white, transparent, #rrggbb or r,g,b in 0..1")),
     }
 }
 
@@ -127,9 +125,7 @@ impl RenderArgs {
             elevation_rad: self.elevation_deg.to_radians(),
             zoom: self.zoom,
             projection: match self.perspective_deg {
-                Some(fov) => Projection::Perspective {
-                    fov_y_rad: fov.to_radians(),
-                },
+                Some(fov) => Projection::Perspective { fov_y_rad: fov.to_radians() },
                 None => Projection::Orthographic,
             },
             ..Default::default()
@@ -138,9 +134,7 @@ impl RenderArgs {
         let frame = if self.light == "patient" {
             // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
             let d = Light::direction_in_view(tilt, rotation);
-            LightFrame::Patient {
-                direction_in_world: DVec3::new(d.x, -d.z, d.y),
-            }
+            LightFrame::Patient { direction_in_world: DVec3::new(d.x, -d.z, d.y) }
         } else {
             LightFrame::Camera
         };
@@ -155,11 +149,7 @@ impl RenderArgs {
                 frame,
             },
             mode: self.mode,
-            falloff: if self.falloff == "gaussian" {
-                Falloff::Gaussian
-            } else {
-                Falloff::Linear
-            },
+            falloff: if self.falloff == "gaussian" { Falloff::Gaussian } else { Falloff::Linear },
             slice_spacing_mm: self.slice_spacing_mm,
             background: self.background,
             ..Default::default()
@@ -206,10 +196,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             Err(e) => return Err(e.into()),
         },
         _ => {
-            eprintln!(
-                "backend: CPU reference renderer ({} threads)",
-                rayon::current_num_threads()
-            );
+            eprintln!("backend: CPU reference renderer ({} threads)", rayon::current_num_threads());
             cpu(&volume, &tf, &plan)
         }
     };
@@ -222,9 +209,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         elapsed.as_secs_f64() * 1000.0
     );
     penumbra::io::write_atomically(&args.output, args.force, |out| {
-        image
-            .write_to(out, image::ImageFormat::Png)
-            .map_err(std::io::Error::other)
+        image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
     })
     .with_context(|| format!("writing {}", args.output.display()))?;
     eprintln!("wrote {}", args.output.display());

@@ -31,14 +31,7 @@ pub enum Mode {
 }
 
 impl Mode {
-    pub const ALL: [Mode; 6] = [
-        Mode::Mdos,
-        Mode::Dos,
-        Mode::Slicing,
-        Mode::Phong,
-        Mode::Raycast,
-        Mode::Mip,
-    ];
+    pub const ALL: [Mode; 6] = [Mode::Mdos, Mode::Dos, Mode::Slicing, Mode::Phong, Mode::Raycast, Mode::Mip];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -90,12 +83,7 @@ pub struct Shading {
 impl Default for Shading {
     /// 3D Slicer's CT presets: ambient 0.1, diffuse 0.9, specular 0.2, power 10.
     fn default() -> Self {
-        Shading {
-            ambient: 0.1,
-            diffuse: 0.9,
-            specular: 0.2,
-            specular_power: 10.0,
-        }
+        Shading { ambient: 0.1, diffuse: 0.9, specular: 0.2, specular_power: 10.0 }
     }
 }
 

@@ -50,11 +50,7 @@ impl ValueMap {
             slope: r.slope as f32,
             intercept: r.intercept as f32,
             lut_min: range.min as f32,
-            lut_scale: if width > 0.0 {
-                ((LUT_SIZE - 1) as f64 / width) as f32
-            } else {
-                0.0
-            },
+            lut_scale: if width > 0.0 { ((LUT_SIZE - 1) as f64 / width) as f32 } else { 0.0 },
         }
     }
 }
@@ -211,14 +207,7 @@ impl FramePlan {
         match self.uniform_step_mm() {
             Some(step) => lut
                 .iter()
-                .map(|&[r, g, b, a]| {
-                    [
-                        r,
-                        g,
-                        b,
-                        crate::shading::correct_opacity(a, step, self.opacity_reference_mm),
-                    ]
-                })
+                .map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, self.opacity_reference_mm)])
                 .collect(),
             None => lut.to_vec(),
         }
@@ -288,12 +277,7 @@ impl UnitOrX for DVec2 {
 /// (the blur's reach), clipped to the viewport. A box reaching behind a
 /// perspective eye covers the whole viewport.
 fn footprint(view: &View, corners_in_view: &[glam::DVec3; 8], margin: u32) -> PixelRect {
-    let full = PixelRect {
-        x0: 0,
-        y0: 0,
-        x1: view.width,
-        y1: view.height,
-    };
+    let full = PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height };
     if matches!(view.projection, Projection::Perspective { .. }) && corners_in_view.iter().any(|c| -c.z <= 1e-9) {
         return full;
     }
@@ -323,14 +307,7 @@ mod tests {
     #[test]
     fn slices_cover_the_box_at_half_voxel_spacing() {
         let v = PhantomKind::ShadowScene.generate([32, 32, 32]);
-        let p = FramePlan::for_volume(
-            &v,
-            &FrameParams {
-                width: 64,
-                height: 64,
-                ..Default::default()
-            },
-        );
+        let p = FramePlan::for_volume(&v, &FrameParams { width: 64, height: 64, ..Default::default() });
         assert_eq!(p.slice_spacing_mm, 2.0, "half of 4 mm voxels");
         // The box is 128 mm deep seen from the front: 64 slices.
         assert_eq!(p.slice_count, 64);
@@ -345,10 +322,7 @@ mod tests {
         let params = FrameParams {
             width: 200,
             height: 200,
-            camera: Camera {
-                projection: Projection::Perspective { fov_y_rad: 0.8 },
-                ..Default::default()
-            },
+            camera: Camera { projection: Projection::Perspective { fov_y_rad: 0.8 }, ..Default::default() },
             ..Default::default()
         };
         let p = FramePlan::for_volume(&v, &params);
@@ -361,13 +335,7 @@ mod tests {
     #[test]
     fn plain_modes_have_no_blur() {
         let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
-        let p = FramePlan::for_volume(
-            &v,
-            &FrameParams {
-                mode: Mode::Slicing,
-                ..Default::default()
-            },
-        );
+        let p = FramePlan::for_volume(&v, &FrameParams { mode: Mode::Slicing, ..Default::default() });
         assert_eq!(p.kernels, vec![Kernel::identity()]);
     }
 }

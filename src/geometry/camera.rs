@@ -120,10 +120,7 @@ impl View {
     /// The view-space point on the plane at `depth_mm` seen through the
     /// pixel position `pixel` (continuous pixel coordinates).
     pub fn view_point(&self, pixel: DVec2, depth_mm: f64) -> DVec3 {
-        let ndc = DVec2::new(
-            pixel.x / self.width as f64 * 2.0 - 1.0,
-            1.0 - pixel.y / self.height as f64 * 2.0,
-        );
+        let ndc = DVec2::new(pixel.x / self.width as f64 * 2.0 - 1.0, 1.0 - pixel.y / self.height as f64 * 2.0);
         let scale = match self.projection {
             Projection::Orthographic => self.half_height,
             Projection::Perspective { .. } => self.half_height * depth_mm,
@@ -139,10 +136,7 @@ impl View {
             Projection::Perspective { .. } => self.half_height * depth.max(1e-9),
         };
         let ndc = DVec2::new(view_point.x / (scale * self.aspect()), view_point.y / scale);
-        DVec2::new(
-            (ndc.x + 1.0) / 2.0 * self.width as f64,
-            (1.0 - ndc.y) / 2.0 * self.height as f64,
-        )
+        DVec2::new((ndc.x + 1.0) / 2.0 * self.width as f64, (1.0 - ndc.y) / 2.0 * self.height as f64)
     }
 
     /// A direction from view space to screen pixels (y down), not normalised.
@@ -168,10 +162,7 @@ mod tests {
 
     #[test]
     fn top_view_has_posterior_up() {
-        let c = Camera {
-            elevation_rad: std::f64::consts::FRAC_PI_2,
-            ..Default::default()
-        };
+        let c = Camera { elevation_rad: std::f64::consts::FRAC_PI_2, ..Default::default() };
         let v = c.view(DVec3::ZERO, 10.0, 100, 100);
         let towards_eye = v.view_from_world.transform_vector3(DVec3::Z);
         assert!((towards_eye - DVec3::Z).length() < 1e-12);
@@ -181,19 +172,10 @@ mod tests {
     #[test]
     fn pixels_and_view_points_round_trip() {
         for projection in [Projection::Orthographic, Projection::Perspective { fov_y_rad: 0.6 }] {
-            let c = Camera {
-                azimuth_rad: 0.4,
-                elevation_rad: -0.3,
-                zoom: 1.7,
-                pan: DVec2::new(0.1, -0.2),
-                projection,
-            };
+            let c = Camera { azimuth_rad: 0.4, elevation_rad: -0.3, zoom: 1.7, pan: DVec2::new(0.1, -0.2), projection };
             let v = c.view(DVec3::new(5.0, 6.0, 7.0), 50.0, 320, 200);
             let p = v.view_point(DVec2::new(33.5, 150.25), 120.0);
-            assert!(
-                (v.pixel_of(p) - DVec2::new(33.5, 150.25)).length() < 1e-9,
-                "{projection:?}"
-            );
+            assert!((v.pixel_of(p) - DVec2::new(33.5, 150.25)).length() < 1e-9, "{projection:?}");
             assert!((-p.z - 120.0).abs() < 1e-12);
         }
     }
@@ -204,9 +186,6 @@ mod tests {
         // The sphere's top touches the top edge: 10 mm is 50 pixels.
         assert!((v.pixels_per_mm(30.0) * 10.0 - 50.0).abs() < 1e-9);
         let tall = Camera::default().view(DVec3::ZERO, 10.0, 100, 200);
-        assert!(
-            (tall.pixels_per_mm(30.0) * 10.0 - 50.0).abs() < 1e-9,
-            "fits the width when narrower"
-        );
+        assert!((tall.pixels_per_mm(30.0) * 10.0 - 50.0).abs() < 1e-9, "fits the width when narrower");
     }
 }

@@ -76,9 +76,7 @@ impl Light {
         let (tilt, rotation) = match self.frame {
             LightFrame::Camera => (self.tilt_rad.max(0.0), self.rotation_rad),
             LightFrame::Patient { direction_in_world } => {
-                let d = view_from_world
-                    .transform_vector3(direction_in_world)
-                    .normalize_or(DVec3::Z);
+                let d = view_from_world.transform_vector3(direction_in_world).normalize_or(DVec3::Z);
                 (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x))
             }
         };
@@ -117,11 +115,7 @@ mod tests {
 
     #[test]
     fn tilt_is_clamped_and_reported() {
-        let l = Light {
-            aperture_rad: 40f64.to_radians(),
-            tilt_rad: 70f64.to_radians(),
-            ..Default::default()
-        };
+        let l = Light { aperture_rad: 40f64.to_radians(), tilt_rad: 70f64.to_radians(), ..Default::default() };
         let r = l.resolve(DAffine3::IDENTITY);
         assert!(r.tilt_rad < 50f64.to_radians());
         assert!(r.clamped.unwrap().contains("clamped"));
@@ -129,12 +123,7 @@ mod tests {
 
     #[test]
     fn patient_light_follows_the_patient() {
-        let l = Light {
-            frame: LightFrame::Patient {
-                direction_in_world: DVec3::X,
-            },
-            ..Default::default()
-        };
+        let l = Light { frame: LightFrame::Patient { direction_in_world: DVec3::X }, ..Default::default() };
         // A view that maps world +x to view +z: the light is a headlight.
         let view = DAffine3::from_mat3(glam::DMat3::from_cols(DVec3::Z, DVec3::Y, DVec3::NEG_X));
         let r = l.resolve(view);

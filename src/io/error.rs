@@ -43,25 +43,12 @@ pub enum LoadError {
         "{}: the data holds {actual} bytes but the header's dims {dims:?} of {sample_type} need {expected} bytes",
         .path.display()
     )]
-    DataLength {
-        path: PathBuf,
-        dims: [usize; 3],
-        sample_type: String,
-        expected: u64,
-        actual: u64,
-    },
+    DataLength { path: PathBuf, dims: [usize; 3], sample_type: String, expected: u64, actual: u64 },
     #[error(
         "{}: the volume would need {} ({dims:?} voxels of {bytes_per_voxel} bytes), more than the limit of {} ({limit_source}); refused before allocating",
         .path.display(), human_bytes(*.bytes), human_bytes(*.limit)
     )]
-    TooLarge {
-        path: PathBuf,
-        dims: [u64; 3],
-        bytes_per_voxel: usize,
-        bytes: u64,
-        limit: u64,
-        limit_source: String,
-    },
+    TooLarge { path: PathBuf, dims: [u64; 3], bytes_per_voxel: usize, bytes: u64, limit: u64, limit_source: String },
     #[error("{}: transfer syntax {uid} ({name}) is not supported", .path.display())]
     UnsupportedTransferSyntax { path: PathBuf, uid: String, name: String },
     #[error("{}: not an image ({what})", .path.display())]
@@ -77,28 +64,18 @@ pub enum LoadError {
         "{}: no series with UID {uid}; found:\n{}",
         .path.display(), list_series(.series)
     )]
-    SeriesNotFound {
-        path: PathBuf,
-        uid: String,
-        series: Vec<SeriesSummary>,
-    },
+    SeriesNotFound { path: PathBuf, uid: String, series: Vec<SeriesSummary> },
     #[error("{}: {reason}", .path.display())]
     UnknownFormat { path: PathBuf, reason: String },
 }
 
 impl LoadError {
     pub fn invalid(path: &Path, reason: impl Into<String>) -> LoadError {
-        LoadError::Invalid {
-            path: path.to_path_buf(),
-            reason: reason.into(),
-        }
+        LoadError::Invalid { path: path.to_path_buf(), reason: reason.into() }
     }
 
     pub fn io(path: &Path, error: std::io::Error) -> LoadError {
-        LoadError::Io {
-            path: path.to_path_buf(),
-            error,
-        }
+        LoadError::Io { path: path.to_path_buf(), error }
     }
 
     /// The file the error is about.
@@ -131,11 +108,7 @@ pub fn human_bytes(bytes: u64) -> String {
         value /= 1024.0;
         unit += 1;
     }
-    if unit == 0 {
-        format!("{bytes} bytes")
-    } else {
-        format!("{value:.1} {}", UNITS[unit])
-    }
+    if unit == 0 { format!("{bytes} bytes") } else { format!("{value:.1} {}", UNITS[unit]) }
 }
 
 /// Joins an error and its sources with ": " — the libraries we call
@@ -167,10 +140,7 @@ pub enum SaveError {
 
 impl SaveError {
     pub fn io(path: &Path, error: std::io::Error) -> SaveError {
-        SaveError::Io {
-            path: path.to_path_buf(),
-            error,
-        }
+        SaveError::Io { path: path.to_path_buf(), error }
     }
 }
 

@@ -23,10 +23,7 @@ pub fn memory_limit(options: &LoadOptions) -> (u64, String) {
                 super::human_bytes(available)
             ),
         ),
-        None => (
-            FALLBACK_LIMIT_BYTES,
-            "the default limit; available memory is unknown".to_string(),
-        ),
+        None => (FALLBACK_LIMIT_BYTES, "the default limit; available memory is unknown".to_string()),
     }
 }
 
@@ -36,6 +33,23 @@ pub fn available_memory_bytes() -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
+}
+
+/// Header sizes (read as numbers) as up to three whole dims, `1` for
+/// missing axes; `what` names the header field in the error.
+pub fn whole_dims(path: &Path, sizes: &[f64], what: &str) -> Result<[u64; 3], LoadError> {
+    if sizes.is_empty() || sizes.len() > 3 || sizes.iter().any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64)
+    {
+        return Err(LoadError::invalid(
+            path,
+            format!("{what} {sizes:?} is not a list of up to three positive integers"),
+        ));
+    }
+    let mut dims = [1u64; 3];
+    for (d, s) in dims.iter_mut().zip(sizes) {
+        *d = *s as u64;
+    }
+    Ok(dims)
 }
 
 /// Checks header dims: nonzero, product without overflow, bytes within the
@@ -54,10 +68,7 @@ pub fn check_dims(
         .and_then(|n| n.checked_mul(dims[2]))
         .and_then(|n| n.checked_mul(voxel_type.size_bytes() as u64));
     let Some(bytes) = bytes else {
-        return Err(LoadError::invalid(
-            path,
-            format!("dims {dims:?} of {voxel_type} overflow a 64-bit byte count"),
-        ));
+        return Err(LoadError::invalid(path, format!("dims {dims:?} of {voxel_type} overflow a 64-bit byte count")));
     };
     let (limit, limit_source) = memory_limit(options);
     if bytes > limit || usize::try_from(bytes).is_err() {
@@ -81,10 +92,7 @@ mod tests {
     #[test]
     fn refuses_zero_overflow_and_too_large() {
         let p = Path::new("v.raw");
-        let opts = LoadOptions {
-            max_bytes: Some(1 << 20),
-            ..Default::default()
-        };
+        let opts = LoadOptions { max_bytes: Some(1 << 20), ..Default::default() };
         assert!(check_dims(p, [0, 1, 1], VoxelType::U8, &opts).is_err());
         let e = check_dims(p, [u64::MAX, 2, 1], VoxelType::U8, &opts).unwrap_err();
         assert!(e.to_string().contains("overflow"), "{e}");

@@ -22,10 +22,7 @@ struct Header {
 
 impl Header {
     fn get(&self, key: &str) -> Option<&str> {
-        self.fields
-            .iter()
-            .find(|(k, _)| k.eq_ignore_ascii_case(key))
-            .map(|(_, v)| v.as_str())
+        self.fields.iter().find(|(k, _)| k.eq_ignore_ascii_case(key)).map(|(_, v)| v.as_str())
     }
 
     fn flag(&self, key: &str) -> bool {
@@ -45,10 +42,7 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
             .read_until(b'\n', &mut line)
             .map_err(|e| LoadError::io(path, e))?;
         if n == 0 {
-            return Err(LoadError::invalid(
-                path,
-                "MetaImage header ends without an ElementDataFile line",
-            ));
+            return Err(LoadError::invalid(path, "MetaImage header ends without an ElementDataFile line"));
         }
         header_len += n as u64;
         let text = String::from_utf8_lossy(&line);
@@ -57,10 +51,7 @@ fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<Header, LoadErr
             continue;
         }
         let Some((k, v)) = text.split_once('=') else {
-            return Err(LoadError::invalid(
-                path,
-                format!("malformed MetaImage header line '{text}'"),
-            ));
+            return Err(LoadError::invalid(path, format!("malformed MetaImage header line '{text}'")));
         };
         let key = k.trim().to_string();
         let done = key.eq_ignore_ascii_case("ElementDataFile");
@@ -76,15 +67,11 @@ fn numbers(path: &Path, h: &Header, key: &str, count: usize) -> Result<Option<Ve
     let values: Vec<f64> = v
         .split_whitespace()
         .map(|s| {
-            s.parse::<f64>()
-                .map_err(|_| LoadError::invalid(path, format!("MetaImage {key}: '{s}' is not a number")))
+            s.parse::<f64>().map_err(|_| LoadError::invalid(path, format!("MetaImage {key}: '{s}' is not a number")))
         })
         .collect::<Result<_, _>>()?;
     if values.len() != count {
-        return Err(LoadError::invalid(
-            path,
-            format!("MetaImage {key} has {} values, expected {count}", values.len()),
-        ));
+        return Err(LoadError::invalid(path, format!("MetaImage {key} has {} values, expected {count}", values.len())));
     }
     Ok(Some(values))
 }
@@ -100,10 +87,7 @@ fn sample_type(path: &Path, name: &str) -> Result<SampleType, LoadError> {
         "MET_FLOAT" => VoxelType::F32,
         "MET_DOUBLE" => return Ok(SampleType::F64),
         other => {
-            return Err(LoadError::invalid(
-                path,
-                format!("MetaImage ElementType '{other}' is not supported"),
-            ));
+            return Err(LoadError::invalid(path, format!("MetaImage ElementType '{other}' is not supported")));
         }
     };
     Ok(SampleType::Stored(t))
@@ -132,49 +116,26 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         .and_then(|v| v.parse::<usize>().ok())
         .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no valid NDims"))?;
     if !(2..=3).contains(&ndims) {
-        return Err(LoadError::invalid(
-            path,
-            format!("MetaImage NDims {ndims} is not supported (2 or 3)"),
-        ));
+        return Err(LoadError::invalid(path, format!("MetaImage NDims {ndims} is not supported (2 or 3)")));
     }
     let size = numbers(path, &h, "DimSize", ndims)?
         .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no DimSize"))?;
-    if size
-        .iter()
-        .any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64)
-    {
-        return Err(LoadError::invalid(
-            path,
-            format!("MetaImage DimSize {size:?} is not a list of positive integers"),
-        ));
-    }
-    let mut dims = [1u64; 3];
-    for (d, s) in dims.iter_mut().zip(&size) {
-        *d = *s as u64;
-    }
+    let dims = limits::whole_dims(path, &size, "MetaImage DimSize")?;
     if let Some(c) = h.get("ElementNumberOfChannels")
         && c.trim() != "1"
     {
-        return Err(LoadError::invalid(
-            path,
-            format!("MetaImage with {c} channels per voxel is not supported"),
-        ));
+        return Err(LoadError::invalid(path, format!("MetaImage with {c} channels per voxel is not supported")));
     }
     let sample = sample_type(
         path,
-        h.get("ElementType")
-            .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no ElementType"))?,
+        h.get("ElementType").ok_or_else(|| LoadError::invalid(path, "MetaImage header has no ElementType"))?,
     )?;
     let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
     let msb = h.flag("BinaryDataByteOrderMSB") || h.flag("ElementByteOrderMSB");
     let endian = if msb { Endian::Big } else { Endian::Little };
     let world_from_index = geometry(path, &h, ndims)?;
 
-    let layout = Layout {
-        sample_type: sample,
-        dims,
-        endian,
-    };
+    let layout = Layout { sample_type: sample, dims, endian };
     let compressed = h.flag("CompressedData");
     let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
     let voxels = if data_spec.eq_ignore_ascii_case("LOCAL") {
@@ -185,10 +146,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
             let file = std::fs::File::open(&files[0]).map_err(|e| LoadError::io(&files[0], e))?;
             let mut r = BufReader::new(file);
             r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
-            let h0 = Header {
-                fields: h.fields.clone(),
-                header_len: 0,
-            };
+            let h0 = Header { fields: h.fields.clone(), header_len: 0 };
             read_payload(&files[0], r, &h0, layout, compressed)?
         } else {
             read_slices(path, &files, layout, count, compressed, options)?
@@ -221,19 +179,14 @@ fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError
         .or(numbers(path, h, "ElementSize", ndims)?)
         .unwrap_or(vec![1.0; ndims]);
     if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(LoadError::invalid(
-            path,
-            format!("MetaImage ElementSpacing {spacing:?} must be positive"),
-        ));
+        return Err(LoadError::invalid(path, format!("MetaImage ElementSpacing {spacing:?} must be positive")));
     }
     let matrix = ["TransformMatrix", "Rotation", "Orientation"]
         .iter()
         .find_map(|k| numbers(path, h, k, ndims * ndims).transpose())
         .transpose()?;
-    let offset = ["Offset", "Position", "Origin"]
-        .iter()
-        .find_map(|k| numbers(path, h, k, ndims).transpose())
-        .transpose()?;
+    let offset =
+        ["Offset", "Position", "Origin"].iter().find_map(|k| numbers(path, h, k, ndims).transpose()).transpose()?;
     let mut axes = [DVec3::X, DVec3::Y, DVec3::Z];
     if let Some(m) = matrix {
         for (i, axis) in axes.iter_mut().enumerate().take(ndims) {
@@ -253,10 +206,7 @@ fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError
             origin[i] = *v;
         }
     }
-    Ok(DAffine3::from_mat3_translation(
-        DMat3::from_cols(axes[0], axes[1], axes[2]),
-        origin,
-    ))
+    Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
 }
 
 /// The data after a header (or a whole separate file), raw or zlib.
@@ -272,19 +222,13 @@ fn read_payload(
     let bytes = (count * layout.sample_type.size_bytes()) as u64;
     if compressed {
         let skip = header_size.max(0) as u64;
-        reader
-            .seek(SeekFrom::Start(h.header_len + skip))
-            .map_err(|e| LoadError::io(path, e))?;
+        reader.seek(SeekFrom::Start(h.header_len + skip)).map_err(|e| LoadError::io(path, e))?;
         let mut z = flate2::bufread::ZlibDecoder::new(reader);
         return read_voxels(path, &mut z, layout.sample_type, layout.dims, layout.endian, true);
     }
     let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
     // HeaderSize = -1: the data are the last bytes of the file.
-    let start = if header_size == -1 {
-        len.saturating_sub(bytes)
-    } else {
-        h.header_len + header_size.max(0) as u64
-    };
+    let start = if header_size == -1 { len.saturating_sub(bytes) } else { h.header_len + header_size.max(0) as u64 };
     if len.saturating_sub(start) != bytes {
         return Err(LoadError::DataLength {
             path: path.to_path_buf(),
@@ -294,9 +238,7 @@ fn read_payload(
             actual: len.saturating_sub(start),
         });
     }
-    reader
-        .seek(SeekFrom::Start(start))
-        .map_err(|e| LoadError::io(path, e))?;
+    reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
     read_voxels(path, &mut reader, layout.sample_type, layout.dims, layout.endian, true)
 }
 
@@ -312,10 +254,7 @@ fn data_files(path: &Path, spec: &str) -> Result<Vec<PathBuf>, LoadError> {
         let (min, max) = (n(parts[1])?, n(parts[2])?);
         let step = if parts.len() > 3 { n(parts[3])? } else { 1 };
         if step <= 0 || max < min || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(
-                path,
-                format!("MetaImage ElementDataFile range '{spec}' is not usable"),
-            ));
+            return Err(LoadError::invalid(path, format!("MetaImage ElementDataFile range '{spec}' is not usable")));
         }
         let (prefix, rest) = parts[0].split_once('%').expect("checked above");
         let (width, suffix) = rest
@@ -328,10 +267,7 @@ fn data_files(path: &Path, spec: &str) -> Result<Vec<PathBuf>, LoadError> {
             .collect());
     }
     if spec.eq_ignore_ascii_case("LIST") {
-        return Err(LoadError::invalid(
-            path,
-            "MetaImage ElementDataFile LIST is not supported; use a %d pattern",
-        ));
+        return Err(LoadError::invalid(path, "MetaImage ElementDataFile LIST is not supported; use a %d pattern"));
     }
     Ok(vec![dir.join(spec)])
 }
@@ -354,15 +290,7 @@ fn read_slices(
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     for (n, f) in files.iter().enumerate() {
         let file = std::fs::File::open(f).map_err(|e| LoadError::io(f, e))?;
-        read_part(
-            f,
-            &mut BufReader::new(file),
-            &mut data,
-            n * per_file,
-            per_file,
-            layout,
-            true,
-        )?;
+        read_part(f, &mut BufReader::new(file), &mut data, n * per_file, per_file, layout, true)?;
         options.report("reading MetaImage data files", n as u64 + 1, files.len() as u64);
     }
     Ok(data)
@@ -411,11 +339,7 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     writeln!(out, "ObjectType = Image")?;
     writeln!(out, "NDims = 3")?;
     writeln!(out, "BinaryData = True")?;
-    writeln!(
-        out,
-        "BinaryDataByteOrderMSB = {}",
-        if Endian::NATIVE == Endian::Big { "True" } else { "False" }
-    )?;
+    writeln!(out, "BinaryDataByteOrderMSB = {}", if Endian::NATIVE == Endian::Big { "True" } else { "False" })?;
     writeln!(out, "CompressedData = True")?;
     writeln!(out, "CompressedDataSize = {}", compressed.len())?;
     writeln!(out, "TransformMatrix = {}", matrix.join(" "))?;
@@ -471,14 +395,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mha");
         let voxels = VoxelData::F32((0..24).map(|v| v as f32 * 0.25).collect());
-        let v = Volume::axis_aligned(
-            [4, 3, 2],
-            voxels,
-            DVec3::new(0.3, 0.4, 1.5),
-            DVec3::new(-1.0, 2.0, -3.0),
-        )
-        .unwrap()
-        .with_modality(Modality::Us);
+        let v = Volume::axis_aligned([4, 3, 2], voxels, DVec3::new(0.3, 0.4, 1.5), DVec3::new(-1.0, 2.0, -3.0))
+            .unwrap()
+            .with_modality(Modality::Us);
         let mut f = std::fs::File::create(&path).unwrap();
         write(&v, v.voxels(), &mut f).unwrap();
         drop(f);

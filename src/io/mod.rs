@@ -94,10 +94,7 @@ pub fn load_paths(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, Lo
         many => {
             for p in many {
                 if detect_format(p, options)? != Format::Dicom {
-                    return Err(LoadError::invalid(
-                        p,
-                        "only DICOM files and folders can be combined into one volume",
-                    ));
+                    return Err(LoadError::invalid(p, "only DICOM files and folders can be combined into one volume"));
                 }
             }
             dicom::load(many, options)
@@ -115,10 +112,7 @@ pub fn detect_format(path: &Path, options: &LoadOptions) -> Result<Format, LoadE
     if options.raw.is_some() {
         return Ok(Format::Raw);
     }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let by_extension = [
         (".nrrd", Format::Nrrd),
         (".nhdr", Format::Nrrd),

@@ -34,14 +34,12 @@ struct Header {
 }
 
 fn parse_header(path: &Path, b: &[u8; HEADER_BYTES]) -> Result<Header, LoadError> {
-    let endian = match (
-        i32::from_le_bytes(b[0..4].try_into().unwrap()),
-        i32::from_be_bytes(b[0..4].try_into().unwrap()),
-    ) {
-        (348, _) => Endian::Little,
-        (_, 348) => Endian::Big,
-        _ => return Err(LoadError::invalid(path, "not a NIfTI-1 file (sizeof_hdr is not 348)")),
-    };
+    let endian =
+        match (i32::from_le_bytes(b[0..4].try_into().unwrap()), i32::from_be_bytes(b[0..4].try_into().unwrap())) {
+            (348, _) => Endian::Little,
+            (_, 348) => Endian::Big,
+            _ => return Err(LoadError::invalid(path, "not a NIfTI-1 file (sizeof_hdr is not 348)")),
+        };
     let magic = &b[344..348];
     let single_file = match magic {
         b"n+1\0" => true,
@@ -55,19 +53,11 @@ fn parse_header(path: &Path, b: &[u8; HEADER_BYTES]) -> Result<Header, LoadError
     };
     let i16_at = |o: usize| {
         let v = [b[o], b[o + 1]];
-        if endian == Endian::Little {
-            i16::from_le_bytes(v)
-        } else {
-            i16::from_be_bytes(v)
-        }
+        if endian == Endian::Little { i16::from_le_bytes(v) } else { i16::from_be_bytes(v) }
     };
     let f32_at = |o: usize| {
         let v: [u8; 4] = b[o..o + 4].try_into().unwrap();
-        if endian == Endian::Little {
-            f32::from_le_bytes(v)
-        } else {
-            f32::from_be_bytes(v)
-        }
+        if endian == Endian::Little { f32::from_le_bytes(v) } else { f32::from_be_bytes(v) }
     };
     Ok(Header {
         endian,
@@ -166,37 +156,26 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let n = read_fully(&mut reader, &mut bytes)
         .map_err(|e| LoadError::invalid(path, format!("cannot read the NIfTI header: {e}")))?;
     if n < HEADER_BYTES {
-        return Err(LoadError::invalid(
-            path,
-            format!("file ends after {n} bytes, inside the 348-byte NIfTI header"),
-        ));
+        return Err(LoadError::invalid(path, format!("file ends after {n} bytes, inside the 348-byte NIfTI header")));
     }
     let h = parse_header(path, &bytes)?;
     let mut warnings = Vec::new();
 
     let ndim = h.dim[0];
     if !(1..=7).contains(&ndim) {
-        return Err(LoadError::invalid(
-            path,
-            format!("NIfTI dim[0] = {ndim} is not in 1..7"),
-        ));
+        return Err(LoadError::invalid(path, format!("NIfTI dim[0] = {ndim} is not in 1..7")));
     }
     let extent = |i: usize| if (i as i16) <= ndim { h.dim[i] } else { 1 };
     if (1..=7).any(|i| extent(i) < 1) {
         return Err(LoadError::invalid(
             path,
-            format!(
-                "NIfTI dims {:?} contain a zero or negative size",
-                &h.dim[1..=ndim as usize]
-            ),
+            format!("NIfTI dims {:?} contain a zero or negative size", &h.dim[1..=ndim as usize]),
         ));
     }
     let extra: u64 = (4..=7).map(|i| extent(i) as u64).product();
     if extra > 1 {
-        warnings.push(format!(
-            "NIfTI holds {extra} volumes (dims {:?}); the first is shown",
-            &h.dim[1..=ndim as usize]
-        ));
+        warnings
+            .push(format!("NIfTI holds {extra} volumes (dims {:?}); the first is shown", &h.dim[1..=ndim as usize]));
     }
     let dims = [extent(1) as u64, extent(2) as u64, extent(3) as u64];
     let sample = sample_type(path, h.datatype)?;
@@ -204,10 +183,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
 
     let voxels = if h.single_file {
         if !(h.vox_offset >= HEADER_BYTES as f32 && h.vox_offset < (1u64 << 32) as f32) {
-            return Err(LoadError::invalid(
-                path,
-                format!("NIfTI vox_offset {} is not usable", h.vox_offset),
-            ));
+            return Err(LoadError::invalid(path, format!("NIfTI vox_offset {} is not usable", h.vox_offset)));
         }
         let skip = h.vox_offset as u64 - HEADER_BYTES as u64;
         std::io::copy(&mut (&mut reader).take(skip), &mut std::io::sink()).map_err(|e| LoadError::io(path, e))?;
@@ -224,10 +200,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         Volume::new(dims, voxels, world_from_index).map_err(|e| LoadError::invalid(path, e.to_string()))?;
     let slope = h.scl_slope as f64;
     if slope != 0.0 && slope.is_finite() && h.scl_inter.is_finite() {
-        volume = volume.with_rescale(Rescale {
-            slope,
-            intercept: h.scl_inter as f64,
-        });
+        volume = volume.with_rescale(Rescale { slope, intercept: h.scl_inter as f64 });
     }
     for w in warnings {
         volume.push_warning(w);
@@ -237,10 +210,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
 
 /// `x.hdr` → `x.img` (`x.hdr.gz` → `x.img.gz`).
 fn image_path(header: &Path) -> std::path::PathBuf {
-    let name = header
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = header.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let img = if let Some(stem) = name.strip_suffix(".hdr.gz") {
         format!("{stem}.img.gz")
     } else if let Some(stem) = name.strip_suffix(".hdr") {
@@ -297,19 +267,14 @@ mod tests {
         let values = [1i16, -2, 300, -400];
         let sform = [[-2.0, 0.0, 0.0, 32.0], [0.0, 2.0, 0.0, -40.0], [0.0, 0.0, 2.0, -16.0]];
         for big in [false, true] {
-            let data: Vec<u8> = values
-                .iter()
-                .flat_map(|v| if big { v.to_be_bytes() } else { v.to_le_bytes() })
-                .collect();
+            let data: Vec<u8> =
+                values.iter().flat_map(|v| if big { v.to_be_bytes() } else { v.to_le_bytes() }).collect();
             let path = dir.path().join(format!("v{big}.nii"));
             std::fs::write(&path, nifti(big, 4, [2, 2, 1], &data, Some(sform))).unwrap();
             let v = load(&path, &LoadOptions::default()).unwrap();
             assert_eq!(v.voxels(), &VoxelData::I16(values.to_vec()));
             // RAS diag(-2, 2, 2) + (32, -40, -16) is LPS diag(2, -2, 2) + (-32, 40, -16).
-            assert_eq!(
-                v.world_from_index().matrix3,
-                DMat3::from_diagonal(DVec3::new(2.0, -2.0, 2.0))
-            );
+            assert_eq!(v.world_from_index().matrix3, DMat3::from_diagonal(DVec3::new(2.0, -2.0, 2.0)));
             assert_eq!(v.origin_mm(), DVec3::new(-32.0, 40.0, -16.0));
         }
     }
@@ -341,16 +306,6 @@ mod tests {
         assert!(e.to_string().contains("348-byte"), "{e}");
         std::fs::write(&path, nifti(false, 4, [2, 2, 2], &[0; 10], None)).unwrap();
         let e = load(&path, &LoadOptions::default()).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                LoadError::DataLength {
-                    expected: 16,
-                    actual: 10,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, LoadError::DataLength { expected: 16, actual: 10, .. }), "{e}");
     }
 }

@@ -103,10 +103,7 @@ fn sample_type(path: &Path, name: &str) -> Result<SampleType, LoadError> {
         "float" => SampleType::Stored(VoxelType::F32),
         "double" => SampleType::F64,
         other => {
-            return Err(LoadError::invalid(
-                path,
-                format!("NRRD type '{other}' is not supported"),
-            ));
+            return Err(LoadError::invalid(path, format!("NRRD type '{other}' is not supported")));
         }
     };
     Ok(t)
@@ -134,10 +131,7 @@ fn parse_vectors(path: &Path, field: &str, value: &str) -> Result<Vec<Option<DVe
             let v = parse_numbers(path, field, token)?;
             match v.as_slice() {
                 [x, y, z] => Ok(Some(DVec3::new(*x, *y, *z))),
-                _ => Err(LoadError::invalid(
-                    path,
-                    format!("NRRD field '{field}': '{token}' is not a 3-vector"),
-                )),
+                _ => Err(LoadError::invalid(path, format!("NRRD field '{field}': '{token}' is not a 3-vector"))),
             }
         })
         .collect()
@@ -169,10 +163,7 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
         if dirs.len() != ndim {
             return Err(LoadError::invalid(
                 path,
-                format!(
-                    "NRRD 'space directions' has {} entries for dimension {ndim}",
-                    dirs.len()
-                ),
+                format!("NRRD 'space directions' has {} entries for dimension {ndim}", dirs.len()),
             ));
         }
         for (axis, d) in axes.iter_mut().zip(&dirs) {
@@ -207,10 +198,7 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
         }
         None => DVec3::ZERO,
     };
-    Ok(DAffine3::from_mat3_translation(
-        DMat3::from_cols(axes[0], axes[1], axes[2]),
-        origin,
-    ))
+    Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -221,17 +209,14 @@ enum Encoding {
 }
 
 fn encoding(path: &Path, h: &Header) -> Result<Encoding, LoadError> {
-    let value = h
-        .get("encoding")
-        .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'encoding'"))?;
+    let value = h.get("encoding").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'encoding'"))?;
     match value.to_ascii_lowercase().as_str() {
         "raw" => Ok(Encoding::Raw),
         "gzip" | "gz" => Ok(Encoding::Gzip),
         "text" | "txt" | "ascii" => Ok(Encoding::Text),
-        other => Err(LoadError::invalid(
-            path,
-            format!("NRRD encoding '{other}' is not supported (use raw, gzip or text)"),
-        )),
+        other => {
+            Err(LoadError::invalid(path, format!("NRRD encoding '{other}' is not supported (use raw, gzip or text)")))
+        }
     }
 }
 
@@ -254,16 +239,10 @@ fn data_files(path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>, LoadError
             })
             .collect::<Result<_, _>>()?;
         let [min, max, step] = nums[..] else {
-            return Err(LoadError::invalid(
-                path,
-                "NRRD 'data file' pattern needs <min> <max> <step>",
-            ));
+            return Err(LoadError::invalid(path, "NRRD 'data file' pattern needs <min> <max> <step>"));
         };
         if step == 0 || (max - min).signum() * step.signum() < 0 || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(
-                path,
-                format!("NRRD 'data file' range {min} {max} {step} is not usable"),
-            ));
+            return Err(LoadError::invalid(path, format!("NRRD 'data file' range {min} {max} {step} is not usable")));
         }
         let mut names = Vec::new();
         let mut i = min;
@@ -291,16 +270,8 @@ fn format_index(pattern: &str, i: i64) -> Option<String> {
     let rest = &pattern[start + 1..];
     let end = rest.find('d')?;
     let spec = &rest[..end];
-    let width: usize = if spec.is_empty() {
-        0
-    } else {
-        spec.trim_start_matches('0').parse().ok().unwrap_or(0)
-    };
-    let number = if spec.starts_with('0') {
-        format!("{i:0width$}")
-    } else {
-        format!("{i:width$}")
-    };
+    let width: usize = if spec.is_empty() { 0 } else { spec.trim_start_matches('0').parse().ok().unwrap_or(0) };
+    let number = if spec.starts_with('0') { format!("{i:0width$}") } else { format!("{i:width$}") };
     Some(format!("{}{}{}", &pattern[..start], number, &rest[end + 1..]))
 }
 
@@ -316,55 +287,29 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         .parse()
         .map_err(|_| LoadError::invalid(path, "NRRD 'dimension' is not an integer"))?;
     if !(2..=3).contains(&ndim) {
-        return Err(LoadError::invalid(
-            path,
-            format!("NRRD dimension {ndim} is not supported (2 or 3)"),
-        ));
+        return Err(LoadError::invalid(path, format!("NRRD dimension {ndim} is not supported (2 or 3)")));
     }
     let sizes = parse_numbers(
         path,
         "sizes",
-        header
-            .get("sizes")
-            .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'sizes'"))?,
+        header.get("sizes").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'sizes'"))?,
     )?;
-    if sizes.len() != ndim
-        || sizes
-            .iter()
-            .any(|s| s.fract() != 0.0 || *s < 1.0 || *s > u32::MAX as f64)
-    {
-        return Err(LoadError::invalid(
-            path,
-            format!("NRRD 'sizes' {sizes:?} do not give {ndim} positive integers"),
-        ));
+    if sizes.len() != ndim {
+        return Err(LoadError::invalid(path, format!("NRRD 'sizes' has {} entries for dimension {ndim}", sizes.len())));
     }
-    let mut dims = [1u64; 3];
-    for (d, s) in dims.iter_mut().zip(&sizes) {
-        *d = *s as u64;
-    }
-    let sample = sample_type(
-        path,
-        header
-            .get("type")
-            .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?,
-    )?;
+    let dims = limits::whole_dims(path, &sizes, "NRRD 'sizes'")?;
+    let sample =
+        sample_type(path, header.get("type").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?)?;
     let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
     let endian = match header.get("endian") {
         Some(e) => e.parse().map_err(|e: String| LoadError::invalid(path, e))?,
         None if sample.size_bytes() > 1 && encoding(path, &header)? != Encoding::Text => {
-            return Err(LoadError::invalid(
-                path,
-                "NRRD header has no 'endian' for multi-byte samples",
-            ));
+            return Err(LoadError::invalid(path, "NRRD header has no 'endian' for multi-byte samples"));
         }
         None => Endian::NATIVE,
     };
     let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
-    let layout = Layout {
-        sample_type: sample,
-        dims,
-        endian,
-    };
+    let layout = Layout { sample_type: sample, dims, endian };
     let voxels = read_data(path, &header, &mut reader, layout, count, options)?;
     warnings.extend(sample.conversion_warning());
 
@@ -394,10 +339,7 @@ fn read_data(
     let line_skip: u64 = parse_skip(path, header, "line skip")?.max(0) as u64;
     let byte_skip = parse_skip(path, header, "byte skip")?;
     if byte_skip < 0 && (byte_skip != -1 || encoding != Encoding::Raw) {
-        return Err(LoadError::invalid(
-            path,
-            "NRRD 'byte skip' may only be -1, and only with raw encoding",
-        ));
+        return Err(LoadError::invalid(path, "NRRD 'byte skip' may only be -1, and only with raw encoding"));
     }
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     let Some(files) = data_files(path, header)? else {
@@ -410,12 +352,7 @@ fn read_data(
                 actual: 0,
             });
         }
-        let part = Part {
-            first: 0,
-            count,
-            line_skip,
-            byte_skip,
-        };
+        let part = Part { first: 0, count, line_skip, byte_skip };
         read_piece(path, attached, &mut data, part, layout, encoding)?;
         return Ok(data);
     };
@@ -428,12 +365,7 @@ fn read_data(
     let per_file = count / files.len();
     for (n, file_path) in files.iter().enumerate() {
         let file = std::fs::File::open(file_path).map_err(|e| LoadError::io(file_path, e))?;
-        let part = Part {
-            first: n * per_file,
-            count: per_file,
-            line_skip,
-            byte_skip,
-        };
+        let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
         read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;
         options.report("reading NRRD data files", n as u64 + 1, files.len() as u64);
     }
@@ -443,10 +375,7 @@ fn read_data(
 fn parse_skip(path: &Path, header: &Header, field: &str) -> Result<i64, LoadError> {
     header
         .get(field)
-        .map(|v| {
-            v.parse::<i64>()
-                .map_err(|_| LoadError::invalid(path, format!("NRRD '{field}' is not an integer")))
-        })
+        .map(|v| v.parse::<i64>().map_err(|_| LoadError::invalid(path, format!("NRRD '{field}' is not an integer"))))
         .transpose()
         .map(|v| v.unwrap_or(0))
 }
@@ -470,23 +399,15 @@ fn read_piece(
 ) -> Result<(), LoadError> {
     for _ in 0..part.line_skip {
         let mut skipped = Vec::new();
-        reader
-            .read_until(b'\n', &mut skipped)
-            .map_err(|e| LoadError::io(path, e))?;
+        reader.read_until(b'\n', &mut skipped).map_err(|e| LoadError::io(path, e))?;
     }
     let bytes = (part.count * layout.sample_type.size_bytes()) as u64;
     match encoding {
         Encoding::Raw => {
             let start = reader.stream_position().map_err(|e| LoadError::io(path, e))?;
             let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
-            let start = if part.byte_skip == -1 {
-                len.saturating_sub(bytes)
-            } else {
-                start + part.byte_skip as u64
-            };
-            reader
-                .seek(SeekFrom::Start(start))
-                .map_err(|e| LoadError::io(path, e))?;
+            let start = if part.byte_skip == -1 { len.saturating_sub(bytes) } else { start + part.byte_skip as u64 };
+            reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
             if len.saturating_sub(start) != bytes {
                 return Err(LoadError::DataLength {
                     path: path.to_path_buf(),
@@ -534,20 +455,14 @@ fn read_text(
     // 32 bytes per value is far more than any number needs; bounds the read.
     let limit = (part.count as u64).saturating_mul(32) + 4096;
     let mut bytes = Vec::new();
-    reader
-        .take(limit)
-        .read_to_end(&mut bytes)
-        .map_err(|e| LoadError::io(path, e))?;
+    reader.take(limit).read_to_end(&mut bytes).map_err(|e| LoadError::io(path, e))?;
     text.push_str(&String::from_utf8_lossy(&bytes));
     let range = part.first..part.first + part.count;
     let n = crate::with_voxels!(data, |s| fill(path, &text, &mut s[range]))?;
     if n != part.count {
         return Err(LoadError::invalid(
             path,
-            format!(
-                "NRRD text data has {n} values; the header's dims {:?} need {}",
-                layout.dims, part.count
-            ),
+            format!("NRRD text data has {n} values; the header's dims {:?} need {}", layout.dims, part.count),
         ));
     }
     Ok(())
@@ -578,23 +493,9 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     writeln!(out, "dimension: 3")?;
     writeln!(out, "space: left-posterior-superior")?;
     writeln!(out, "sizes: {} {} {}", d[0], d[1], d[2])?;
-    writeln!(
-        out,
-        "space directions: {} {} {}",
-        vec(m.x_axis),
-        vec(m.y_axis),
-        vec(m.z_axis)
-    )?;
+    writeln!(out, "space directions: {} {} {}", vec(m.x_axis), vec(m.y_axis), vec(m.z_axis))?;
     writeln!(out, "kinds: domain domain domain")?;
-    writeln!(
-        out,
-        "endian: {}",
-        if Endian::NATIVE == Endian::Little {
-            "little"
-        } else {
-            "big"
-        }
-    )?;
+    writeln!(out, "endian: {}", if Endian::NATIVE == Endian::Little { "little" } else { "big" })?;
     writeln!(out, "encoding: gzip")?;
     writeln!(out, "space origin: {}", vec(o))?;
     if volume.modality() != Modality::Other {
@@ -703,36 +604,18 @@ mod tests {
             &[0; 5],
         )
         .unwrap_err();
-        assert!(
-            matches!(
-                e,
-                LoadError::DataLength {
-                    expected: 8,
-                    actual: 5,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, LoadError::DataLength { expected: 8, actual: 5, .. }), "{e}");
     }
 
     #[test]
     fn write_then_read_round_trips() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.nrrd");
-        let m = DMat3::from_cols(
-            DVec3::new(0.0, 0.7, 0.0),
-            DVec3::new(-0.7, 0.0, 0.0),
-            DVec3::new(0.0, 0.0, 2.5),
-        );
+        let m = DMat3::from_cols(DVec3::new(0.0, 0.7, 0.0), DVec3::new(-0.7, 0.0, 0.0), DVec3::new(0.0, 0.0, 2.5));
         let voxels = VoxelData::I16((0..24).map(|v| v * 100 - 1000).collect());
-        let v = Volume::new(
-            [2, 3, 4],
-            voxels,
-            DAffine3::from_mat3_translation(m, DVec3::new(1.0, -2.0, 3.0)),
-        )
-        .unwrap()
-        .with_modality(Modality::Ct);
+        let v = Volume::new([2, 3, 4], voxels, DAffine3::from_mat3_translation(m, DVec3::new(1.0, -2.0, 3.0)))
+            .unwrap()
+            .with_modality(Modality::Ct);
         let mut f = std::fs::File::create(&path).unwrap();
         write(&v, v.voxels(), &mut f).unwrap();
         drop(f);

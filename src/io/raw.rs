@@ -38,10 +38,7 @@ impl RawOptions {
 pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volume, LoadError> {
     let (dims, _) = limits::check_dims(path, raw.dims, raw.voxel_type, options)?;
     if raw.spacing_mm.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(LoadError::invalid(
-            path,
-            format!("spacing {:?} mm must be positive", raw.spacing_mm),
-        ));
+        return Err(LoadError::invalid(path, format!("spacing {:?} mm must be positive", raw.spacing_mm)));
     }
     let mut file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
     let gzip = raw.gzip || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz"));
@@ -49,14 +46,7 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
         let mut decoder = flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file));
         std::io::copy(&mut (&mut decoder).take(raw.header_bytes), &mut std::io::sink())
             .map_err(|e| LoadError::io(path, e))?;
-        read_voxels(
-            path,
-            &mut decoder,
-            SampleType::Stored(raw.voxel_type),
-            dims,
-            raw.endian,
-            true,
-        )?
+        read_voxels(path, &mut decoder, SampleType::Stored(raw.voxel_type), dims, raw.endian, true)?
     } else {
         let len = file.metadata().map_err(|e| LoadError::io(path, e))?.len();
         let expected = raw.header_bytes + (dims.iter().product::<usize>() * raw.voxel_type.size_bytes()) as u64;
@@ -69,8 +59,7 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
                 actual: len.saturating_sub(raw.header_bytes),
             });
         }
-        file.seek(SeekFrom::Start(raw.header_bytes))
-            .map_err(|e| LoadError::io(path, e))?;
+        file.seek(SeekFrom::Start(raw.header_bytes)).map_err(|e| LoadError::io(path, e))?;
         read_voxels(
             path,
             &mut std::io::BufReader::new(file),
@@ -119,9 +108,6 @@ mod tests {
         let raw = RawOptions::new([2, 2, 2], VoxelType::U16);
         let e = load(&path, &raw, &LoadOptions::default()).unwrap_err();
         let s = e.to_string();
-        assert!(
-            s.contains("v.raw") && s.contains("10 bytes") && s.contains("16 bytes"),
-            "{s}"
-        );
+        assert!(s.contains("v.raw") && s.contains("10 bytes") && s.contains("16 bytes"), "{s}");
     }
 }

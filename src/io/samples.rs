@@ -14,11 +14,7 @@ pub enum Endian {
 }
 
 impl Endian {
-    pub const NATIVE: Endian = if cfg!(target_endian = "big") {
-        Endian::Big
-    } else {
-        Endian::Little
-    };
+    pub const NATIVE: Endian = if cfg!(target_endian = "big") { Endian::Big } else { Endian::Little };
 }
 
 impl std::str::FromStr for Endian {
@@ -96,11 +92,7 @@ pub fn read_voxels(
 ) -> Result<VoxelData, LoadError> {
     let count = dims[0] * dims[1] * dims[2];
     let mut data = VoxelData::zeroed(sample_type.storage(), count);
-    let layout = Layout {
-        sample_type,
-        dims,
-        endian,
-    };
+    let layout = Layout { sample_type, dims, endian };
     read_part(path, reader, &mut data, 0, count, layout, expect_end)?;
     Ok(data)
 }
@@ -223,23 +215,10 @@ mod tests {
             be.extend(v.to_be_bytes());
         }
         let want = VoxelData::F32(vec![1.5, -2.0, 1e10]);
-        assert_eq!(
-            read(&le, SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap(),
-            want
-        );
+        assert_eq!(read(&le, SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap(), want);
         assert_eq!(read(&be, SampleType::F64, [3, 1, 1], Endian::Big, true).unwrap(), want);
         let e = read(&le[..20], SampleType::F64, [3, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                LoadError::DataLength {
-                    expected: 24,
-                    actual: 20,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, LoadError::DataLength { expected: 24, actual: 20, .. }), "{e}");
     }
 
     #[test]
@@ -247,29 +226,9 @@ mod tests {
         let bytes = [0u8; 5];
         let u16s = SampleType::Stored(VoxelType::U16);
         let e = read(&bytes, u16s, [3, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                LoadError::DataLength {
-                    expected: 6,
-                    actual: 5,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, LoadError::DataLength { expected: 6, actual: 5, .. }), "{e}");
         let e = read(&bytes, u16s, [2, 1, 1], Endian::Little, true).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                LoadError::DataLength {
-                    expected: 4,
-                    actual: 5,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, LoadError::DataLength { expected: 4, actual: 5, .. }), "{e}");
         // Without `expect_end` trailing bytes are fine (e.g. a footer).
         assert!(read(&bytes, u16s, [2, 1, 1], Endian::Little, false).is_ok());
     }

@@ -51,9 +51,7 @@ pub fn write_atomically(
     write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), SaveError> {
     if !overwrite && path.exists() {
-        return Err(SaveError::Exists {
-            path: path.to_path_buf(),
-        });
+        return Err(SaveError::Exists { path: path.to_path_buf() });
     }
     let mut partial = path.as_os_str().to_owned();
     partial.push(".partial");
@@ -113,19 +111,13 @@ mod tests {
     fn ct() -> Volume {
         Volume::axis_aligned([2, 1, 1], VoxelData::U16(vec![0, 2000]), DVec3::ONE, DVec3::ZERO)
             .unwrap()
-            .with_rescale(Rescale {
-                slope: 1.0,
-                intercept: -1024.0,
-            })
+            .with_rescale(Rescale { slope: 1.0, intercept: -1024.0 })
     }
 
     #[test]
     fn physical_values_use_the_narrowest_exact_type() {
         assert_eq!(physical_voxels(&ct()), Some(VoxelData::I16(vec![-1024, 976])));
-        let v = ct().with_rescale(Rescale {
-            slope: 0.5,
-            intercept: 0.0,
-        });
+        let v = ct().with_rescale(Rescale { slope: 0.5, intercept: 0.0 });
         assert_eq!(physical_voxels(&v), Some(VoxelData::F32(vec![0.0, 1000.0])));
         let v = ct().with_rescale(Rescale::IDENTITY);
         assert_eq!(physical_voxels(&v), None);

@@ -29,12 +29,8 @@ pub enum PhantomKind {
 }
 
 impl PhantomKind {
-    pub const ALL: [PhantomKind; 4] = [
-        PhantomKind::SheppLogan,
-        PhantomKind::ShadowScene,
-        PhantomKind::Ultrasound,
-        PhantomKind::GeckoLike,
-    ];
+    pub const ALL: [PhantomKind; 4] =
+        [PhantomKind::SheppLogan, PhantomKind::ShadowScene, PhantomKind::Ultrasound, PhantomKind::GeckoLike];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -7,7 +7,7 @@
 //! [`ShadowScene`] gives the geometry so tests can predict where.
 
 use super::shapes::{Scene, Shape};
-use crate::volume::{Modality, ValueUnit, Volume};
+use crate::volume::Volume;
 use glam::DVec3;
 
 /// The box is this many mm along its longest axis, whatever the voxel count.
@@ -76,22 +76,12 @@ impl ShadowScene {
         scene
             .paint(Shape::sphere(DVec3::ZERO, self.tissue_radius_mm), self.tissue_hu)
             .paint(
-                Shape::Cuboid {
-                    centre_mm: self.plate_centre_mm,
-                    half_size_mm: self.plate_half_size_mm,
-                },
+                Shape::Cuboid { centre_mm: self.plate_centre_mm, half_size_mm: self.plate_half_size_mm },
                 self.object_hu,
             )
+            .paint(Shape::sphere(self.sphere_centre_mm, self.sphere_radius_mm), self.object_hu)
             .paint(
-                Shape::sphere(self.sphere_centre_mm, self.sphere_radius_mm),
-                self.object_hu,
-            )
-            .paint(
-                Shape::Cylinder {
-                    a_mm: self.rod_base_mm,
-                    b_mm: self.rod_top_mm,
-                    radius_mm: self.rod_radius_mm,
-                },
+                Shape::Cylinder { a_mm: self.rod_base_mm, b_mm: self.rod_top_mm, radius_mm: self.rod_radius_mm },
                 self.object_hu,
             );
         scene
@@ -99,11 +89,7 @@ impl ShadowScene {
 
     pub fn generate(&self, dims: [usize; 3]) -> Volume {
         let spacing = BOX_MM / dims.iter().copied().max().unwrap_or(1) as f64;
-        let scene = self.scene();
-        scene
-            .rasterize::<i16>(dims, DVec3::splat(spacing))
-            .with_modality(Modality::Ct)
-            .with_unit(ValueUnit::Hounsfield)
+        self.scene().ct_volume(dims, DVec3::splat(spacing))
     }
 }
 
@@ -119,15 +105,9 @@ mod tests {
         let v = s.generate([64, 64, 64]);
         let idx = v.index_from_world().transform_point3(s.sphere_centre_mm).round();
         assert_eq!(v.value(idx.x as usize, idx.y as usize, idx.z as usize), 1000.0);
-        let gap_point = v
-            .index_from_world()
-            .transform_point3(s.sphere_centre_mm - DVec3::Z * (s.sphere_radius_mm + 5.0))
-            .round();
-        assert_eq!(
-            v.value(gap_point.x as usize, gap_point.y as usize, gap_point.z as usize),
-            20.0,
-            "tissue between"
-        );
+        let gap_point =
+            v.index_from_world().transform_point3(s.sphere_centre_mm - DVec3::Z * (s.sphere_radius_mm + 5.0)).round();
+        assert_eq!(v.value(gap_point.x as usize, gap_point.y as usize, gap_point.z as usize), 20.0, "tissue between");
     }
 
     #[test]
@@ -136,9 +116,7 @@ mod tests {
         let straight = s.shadow_on_plate(s.sphere_centre_mm, DVec3::Z).unwrap();
         assert_eq!(straight.truncate(), s.sphere_centre_mm.truncate());
         // Light from +x and above: the shadow moves to −x.
-        let tilted = s
-            .shadow_on_plate(s.sphere_centre_mm, DVec3::new(1.0, 0.0, 1.0))
-            .unwrap();
+        let tilted = s.shadow_on_plate(s.sphere_centre_mm, DVec3::new(1.0, 0.0, 1.0)).unwrap();
         assert!(tilted.x < s.sphere_centre_mm.x - 40.0);
         assert_eq!(s.shadow_on_plate(s.sphere_centre_mm, -DVec3::Z), None);
     }

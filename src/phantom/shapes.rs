@@ -2,18 +2,14 @@
 //! partial-volume edges (a voxel half inside gets half the value), so that
 //! gradients and shading tests see smooth surfaces, not staircases.
 
-use crate::volume::{Volume, Voxel};
+use crate::volume::{Modality, ValueUnit, Volume, Voxel};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Shape {
     /// Axis lengths `radii_mm` along the columns of `rotation`.
-    Ellipsoid {
-        centre_mm: DVec3,
-        radii_mm: DVec3,
-        rotation: DMat3,
-    },
+    Ellipsoid { centre_mm: DVec3, radii_mm: DVec3, rotation: DMat3 },
     /// All points within `radius_mm` of the segment `a`–`b`.
     Capsule { a_mm: DVec3, b_mm: DVec3, radius_mm: f64 },
     /// A cylinder with flat ends, from `a` to `b`.
@@ -24,19 +20,11 @@ pub enum Shape {
 
 impl Shape {
     pub fn sphere(centre_mm: DVec3, radius_mm: f64) -> Shape {
-        Shape::Ellipsoid {
-            centre_mm,
-            radii_mm: DVec3::splat(radius_mm),
-            rotation: DMat3::IDENTITY,
-        }
+        Shape::Ellipsoid { centre_mm, radii_mm: DVec3::splat(radius_mm), rotation: DMat3::IDENTITY }
     }
 
     pub fn ellipsoid(centre_mm: DVec3, radii_mm: DVec3) -> Shape {
-        Shape::Ellipsoid {
-            centre_mm,
-            radii_mm,
-            rotation: DMat3::IDENTITY,
-        }
+        Shape::Ellipsoid { centre_mm, radii_mm, rotation: DMat3::IDENTITY }
     }
 
     /// Signed distance in mm: negative inside. Exact for spheres, capsules,
@@ -44,11 +32,7 @@ impl Shape {
     /// which is exact on the surface, where edges are drawn.
     pub fn distance_mm(&self, p: DVec3) -> f64 {
         match *self {
-            Shape::Ellipsoid {
-                centre_mm,
-                radii_mm,
-                rotation,
-            } => {
+            Shape::Ellipsoid { centre_mm, radii_mm, rotation } => {
                 let local = rotation.transpose() * (p - centre_mm);
                 if radii_mm.x == radii_mm.y && radii_mm.y == radii_mm.z {
                     return local.length() - radii_mm.x;
@@ -74,10 +58,7 @@ impl Shape {
                 let outside = DVec3::new(radial.max(0.0), along.max(0.0), 0.0).length();
                 outside + radial.max(along).min(0.0)
             }
-            Shape::Cuboid {
-                centre_mm,
-                half_size_mm,
-            } => {
+            Shape::Cuboid { centre_mm, half_size_mm } => {
                 let d = (p - centre_mm).abs() - half_size_mm;
                 d.max(DVec3::ZERO).length() + d.max_element().min(0.0)
             }
@@ -87,19 +68,14 @@ impl Shape {
     /// Conservative bounds, to skip the distance where a voxel is far away.
     pub fn bounds_mm(&self) -> (DVec3, DVec3) {
         let (lo, hi) = match *self {
-            Shape::Ellipsoid {
-                centre_mm, radii_mm, ..
-            } => {
+            Shape::Ellipsoid { centre_mm, radii_mm, .. } => {
                 let r = DVec3::splat(radii_mm.max_element());
                 (centre_mm - r, centre_mm + r)
             }
             Shape::Capsule { a_mm, b_mm, radius_mm } | Shape::Cylinder { a_mm, b_mm, radius_mm } => {
                 (a_mm.min(b_mm) - radius_mm, a_mm.max(b_mm) + radius_mm)
             }
-            Shape::Cuboid {
-                centre_mm,
-                half_size_mm,
-            } => (centre_mm - half_size_mm, centre_mm + half_size_mm),
+            Shape::Cuboid { centre_mm, half_size_mm } => (centre_mm - half_size_mm, centre_mm + half_size_mm),
         };
         (lo, hi)
     }
@@ -129,10 +105,7 @@ pub struct Scene {
 
 impl Scene {
     pub fn new(background: f64) -> Scene {
-        Scene {
-            background,
-            shapes: Vec::new(),
-        }
+        Scene { background, shapes: Vec::new() }
     }
 
     pub fn paint(&mut self, shape: Shape, value: f64) -> &mut Self {
@@ -166,6 +139,11 @@ impl Scene {
 }
 
 impl Scene {
+    /// The scene as a CT volume in HU (i16), as [`Self::rasterize`] makes it.
+    pub fn ct_volume(&self, dims: [usize; 3], spacing_mm: DVec3) -> Volume {
+        self.rasterize::<i16>(dims, spacing_mm).with_modality(Modality::Ct).with_unit(ValueUnit::Hounsfield)
+    }
+
     /// An axis-aligned volume centred on the world origin: `dims` voxels of
     /// `spacing_mm`, each set to the scene's value at its centre. Each row of
     /// voxels only visits the shapes whose bounds it crosses.
@@ -211,18 +189,11 @@ mod tests {
         let e = Shape::ellipsoid(DVec3::ZERO, DVec3::new(10.0, 5.0, 2.0));
         assert!(e.distance_mm(DVec3::new(10.0, 0.0, 0.0)).abs() < 1e-12);
         assert!(e.distance_mm(DVec3::new(0.0, 0.0, 2.0)).abs() < 1e-12);
-        let c = Shape::Cylinder {
-            a_mm: DVec3::ZERO,
-            b_mm: DVec3::new(0.0, 0.0, 10.0),
-            radius_mm: 2.0,
-        };
+        let c = Shape::Cylinder { a_mm: DVec3::ZERO, b_mm: DVec3::new(0.0, 0.0, 10.0), radius_mm: 2.0 };
         assert!((c.distance_mm(DVec3::new(5.0, 0.0, 5.0)) - 3.0).abs() < 1e-12);
         assert!((c.distance_mm(DVec3::new(0.0, 0.0, 12.0)) - 2.0).abs() < 1e-12);
         assert!((c.distance_mm(DVec3::new(0.0, 0.0, 9.0)) + 1.0).abs() < 1e-12);
-        let b = Shape::Cuboid {
-            centre_mm: DVec3::ZERO,
-            half_size_mm: DVec3::new(1.0, 2.0, 3.0),
-        };
+        let b = Shape::Cuboid { centre_mm: DVec3::ZERO, half_size_mm: DVec3::new(1.0, 2.0, 3.0) };
         assert!((b.distance_mm(DVec3::new(4.0, 0.0, 0.0)) - 3.0).abs() < 1e-12);
     }
 
@@ -242,10 +213,7 @@ mod tests {
     fn rasterize_centres_the_volume() {
         let mut scene = Scene::new(0.0);
         scene.paint(
-            Shape::Cuboid {
-                centre_mm: DVec3::new(1.5, 0.0, 0.0),
-                half_size_mm: DVec3::new(1.0, 9.0, 9.0),
-            },
+            Shape::Cuboid { centre_mm: DVec3::new(1.5, 0.0, 0.0), half_size_mm: DVec3::new(1.0, 9.0, 9.0) },
             100.0,
         );
         let v = scene.rasterize::<i16>([4, 3, 2], DVec3::new(1.0, 2.0, 3.0));

@@ -8,7 +8,7 @@
 //! Normalised +x is the patient's left, +y anterior, +z superior.
 
 use super::shapes::{Scene, Shape};
-use crate::volume::{Modality, ValueUnit, Volume};
+use crate::volume::Volume;
 use glam::{DMat3, DVec3};
 
 /// Field of view: the head's half-width 1 is 120 mm, in a 256 mm box.
@@ -67,16 +67,13 @@ pub fn scene() -> Scene {
 
 pub fn generate(dims: [usize; 3]) -> Volume {
     let spacing = FIELD_OF_VIEW_MM / dims.iter().copied().max().unwrap_or(1) as f64;
-    let scene = scene();
-    scene
-        .rasterize::<i16>(dims, DVec3::splat(spacing))
-        .with_modality(Modality::Ct)
-        .with_unit(ValueUnit::Hounsfield)
+    scene().ct_volume(dims, DVec3::splat(spacing))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::volume::Modality;
 
     #[test]
     fn regions_have_their_tissue_values() {

@@ -142,10 +142,8 @@ mod tests {
             for j in 0..64 {
                 for i in 0..64 {
                     let p = w.transform_point3(DVec3::new(i as f64, j as f64, k as f64));
-                    let outer = Shape::ellipsoid(
-                        scene.cavity_centre_mm,
-                        scene.cavity_radii_mm + scene.wall_thickness_mm + 3.0,
-                    );
+                    let outer =
+                        Shape::ellipsoid(scene.cavity_centre_mm, scene.cavity_radii_mm + scene.wall_thickness_mm + 3.0);
                     if scene.in_fan(p) && outer.distance_mm(p) > 0.0 {
                         samples.push(v.stored(i, j, k));
                     }
@@ -189,11 +187,7 @@ mod tests {
         let a = UltrasoundScene::default().generate([16, 16, 16]);
         let b = UltrasoundScene::default().generate([16, 16, 16]);
         assert_eq!(a.voxels(), b.voxels());
-        let c = UltrasoundScene {
-            seed: 1,
-            ..Default::default()
-        }
-        .generate([16, 16, 16]);
+        let c = UltrasoundScene { seed: 1, ..Default::default() }.generate([16, 16, 16]);
         assert_ne!(a.voxels(), c.voxels());
     }
 }

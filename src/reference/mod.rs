@@ -56,29 +56,23 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     for i in 0..plan.slice_count {
         let taps = &plan.kernel(i).taps;
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
-        rows.skip(rect.y0 as usize)
-            .take(rect.height() as usize)
-            .for_each(|(y, (rgba_row, next_row))| {
-                for x in rect.x0 as usize..rect.x1 as usize {
-                    let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-                    let blurred = if occlusion { blur(&occ, w, h, x, y, taps) } else { 0.0 };
-                    let (colour, alpha) = s.slice_sample(pixel, i);
-                    if occlusion {
-                        next_row[x] = blurred + alpha; // eq. 14
-                    }
-                    let lambda = crate::shading::visibility(blurred); // eq. 13
-                    rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+        rows.skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, (rgba_row, next_row))| {
+            for x in rect.x0 as usize..rect.x1 as usize {
+                let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let blurred = if occlusion { blur(&occ, w, h, x, y, taps) } else { 0.0 };
+                let (colour, alpha) = s.slice_sample(pixel, i);
+                if occlusion {
+                    next_row[x] = blurred + alpha; // eq. 14
                 }
-            });
+                let lambda = crate::shading::visibility(blurred); // eq. 13
+                rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+            }
+        });
         if occlusion {
             std::mem::swap(&mut occ, &mut next);
         }
     }
-    Accumulation {
-        width: w as u32,
-        height: h as u32,
-        rgba,
-    }
+    Accumulation { width: w as u32, height: h as u32, rgba }
 }
 
 /// G_ε ∗ O at pixel (x, y): taps outside the viewport read 0. Mirrors `blur_occlusion`.
@@ -98,20 +92,12 @@ fn per_ray<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, f: impl Fn(&Sampler<T>, V
     let (w, h) = (plan.view.width as usize, plan.view.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
-    rgba.par_chunks_mut(w)
-        .enumerate()
-        .skip(rect.y0 as usize)
-        .take(rect.height() as usize)
-        .for_each(|(y, row)| {
-            for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
-                *out = f(s, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
-            }
-        });
-    Accumulation {
-        width: w as u32,
-        height: h as u32,
-        rgba,
-    }
+    rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
+            *out = f(s, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+        }
+    });
+    Accumulation { width: w as u32, height: h as u32, rgba }
 }
 
 /// Over the background, to straight-alpha RGBA8. Mirrors `resolve.wgsl`.
@@ -121,11 +107,7 @@ pub fn resolve(acc: &Accumulation, background: [f32; 4]) -> image::RgbaImage {
     let mut img = image::RgbaImage::new(acc.width, acc.height);
     for (px, c) in img.pixels_mut().zip(&acc.rgba) {
         let out = under(*c, bg_premultiplied);
-        let straight = if out.w > 0.0 {
-            out.truncate() / out.w
-        } else {
-            Vec3::ZERO
-        };
+        let straight = if out.w > 0.0 { out.truncate() / out.w } else { Vec3::ZERO };
         let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
         *px = image::Rgba([q(straight.x), q(straight.y), q(straight.z), q(out.w)]);
     }

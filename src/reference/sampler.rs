@@ -38,10 +38,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
     fn view_point(&self, pixel: Vec2, depth: f32) -> Vec3 {
         let v = &self.plan.view;
-        let ndc = Vec2::new(
-            pixel.x * (1.0 / v.width as f32) * 2.0 - 1.0,
-            1.0 - pixel.y * (1.0 / v.height as f32) * 2.0,
-        );
+        let ndc =
+            Vec2::new(pixel.x * (1.0 / v.width as f32) * 2.0 - 1.0, 1.0 - pixel.y * (1.0 / v.height as f32) * 2.0);
         let [sx, sy] = self.plan.view_scale();
         let scale = if self.plan.perspective() { depth } else { 1.0 };
         Vec3::new(ndc.x * sx * scale, ndc.y * sy * scale, -depth)
@@ -120,11 +118,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// `blinn_phong`: two-sided, the light from the plan.
     fn blinn_phong(&self, colour: Vec3, idx: Vec3, view: Vec3) -> Vec3 {
         let sh = &self.plan.params.shading;
-        let to_eye = if self.plan.perspective() {
-            -view.normalize()
-        } else {
-            Vec3::Z
-        };
+        let to_eye = if self.plan.perspective() { -view.normalize() } else { Vec3::Z };
         let g = self.gradient(idx);
         let mut normal = if g.length() > 1e-6 { -g.normalize() } else { to_eye };
         if normal.dot(to_eye) < 0.0 {

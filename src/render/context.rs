@@ -62,13 +62,7 @@ impl GpuContext {
         };
         let (device, queue) =
             pollster::block_on(adapter.request_device(&descriptor)).map_err(|e| RenderError::Device(e.to_string()))?;
-        Ok(GpuContext {
-            device,
-            queue,
-            info: adapter.get_info(),
-            limits,
-            features,
-        })
+        Ok(GpuContext { device, queue, info: adapter.get_info(), limits, features })
     }
 
     /// "llvmpipe (LLVM 15.0.6, 256 bits), Vulkan, Mesa 22.3.6 (LLVM 15.0.6)".

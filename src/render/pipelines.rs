@@ -52,11 +52,7 @@ fn texture_entry(
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type,
-            view_dimension: dim,
-            multisampled: false,
-        },
+        ty: wgpu::BindingType::Texture { sample_type, view_dimension: dim, multisampled: false },
         count: None,
     }
 }
@@ -91,10 +87,7 @@ pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
 pub fn resolve_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("resolve"),
-        entries: &[
-            uniform_entry(0),
-            texture_entry(1, UNFILTERED, wgpu::TextureViewDimension::D2),
-        ],
+        entries: &[uniform_entry(0), texture_entry(1, UNFILTERED, wgpu::TextureViewDimension::D2)],
     })
 }
 
@@ -141,11 +134,7 @@ fn pipeline(
 }
 
 fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> Option<wgpu::ColorTargetState> {
-    Some(wgpu::ColorTargetState {
-        format,
-        blend,
-        write_mask: wgpu::ColorWrites::ALL,
-    })
+    Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })
 }
 
 impl VolumePipelines {
@@ -176,22 +165,14 @@ impl VolumePipelines {
                 count: None,
             });
         }
-        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frame"),
-            entries: &entries,
-        });
+        let frame_layout = device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("frame"), entries: &entries });
         let slice_module = module(device, Program::Slice, kind);
         let ray_module = module(device, Program::Raycast, kind);
         let one = [Some(&frame_layout)];
         let two = [Some(&frame_layout), Some(occlusion)];
         VolumePipelines {
-            slice: pipeline(
-                device,
-                &one,
-                &slice_module,
-                ("vs_footprint", "fs_slice"),
-                &[target(accum, Some(UNDER))],
-            ),
+            slice: pipeline(device, &one, &slice_module, ("vs_footprint", "fs_slice"), &[target(accum, Some(UNDER))]),
             occlusion: pipeline(
                 device,
                 &two,
@@ -199,20 +180,8 @@ impl VolumePipelines {
                 ("vs_footprint", "fs_occlusion"),
                 &[target(accum, Some(UNDER))],
             ),
-            raycast: pipeline(
-                device,
-                &one,
-                &ray_module,
-                ("vs_footprint", "fs_raycast"),
-                &[target(accum, None)],
-            ),
-            mip: pipeline(
-                device,
-                &one,
-                &ray_module,
-                ("vs_footprint", "fs_mip"),
-                &[target(accum, None)],
-            ),
+            raycast: pipeline(device, &one, &ray_module, ("vs_footprint", "fs_raycast"), &[target(accum, None)]),
+            mip: pipeline(device, &one, &ray_module, ("vs_footprint", "fs_mip"), &[target(accum, None)]),
             frame_layout,
         }
     }
@@ -221,11 +190,5 @@ impl VolumePipelines {
 pub fn resolve_pipeline(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
     // The resolve program reads no volume; its sample kind is irrelevant.
     let m = module(device, Program::Resolve, SampleKind::Float);
-    pipeline(
-        device,
-        &[Some(layout)],
-        &m,
-        ("vs_fullscreen", "fs_resolve"),
-        &[target(OUTPUT_FORMAT, None)],
-    )
+    pipeline(device, &[Some(layout)], &m, ("vs_fullscreen", "fs_resolve"), &[target(OUTPUT_FORMAT, None)])
 }

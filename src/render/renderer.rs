@@ -80,12 +80,7 @@ impl Renderer {
         let resolve_pipeline = pipelines::resolve_pipeline(device, &resolve_layout);
         let storage = wgpu::BufferUsages::STORAGE;
         Renderer {
-            uniforms: buffer(
-                device,
-                "frame",
-                size_of::<FrameUniforms>() as u64,
-                wgpu::BufferUsages::UNIFORM,
-            ),
+            uniforms: buffer(device, "frame", size_of::<FrameUniforms>() as u64, wgpu::BufferUsages::UNIFORM),
             lut: buffer(device, "lut", (LUT_SIZE * 16) as u64, storage),
             sampler: device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("volume"),
@@ -165,12 +160,7 @@ impl Renderer {
         let start = Instant::now();
         self.submit(&plan, true)?;
         let image = self.read_back()?;
-        Ok(RenderedFrame {
-            image,
-            gpu_time: start.elapsed(),
-            slices: plan.slice_count,
-            warnings: plan.warnings,
-        })
+        Ok(RenderedFrame { image, gpu_time: start.elapsed(), slices: plan.slice_count, warnings: plan.warnings })
     }
 
     /// Renders one frame and waits for the GPU to finish, without reading
@@ -179,19 +169,14 @@ impl Renderer {
         let plan = self.plan(params)?;
         let start = Instant::now();
         self.submit(&plan, false)?;
-        self.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Device(e.to_string()))?;
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Device(e.to_string()))?;
         Ok(start.elapsed())
     }
 
     fn submit(&mut self, plan: &FramePlan, copy_out: bool) -> Result<(), RenderError> {
         self.prepare(plan);
-        let mut encoder = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let mut encoder =
+            self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         self.encode(&mut encoder, plan);
         if copy_out {
             let t = self.targets.as_ref().expect("prepared");
@@ -205,11 +190,7 @@ impl Renderer {
                         rows_per_image: Some(t.height),
                     },
                 },
-                wgpu::Extent3d {
-                    width: t.width,
-                    height: t.height,
-                    depth_or_array_layers: 1,
-                },
+                wgpu::Extent3d { width: t.width, height: t.height, depth_or_array_layers: 1 },
             );
         }
         self.ctx.queue.submit([encoder.finish()]);
@@ -233,10 +214,7 @@ impl Renderer {
         queue.write_buffer(
             &self.uniforms,
             0,
-            bytemuck::bytes_of(&FrameUniforms::new(
-                plan,
-                self.volume.as_ref().map_or(1.0, |v| v.texel_scale),
-            )),
+            bytemuck::bytes_of(&FrameUniforms::new(plan, self.volume.as_ref().map_or(1.0, |v| v.texel_scale))),
         );
         let (taps, ranges) = kernel_arrays(plan);
         let (tap_bytes, range_bytes) = ((taps.len() * 16) as u64, (ranges.len() * 8) as u64);
@@ -259,32 +237,14 @@ impl Renderer {
         let volume = self.volume.as_ref().expect("a volume is set");
         let layout = &self.pipelines[&volume.kind].frame_layout;
         let mut entries = vec![
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: self.uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(&volume.view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: self.lut.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: self.taps.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: self.ranges.as_entire_binding(),
-            },
+            wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&volume.view) },
+            wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 3, resource: self.taps.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 4, resource: self.ranges.as_entire_binding() },
         ];
         if volume.kind == SampleKind::Filtered {
-            entries.push(wgpu::BindGroupEntry {
-                binding: 5,
-                resource: wgpu::BindingResource::Sampler(&self.sampler),
-            });
+            entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });
         }
         self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
@@ -298,11 +258,7 @@ impl Renderer {
         let texture = |label: &str, format: wgpu::TextureFormat, usage: wgpu::TextureUsages| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
+                size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
@@ -323,29 +279,17 @@ impl Renderer {
         let occlusion_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("occlusion"),
             layout: &self.occlusion_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: occlusion.as_entire_binding(),
-            }],
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: occlusion.as_entire_binding() }],
         });
-        let output = texture(
-            "output",
-            OUTPUT_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
+        let output =
+            texture("output", OUTPUT_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let output_view = output.create_view(&wgpu::TextureViewDescriptor::default());
         let resolve = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("resolve"),
             layout: &self.resolve_layout,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&accum),
-                },
+                wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&accum) },
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -376,22 +320,11 @@ impl Renderer {
         let volume = self.volume.as_ref().expect("a volume is set");
         let p = &self.pipelines[&volume.kind];
         let frame = self.frame_bind_group.as_ref().expect("prepared");
-        let clear = wgpu::Operations {
-            load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-            store: wgpu::StoreOp::Store,
-        };
-        let keep = wgpu::Operations {
-            load: wgpu::LoadOp::Load,
-            store: wgpu::StoreOp::Store,
-        };
-        let attachment = |view, ops| {
-            Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops,
-            })
-        };
+        let clear =
+            wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store };
+        let keep = wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store };
+        let attachment =
+            |view, ops| Some(wgpu::RenderPassColorAttachment { view, depth_slice: None, resolve_target: None, ops });
         let pass = |encoder: &mut wgpu::CommandEncoder, attachments: &[Option<wgpu::RenderPassColorAttachment>]| {
             encoder
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -449,19 +382,14 @@ impl Renderer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = sender.send(r);
         });
-        self.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Device(e.to_string()))?;
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Device(e.to_string()))?;
         receiver
             .recv()
             .map_err(|e| RenderError::Device(e.to_string()))?
             .map_err(|e| RenderError::Device(e.to_string()))?;
         let mut image = image::RgbaImage::new(t.width, t.height);
         {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Device(e.to_string()))?;
+            let data = slice.get_mapped_range().map_err(|e| RenderError::Device(e.to_string()))?;
             let row = (t.width * 4) as usize;
             for (y, dst) in image.chunks_mut(row).enumerate() {
                 let start = y * t.padded_row as usize;

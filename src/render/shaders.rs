@@ -25,12 +25,7 @@ pub enum SampleKind {
 }
 
 impl SampleKind {
-    pub const ALL: [SampleKind; 4] = [
-        SampleKind::Filtered,
-        SampleKind::Float,
-        SampleKind::Uint,
-        SampleKind::Sint,
-    ];
+    pub const ALL: [SampleKind; 4] = [SampleKind::Filtered, SampleKind::Float, SampleKind::Uint, SampleKind::Sint];
 
     /// The exact-load kind for a voxel type.
     pub fn exact(voxel_type: VoxelType) -> SampleKind {

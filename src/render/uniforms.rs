@@ -36,19 +36,10 @@ impl FrameUniforms {
         let [sx, sy] = plan.view_scale();
         FrameUniforms {
             index_from_view: plan.index_from_view.to_cols_array_2d(),
-            normal_from_index: [
-                n.x_axis.extend(0.0).into(),
-                n.y_axis.extend(0.0).into(),
-                n.z_axis.extend(0.0).into(),
-            ],
+            normal_from_index: [n.x_axis.extend(0.0).into(), n.y_axis.extend(0.0).into(), n.z_axis.extend(0.0).into()],
             viewport: [w, h, 1.0 / w, 1.0 / h],
             view_scale: [sx, sy, if plan.perspective() { 1.0 } else { 0.0 }, 0.0],
-            slices: [
-                plan.first_depth_mm,
-                plan.slice_spacing_mm,
-                plan.slice_count as f32,
-                plan.opacity_reference_mm,
-            ],
+            slices: [plan.first_depth_mm, plan.slice_spacing_mm, plan.slice_count as f32, plan.opacity_reference_mm],
             footprint: [r.x0 as f32, r.y0 as f32, r.x1 as f32, r.y1 as f32],
             value_map: [m.slope * texel_scale, m.intercept, m.lut_min, m.lut_scale],
             volume_max: [
@@ -60,12 +51,7 @@ impl FrameUniforms {
             light: [l.x, l.y, l.z, 0.0],
             shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
             background: plan.params.background,
-            mode: [
-                plan.params.mode.gradient_lit() as u32,
-                0,
-                plan.uniform_step_mm().is_some() as u32,
-                0,
-            ],
+            mode: [plan.params.mode.gradient_lit() as u32, 0, plan.uniform_step_mm().is_some() as u32, 0],
         }
     }
 }

@@ -30,24 +30,10 @@ fn texel_layout(t: VoxelType, features: wgpu::Features) -> TexelLayout {
     use wgpu::TextureFormat as F;
     let norm16 = features.contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
     let float_filter = features.contains(wgpu::Features::FLOAT32_FILTERABLE);
-    let filtered = |format, texel_scale| TexelLayout {
-        format,
-        kind: SampleKind::Filtered,
-        texel_scale,
-        to_f32: false,
-    };
-    let float = TexelLayout {
-        format: F::R32Float,
-        kind: SampleKind::Filtered,
-        texel_scale: 1.0,
-        to_f32: t != VoxelType::F32,
-    };
-    let exact = |format| TexelLayout {
-        format,
-        kind: SampleKind::exact(t),
-        texel_scale: 1.0,
-        to_f32: false,
-    };
+    let filtered = |format, texel_scale| TexelLayout { format, kind: SampleKind::Filtered, texel_scale, to_f32: false };
+    let float =
+        TexelLayout { format: F::R32Float, kind: SampleKind::Filtered, texel_scale: 1.0, to_f32: t != VoxelType::F32 };
+    let exact = |format| TexelLayout { format, kind: SampleKind::exact(t), texel_scale: 1.0, to_f32: false };
     match t {
         VoxelType::U8 => filtered(F::R8Unorm, 255.0),
         VoxelType::I8 => filtered(F::R8Snorm, 127.0),
@@ -99,13 +85,7 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                     // The original's range: the transfer function applies as on the full volume.
                     value_map: ValueMap::for_volume(volume),
                 };
-                let volume = GpuVolume {
-                    view,
-                    kind: layout.kind,
-                    texel_scale: layout.texel_scale,
-                    geometry,
-                    bytes,
-                };
+                let volume = GpuVolume { view, kind: layout.kind, texel_scale: layout.texel_scale, geometry, bytes };
                 return Ok((volume, warnings));
             }
             Err(RenderError::OutOfMemory(what)) if d.iter().all(|&x| x >= 2 * MIN_DIM) => {
@@ -123,11 +103,7 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("volume"),
-        size: wgpu::Extent3d {
-            width: d[0] as u32,
-            height: d[1] as u32,
-            depth_or_array_layers: d[2] as u32,
-        },
+        size: wgpu::Extent3d { width: d[0] as u32, height: d[1] as u32, depth_or_array_layers: d[2] as u32 },
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D3,
@@ -136,13 +112,7 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<
         view_formats: &[],
     });
     if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(RenderError::OutOfMemory(format!(
-            "a {}×{}×{} {} texture: {e}",
-            d[0],
-            d[1],
-            d[2],
-            v.voxel_type()
-        )));
+        return Err(RenderError::OutOfMemory(format!("a {}×{}×{} {} texture: {e}", d[0], d[1], d[2], v.voxel_type())));
     }
     let texel_bytes = if layout.to_f32 { 4 } else { v.voxel_type().size_bytes() };
     let row = d[0] * texel_bytes;
@@ -163,11 +133,7 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<
             wgpu::TexelCopyTextureInfo {
                 texture: &texture,
                 mip_level: 0,
-                origin: wgpu::Origin3d {
-                    x: 0,
-                    y: 0,
-                    z: z0 as u32,
-                },
+                origin: wgpu::Origin3d { x: 0, y: 0, z: z0 as u32 },
                 aspect: wgpu::TextureAspect::All,
             },
             data,
@@ -176,11 +142,7 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<
                 bytes_per_row: Some(row as u32),
                 rows_per_image: Some(d[1] as u32),
             },
-            wgpu::Extent3d {
-                width: d[0] as u32,
-                height: d[1] as u32,
-                depth_or_array_layers: n as u32,
-            },
+            wgpu::Extent3d { width: d[0] as u32, height: d[1] as u32, depth_or_array_layers: n as u32 },
         );
     }
     Ok((texture, (v.voxel_count() * texel_bytes) as u64))

@@ -54,12 +54,9 @@ fn spread(weights: &mut BTreeMap<(i32, i32), f64>, p: DVec2, w: f64) {
     let base = p.floor();
     let f = p - base;
     let (i, j) = (base.x as i32, base.y as i32);
-    for (di, dj, wb) in [
-        (0, 0, (1.0 - f.x) * (1.0 - f.y)),
-        (1, 0, f.x * (1.0 - f.y)),
-        (0, 1, (1.0 - f.x) * f.y),
-        (1, 1, f.x * f.y),
-    ] {
+    for (di, dj, wb) in
+        [(0, 0, (1.0 - f.x) * (1.0 - f.y)), (1, 0, f.x * (1.0 - f.y)), (0, 1, (1.0 - f.x) * f.y), (1, 1, f.x * f.y)]
+    {
         if wb > 0.0 {
             *weights.entry((i + di, j + dj)).or_insert(0.0) += w * wb;
         }
@@ -106,23 +103,11 @@ impl Falloff {
 impl Kernel {
     /// No blur: O passes through unchanged (plain slicing has no kernel).
     pub fn identity() -> Kernel {
-        Kernel {
-            taps: vec![Tap {
-                dx: 0,
-                dy: 0,
-                weight: 1.0,
-            }],
-        }
+        Kernel { taps: vec![Tap { dx: 0, dy: 0, weight: 1.0 }] }
     }
 
     pub fn build(shape: KernelShape, falloff: Falloff) -> Kernel {
-        let KernelShape {
-            a_px: a,
-            b_px: b,
-            oc_px: oc,
-            offset_px,
-            towards_light,
-        } = shape;
+        let KernelShape { a_px: a, b_px: b, oc_px: oc, offset_px, towards_light } = shape;
         let along = towards_light.normalize_or(DVec2::X);
         let across = along.perp();
         let centre = along * (offset_px + oc);
@@ -148,38 +133,19 @@ impl Kernel {
             }
         }
         let total: f64 = weights.values().sum();
-        let kept: Vec<((i32, i32), f64)> = weights
-            .into_iter()
-            .filter(|(_, w)| *w >= MIN_TAP_WEIGHT * total)
-            .collect();
+        let kept: Vec<((i32, i32), f64)> = weights.into_iter().filter(|(_, w)| *w >= MIN_TAP_WEIGHT * total).collect();
         let kept_total: f64 = kept.iter().map(|(_, w)| w).sum();
-        Kernel {
-            taps: kept
-                .into_iter()
-                .map(|((dx, dy), w)| Tap {
-                    dx,
-                    dy,
-                    weight: (w / kept_total) as f32,
-                })
-                .collect(),
-        }
+        Kernel { taps: kept.into_iter().map(|((dx, dy), w)| Tap { dx, dy, weight: (w / kept_total) as f32 }).collect() }
     }
 
     /// The farthest any tap reaches, in whole pixels (Chebyshev distance).
     pub fn reach_px(&self) -> u32 {
-        self.taps
-            .iter()
-            .map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs()))
-            .max()
-            .unwrap_or(0)
+        self.taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max().unwrap_or(0)
     }
 
     /// Weighted mean offset of the taps, in pixels.
     pub fn centroid(&self) -> DVec2 {
-        self.taps
-            .iter()
-            .map(|t| DVec2::new(t.dx as f64, t.dy as f64) * t.weight as f64)
-            .sum()
+        self.taps.iter().map(|t| DVec2::new(t.dx as f64, t.dy as f64) * t.weight as f64).sum()
     }
 }
 
@@ -192,10 +158,7 @@ mod tests {
         let (a, b, oc) = (3.0, 2.0, 1.0);
         assert!(weight_root(oc, 0.0, a, b, oc).unwrap().abs() < 1e-12, "O is k = 0");
         for (x, y) in [(a, 0.0), (-a, 0.0), (0.0, b), (0.0, -b)] {
-            assert!(
-                (weight_root(x, y, a, b, oc).unwrap() - 1.0).abs() < 1e-9,
-                "({x}, {y}) on ε"
-            );
+            assert!((weight_root(x, y, a, b, oc).unwrap() - 1.0).abs() < 1e-9, "({x}, {y}) on ε");
         }
         assert_eq!(weight_root(a + 0.1, 0.0, a, b, oc), None);
         // A circle centred on O: k is the radius fraction.
@@ -204,13 +167,8 @@ mod tests {
 
     #[test]
     fn weights_are_normalised_and_point_to_the_light() {
-        let shape = KernelShape {
-            a_px: 3.0,
-            b_px: 2.0,
-            oc_px: 1.0,
-            offset_px: 2.0,
-            towards_light: DVec2::new(-1.0, -1.0),
-        };
+        let shape =
+            KernelShape { a_px: 3.0, b_px: 2.0, oc_px: 1.0, offset_px: 2.0, towards_light: DVec2::new(-1.0, -1.0) };
         for falloff in [Falloff::Linear, Falloff::Gaussian] {
             let k = Kernel::build(shape, falloff);
             let sum: f32 = k.taps.iter().map(|t| t.weight).sum();
@@ -223,13 +181,7 @@ mod tests {
 
     #[test]
     fn sub_pixel_kernels_keep_their_shift() {
-        let shape = KernelShape {
-            a_px: 0.3,
-            b_px: 0.2,
-            oc_px: 0.1,
-            offset_px: 0.25,
-            towards_light: DVec2::X,
-        };
+        let shape = KernelShape { a_px: 0.3, b_px: 0.2, oc_px: 0.1, offset_px: 0.25, towards_light: DVec2::X };
         let k = Kernel::build(shape, Falloff::Linear);
         assert!(k.taps.len() <= 6, "{:?}", k.taps);
         let c = k.centroid();
@@ -239,13 +191,7 @@ mod tests {
 
     #[test]
     fn headlight_kernel_is_symmetric() {
-        let shape = KernelShape {
-            a_px: 2.0,
-            b_px: 2.0,
-            oc_px: 0.0,
-            offset_px: 0.0,
-            towards_light: DVec2::X,
-        };
+        let shape = KernelShape { a_px: 2.0, b_px: 2.0, oc_px: 0.0, offset_px: 0.0, towards_light: DVec2::X };
         let k = Kernel::build(shape, Falloff::Linear);
         assert!(k.centroid().length() < 1e-6);
     }

@@ -69,40 +69,16 @@ impl TransferFunction {
     pub fn slicer_ct_bone() -> TransferFunction {
         TransferFunction::new(
             vec![
-                ColourPoint {
-                    value: -3024.0,
-                    rgb: [0.0, 0.0, 0.0],
-                },
-                ColourPoint {
-                    value: -16.4458,
-                    rgb: [0.729412, 0.254902, 0.301961],
-                },
-                ColourPoint {
-                    value: 641.385,
-                    rgb: [0.905882, 0.815686, 0.552941],
-                },
-                ColourPoint {
-                    value: 3071.0,
-                    rgb: [1.0, 1.0, 1.0],
-                },
+                ColourPoint { value: -3024.0, rgb: [0.0, 0.0, 0.0] },
+                ColourPoint { value: -16.4458, rgb: [0.729412, 0.254902, 0.301961] },
+                ColourPoint { value: 641.385, rgb: [0.905882, 0.815686, 0.552941] },
+                ColourPoint { value: 3071.0, rgb: [1.0, 1.0, 1.0] },
             ],
             vec![
-                OpacityPoint {
-                    value: -3024.0,
-                    alpha: 0.0,
-                },
-                OpacityPoint {
-                    value: -16.4458,
-                    alpha: 0.0,
-                },
-                OpacityPoint {
-                    value: 641.385,
-                    alpha: 0.715686,
-                },
-                OpacityPoint {
-                    value: 3071.0,
-                    alpha: 0.705882,
-                },
+                OpacityPoint { value: -3024.0, alpha: 0.0 },
+                OpacityPoint { value: -16.4458, alpha: 0.0 },
+                OpacityPoint { value: 641.385, alpha: 0.715686 },
+                OpacityPoint { value: 3071.0, alpha: 0.705882 },
             ],
         )
     }
@@ -121,22 +97,10 @@ impl TransferFunction {
                 TransferFunction::new(
                     bone.colour.clone(),
                     vec![
-                        OpacityPoint {
-                            value: -3024.0,
-                            alpha: 0.0,
-                        },
-                        OpacityPoint {
-                            value: 250.0,
-                            alpha: 0.0,
-                        },
-                        OpacityPoint {
-                            value: 800.0,
-                            alpha: 0.715686,
-                        },
-                        OpacityPoint {
-                            value: 3071.0,
-                            alpha: 0.705882,
-                        },
+                        OpacityPoint { value: -3024.0, alpha: 0.0 },
+                        OpacityPoint { value: 250.0, alpha: 0.0 },
+                        OpacityPoint { value: 800.0, alpha: 0.715686 },
+                        OpacityPoint { value: 3071.0, alpha: 0.705882 },
                     ],
                 )
             }
@@ -144,32 +108,14 @@ impl TransferFunction {
                 let at = |f: f64| range.min + f * range.width();
                 TransferFunction::new(
                     vec![
-                        ColourPoint {
-                            value: at(0.0),
-                            rgb: [0.55, 0.45, 0.4],
-                        },
-                        ColourPoint {
-                            value: at(1.0),
-                            rgb: [1.0, 0.95, 0.9],
-                        },
+                        ColourPoint { value: at(0.0), rgb: [0.55, 0.45, 0.4] },
+                        ColourPoint { value: at(1.0), rgb: [1.0, 0.95, 0.9] },
                     ],
                     vec![
-                        OpacityPoint {
-                            value: at(0.0),
-                            alpha: 0.0,
-                        },
-                        OpacityPoint {
-                            value: at(0.25),
-                            alpha: 0.0,
-                        },
-                        OpacityPoint {
-                            value: at(0.6),
-                            alpha: 0.3,
-                        },
-                        OpacityPoint {
-                            value: at(1.0),
-                            alpha: 0.6,
-                        },
+                        OpacityPoint { value: at(0.0), alpha: 0.0 },
+                        OpacityPoint { value: at(0.25), alpha: 0.0 },
+                        OpacityPoint { value: at(0.6), alpha: 0.3 },
+                        OpacityPoint { value: at(1.0), alpha: 0.6 },
                     ],
                 )
             }
@@ -206,23 +152,8 @@ mod tests {
 
     fn ramp() -> TransferFunction {
         TransferFunction::new(
-            vec![
-                ColourPoint {
-                    value: 100.0,
-                    rgb: [1.0, 0.0, 0.0],
-                },
-                ColourPoint {
-                    value: 0.0,
-                    rgb: [0.0, 0.0, 1.0],
-                },
-            ],
-            vec![
-                OpacityPoint { value: 0.0, alpha: 0.0 },
-                OpacityPoint {
-                    value: 100.0,
-                    alpha: 0.8,
-                },
-            ],
+            vec![ColourPoint { value: 100.0, rgb: [1.0, 0.0, 0.0] }, ColourPoint { value: 0.0, rgb: [0.0, 0.0, 1.0] }],
+            vec![OpacityPoint { value: 0.0, alpha: 0.0 }, OpacityPoint { value: 100.0, alpha: 0.8 }],
         )
     }
 
@@ -245,13 +176,7 @@ mod tests {
 
     #[test]
     fn ct_default_shows_bone_not_soft_tissue() {
-        let tf = TransferFunction::default_for(
-            Modality::Ct,
-            ValueRange {
-                min: -1000.0,
-                max: 2000.0,
-            },
-        );
+        let tf = TransferFunction::default_for(Modality::Ct, ValueRange { min: -1000.0, max: 2000.0 });
         assert_eq!(tf.evaluate(40.0)[3], 0.0);
         assert!(tf.evaluate(900.0)[3] > 0.7);
     }

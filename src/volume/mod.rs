@@ -60,10 +60,7 @@ pub struct Rescale {
 }
 
 impl Rescale {
-    pub const IDENTITY: Rescale = Rescale {
-        slope: 1.0,
-        intercept: 0.0,
-    };
+    pub const IDENTITY: Rescale = Rescale { slope: 1.0, intercept: 0.0 };
 
     #[inline]
     pub fn apply(&self, stored: f64) -> f64 {
@@ -117,11 +114,7 @@ pub struct Volume {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum VolumeError {
     #[error("dims {dims:?} hold {expected} voxels but {actual} were given")]
-    LengthMismatch {
-        dims: [usize; 3],
-        expected: usize,
-        actual: usize,
-    },
+    LengthMismatch { dims: [usize; 3], expected: usize, actual: usize },
     #[error("dims {0:?} contain a zero or overflow")]
     BadDims([usize; 3]),
     #[error("world_from_index is singular or not finite (a zero or NaN spacing?)")]
@@ -137,11 +130,7 @@ impl Volume {
             return Err(VolumeError::BadDims(dims));
         }
         if voxels.len() != expected {
-            return Err(VolumeError::LengthMismatch {
-                dims,
-                expected,
-                actual: voxels.len(),
-            });
+            return Err(VolumeError::LengthMismatch { dims, expected, actual: voxels.len() });
         }
         let det = world_from_index.matrix3.determinant();
         if !det.is_finite() || det == 0.0 || !world_from_index.translation.is_finite() {
@@ -168,11 +157,7 @@ impl Volume {
         spacing_mm: DVec3,
         origin_mm: DVec3,
     ) -> Result<Volume, VolumeError> {
-        Volume::new(
-            dims,
-            voxels,
-            DAffine3::from_mat3_translation(DMat3::from_diagonal(spacing_mm), origin_mm),
-        )
+        Volume::new(dims, voxels, DAffine3::from_mat3_translation(DMat3::from_diagonal(spacing_mm), origin_mm))
     }
 
     pub fn with_rescale(mut self, rescale: Rescale) -> Self {
@@ -292,10 +277,7 @@ impl Volume {
     pub fn value_range(&self) -> ValueRange {
         let a = self.rescale.apply(self.stored_range.min);
         let b = self.rescale.apply(self.stored_range.max);
-        ValueRange {
-            min: a.min(b),
-            max: a.max(b),
-        }
+        ValueRange { min: a.min(b), max: a.max(b) }
     }
 
     /// Histogram of physical values over [`Self::value_range`].
@@ -315,17 +297,9 @@ mod tests {
 
     fn small() -> Volume {
         let v: Vec<i16> = (0..24).map(|x| x as i16 - 4).collect();
-        Volume::axis_aligned(
-            [2, 3, 4],
-            VoxelData::I16(v),
-            DVec3::new(0.5, 0.7, 3.0),
-            DVec3::new(-10.0, 5.0, 2.0),
-        )
-        .unwrap()
-        .with_rescale(Rescale {
-            slope: 2.0,
-            intercept: -1000.0,
-        })
+        Volume::axis_aligned([2, 3, 4], VoxelData::I16(v), DVec3::new(0.5, 0.7, 3.0), DVec3::new(-10.0, 5.0, 2.0))
+            .unwrap()
+            .with_rescale(Rescale { slope: 2.0, intercept: -1000.0 })
     }
 
     #[test]
@@ -346,43 +320,22 @@ mod tests {
         assert_eq!(v.stored(1, 0, 0), -3.0);
         assert_eq!(v.value(1, 0, 0), -1006.0);
         assert_eq!(v.stored_range(), ValueRange { min: -4.0, max: 19.0 });
-        assert_eq!(
-            v.value_range(),
-            ValueRange {
-                min: -1008.0,
-                max: -962.0
-            }
-        );
+        assert_eq!(v.value_range(), ValueRange { min: -1008.0, max: -962.0 });
     }
 
     #[test]
     fn negative_slope_keeps_range_ordered() {
-        let v = small().with_rescale(Rescale {
-            slope: -1.0,
-            intercept: 0.0,
-        });
+        let v = small().with_rescale(Rescale { slope: -1.0, intercept: 0.0 });
         assert_eq!(v.value_range(), ValueRange { min: -19.0, max: 4.0 });
     }
 
     #[test]
     fn rejects_inconsistent_parts() {
         let e = Volume::axis_aligned([2, 2, 2], VoxelData::U8(vec![0; 7]), DVec3::ONE, DVec3::ZERO);
-        assert!(matches!(
-            e,
-            Err(VolumeError::LengthMismatch {
-                expected: 8,
-                actual: 7,
-                ..
-            })
-        ));
+        assert!(matches!(e, Err(VolumeError::LengthMismatch { expected: 8, actual: 7, .. })));
         let e = Volume::axis_aligned([0, 2, 2], VoxelData::U8(vec![]), DVec3::ONE, DVec3::ZERO);
         assert!(matches!(e, Err(VolumeError::BadDims(_))));
-        let e = Volume::axis_aligned(
-            [1, 1, 1],
-            VoxelData::U8(vec![0]),
-            DVec3::new(1.0, 0.0, 1.0),
-            DVec3::ZERO,
-        );
+        let e = Volume::axis_aligned([1, 1, 1], VoxelData::U8(vec![0]), DVec3::new(1.0, 0.0, 1.0), DVec3::ZERO);
         assert!(matches!(e, Err(VolumeError::BadGeometry)));
         assert_eq!(voxel_count([usize::MAX, 2, 1]), None);
     }

@@ -45,11 +45,7 @@ fn average<T: Voxel>(values: &[T], d: [usize; 3], out: [usize; 3], f: [usize; 3]
                 }
             }
             let mean = sum / n as f64;
-            *o = T::from_f64(if T::TYPE == super::VoxelType::F32 {
-                mean
-            } else {
-                mean.round()
-            });
+            *o = T::from_f64(if T::TYPE == super::VoxelType::F32 { mean } else { mean.round() });
         }
     });
     T::wrap(result)

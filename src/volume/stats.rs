@@ -32,15 +32,8 @@ fn range_of<T: Voxel>(values: &[T]) -> ValueRange {
                 (if x < lo { x } else { lo }, if x > hi { x } else { hi })
             })
         })
-        .reduce(
-            || (f64::INFINITY, f64::NEG_INFINITY),
-            |a, b| (a.0.min(b.0), a.1.max(b.1)),
-        );
-    if min > max {
-        ValueRange { min: 0.0, max: 0.0 }
-    } else {
-        ValueRange { min, max }
-    }
+        .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    if min > max { ValueRange { min: 0.0, max: 0.0 } } else { ValueRange { min, max } }
 }
 
 /// Counts of physical values in equal-width bins over `range`.
@@ -116,14 +109,8 @@ mod tests {
     #[test]
     fn histogram_counts_every_voxel_in_physical_units() {
         let d = VoxelData::U8((0..=255).collect());
-        let rescale = Rescale {
-            slope: 2.0,
-            intercept: -100.0,
-        };
-        let range = ValueRange {
-            min: -100.0,
-            max: 410.0,
-        };
+        let rescale = Rescale { slope: 2.0, intercept: -100.0 };
+        let range = ValueRange { min: -100.0, max: 410.0 };
         let h = Histogram::of(&d, rescale, range, 51);
         assert_eq!(h.total(), 256);
         // Each bin is 10 units wide: 5 stored values each.

@@ -18,15 +18,8 @@ pub enum VoxelType {
 }
 
 impl VoxelType {
-    pub const ALL: [VoxelType; 7] = [
-        VoxelType::U8,
-        VoxelType::I8,
-        VoxelType::U16,
-        VoxelType::I16,
-        VoxelType::U32,
-        VoxelType::I32,
-        VoxelType::F32,
-    ];
+    pub const ALL: [VoxelType; 7] =
+        [VoxelType::U8, VoxelType::I8, VoxelType::U16, VoxelType::I16, VoxelType::U32, VoxelType::I32, VoxelType::F32];
 
     pub fn size_bytes(self) -> usize {
         match self {
@@ -83,9 +76,7 @@ impl FromStr for VoxelType {
             "i32" | "int32" | "int" | "signed int" | "int32_t" => VoxelType::I32,
             "f32" | "float" | "float32" => VoxelType::F32,
             _ => {
-                return Err(format!(
-                    "unknown voxel type '{s}' (expected one of u8, i8, u16, i16, u32, i32, f32)"
-                ));
+                return Err(format!("unknown voxel type '{s}' (expected one of u8, i8, u16, i16, u32, i32, f32)"));
             }
         };
         Ok(t)

@@ -12,10 +12,7 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     if dir.join("MANIFEST.md").is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "SKIPPED {test}: {} not found (the real-data set is not present on this machine)",
-            dir.display()
-        );
+        eprintln!("SKIPPED {test}: {} not found (the real-data set is not present on this machine)", dir.display());
         None
     }
 }
@@ -33,11 +30,8 @@ pub fn run(args: &[&std::ffi::OsStr], limit: std::time::Duration) -> (Option<i32
 
 pub fn run_command(cmd: &mut std::process::Command, limit: std::time::Duration) -> (Option<i32>, String, String) {
     use std::io::Read;
-    let mut child = cmd
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn penumbra");
+    let mut child =
+        cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().expect("spawn penumbra");
     let start = std::time::Instant::now();
     let status = loop {
         if let Some(status) = child.try_wait().expect("wait") {
@@ -51,18 +45,8 @@ pub fn run_command(cmd: &mut std::process::Command, limit: std::time::Duration) 
     };
     let mut out = String::new();
     let mut err = String::new();
-    child
-        .stdout
-        .take()
-        .expect("piped")
-        .read_to_string(&mut out)
-        .expect("stdout");
-    child
-        .stderr
-        .take()
-        .expect("piped")
-        .read_to_string(&mut err)
-        .expect("stderr");
+    child.stdout.take().expect("piped").read_to_string(&mut out).expect("stdout");
+    child.stderr.take().expect("piped").read_to_string(&mut err).expect("stderr");
     (status.code(), out, err)
 }
 
@@ -77,9 +61,5 @@ pub fn edit_dicom(path: &std::path::Path, edit: impl FnOnce(&mut dicom_object::D
 pub fn put_ds(obj: &mut dicom_object::DefaultDicomObject, tag: dicom_core::Tag, values: &[f64]) {
     use dicom_core::value::PrimitiveValue;
     let strs: dicom_core::value::C<String> = values.iter().map(|v| v.to_string()).collect();
-    obj.put(dicom_core::DataElement::new(
-        tag,
-        dicom_core::VR::DS,
-        PrimitiveValue::Strs(strs),
-    ));
+    obj.put(dicom_core::DataElement::new(tag, dicom_core::VR::DS, PrimitiveValue::Strs(strs)));
 }

@@ -42,26 +42,8 @@ pub fn cpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> imag
 /// only, so shadows on the plate are all there is to see.
 pub fn bone_white() -> TransferFunction {
     TransferFunction::new(
-        vec![
-            ColourPoint {
-                value: -1000.0,
-                rgb: [1.0; 3],
-            },
-            ColourPoint {
-                value: 2000.0,
-                rgb: [1.0; 3],
-            },
-        ],
-        vec![
-            OpacityPoint {
-                value: 500.0,
-                alpha: 0.0,
-            },
-            OpacityPoint {
-                value: 900.0,
-                alpha: 1.0,
-            },
-        ],
+        vec![ColourPoint { value: -1000.0, rgb: [1.0; 3] }, ColourPoint { value: 2000.0, rgb: [1.0; 3] }],
+        vec![OpacityPoint { value: 500.0, alpha: 0.0 }, OpacityPoint { value: 900.0, alpha: 1.0 }],
     )
 }
 
@@ -70,11 +52,7 @@ pub fn top_view(mode: Mode, size: (u32, u32)) -> FrameParams {
     FrameParams {
         width: size.0,
         height: size.1,
-        camera: Camera {
-            elevation_rad: std::f64::consts::FRAC_PI_2,
-            zoom: 1.6,
-            ..Default::default()
-        },
+        camera: Camera { elevation_rad: std::f64::consts::FRAC_PI_2, zoom: 1.6, ..Default::default() },
         mode,
         ..Default::default()
     }
@@ -93,11 +71,7 @@ pub fn difference(a: &image::RgbaImage, b: &image::RgbaImage) -> Difference {
     let mean = d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64;
     d.sort_unstable();
     let p999 = d[((d.len() as f64 * 0.999) as usize).min(d.len() - 1)] as f64;
-    Difference {
-        mean,
-        p999,
-        max: *d.last().unwrap_or(&0),
-    }
+    Difference { mean, p999, max: *d.last().unwrap_or(&0) }
 }
 
 /// Where failing comparisons write their images for a person to look at.
@@ -169,11 +143,6 @@ pub fn shadow_moments(darkening: &[(f64, DVec2)], threshold: f64) -> Option<(DVe
         return None;
     }
     let centroid = pts.iter().map(|(d, p)| *p * *d).sum::<DVec2>() / total;
-    let spread = (pts
-        .iter()
-        .map(|(d, p)| (*p - centroid).length_squared() * d)
-        .sum::<f64>()
-        / total)
-        .sqrt();
+    let spread = (pts.iter().map(|(d, p)| (*p - centroid).length_squared() * d).sum::<f64>() / total).sqrt();
     Some((centroid, spread, total))
 }

@@ -44,11 +44,7 @@ fn decode_into<T: Voxel>(
             .open_file(path)
             .map_err(|e| LoadError::invalid(path, format!("unreadable DICOM file: {}", error_chain(&e))))?;
         targets.into_par_iter().try_for_each(|t| {
-            let frame = if t.slice.frames_in_file > 1 {
-                Some(t.slice.frame)
-            } else {
-                None
-            };
+            let frame = if t.slice.frames_in_file > 1 { Some(t.slice.frame) } else { None };
             let decoded = match frame {
                 Some(f) => obj.decode_pixel_data_frame(f),
                 None => obj.decode_pixel_data(),
@@ -63,11 +59,8 @@ fn decode_into<T: Voxel>(
                 .frame_data(0)
                 .map_err(|e| LoadError::invalid(path, format!("{}: {}", frame_name(frame), error_chain(&e))))?;
             let planar = decoded.planar_configuration() == dicom_pixeldata::PlanarConfiguration::PixelFirst;
-            let layout = SampleLayout {
-                format: t.slice.pixel,
-                planar,
-                luminance_only: t.slice.photometric.starts_with("YBR"),
-            };
+            let layout =
+                SampleLayout { format: t.slice.pixel, planar, luminance_only: t.slice.photometric.starts_with("YBR") };
             fill(path, frame, bytes, layout, convert.rescale(t.slice), t.out)?;
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             options.report("decoding slices", n, total);
@@ -164,11 +157,7 @@ fn fill<T: Voxel>(
         ));
     }
     let shift = (f.high_bit + 1 - f.bits_stored) as u32;
-    let mask: u64 = if f.bits_stored >= 32 {
-        u32::MAX as u64
-    } else {
-        (1u64 << f.bits_stored) - 1
-    };
+    let mask: u64 = if f.bits_stored >= 32 { u32::MAX as u64 } else { (1u64 << f.bits_stored) - 1 };
     let sign_bit = 1u64 << (f.bits_stored - 1);
     let sample = |index: usize| -> f64 {
         let o = index * bytes_per_sample;
@@ -178,11 +167,7 @@ fn fill<T: Voxel>(
             _ => u32::from_ne_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as u64,
         };
         let v = (raw >> shift) & mask;
-        if f.signed && v & sign_bit != 0 {
-            v as f64 - (mask + 1) as f64
-        } else {
-            v as f64
-        }
+        if f.signed && v & sign_bit != 0 { v as f64 - (mask + 1) as f64 } else { v as f64 }
     };
     let n = out.len();
     out.par_iter_mut().enumerate().for_each(|(i, o)| {
@@ -210,13 +195,7 @@ mod tests {
 
     fn layout(bits_allocated: u16, bits_stored: u16, high_bit: u16, signed: bool) -> SampleLayout {
         SampleLayout {
-            format: PixelFormat {
-                bits_allocated,
-                bits_stored,
-                high_bit,
-                signed,
-                samples_per_pixel: 1,
-            },
+            format: PixelFormat { bits_allocated, bits_stored, high_bit, signed, samples_per_pixel: 1 },
             planar: false,
             luminance_only: false,
         }
@@ -225,10 +204,7 @@ mod tests {
     #[test]
     fn twelve_bit_signed_values_are_sign_extended() {
         // 0x0FFF in 12 bits is −1; 0x0800 is −2048; the top nibble is noise.
-        let bytes: Vec<u8> = [0xFFFFu16, 0xF800, 0x07FF]
-            .iter()
-            .flat_map(|v| v.to_ne_bytes())
-            .collect();
+        let bytes: Vec<u8> = [0xFFFFu16, 0xF800, 0x07FF].iter().flat_map(|v| v.to_ne_bytes()).collect();
         let mut out = vec![0i16; 3];
         fill(Path::new("t"), None, &bytes, layout(16, 12, 11, true), None, &mut out).unwrap();
         assert_eq!(out, vec![-1, -2048, 2047]);
@@ -247,19 +223,8 @@ mod tests {
     fn rescale_and_colour() {
         let bytes: Vec<u8> = [100u16, 200].iter().flat_map(|v| v.to_ne_bytes()).collect();
         let mut out = vec![0i16; 2];
-        let r = Rescale {
-            slope: 2.0,
-            intercept: -1000.0,
-        };
-        fill(
-            Path::new("t"),
-            None,
-            &bytes,
-            layout(16, 16, 15, false),
-            Some(r),
-            &mut out,
-        )
-        .unwrap();
+        let r = Rescale { slope: 2.0, intercept: -1000.0 };
+        fill(Path::new("t"), None, &bytes, layout(16, 16, 15, false), Some(r), &mut out).unwrap();
         assert_eq!(out, vec![-800, -600]);
         let mut rgb = layout(8, 8, 7, false);
         rgb.format.samples_per_pixel = 3;
@@ -271,19 +236,7 @@ mod tests {
     #[test]
     fn short_frames_are_errors() {
         let mut out = vec![0u16; 4];
-        let e = fill(
-            Path::new("x.dcm"),
-            Some(2),
-            &[0; 6],
-            layout(16, 16, 15, false),
-            None,
-            &mut out,
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("x.dcm: frame 3: pixel data holds 6 bytes, 8 expected"),
-            "{e}"
-        );
+        let e = fill(Path::new("x.dcm"), Some(2), &[0; 6], layout(16, 16, 15, false), None, &mut out).unwrap_err();
+        assert!(e.to_string().contains("x.dcm: frame 3: pixel data holds 6 bytes, 8 expected"), "{e}");
     }
 }

@@ -37,12 +37,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     }
     let (slices, skipped) = scan_all(&files, options);
     if slices.is_empty() {
-        return Err(no_images(
-            origin,
-            &files,
-            explicit_file.is_some() && paths.len() == 1,
-            skipped,
-        ));
+        return Err(no_images(origin, &files, explicit_file.is_some() && paths.len() == 1, skipped));
     }
     let (stack, mut warnings) = choose_stack(origin, series::group(slices), options)?;
     warnings.extend(skipped_warning(&skipped));
@@ -104,29 +99,18 @@ fn no_images(origin: &Path, files: &[PathBuf], single_file: bool, mut skipped: V
         };
     }
     let not_dicom = skipped.iter().filter(|(_, s)| matches!(s, Skip::NotDicom)).count();
-    let mut not_image = skipped
-        .iter()
-        .filter_map(|(_, s)| if let Skip::NotImage(e) = s { Some(e) } else { None })
-        .peekable();
-    let failed: Vec<&LoadError> = skipped
-        .iter()
-        .filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None })
-        .collect();
+    let mut not_image =
+        skipped.iter().filter_map(|(_, s)| if let Skip::NotImage(e) = s { Some(e) } else { None }).peekable();
+    let failed: Vec<&LoadError> =
+        skipped.iter().filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None }).collect();
     if let (Some(first), true) = (failed.first(), not_dicom == 0 && not_image.peek().is_none()) {
         // Every candidate was an image that could not be read: that is the news.
         return match failed.len() {
             1 => LoadError::invalid(first.path(), first.to_string()),
-            n => LoadError::invalid(
-                origin,
-                format!("none of {n} DICOM images could be read; the first: {first}"),
-            ),
+            n => LoadError::invalid(origin, format!("none of {n} DICOM images could be read; the first: {first}")),
         };
     }
-    let mut details = format!(
-        "{} file{} searched",
-        files.len(),
-        if files.len() == 1 { "" } else { "s" }
-    );
+    let mut details = format!("{} file{} searched", files.len(), if files.len() == 1 { "" } else { "s" });
     if not_dicom > 0 {
         details.push_str(&format!(", {not_dicom} not DICOM"));
     }
@@ -137,17 +121,12 @@ fn no_images(origin: &Path, files: &[PathBuf], single_file: bool, mut skipped: V
     if let Some(e) = failed.first() {
         details.push_str(&format!(", {} unreadable (e.g. {e})", failed.len()));
     }
-    LoadError::NoImages {
-        path: origin.to_path_buf(),
-        details,
-    }
+    LoadError::NoImages { path: origin.to_path_buf(), details }
 }
 
 fn skipped_warning(skipped: &[(PathBuf, Skip)]) -> Option<String> {
-    let failed: Vec<&LoadError> = skipped
-        .iter()
-        .filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None })
-        .collect();
+    let failed: Vec<&LoadError> =
+        skipped.iter().filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None }).collect();
     failed.first().map(|e| {
         format!(
             "{} DICOM file{} could not be read and were skipped; the first: {e}",
@@ -175,10 +154,7 @@ fn choose_stack(origin: &Path, stacks: Vec<Stack>, options: &LoadOptions) -> Res
             uid.clone()
         }
         None if uids.len() > 1 => {
-            return Err(LoadError::MultipleSeries {
-                path: origin.to_path_buf(),
-                series: summaries(),
-            });
+            return Err(LoadError::MultipleSeries { path: origin.to_path_buf(), series: summaries() });
         }
         None => uids[0].to_string(),
     };

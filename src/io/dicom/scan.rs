@@ -38,19 +38,11 @@ pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
         return Err(Skip::NotDicom);
     }
     let failed = |reason: String| Skip::Failed(LoadError::invalid(path, reason));
-    reader
-        .seek(SeekFrom::Start(128))
-        .map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
-    let meta = FileMetaTable::from_reader(&mut reader).map_err(|e| {
-        failed(format!(
-            "unreadable DICOM file meta group: {}",
-            crate::io::error_chain(&e)
-        ))
-    })?;
+    reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    let meta = FileMetaTable::from_reader(&mut reader)
+        .map_err(|e| failed(format!("unreadable DICOM file meta group: {}", crate::io::error_chain(&e))))?;
     check_transfer_syntax(path, &meta).map_err(Skip::Failed)?;
-    reader
-        .seek(SeekFrom::Start(128))
-        .map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
     let obj = OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .from_reader(reader.by_ref())
@@ -102,10 +94,7 @@ fn int(obj: &Object, tag: Tag) -> Option<i64> {
     if let Some(bytes) = unknown_vr_bytes(obj, tag) {
         return match bytes {
             [a, b] if BINARY_US.contains(&tag) => Some(u16::from_le_bytes([*a, *b]) as i64),
-            _ => String::from_utf8_lossy(bytes)
-                .trim_matches(|c: char| c.is_whitespace() || c == '\0')
-                .parse()
-                .ok(),
+            _ => String::from_utf8_lossy(bytes).trim_matches(|c: char| c.is_whitespace() || c == '\0').parse().ok(),
         };
     }
     obj.get(tag)?.to_int::<i64>().ok()
@@ -126,11 +115,7 @@ fn floats(obj: &Object, tag: Tag) -> Option<Vec<f64>> {
     let v = match unknown_vr_bytes(obj, tag) {
         Some(bytes) => String::from_utf8_lossy(bytes)
             .split('\\')
-            .map(|s| {
-                s.trim_matches(|c: char| c.is_whitespace() || c == '\0')
-                    .parse::<f64>()
-                    .ok()
-            })
+            .map(|s| s.trim_matches(|c: char| c.is_whitespace() || c == '\0').parse::<f64>().ok())
             .collect::<Option<Vec<f64>>>()?,
         None => obj.get(tag)?.to_multi_float64().ok()?,
     };
@@ -169,10 +154,7 @@ fn rescale(obj: &Object) -> Option<Rescale> {
         return None;
     }
     let slope = slope.filter(|s| s.is_finite() && *s != 0.0).unwrap_or(1.0);
-    Some(Rescale {
-        slope,
-        intercept: intercept.filter(|i| i.is_finite()).unwrap_or(0.0),
-    })
+    Some(Rescale { slope, intercept: intercept.filter(|i| i.is_finite()).unwrap_or(0.0) })
 }
 
 /// The first item of a sequence element, if any.
@@ -232,17 +214,13 @@ fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) ->
     };
     let failed = |reason: String| Skip::Failed(LoadError::invalid(path, reason));
     if !(1..=65535).contains(&rows) || !(1..=65535).contains(&columns) {
-        return Err(failed(format!(
-            "Rows × Columns {rows}×{columns} is not a valid image size"
-        )));
+        return Err(failed(format!("Rows × Columns {rows}×{columns} is not a valid image size")));
     }
     let bits_allocated = int(obj, tags::BITS_ALLOCATED).unwrap_or(16) as u16;
     let pixel = PixelFormat {
         bits_allocated,
         bits_stored: int(obj, tags::BITS_STORED).map(|b| b as u16).unwrap_or(bits_allocated),
-        high_bit: int(obj, tags::HIGH_BIT)
-            .map(|b| b as u16)
-            .unwrap_or(bits_allocated.saturating_sub(1)),
+        high_bit: int(obj, tags::HIGH_BIT).map(|b| b as u16).unwrap_or(bits_allocated.saturating_sub(1)),
         signed: int(obj, tags::PIXEL_REPRESENTATION) == Some(1),
         samples_per_pixel: int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1) as u16,
     };
@@ -276,9 +254,7 @@ fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) ->
         return Ok(vec![base]);
     }
     let shared = frame_groups(first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE));
-    let per_frame = obj
-        .get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
-        .and_then(|e| e.items());
+    let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
     Ok((0..frames as u32)
         .map(|f| {
             let own = frame_groups(per_frame.and_then(|items| items.get(f as usize)));

@@ -22,10 +22,7 @@ pub struct PixelFormat {
 impl PixelFormat {
     pub fn validate(&self) -> Result<(), String> {
         if ![8, 16, 32].contains(&self.bits_allocated) {
-            return Err(format!(
-                "BitsAllocated {} is not supported (8, 16 or 32)",
-                self.bits_allocated
-            ));
+            return Err(format!("BitsAllocated {} is not supported (8, 16 or 32)", self.bits_allocated));
         }
         if self.bits_stored == 0
             || self.bits_stored > self.bits_allocated
@@ -61,11 +58,7 @@ impl PixelFormat {
     /// The smallest and largest stored value the format can hold.
     pub fn stored_limits(&self) -> (f64, f64) {
         let bits = self.bits_stored as i32;
-        if self.signed {
-            (-(2f64.powi(bits - 1)), 2f64.powi(bits - 1) - 1.0)
-        } else {
-            (0.0, 2f64.powi(bits) - 1.0)
-        }
+        if self.signed { (-(2f64.powi(bits - 1)), 2f64.powi(bits - 1) - 1.0) } else { (0.0, 2f64.powi(bits) - 1.0) }
     }
 }
 
@@ -124,17 +117,12 @@ const ORIENTATION_TOLERANCE: f64 = 1e-3;
 pub fn group(slices: Vec<SliceHeader>) -> Vec<Stack> {
     let mut by_key: BTreeMap<(String, [i64; 6]), Vec<SliceHeader>> = BTreeMap::new();
     for s in slices {
-        let o = s
-            .orientation
-            .map(|[r, c]| [r.x, r.y, r.z, c.x, c.y, c.z])
-            .unwrap_or([0.0; 6]);
+        let o = s.orientation.map(|[r, c]| [r.x, r.y, r.z, c.x, c.y, c.z]).unwrap_or([0.0; 6]);
         let key = o.map(|v| (v / ORIENTATION_TOLERANCE).round() as i64);
         by_key.entry((s.series_uid.clone(), key)).or_default().push(s);
     }
-    let mut stacks: Vec<Stack> = by_key
-        .into_iter()
-        .map(|((series_uid, _), slices)| Stack { series_uid, slices })
-        .collect();
+    let mut stacks: Vec<Stack> =
+        by_key.into_iter().map(|((series_uid, _), slices)| Stack { series_uid, slices }).collect();
     stacks.sort_by_key(|s| std::cmp::Reverse(s.slices.len()));
     stacks
 }
@@ -168,9 +156,7 @@ const SPACING_TOLERANCE: f64 = 0.01;
 const MAX_FILLED_GAP: usize = 16;
 
 fn name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| p.display().to_string())
+    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
 }
 
 /// Sorts and checks a stack; `origin` names the input in errors.
@@ -210,9 +196,8 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
         RescalePlan::Uniform(rescales[0])
     } else {
         let t = per_slice_type(&first.pixel, &rescales);
-        warnings.push(format!(
-            "rescale slope/intercept differ between slices: values converted to {t} physical values"
-        ));
+        warnings
+            .push(format!("rescale slope/intercept differ between slices: values converted to {t} physical values"));
         RescalePlan::PerSlice(t)
     };
     let voxel_type = match &rescale {
@@ -246,10 +231,8 @@ fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHead
         }
     }
     if let Some(d) = dropped.first() {
-        let original = kept
-            .iter()
-            .find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame)
-            .expect("kept first");
+        let original =
+            kept.iter().find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame).expect("kept first");
         warnings.push(format!(
             "{} duplicate SOP Instance UID{} ignored (e.g. {} in both {} and {})",
             dropped.len(),
@@ -264,10 +247,7 @@ fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHead
 
 fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError> {
     let first = &slices[0];
-    if let Some(other) = slices
-        .iter()
-        .find(|s| (s.rows, s.columns) != (first.rows, first.columns))
-    {
+    if let Some(other) = slices.iter().find(|s| (s.rows, s.columns) != (first.rows, first.columns)) {
         return Err(LoadError::invalid(
             origin,
             format!(
@@ -350,11 +330,7 @@ fn check_duplicate_positions(
 }
 
 fn describe(s: &SliceHeader) -> String {
-    if s.frames_in_file > 1 {
-        format!("{} frame {}", name(&s.path), s.frame + 1)
-    } else {
-        name(&s.path)
-    }
+    if s.frames_in_file > 1 { format!("{} frame {}", name(&s.path), s.frame + 1) } else { name(&s.path) }
 }
 
 /// Lays the sorted slices on a regular grid along k. Returns the slots
@@ -367,12 +343,7 @@ fn place(
     first: &SliceHeader,
     warnings: &mut Vec<String>,
 ) -> (Vec<Option<SliceHeader>>, DVec3, DVec3) {
-    let fallback_spacing = || {
-        first
-            .spacing_between_slices_mm
-            .or(first.slice_thickness_mm)
-            .unwrap_or(1.0)
-    };
+    let fallback_spacing = || first.spacing_between_slices_mm.or(first.slice_thickness_mm).unwrap_or(1.0);
     let Some(d) = positions.as_ref().filter(|d| d.len() > 1) else {
         let spacing = fallback_spacing();
         if sorted.len() > 1 {
@@ -383,9 +354,8 @@ fn place(
             } else {
                 "a default"
             };
-            warnings.push(format!(
-                "slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"
-            ));
+            warnings
+                .push(format!("slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"));
         }
         let origin = sorted[0].position_mm.unwrap_or(DVec3::ZERO);
         return (sorted.into_iter().map(Some).collect(), normal * spacing, origin);
@@ -413,9 +383,7 @@ fn place(
     }
     let total_missing: usize = missing.iter().map(|m| m.1).sum();
     if uneven || total_missing > sorted.len() {
-        let (lo, hi) = gaps
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
+        let (lo, hi) = gaps.iter().fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
         let mean = (d[d.len() - 1] - d[0]) / (d.len() - 1) as f64;
         warnings.push(format!(
             "non-uniform slice spacing ({lo:.3}–{hi:.3} mm): the volume uses the mean spacing {mean:.3} mm, so slice positions are approximate"
@@ -460,9 +428,7 @@ fn median(values: &[f64]) -> f64 {
 /// The narrowest type holding every slice's physical range exactly.
 fn per_slice_type(pixel: &PixelFormat, rescales: &[Rescale]) -> VoxelType {
     let (lo, hi) = pixel.stored_limits();
-    let integral = rescales
-        .iter()
-        .all(|r| r.slope.fract() == 0.0 && r.intercept.fract() == 0.0);
+    let integral = rescales.iter().all(|r| r.slope.fract() == 0.0 && r.intercept.fract() == 0.0);
     let (min, max) = rescales.iter().fold((f64::MAX, f64::MIN), |(min, max), r| {
         let (a, b) = (r.apply(lo), r.apply(hi));
         (min.min(a.min(b)), max.max(a.max(b)))
@@ -508,18 +474,12 @@ mod tests {
             pixel_spacing_mm: Some([0.7, 0.6]),
             spacing_between_slices_mm: None,
             slice_thickness_mm: Some(3.0),
-            rescale: Some(Rescale {
-                slope: 1.0,
-                intercept: -1000.0,
-            }),
+            rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
         }
     }
 
     fn stack(slices: Vec<SliceHeader>) -> Stack {
-        Stack {
-            series_uid: "1.2.3".into(),
-            slices,
-        }
+        Stack { series_uid: "1.2.3".into(), slices }
     }
 
     #[test]
@@ -527,29 +487,15 @@ mod tests {
         // Instance numbers increase as z decreases, as in the Philips series.
         let slices = vec![slice(1, 9.0), slice(3, 3.0), slice(2, 6.0), slice(4, 0.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
-        let order: Vec<i64> = p
-            .slots
-            .iter()
-            .map(|s| s.as_ref().unwrap().instance_number.unwrap())
-            .collect();
+        let order: Vec<i64> = p.slots.iter().map(|s| s.as_ref().unwrap().instance_number.unwrap()).collect();
         assert_eq!(order, vec![4, 3, 2, 1]);
         assert_eq!(p.dims, [5, 4, 4]);
         let m = p.world_from_index.matrix3;
-        assert_eq!(
-            m.x_axis,
-            DVec3::new(0.6, 0.0, 0.0),
-            "columns step by the column spacing"
-        );
+        assert_eq!(m.x_axis, DVec3::new(0.6, 0.0, 0.0), "columns step by the column spacing");
         assert_eq!(m.y_axis, DVec3::new(0.0, 0.7, 0.0), "rows step by the row spacing");
         assert!((m.z_axis - DVec3::new(0.0, 0.0, 3.0)).length() < 1e-12);
         assert_eq!(p.world_from_index.translation, DVec3::new(-10.0, -20.0, 0.0));
-        assert_eq!(
-            p.rescale,
-            RescalePlan::Uniform(Rescale {
-                slope: 1.0,
-                intercept: -1000.0
-            })
-        );
+        assert_eq!(p.rescale, RescalePlan::Uniform(Rescale { slope: 1.0, intercept: -1000.0 }));
         assert!(p.warnings.is_empty(), "{:?}", p.warnings);
     }
 
@@ -561,9 +507,7 @@ mod tests {
         assert_eq!(p.slots.iter().filter(|s| s.is_none()).count(), 2);
         assert!(p.slots[2].is_none() && p.slots[3].is_none());
         assert!(
-            p.warnings
-                .iter()
-                .any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")),
+            p.warnings.iter().any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")),
             "{:?}",
             p.warnings
         );
@@ -575,9 +519,7 @@ mod tests {
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 4);
         assert!(
-            p.warnings
-                .iter()
-                .any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")),
+            p.warnings.iter().any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")),
             "{:?}",
             p.warnings
         );
@@ -590,13 +532,7 @@ mod tests {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), copy, slice(3, 6.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 3);
-        assert!(
-            p.warnings
-                .iter()
-                .any(|w| w.contains("1 duplicate SOP Instance UID ignored")),
-            "{:?}",
-            p.warnings
-        );
+        assert!(p.warnings.iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")), "{:?}", p.warnings);
     }
 
     #[test]
@@ -613,10 +549,7 @@ mod tests {
         odd.rows = 8;
         let e = plan(stack(vec![slice(1, 0.0), odd]), Path::new("dir")).unwrap_err();
         let s = e.to_string();
-        assert!(
-            s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"),
-            "{s}"
-        );
+        assert!(s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"), "{s}");
     }
 
     #[test]
@@ -637,18 +570,12 @@ mod tests {
     #[test]
     fn differing_rescales_convert_to_physical() {
         let mut b = slice(2, 3.0);
-        b.rescale = Some(Rescale {
-            slope: 2.0,
-            intercept: -1024.0,
-        });
+        b.rescale = Some(Rescale { slope: 2.0, intercept: -1024.0 });
         let p = plan(stack(vec![slice(1, 0.0), b]), Path::new("dir")).unwrap();
         // 12-bit unsigned × 2 − 1024 reaches 7166: fits i16.
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::I16));
         let mut c = slice(3, 6.0);
-        c.rescale = Some(Rescale {
-            slope: 0.5,
-            intercept: 0.0,
-        });
+        c.rescale = Some(Rescale { slope: 0.5, intercept: 0.0 });
         let p = plan(stack(vec![slice(1, 0.0), c]), Path::new("dir")).unwrap();
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::F32));
     }
@@ -676,10 +603,6 @@ mod tests {
             .collect();
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-12);
-        assert!(
-            p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")),
-            "{:?}",
-            p.warnings
-        );
+        assert!(p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")), "{:?}", p.warnings);
     }
 }

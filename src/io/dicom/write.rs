@@ -28,10 +28,7 @@ pub fn new_uid() -> String {
         let mut h = std::collections::hash_map::RandomState::new().build_hasher();
         h.write_u64(salt);
         h.write_u128(
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos())
-                .unwrap_or(0),
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0),
         );
         h.write_u32(std::process::id());
         h.finish()
@@ -85,16 +82,8 @@ pub fn write_series(
         }
     };
     let signed = matches!(volume.voxels(), VoxelData::I8(_) | VoxelData::I16(_));
-    if dir.exists()
-        && !overwrite
-        && std::fs::read_dir(dir)
-            .map_err(|e| SaveError::io(dir, e))?
-            .next()
-            .is_some()
-    {
-        return Err(SaveError::Exists {
-            path: dir.to_path_buf(),
-        });
+    if dir.exists() && !overwrite && std::fs::read_dir(dir).map_err(|e| SaveError::io(dir, e))?.next().is_some() {
+        return Err(SaveError::Exists { path: dir.to_path_buf() });
     }
     std::fs::create_dir_all(dir).map_err(|e| SaveError::io(dir, e))?;
 
@@ -129,43 +118,20 @@ pub fn write_series(
             ),
             element(tags::PATIENT_NAME, VR::PN, PrimitiveValue::from("PENUMBRA^EXPORT")),
             element(tags::PATIENT_ID, VR::LO, PrimitiveValue::from("PENUMBRA")),
-            element(
-                tags::STUDY_INSTANCE_UID,
-                VR::UI,
-                PrimitiveValue::from(study_uid.as_str()),
-            ),
-            element(
-                tags::SERIES_INSTANCE_UID,
-                VR::UI,
-                PrimitiveValue::from(series_uid.as_str()),
-            ),
+            element(tags::STUDY_INSTANCE_UID, VR::UI, PrimitiveValue::from(study_uid.as_str())),
+            element(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(series_uid.as_str())),
             element(tags::SERIES_NUMBER, VR::IS, PrimitiveValue::from("1")),
             element(tags::INSTANCE_NUMBER, VR::IS, PrimitiveValue::from((k + 1).to_string())),
             element(tags::IMAGE_POSITION_PATIENT, VR::DS, strs(position.to_array().map(ds))),
             element(
                 tags::IMAGE_ORIENTATION_PATIENT,
                 VR::DS,
-                strs(
-                    dir_cos
-                        .x_axis
-                        .to_array()
-                        .into_iter()
-                        .chain(dir_cos.y_axis.to_array())
-                        .map(ds),
-                ),
+                strs(dir_cos.x_axis.to_array().into_iter().chain(dir_cos.y_axis.to_array()).map(ds)),
             ),
-            element(
-                tags::FRAME_OF_REFERENCE_UID,
-                VR::UI,
-                PrimitiveValue::from(frame_uid.as_str()),
-            ),
+            element(tags::FRAME_OF_REFERENCE_UID, VR::UI, PrimitiveValue::from(frame_uid.as_str())),
             element(tags::SLICE_THICKNESS, VR::DS, PrimitiveValue::from(ds(thickness))),
             element(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
-            element(
-                tags::PHOTOMETRIC_INTERPRETATION,
-                VR::CS,
-                PrimitiveValue::from("MONOCHROME2"),
-            ),
+            element(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
             element(tags::ROWS, VR::US, PrimitiveValue::from(ny as u16)),
             element(tags::COLUMNS, VR::US, PrimitiveValue::from(nx as u16)),
             element(tags::PIXEL_SPACING, VR::DS, strs([ds(spacing.y), ds(spacing.x)])),
@@ -173,24 +139,16 @@ pub fn write_series(
             element(tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16)),
             element(tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16)),
             element(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(signed as u16)),
-            element(
-                tags::RESCALE_INTERCEPT,
-                VR::DS,
-                PrimitiveValue::from(ds(rescale.intercept)),
-            ),
+            element(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(ds(rescale.intercept))),
             element(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from(ds(rescale.slope))),
             element(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(pixels)),
         ]);
         let file = obj
             .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
-            .map_err(|e| SaveError::Unsupported {
-                path: dir.to_path_buf(),
-                reason: crate::io::error_chain(&e),
-            })?;
+            .map_err(|e| SaveError::Unsupported { path: dir.to_path_buf(), reason: crate::io::error_chain(&e) })?;
         let path = dir.join(format!("IM{:05}.dcm", k + 1));
         write_atomically(&path, overwrite, |out| {
-            file.write_all(out)
-                .map_err(|e| std::io::Error::other(crate::io::error_chain(&e)))
+            file.write_all(out).map_err(|e| std::io::Error::other(crate::io::error_chain(&e)))
         })?;
         written.push(path);
     }
@@ -215,9 +173,6 @@ mod tests {
         let a = new_uid();
         let b = new_uid();
         assert_ne!(a, b);
-        assert!(
-            a.len() <= 64 && a.starts_with("2.25.") && a[5..].chars().all(|c| c.is_ascii_digit()),
-            "{a}"
-        );
+        assert!(a.len() <= 64 && a.starts_with("2.25.") && a[5..].chars().all(|c| c.is_ascii_digit()), "{a}");
     }
 }
