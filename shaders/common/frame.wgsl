@@ -33,8 +33,7 @@ struct Frame {
     shading: vec4<f32>,
     // Linear RGBA behind the volume (straight alpha).
     background: vec4<f32>,
-    // x: 1 when samples are lit by gradients (phong, raycast); z: 1 when
-    // the table's opacities are corrected for a uniform step.
+    // x: 1 when samples are lit by gradients (phong, raycast).
     mode: vec4<u32>,
 }
 

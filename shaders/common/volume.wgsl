@@ -31,12 +31,8 @@ fn classify(value: f32) -> vec4<f32> {
     return mix(lut[u32(i0)], lut[u32(i1)], u - i0);
 }
 
-// α = 1 − (1 − α_ref)^(step / reference); with a uniform step (mode.z = 1)
-// the table already holds corrected opacities.
+// α = 1 − (1 − α_ref)^(step / reference).
 fn correct_opacity(alpha_ref: f32, step: f32) -> f32 {
-    if (frame.mode.z == 1u) {
-        return alpha_ref;
-    }
     if (alpha_ref >= 1.0) {
         return 1.0;
     }

@@ -192,26 +192,6 @@ impl FramePlan {
     pub fn perspective(&self) -> bool {
         matches!(self.view.projection, Projection::Perspective { .. })
     }
-
-    /// The sample step when every ray has the same one (orthographic
-    /// views) and the mode composites: then opacity correction is applied to
-    /// the lookup table once per frame instead of to every sample. MIP uses
-    /// the table's opacities as they are.
-    pub fn uniform_step_mm(&self) -> Option<f32> {
-        (!self.perspective() && self.params.mode != Mode::Mip).then_some(self.slice_spacing_mm)
-    }
-
-    /// `lut` as this frame samples it: opacities corrected for the step when
-    /// it is uniform (see [`Self::uniform_step_mm`]).
-    pub fn frame_lut(&self, lut: &[[f32; 4]]) -> Vec<[f32; 4]> {
-        match self.uniform_step_mm() {
-            Some(step) => lut
-                .iter()
-                .map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, self.opacity_reference_mm)])
-                .collect(),
-            None => lut.to_vec(),
-        }
-    }
 }
 
 /// Kernels per slice: one for orthographic views; for perspective views the

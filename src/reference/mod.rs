@@ -23,7 +23,7 @@ pub struct Accumulation {
 
 /// Renders `plan` of `volume` with `tf`; returns the straight-alpha RGBA8 image.
 pub fn render(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> image::RgbaImage {
-    let lut = plan.frame_lut(&tf.bake(volume.value_range(), LUT_SIZE));
+    let lut = tf.bake(volume.value_range(), LUT_SIZE);
     let acc = crate::with_voxels!(volume.voxels(), |values| accumulate(values, &lut, plan));
     resolve(&acc, plan.params.background)
 }

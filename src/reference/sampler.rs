@@ -140,11 +140,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             return (Vec3::ZERO, 0.0);
         }
         let c = self.classify(self.physical(idx));
-        // `correct_opacity`: already in the table when the step is uniform.
-        let alpha = match self.plan.uniform_step_mm() {
-            Some(_) => c.w,
-            None => crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm),
-        };
+        let alpha = crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm);
         let colour = if self.plan.params.mode.gradient_lit() && alpha > 0.0 {
             self.blinn_phong(c.xyz(), idx, view)
         } else {

@@ -51,9 +51,6 @@ pub struct Renderer {
     frame_bind_group: Option<wgpu::BindGroup>,
     targets: Option<Targets>,
     transfer: Option<TransferFunction>,
-    /// The baked table, and the uniform step its uploaded copy is corrected for.
-    lut_entries: Vec<[f32; 4]>,
-    uploaded_lut_step: Option<Option<f32>>,
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -99,8 +96,6 @@ impl Renderer {
             frame_bind_group: None,
             targets: None,
             transfer: None,
-            lut_entries: Vec::new(),
-            uploaded_lut_step: None,
             ctx,
         }
     }
@@ -143,8 +138,8 @@ impl Renderer {
 
     /// Bakes `tf` over `range` (the volume's physical value range).
     pub fn set_transfer_function(&mut self, tf: &TransferFunction, range: crate::volume::ValueRange) {
-        self.lut_entries = tf.bake(range, LUT_SIZE);
-        self.uploaded_lut_step = None;
+        let lut = tf.bake(range, LUT_SIZE);
+        self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
         self.transfer = Some(tf.clone());
     }
 
@@ -202,13 +197,6 @@ impl Renderer {
         let (w, h) = (plan.view.width, plan.view.height);
         if self.targets.as_ref().is_none_or(|t| (t.width, t.height) != (w, h)) {
             self.targets = Some(self.create_targets(w, h));
-        }
-        // The table is corrected for the frame's step, and re-uploaded only
-        // when that changes: not on every frame of an orbit.
-        if self.uploaded_lut_step != Some(plan.uniform_step_mm()) {
-            let lut = plan.frame_lut(&self.lut_entries);
-            self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
-            self.uploaded_lut_step = Some(plan.uniform_step_mm());
         }
         let queue = &self.ctx.queue;
         queue.write_buffer(

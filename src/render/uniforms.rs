@@ -51,7 +51,7 @@ impl FrameUniforms {
             light: [l.x, l.y, l.z, 0.0],
             shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
             background: plan.params.background,
-            mode: [plan.params.mode.gradient_lit() as u32, 0, plan.uniform_step_mm().is_some() as u32, 0],
+            mode: [plan.params.mode.gradient_lit() as u32, 0, 0, 0],
         }
     }
 }
