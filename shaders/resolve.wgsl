@@ -1,14 +1,26 @@
 // The accumulated premultiplied colour over the background, to straight
 // alpha for an 8-bit target.
 //
-// Bindings: @group(0) @binding(0) frame, @binding(1) accum (the colour
-// buffer). Inputs: vs_fullscreen. Mirrors `resolve` in `src/reference/mod.rs`.
+// Bindings: @group(0) @binding(0) frame, @binding(1) accum_texture (the
+// colour target of the render passes), @binding(2) accum_buffer (the colour
+// of the compute passes, row-major). Inputs: vs_fullscreen. Mirrors
+// `resolve` in `src/reference/mod.rs`.
 
-@group(0) @binding(1) var accum: texture_2d<f32>;
+@group(0) @binding(1) var accum_texture: texture_2d<f32>;
+@group(0) @binding(2) var<storage, read> accum_buffer: array<vec4<f32>>;
 
 @fragment
 fn fs_resolve(in: VertexOut) -> @location(0) vec4<f32> {
-    let c = textureLoad(accum, vec2<i32>(floor(in.position.xy)), 0);
+    return over_background(textureLoad(accum_texture, vec2<i32>(floor(in.position.xy)), 0));
+}
+
+@fragment
+fn fs_resolve_buffer(in: VertexOut) -> @location(0) vec4<f32> {
+    let p = vec2<u32>(floor(in.position.xy));
+    return over_background(accum_buffer[p.y * u32(frame.viewport.x) + p.x]);
+}
+
+fn over_background(c: vec4<f32>) -> vec4<f32> {
     let bg = frame.background;
     let out = c + vec4<f32>(bg.rgb * bg.a, bg.a) * (1.0 - c.a);
     var rgb = vec3<f32>(0.0);

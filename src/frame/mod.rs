@@ -6,7 +6,7 @@
 
 mod plan;
 
-pub use plan::{FramePlan, PixelRect, ValueMap, VolumeGeometry};
+pub use plan::{FramePlan, MAX_SLICES, PixelRect, ValueMap, VolumeGeometry};
 
 use crate::geometry::{Camera, Light};
 use crate::shading::Falloff;

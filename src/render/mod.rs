@@ -2,9 +2,11 @@
 //! ray and resolve passes, read-back. Never imports egui.
 
 mod context;
+mod passes;
 mod pipelines;
 mod renderer;
 mod shaders;
+mod targets;
 mod uniforms;
 mod upload;
 

@@ -1,4 +1,9 @@
-//! Bind group layouts and render pipelines.
+//! Bind group layouts and pipelines.
+//!
+//! Group 0 (`frame`): uniforms, the volume, the lookup table, kernel taps
+//! and ranges (+ the sampler for filtered volumes). Group 1 (`occlusion`):
+//! the opacity buffers and the compute passes' colour buffer. Group 2
+//! (`pass_info`): the slice of an occlusion dispatch, by dynamic offset.
 
 use super::shaders::{Program, SampleKind, source};
 
@@ -17,78 +22,80 @@ const UNDER: wgpu::BlendState = wgpu::BlendState {
 };
 
 pub const OUTPUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Every stage that reads the frame's bindings.
+const ALL_STAGES: wgpu::ShaderStages = wgpu::ShaderStages::VERTEX_FRAGMENT.union(wgpu::ShaderStages::COMPUTE);
+const UNFILTERED: wgpu::TextureSampleType = wgpu::TextureSampleType::Float { filterable: false };
 
-fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+fn buffer_entry(
+    binding: u32,
+    ty: wgpu::BufferBindingType,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
-        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
+        visibility,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
         count: None,
     }
 }
 
-fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
+fn uniform(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    buffer_entry(binding, wgpu::BufferBindingType::Uniform, ALL_STAGES)
 }
 
-fn texture_entry(
+fn storage(binding: u32, read_only: bool, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    buffer_entry(binding, wgpu::BufferBindingType::Storage { read_only }, visibility)
+}
+
+fn texture(
     binding: u32,
     sample_type: wgpu::TextureSampleType,
     dim: wgpu::TextureViewDimension,
 ) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
+        visibility: ALL_STAGES,
         ty: wgpu::BindingType::Texture { sample_type, view_dimension: dim, multisampled: false },
         count: None,
     }
 }
 
-const UNFILTERED: wgpu::TextureSampleType = wgpu::TextureSampleType::Float { filterable: false };
-
-/// Pipelines that read a volume of one sample kind.
-pub struct VolumePipelines {
-    pub frame_layout: wgpu::BindGroupLayout,
-    pub slice: wgpu::RenderPipeline,
-    pub occlusion: wgpu::RenderPipeline,
-    pub raycast: wgpu::RenderPipeline,
-    pub mip: wgpu::RenderPipeline,
+fn layout(device: &wgpu::Device, label: &str, entries: &[wgpu::BindGroupLayoutEntry]) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
 }
 
 pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("occlusion"),
-        entries: &[wgpu::BindGroupLayoutEntry {
+    let compute = wgpu::ShaderStages::COMPUTE;
+    layout(device, "occlusion", &[storage(0, false, compute), storage(1, false, compute)])
+}
+
+pub fn pass_info_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    layout(
+        device,
+        "pass info",
+        &[wgpu::BindGroupLayoutEntry {
             binding: 0,
-            visibility: wgpu::ShaderStages::FRAGMENT,
+            visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(16),
             },
             count: None,
         }],
-    })
+    )
 }
 
 pub fn resolve_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("resolve"),
-        entries: &[uniform_entry(0), texture_entry(1, UNFILTERED, wgpu::TextureViewDimension::D2)],
-    })
+    layout(
+        device,
+        "resolve",
+        &[
+            uniform(0),
+            texture(1, UNFILTERED, wgpu::TextureViewDimension::D2),
+            storage(2, true, wgpu::ShaderStages::FRAGMENT),
+        ],
+    )
 }
 
 fn module(device: &wgpu::Device, program: Program, kind: SampleKind) -> wgpu::ShaderModule {
@@ -98,21 +105,28 @@ fn module(device: &wgpu::Device, program: Program, kind: SampleKind) -> wgpu::Sh
     })
 }
 
-fn pipeline(
+fn pipeline_layout(
     device: &wgpu::Device,
-    layouts: &[Option<&wgpu::BindGroupLayout>],
+    label: &str,
+    groups: &[Option<&wgpu::BindGroupLayout>],
+) -> wgpu::PipelineLayout {
+    device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: groups,
+        immediate_size: 0,
+    })
+}
+
+fn render_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
     module: &wgpu::ShaderModule,
     entry: (&str, &str),
-    targets: &[Option<wgpu::ColorTargetState>],
+    target: wgpu::ColorTargetState,
 ) -> wgpu::RenderPipeline {
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(entry.1),
-        bind_group_layouts: layouts,
-        immediate_size: 0,
-    });
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(entry.1),
-        layout: Some(&layout),
+        layout: Some(layout),
         vertex: wgpu::VertexState {
             module,
             entry_point: Some(entry.0),
@@ -126,15 +140,24 @@ fn pipeline(
             module,
             entry_point: Some(entry.1),
             compilation_options: Default::default(),
-            targets,
+            targets: &[Some(target)],
         }),
         multiview_mask: None,
         cache: None,
     })
 }
 
-fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> Option<wgpu::ColorTargetState> {
-    Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })
+fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> wgpu::ColorTargetState {
+    wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL }
+}
+
+/// Pipelines that read a volume of one sample kind.
+pub struct VolumePipelines {
+    pub frame_layout: wgpu::BindGroupLayout,
+    pub slice: wgpu::RenderPipeline,
+    pub occlusion: wgpu::ComputePipeline,
+    pub raycast: wgpu::RenderPipeline,
+    pub mip: wgpu::RenderPipeline,
 }
 
 impl VolumePipelines {
@@ -143,6 +166,7 @@ impl VolumePipelines {
         kind: SampleKind,
         accum: wgpu::TextureFormat,
         occlusion: &wgpu::BindGroupLayout,
+        pass_info: &wgpu::BindGroupLayout,
     ) -> Self {
         let sample_type = match kind {
             SampleKind::Filtered => wgpu::TextureSampleType::Float { filterable: true },
@@ -150,45 +174,68 @@ impl VolumePipelines {
             SampleKind::Uint => wgpu::TextureSampleType::Uint,
             SampleKind::Sint => wgpu::TextureSampleType::Sint,
         };
+        let read = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
         let mut entries = vec![
-            uniform_entry(0),
-            texture_entry(1, sample_type, wgpu::TextureViewDimension::D3),
-            storage_entry(2),
-            storage_entry(3),
-            storage_entry(4),
+            uniform(0),
+            texture(1, sample_type, wgpu::TextureViewDimension::D3),
+            storage(2, true, read),
+            storage(3, true, read),
+            storage(4, true, read),
         ];
         if kind == SampleKind::Filtered {
             entries.push(wgpu::BindGroupLayoutEntry {
                 binding: 5,
-                visibility: wgpu::ShaderStages::FRAGMENT,
+                visibility: read,
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             });
         }
-        let frame_layout = device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("frame"), entries: &entries });
+        let frame_layout = layout(device, "frame", &entries);
         let slice_module = module(device, Program::Slice, kind);
         let ray_module = module(device, Program::Raycast, kind);
-        let one = [Some(&frame_layout)];
-        let two = [Some(&frame_layout), Some(occlusion)];
+        let occlusion_module = module(device, Program::Occlusion, kind);
+        let frame_only = pipeline_layout(device, "frame", &[Some(&frame_layout)]);
+        let with_occlusion =
+            pipeline_layout(device, "occlusion", &[Some(&frame_layout), Some(occlusion), Some(pass_info)]);
         VolumePipelines {
-            slice: pipeline(device, &one, &slice_module, ("vs_footprint", "fs_slice"), &[target(accum, Some(UNDER))]),
-            occlusion: pipeline(
+            slice: render_pipeline(
                 device,
-                &two,
+                &frame_only,
                 &slice_module,
-                ("vs_footprint", "fs_occlusion"),
-                &[target(accum, Some(UNDER))],
+                ("vs_footprint", "fs_slice"),
+                target(accum, Some(UNDER)),
             ),
-            raycast: pipeline(device, &one, &ray_module, ("vs_footprint", "fs_raycast"), &[target(accum, None)]),
-            mip: pipeline(device, &one, &ray_module, ("vs_footprint", "fs_mip"), &[target(accum, None)]),
+            occlusion: device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("cs_occlusion"),
+                layout: Some(&with_occlusion),
+                module: &occlusion_module,
+                entry_point: Some("cs_occlusion"),
+                compilation_options: Default::default(),
+                cache: None,
+            }),
+            raycast: render_pipeline(
+                device,
+                &frame_only,
+                &ray_module,
+                ("vs_footprint", "fs_raycast"),
+                target(accum, None),
+            ),
+            mip: render_pipeline(device, &frame_only, &ray_module, ("vs_footprint", "fs_mip"), target(accum, None)),
             frame_layout,
         }
     }
 }
 
-pub fn resolve_pipeline(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
+/// The resolve pipelines: from the colour target, and from the compute passes' buffer.
+pub fn resolve_pipelines(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+) -> (wgpu::RenderPipeline, wgpu::RenderPipeline) {
     // The resolve program reads no volume; its sample kind is irrelevant.
     let m = module(device, Program::Resolve, SampleKind::Float);
-    pipeline(device, &[Some(layout)], &m, ("vs_fullscreen", "fs_resolve"), &[target(OUTPUT_FORMAT, None)])
+    let l = pipeline_layout(device, "resolve", &[Some(layout)]);
+    (
+        render_pipeline(device, &l, &m, ("vs_fullscreen", "fs_resolve"), target(OUTPUT_FORMAT, None)),
+        render_pipeline(device, &l, &m, ("vs_fullscreen", "fs_resolve_buffer"), target(OUTPUT_FORMAT, None)),
+    )
 }

@@ -10,6 +10,7 @@ const SAMPLE_FILTERED: &str = include_str!("../../shaders/common/sample_filtered
 const SAMPLE_EXACT: &str = include_str!("../../shaders/common/sample_exact.wgsl");
 const OCCLUSION: &str = include_str!("../../shaders/common/occlusion.wgsl");
 const SLICE: &str = include_str!("../../shaders/slice.wgsl");
+const OCCLUSION_PASS: &str = include_str!("../../shaders/occlusion.wgsl");
 const RAYCAST: &str = include_str!("../../shaders/raycast.wgsl");
 const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
 
@@ -55,23 +56,26 @@ impl SampleKind {
 /// The shader programs, each one WGSL module.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Program {
-    /// fs_slice, fs_occlusion.
+    /// fs_slice.
     Slice,
+    /// cs_occlusion (compute).
+    Occlusion,
     /// fs_raycast, fs_mip.
     Raycast,
-    /// fs_resolve.
+    /// fs_resolve, fs_resolve_buffer.
     Resolve,
 }
 
 impl Program {
-    pub const ALL: [Program; 3] = [Program::Slice, Program::Raycast, Program::Resolve];
+    pub const ALL: [Program; 4] = [Program::Slice, Program::Occlusion, Program::Raycast, Program::Resolve];
 }
 
 /// The composed source of `program` for volumes read as `kind`.
 pub fn source(program: Program, kind: SampleKind) -> String {
     let sampling = kind.sampling();
     let parts: &[&str] = match program {
-        Program::Slice => &[FRAME, FOOTPRINT, sampling, VOLUME, OCCLUSION, SLICE],
+        Program::Slice => &[FRAME, FOOTPRINT, sampling, VOLUME, SLICE],
+        Program::Occlusion => &[FRAME, sampling, VOLUME, OCCLUSION, OCCLUSION_PASS],
         Program::Raycast => &[FRAME, FOOTPRINT, sampling, VOLUME, RAYCAST],
         Program::Resolve => &[FRAME, FOOTPRINT, RESOLVE],
     };

@@ -1,0 +1,81 @@
+//! Recording a frame: the mode's passes into a colour buffer, then the
+//! resolve over the background into the output texture.
+
+use super::pipelines::VolumePipelines;
+use super::targets::Targets;
+use crate::frame::{FramePlan, Mode};
+
+/// What the passes draw with, besides the targets.
+pub struct PassInputs<'a> {
+    pub pipelines: &'a VolumePipelines,
+    pub frame: &'a wgpu::BindGroup,
+    pub pass_info: &'a wgpu::BindGroup,
+    /// Bytes between consecutive slices' entries in the pass-info buffer.
+    pub pass_info_stride: u32,
+    pub resolve_texture: &'a wgpu::RenderPipeline,
+    pub resolve_buffer: &'a wgpu::RenderPipeline,
+}
+
+fn render_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    view: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: None,
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets, inputs: &PassInputs) {
+    let p = inputs.pipelines;
+    let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+    let rect = plan.footprint;
+    let drawable = !rect.is_empty();
+    let resolve = if plan.params.mode.occlusion() {
+        // Both opacity buffers and the colour start at zero; outside the
+        // footprint they stay so.
+        encoder.clear_buffer(&t.occlusion, 0, None);
+        encoder.clear_buffer(&t.accum_buffer, 0, None);
+        if drawable {
+            let mut cp = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("occlusion"), timestamp_writes: None });
+            cp.set_pipeline(&p.occlusion);
+            cp.set_bind_group(0, inputs.frame, &[]);
+            cp.set_bind_group(1, &t.occlusion_bind_group, &[]);
+            // One dispatch per slice: each reads the opacity the previous one wrote.
+            for i in 0..plan.slice_count {
+                cp.set_bind_group(2, inputs.pass_info, &[i * inputs.pass_info_stride]);
+                cp.dispatch_workgroups(rect.width().div_ceil(8), rect.height().div_ceil(8), 1);
+            }
+        }
+        inputs.resolve_buffer
+    } else {
+        let mut rp = render_pass(encoder, &t.accum, clear);
+        if drawable {
+            let (pipeline, instances) = match plan.params.mode {
+                Mode::Slicing | Mode::Phong => (&p.slice, plan.slice_count),
+                Mode::Raycast => (&p.raycast, 1),
+                _ => (&p.mip, 1),
+            };
+            rp.set_pipeline(pipeline);
+            rp.set_bind_group(0, inputs.frame, &[]);
+            // Instances are blended in order: slice 0, the nearest, first.
+            rp.draw(0..6, 0..instances);
+        }
+        inputs.resolve_texture
+    };
+    let mut rp = render_pass(encoder, &t.output_view, clear);
+    rp.set_pipeline(resolve);
+    rp.set_bind_group(0, &t.resolve, &[]);
+    rp.draw(0..3, 0..1);
+}
