@@ -91,6 +91,9 @@ fn median(sorted: &[f64]) -> f64 {
 pub struct ConfigResult {
     pub config: BenchConfig,
     pub slices: u32,
+    /// Host time to derive a frame's plan (view, slices, kernels) after the
+    /// light moved: what light interaction costs beyond the frame itself.
+    pub plan_after_light_move_us: f64,
     /// Fraction of viewport pixels the volume changes (render cost scales with it).
     pub coverage: f64,
     pub timings: Vec<Timing>,
@@ -144,8 +147,8 @@ impl BenchOptions {
 type Frames = Box<dyn Fn(usize) -> FrameParams>;
 
 /// The GPU series: each mode with the camera turning 1° per frame, MDOS with
-/// the light turning instead, and MDOS as the viewer draws it while the
-/// camera moves (half the resolution, twice the slice spacing, shadows kept).
+/// the light turning too, and MDOS as the viewer draws it while the camera
+/// moves (half the resolution, twice the slice spacing, shadows kept).
 fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Frames)> {
     let turned = move |mode: Mode| {
         move |i: usize| {
@@ -158,8 +161,10 @@ fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, 
         Mode::ALL.into_iter().map(|m| (m.name(), Box::new(turned(m)) as Frames)).collect();
     list.push((
         "mdos_light_moving",
+        // The camera turns as in the `mdos` series, so that the two differ
+        // only in the light: its kernel is rebuilt for every frame.
         Box::new(move |i| {
-            let mut p = FrameParams { mode: Mode::Mdos, ..base };
+            let mut p = turned(Mode::Mdos)(i);
             p.light.rotation_rad += (i as f64).to_radians();
             p
         }),
@@ -230,8 +235,27 @@ pub fn run(
         }
         timings.push(Timing::of("cpu_reference_mdos", cpu[0], &cpu[1..]));
     }
+    let mut plan_us: Vec<f64> = (0..50)
+        .map(|i| {
+            let mut p = FrameParams { mode: Mode::Mdos, ..base };
+            p.light.rotation_rad += (i as f64).to_radians();
+            let start = Instant::now();
+            let plan = renderer.plan(&p);
+            let us = start.elapsed().as_secs_f64() * 1e6;
+            drop(plan);
+            us
+        })
+        .collect();
+    plan_us.sort_by(f64::total_cmp);
     let slices = renderer.plan(&base)?.slice_count;
-    Ok(ConfigResult { config: *config, slices, coverage, timings, gpu_bytes: renderer.gpu_bytes() })
+    Ok(ConfigResult {
+        config: *config,
+        slices,
+        plan_after_light_move_us: median(&plan_us),
+        coverage,
+        timings,
+        gpu_bytes: renderer.gpu_bytes(),
+    })
 }
 
 /// Peak resident memory of this process (`VmHWM`), in bytes.

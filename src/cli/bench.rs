@@ -131,6 +131,7 @@ fn config_json(r: &ConfigResult) -> serde_json::Value {
             "interactive_over_full": r.interactive_over_full(),
         },
         "gpu_memory_bytes": r.gpu_bytes,
+        "plan_after_light_move_us": r.plan_after_light_move_us,
     })
 }
 
@@ -152,6 +153,7 @@ fn print_table(r: &ConfigResult) {
     for t in &r.timings {
         println!("  {:<20} {:>10.1} {:>10.1} {:>10.1} {:>7}", t.name, t.median_ms, t.min_ms, t.first_ms, t.frames);
     }
+    println!("  frame plan after a light move (kernel rebuilt): {:.0} µs", r.plan_after_light_move_us);
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     println!(
         "  mdos/slicing {}   light moving/static {}   raycast/slicing {}   interactive/full {}",
