@@ -12,7 +12,14 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     if dir.join("MANIFEST.md").is_file() {
         Some(dir)
     } else {
-        eprintln!("SKIPPED {test}: {} not found (the real-data set is not present on this machine)", dir.display());
+        // Written to the stderr handle, not with eprintln!: the test harness
+        // captures the macros' output of passing tests, and a skip must show.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED {test}: {} not found (the real-data set is not present on this machine)",
+            dir.display()
+        );
         None
     }
 }
