@@ -7,6 +7,7 @@ pub mod frame;
 pub mod geometry;
 pub mod io;
 pub mod phantom;
+pub mod preset;
 pub mod reference;
 pub mod render;
 pub mod shading;

@@ -14,8 +14,8 @@ use penumbra::volume::{Modality, Volume};
 
 fn opaque() -> TransferFunction {
     TransferFunction::new(
-        vec![ColourPoint { value: 0.0, rgb: [1.0; 3] }],
-        vec![OpacityPoint { value: 400.0, alpha: 0.0 }, OpacityPoint { value: 600.0, alpha: 1.0 }],
+        vec![ColourPoint::new(0.0, [1.0; 3])],
+        vec![OpacityPoint::new(400.0, 0.0), OpacityPoint::new(600.0, 1.0)],
     )
 }
 

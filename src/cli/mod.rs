@@ -3,6 +3,7 @@
 mod bench;
 mod info;
 mod input;
+mod presets;
 mod progress;
 mod render;
 
@@ -36,6 +37,8 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Time every mode on built-in configurations (or a file).
     Bench(bench::BenchArgs),
+    /// List, show, export and import transfer-function presets.
+    Presets(presets::PresetsArgs),
 }
 
 #[derive(Args)]
@@ -76,6 +79,7 @@ pub fn main() -> ExitCode {
         Command::Convert(args) => convert(args),
         Command::Render(args) => render::run(*args),
         Command::Bench(args) => bench::run(args),
+        Command::Presets(args) => presets::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

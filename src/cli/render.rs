@@ -3,12 +3,11 @@
 use super::input::{InputArgs, parse_size};
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use glam::DVec3;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
-use penumbra::geometry::{Camera, Light, LightFrame, Projection};
+use penumbra::geometry::{Camera, Projection};
 use penumbra::phantom::PhantomKind;
+use penumbra::preset::Preset;
 use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
-use penumbra::shading::Falloff;
 use penumbra::transfer::TransferFunction;
 use penumbra::volume::Volume;
 use std::path::PathBuf;
@@ -24,23 +23,29 @@ pub struct RenderArgs {
     /// Phantom size: N or X,Y,Z.
     #[arg(long, value_parser = parse_size, requires = "phantom")]
     phantom_size: Option<[usize; 3]>,
-    #[arg(long, default_value = "mdos")]
-    mode: Mode,
-    /// Light cone half-angle θ.
-    #[arg(long, default_value_t = 37.0)]
-    aperture_deg: f64,
-    /// Light tilt α from the view direction (clamped below 90° − θ).
-    #[arg(long, default_value_t = 37.0)]
-    tilt_deg: f64,
-    /// Light direction on screen, counter-clockwise from the right (135 = top-left).
-    #[arg(long, default_value_t = 135.0)]
-    rotation_deg: f64,
+    /// A preset by name (`penumbra presets list`) or a preset file: transfer
+    /// function, mode, shading, light and slice spacing. Flags below override it.
+    #[arg(long)]
+    preset: Option<String>,
+    /// mdos, dos, slicing, phong, raycast or mip (default: the preset's, else mdos).
+    #[arg(long)]
+    mode: Option<Mode>,
+    /// Light cone half-angle θ (default 37).
+    #[arg(long)]
+    aperture_deg: Option<f64>,
+    /// Light tilt α from the view direction, clamped below 90° − θ (default 37).
+    #[arg(long)]
+    tilt_deg: Option<f64>,
+    /// Light direction on screen, counter-clockwise from the right (default 135 = top-left).
+    #[arg(long, allow_negative_numbers = true)]
+    rotation_deg: Option<f64>,
     /// camera: the light moves with the view; patient: tilt and rotation are
     /// taken in the anterior view and the light stays with the patient.
-    #[arg(long, default_value = "camera", value_parser = ["camera", "patient"])]
-    light: String,
-    #[arg(long, default_value = "linear", value_parser = ["linear", "gaussian"])]
-    falloff: String,
+    #[arg(long, value_parser = ["camera", "patient"])]
+    light: Option<String>,
+    /// linear or gaussian kernel fall-off (default linear).
+    #[arg(long, value_parser = ["linear", "gaussian"])]
+    falloff: Option<String>,
     /// Distance between slices (default half the smallest voxel spacing).
     #[arg(long)]
     slice_spacing_mm: Option<f64>,
@@ -119,7 +124,8 @@ impl RenderArgs {
         }
     }
 
-    fn params(&self) -> FrameParams {
+    /// The frame: defaults, then the preset, then the flags given.
+    fn params(&self, preset: Option<&Preset>, min_spacing_mm: f64) -> FrameParams {
         let camera = Camera {
             azimuth_rad: self.azimuth_deg.to_radians(),
             elevation_rad: self.elevation_deg.to_radians(),
@@ -130,30 +136,31 @@ impl RenderArgs {
             },
             ..Default::default()
         };
-        let (tilt, rotation) = (self.tilt_deg.to_radians(), self.rotation_deg.to_radians());
-        let frame = if self.light == "patient" {
-            // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
-            let d = Light::direction_in_view(tilt, rotation);
-            LightFrame::Patient { direction_in_world: DVec3::new(d.x, -d.z, d.y) }
-        } else {
-            LightFrame::Camera
-        };
-        FrameParams {
+        let base = FrameParams {
             width: self.size.0,
             height: self.size.1,
             camera,
-            light: Light {
-                aperture_rad: self.aperture_deg.to_radians(),
-                tilt_rad: tilt,
-                rotation_rad: rotation,
-                frame,
-            },
-            mode: self.mode,
-            falloff: if self.falloff == "gaussian" { Falloff::Gaussian } else { Falloff::Linear },
-            slice_spacing_mm: self.slice_spacing_mm,
             background: self.background,
             ..Default::default()
+        };
+        let mut light = preset.map(|p| p.light.clone()).unwrap_or_default();
+        light.aperture_deg = self.aperture_deg.unwrap_or(light.aperture_deg);
+        light.tilt_deg = self.tilt_deg.unwrap_or(light.tilt_deg);
+        light.rotation_deg = self.rotation_deg.unwrap_or(light.rotation_deg);
+        light.frame = self.light.clone().unwrap_or(light.frame);
+        light.falloff = self.falloff.clone().unwrap_or(light.falloff);
+        let mut params = match preset {
+            Some(p) => p.apply(base, min_spacing_mm),
+            None => base,
+        };
+        (params.light, params.falloff) = light.to_light();
+        if let Some(mode) = self.mode {
+            params.mode = mode;
         }
+        if let Some(d) = self.slice_spacing_mm {
+            params.slice_spacing_mm = Some(d);
+        }
+        params
     }
 }
 
@@ -171,8 +178,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
     for w in volume.warnings() {
         eprintln!("warning: {w}");
     }
-    let params = args.params();
-    let tf = TransferFunction::default_for(volume.modality(), volume.value_range());
+    let preset = args.preset.as_deref().map(super::presets::resolve).transpose()?;
+    if let Some(p) = &preset {
+        eprintln!("preset: {} ({})", p.name, p.modality.name());
+    }
+    let params = args.params(preset.as_ref(), volume.spacing_mm().min_element());
+    let tf = match &preset {
+        Some(p) => p.transfer_function(),
+        None => TransferFunction::default_for(volume.modality(), volume.value_range()),
+    };
     let plan = FramePlan::for_volume(&volume, &params);
     for w in &plan.warnings {
         eprintln!("warning: {w}");

@@ -1,24 +1,47 @@
-//! Transfer functions: piecewise-linear colour and opacity over physical
-//! values (HU for CT, stored values for MR and US), baked into a lookup
-//! table for the renderers.
+//! Transfer functions: colour and opacity over physical values (HU for CT,
+//! stored values for MR and US), piecewise with VTK's per-segment midpoint
+//! and sharpness, optional gradient opacity, baked into a lookup table for
+//! the renderers; and window/level for the slice views.
+
+mod piecewise;
+mod window;
+
+pub use piecewise::Segment;
+pub use window::{CT_WINDOWS, WindowLevel};
 
 use crate::volume::{Modality, ValueRange};
 
 /// Entries of a baked lookup table (the renderers interpolate between them).
 pub const LUT_SIZE: usize = 4096;
 
-/// A colour control point: value → linear RGB in [0, 1].
+/// A colour control point: value → linear RGB in [0, 1]. `segment` shapes
+/// the way to the next point (linear by default).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ColourPoint {
     pub value: f64,
     pub rgb: [f64; 3],
+    pub segment: Segment,
 }
 
-/// An opacity control point: value → opacity per reference distance.
+/// An opacity control point: value → opacity per reference distance (or,
+/// for gradient opacity, |∇| in value units per mm → opacity factor).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OpacityPoint {
     pub value: f64,
     pub alpha: f64,
+    pub segment: Segment,
+}
+
+impl ColourPoint {
+    pub fn new(value: f64, rgb: [f64; 3]) -> ColourPoint {
+        ColourPoint { value, rgb, segment: Segment::LINEAR }
+    }
+}
+
+impl OpacityPoint {
+    pub fn new(value: f64, alpha: f64) -> OpacityPoint {
+        OpacityPoint { value, alpha, segment: Segment::LINEAR }
+    }
 }
 
 /// A 1D transfer function. Points are kept sorted by value; outside the
@@ -27,13 +50,21 @@ pub struct OpacityPoint {
 pub struct TransferFunction {
     colour: Vec<ColourPoint>,
     opacity: Vec<OpacityPoint>,
+    /// Opacity factor by gradient magnitude; empty means 1 everywhere.
+    gradient_opacity: Vec<OpacityPoint>,
 }
 
 impl TransferFunction {
     pub fn new(mut colour: Vec<ColourPoint>, mut opacity: Vec<OpacityPoint>) -> TransferFunction {
         colour.sort_by(|a, b| a.value.total_cmp(&b.value));
         opacity.sort_by(|a, b| a.value.total_cmp(&b.value));
-        TransferFunction { colour, opacity }
+        TransferFunction { colour, opacity, gradient_opacity: Vec::new() }
+    }
+
+    pub fn with_gradient_opacity(mut self, mut points: Vec<OpacityPoint>) -> TransferFunction {
+        points.sort_by(|a, b| a.value.total_cmp(&b.value));
+        self.gradient_opacity = points;
+        self
     }
 
     pub fn colour_points(&self) -> &[ColourPoint] {
@@ -44,11 +75,27 @@ impl TransferFunction {
         &self.opacity
     }
 
+    pub fn gradient_opacity_points(&self) -> &[OpacityPoint] {
+        &self.gradient_opacity
+    }
+
+    /// Whether the gradient opacity changes anything (it is often constant 1).
+    pub fn has_gradient_opacity(&self) -> bool {
+        self.gradient_opacity.iter().any(|p| (p.alpha - 1.0).abs() > 1e-9)
+    }
+
     /// Linear RGB and opacity at `value`.
     pub fn evaluate(&self, value: f64) -> [f64; 4] {
-        let rgb = piecewise(&self.colour, value, |p| p.value, |p| p.rgb).unwrap_or([1.0; 3]);
-        let alpha = piecewise(&self.opacity, value, |p| p.value, |p| [p.alpha]).map_or(0.0, |a| a[0]);
+        let rgb = piecewise::evaluate(&self.colour, value, |p| (p.value, p.segment), |p| p.rgb).unwrap_or([1.0; 3]);
+        let alpha =
+            piecewise::evaluate(&self.opacity, value, |p| (p.value, p.segment), |p| [p.alpha]).map_or(0.0, |a| a[0]);
         [rgb[0], rgb[1], rgb[2], alpha.clamp(0.0, 1.0)]
+    }
+
+    /// The gradient-opacity factor at gradient magnitude `g` (1 when there is none).
+    pub fn gradient_factor(&self, g: f64) -> f64 {
+        piecewise::evaluate(&self.gradient_opacity, g, |p| (p.value, p.segment), |p| [p.alpha])
+            .map_or(1.0, |a| a[0].clamp(0.0, 1.0))
     }
 
     /// `n` RGBA entries evenly spaced over `range` (first entry at `range.min`,
@@ -69,16 +116,16 @@ impl TransferFunction {
     pub fn slicer_ct_bone() -> TransferFunction {
         TransferFunction::new(
             vec![
-                ColourPoint { value: -3024.0, rgb: [0.0, 0.0, 0.0] },
-                ColourPoint { value: -16.4458, rgb: [0.729412, 0.254902, 0.301961] },
-                ColourPoint { value: 641.385, rgb: [0.905882, 0.815686, 0.552941] },
-                ColourPoint { value: 3071.0, rgb: [1.0, 1.0, 1.0] },
+                ColourPoint::new(-3024.0, [0.0, 0.0, 0.0]),
+                ColourPoint::new(-16.4458, [0.729412, 0.254902, 0.301961]),
+                ColourPoint::new(641.385, [0.905882, 0.815686, 0.552941]),
+                ColourPoint::new(3071.0, [1.0, 1.0, 1.0]),
             ],
             vec![
-                OpacityPoint { value: -3024.0, alpha: 0.0 },
-                OpacityPoint { value: -16.4458, alpha: 0.0 },
-                OpacityPoint { value: 641.385, alpha: 0.715686 },
-                OpacityPoint { value: 3071.0, alpha: 0.705882 },
+                OpacityPoint::new(-3024.0, 0.0),
+                OpacityPoint::new(-16.4458, 0.0),
+                OpacityPoint::new(641.385, 0.715686),
+                OpacityPoint::new(3071.0, 0.705882),
             ],
         )
     }
@@ -88,62 +135,33 @@ impl TransferFunction {
     /// otherwise a ramp over the upper part of `range` in warm grey.
     pub fn default_for(modality: Modality, range: ValueRange) -> TransferFunction {
         match modality {
-            // 3D Slicer's CT-Bone colours (presets.xml, VolumeProperty
-            // "CT-Bone"); its opacity ramp starts at −16 HU, which turns a
-            // whole abdomen's soft tissue opaque, so bone here starts at 250 HU
-            // (trabecular bone; contrast-filled vessels and organs stay below).
-            Modality::Ct => {
-                let bone = TransferFunction::slicer_ct_bone();
-                TransferFunction::new(
-                    bone.colour.clone(),
-                    vec![
-                        OpacityPoint { value: -3024.0, alpha: 0.0 },
-                        OpacityPoint { value: 250.0, alpha: 0.0 },
-                        OpacityPoint { value: 800.0, alpha: 0.715686 },
-                        OpacityPoint { value: 3071.0, alpha: 0.705882 },
-                    ],
-                )
-            }
+            // Slicer's CT-Bone opacity ramp starts at −16 HU, which turns a
+            // whole abdomen's soft tissue into haze; bone here starts at
+            // 250 HU (trabecular bone; contrast-filled vessels and organs
+            // stay below).
+            Modality::Ct => TransferFunction::new(
+                TransferFunction::slicer_ct_bone().colour,
+                vec![
+                    OpacityPoint::new(-3024.0, 0.0),
+                    OpacityPoint::new(250.0, 0.0),
+                    OpacityPoint::new(800.0, 0.715686),
+                    OpacityPoint::new(3071.0, 0.705882),
+                ],
+            ),
             _ => {
                 let at = |f: f64| range.min + f * range.width();
                 TransferFunction::new(
+                    vec![ColourPoint::new(at(0.0), [0.55, 0.45, 0.4]), ColourPoint::new(at(1.0), [1.0, 0.95, 0.9])],
                     vec![
-                        ColourPoint { value: at(0.0), rgb: [0.55, 0.45, 0.4] },
-                        ColourPoint { value: at(1.0), rgb: [1.0, 0.95, 0.9] },
-                    ],
-                    vec![
-                        OpacityPoint { value: at(0.0), alpha: 0.0 },
-                        OpacityPoint { value: at(0.25), alpha: 0.0 },
-                        OpacityPoint { value: at(0.6), alpha: 0.3 },
-                        OpacityPoint { value: at(1.0), alpha: 0.6 },
+                        OpacityPoint::new(at(0.0), 0.0),
+                        OpacityPoint::new(at(0.25), 0.0),
+                        OpacityPoint::new(at(0.6), 0.3),
+                        OpacityPoint::new(at(1.0), 0.6),
                     ],
                 )
             }
         }
     }
-}
-
-/// Linear interpolation of `get` between the points around `x`.
-fn piecewise<P, const N: usize>(
-    points: &[P],
-    x: f64,
-    at: impl Fn(&P) -> f64,
-    get: impl Fn(&P) -> [f64; N],
-) -> Option<[f64; N]> {
-    let first = points.first()?;
-    let last = points.last()?;
-    if x <= at(first) {
-        return Some(get(first));
-    }
-    if x >= at(last) {
-        return Some(get(last));
-    }
-    let i = points.partition_point(|p| at(p) <= x);
-    let (a, b) = (&points[i - 1], &points[i]);
-    let span = at(b) - at(a);
-    let t = if span > 0.0 { (x - at(a)) / span } else { 1.0 };
-    let (ga, gb) = (get(a), get(b));
-    Some(std::array::from_fn(|k| ga[k] + (gb[k] - ga[k]) * t))
 }
 
 #[cfg(test)]
@@ -152,8 +170,8 @@ mod tests {
 
     fn ramp() -> TransferFunction {
         TransferFunction::new(
-            vec![ColourPoint { value: 100.0, rgb: [1.0, 0.0, 0.0] }, ColourPoint { value: 0.0, rgb: [0.0, 0.0, 1.0] }],
-            vec![OpacityPoint { value: 0.0, alpha: 0.0 }, OpacityPoint { value: 100.0, alpha: 0.8 }],
+            vec![ColourPoint::new(100.0, [1.0, 0.0, 0.0]), ColourPoint::new(0.0, [0.0, 0.0, 1.0])],
+            vec![OpacityPoint::new(0.0, 0.0), OpacityPoint::new(100.0, 0.8)],
         )
     }
 
@@ -179,5 +197,15 @@ mod tests {
         let tf = TransferFunction::default_for(Modality::Ct, ValueRange { min: -1000.0, max: 2000.0 });
         assert_eq!(tf.evaluate(40.0)[3], 0.0);
         assert!(tf.evaluate(900.0)[3] > 0.7);
+    }
+
+    #[test]
+    fn gradient_opacity_defaults_to_one() {
+        let tf = ramp();
+        assert_eq!(tf.gradient_factor(123.0), 1.0);
+        assert!(!tf.has_gradient_opacity());
+        let tf = tf.with_gradient_opacity(vec![OpacityPoint::new(0.0, 0.0), OpacityPoint::new(100.0, 1.0)]);
+        assert!(tf.has_gradient_opacity());
+        assert_eq!(tf.gradient_factor(25.0), 0.25);
     }
 }

@@ -42,8 +42,8 @@ pub fn cpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> imag
 /// only, so shadows on the plate are all there is to see.
 pub fn bone_white() -> TransferFunction {
     TransferFunction::new(
-        vec![ColourPoint { value: -1000.0, rgb: [1.0; 3] }, ColourPoint { value: 2000.0, rgb: [1.0; 3] }],
-        vec![OpacityPoint { value: 500.0, alpha: 0.0 }, OpacityPoint { value: 900.0, alpha: 1.0 }],
+        vec![ColourPoint::new(-1000.0, [1.0; 3]), ColourPoint::new(2000.0, [1.0; 3])],
+        vec![OpacityPoint::new(500.0, 0.0), OpacityPoint::new(900.0, 1.0)],
     )
 }
 

@@ -1,0 +1,348 @@
+//! The preset model and its JSON form.
+
+use crate::frame::{FrameParams, Mode, Shading};
+use crate::geometry::{Light, LightFrame};
+use crate::shading::Falloff;
+use crate::transfer::{ColourPoint, OpacityPoint, Segment, TransferFunction, WindowLevel};
+use serde::{Deserialize, Serialize};
+
+/// Modality groups for the preset picker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum PresetModality {
+    #[serde(rename = "CT")]
+    Ct,
+    #[serde(rename = "CTA")]
+    Cta,
+    #[serde(rename = "MR")]
+    Mr,
+    #[serde(rename = "US")]
+    Us,
+    #[serde(rename = "micro-CT")]
+    MicroCt,
+    #[serde(rename = "other")]
+    Other,
+}
+
+impl PresetModality {
+    pub const ALL: [PresetModality; 6] = [
+        PresetModality::Ct,
+        PresetModality::Cta,
+        PresetModality::Mr,
+        PresetModality::Us,
+        PresetModality::MicroCt,
+        PresetModality::Other,
+    ];
+
+    /// From a group name (as `name` writes it, MRI and micro-CT spellings too).
+    pub fn from_name(s: &str) -> Option<PresetModality> {
+        let s = s.trim().to_ascii_lowercase();
+        PresetModality::ALL.into_iter().find(|m| m.name().to_ascii_lowercase() == s).or(match s.as_str() {
+            "mri" => Some(PresetModality::Mr),
+            "microct" | "uct" | "micro ct" => Some(PresetModality::MicroCt),
+            _ => None,
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PresetModality::Ct => "CT",
+            PresetModality::Cta => "CTA",
+            PresetModality::Mr => "MR",
+            PresetModality::Us => "US",
+            PresetModality::MicroCt => "micro-CT",
+            PresetModality::Other => "other",
+        }
+    }
+}
+
+fn default_mode() -> String {
+    "mdos".into()
+}
+fn default_ambient() -> f32 {
+    0.1
+}
+fn default_diffuse() -> f32 {
+    0.9
+}
+fn default_specular() -> f32 {
+    0.2
+}
+fn default_power() -> f32 {
+    10.0
+}
+fn default_angle() -> f64 {
+    37.0
+}
+fn default_rotation() -> f64 {
+    135.0
+}
+fn default_frame() -> String {
+    "camera".into()
+}
+fn default_spacing() -> f64 {
+    0.5
+}
+fn default_falloff() -> String {
+    "linear".into()
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShadingSpec {
+    /// mdos, dos, slicing, phong, raycast or mip.
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    #[serde(default = "default_ambient")]
+    pub ambient: f32,
+    #[serde(default = "default_diffuse")]
+    pub diffuse: f32,
+    #[serde(default = "default_specular")]
+    pub specular: f32,
+    #[serde(default = "default_power")]
+    pub specular_power: f32,
+    /// Gradient-weighted specular highlights on top of MDOS.
+    #[serde(default)]
+    pub gradient_specular: bool,
+}
+
+impl Default for ShadingSpec {
+    fn default() -> Self {
+        ShadingSpec {
+            mode: default_mode(),
+            ambient: default_ambient(),
+            diffuse: default_diffuse(),
+            specular: default_specular(),
+            specular_power: default_power(),
+            gradient_specular: false,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LightSpec {
+    #[serde(default = "default_angle")]
+    pub aperture_deg: f64,
+    #[serde(default = "default_angle")]
+    pub tilt_deg: f64,
+    #[serde(default = "default_rotation")]
+    pub rotation_deg: f64,
+    /// camera or patient.
+    #[serde(default = "default_frame")]
+    pub frame: String,
+    /// linear or gaussian.
+    #[serde(default = "default_falloff")]
+    pub falloff: String,
+}
+
+impl Default for LightSpec {
+    fn default() -> Self {
+        LightSpec {
+            aperture_deg: default_angle(),
+            tilt_deg: default_angle(),
+            rotation_deg: default_rotation(),
+            frame: default_frame(),
+            falloff: default_falloff(),
+        }
+    }
+}
+
+impl LightSpec {
+    /// The light and kernel fall-off; a patient-fixed light's tilt and
+    /// rotation are taken in the anterior view, as `penumbra render` does.
+    pub fn to_light(&self) -> (Light, Falloff) {
+        let (tilt, rotation) = (self.tilt_deg.to_radians(), self.rotation_deg.to_radians());
+        let frame = if self.frame == "patient" {
+            // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
+            let d = Light::direction_in_view(tilt, rotation);
+            LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
+        } else {
+            LightFrame::Camera
+        };
+        let light =
+            Light { aperture_rad: self.aperture_deg.to_radians(), tilt_rad: tilt, rotation_rad: rotation, frame };
+        (light, if self.falloff == "gaussian" { Falloff::Gaussian } else { Falloff::Linear })
+    }
+}
+
+/// A clip plane in patient space (applied by the renderers that support clipping).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClipPlaneSpec {
+    pub point_mm: [f64; 3],
+    pub normal: [f64; 3],
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    #[serde(default)]
+    pub flip: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Control points as JSON arrays: colour `[x, r, g, b]` and opacity `[x, α]`,
+/// each optionally followed by the segment's midpoint and sharpness.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct TransferSpec {
+    pub colour: Vec<Vec<f64>>,
+    pub opacity: Vec<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gradient_opacity: Vec<Vec<f64>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Preset {
+    pub name: String,
+    pub modality: PresetModality,
+    /// Where the numbers come from.
+    pub source: String,
+    pub transfer_function: TransferSpec,
+    #[serde(default)]
+    pub shading: ShadingSpec,
+    #[serde(default)]
+    pub light: LightSpec,
+    /// Slice spacing as a fraction of the smallest voxel spacing.
+    #[serde(default = "default_spacing")]
+    pub slice_spacing_voxels: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<WindowLevel>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clip_planes: Vec<ClipPlaneSpec>,
+}
+
+fn segment(rest: &[f64]) -> Segment {
+    match rest {
+        [m, s, ..] => Segment { midpoint: *m, sharpness: *s },
+        _ => Segment::LINEAR,
+    }
+}
+
+fn opacity_point(p: &[f64]) -> Option<OpacityPoint> {
+    match p {
+        [x, a, rest @ ..] => Some(OpacityPoint { value: *x, alpha: *a, segment: segment(rest) }),
+        _ => None,
+    }
+}
+
+fn segment_tail(s: Segment) -> Vec<f64> {
+    if s.is_linear() { vec![] } else { vec![s.midpoint, s.sharpness] }
+}
+
+impl TransferSpec {
+    /// Checks the point lists' shapes; `Err((field, reason))`.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let check = |field: &'static str, points: &[Vec<f64>], sizes: [usize; 2]| {
+            if let Some((i, p)) = points.iter().enumerate().find(|(_, p)| !sizes.contains(&p.len())) {
+                return Err((
+                    field,
+                    format!("point {i} has {} numbers; expected {} or {}", p.len(), sizes[0], sizes[1]),
+                ));
+            }
+            if let Some((i, _)) = points.iter().enumerate().find(|(_, p)| p.iter().any(|v| !v.is_finite())) {
+                return Err((field, format!("point {i} is not finite")));
+            }
+            Ok(())
+        };
+        check("colour", &self.colour, [4, 6])?;
+        check("opacity", &self.opacity, [2, 4])?;
+        check("gradient_opacity", &self.gradient_opacity, [2, 4])?;
+        if self.opacity.is_empty() {
+            return Err(("opacity", "no points".into()));
+        }
+        Ok(())
+    }
+
+    pub fn to_transfer_function(&self) -> TransferFunction {
+        let colour = self
+            .colour
+            .iter()
+            .filter_map(|p| match p.as_slice() {
+                [x, r, g, b, rest @ ..] => Some(ColourPoint { value: *x, rgb: [*r, *g, *b], segment: segment(rest) }),
+                _ => None,
+            })
+            .collect();
+        let opacity = self.opacity.iter().filter_map(|p| opacity_point(p)).collect();
+        let gradient = self.gradient_opacity.iter().filter_map(|p| opacity_point(p)).collect();
+        TransferFunction::new(colour, opacity).with_gradient_opacity(gradient)
+    }
+
+    pub fn from_transfer_function(tf: &TransferFunction) -> TransferSpec {
+        let op = |p: &OpacityPoint| [vec![p.value, p.alpha], segment_tail(p.segment)].concat();
+        TransferSpec {
+            colour: tf
+                .colour_points()
+                .iter()
+                .map(|p| [vec![p.value, p.rgb[0], p.rgb[1], p.rgb[2]], segment_tail(p.segment)].concat())
+                .collect(),
+            opacity: tf.opacity_points().iter().map(op).collect(),
+            gradient_opacity: tf.gradient_opacity_points().iter().map(op).collect(),
+        }
+    }
+}
+
+impl Preset {
+    pub fn transfer_function(&self) -> TransferFunction {
+        self.transfer_function.to_transfer_function()
+    }
+
+    /// The rendering mode; `mdos` when the name is not one.
+    pub fn mode(&self) -> Mode {
+        self.shading.mode.parse().unwrap_or(Mode::Mdos)
+    }
+
+    /// `base` with this preset's mode, shading, light and slice spacing
+    /// (`min_spacing_mm`: the volume's smallest voxel spacing).
+    pub fn apply(&self, base: FrameParams, min_spacing_mm: f64) -> FrameParams {
+        let s = &self.shading;
+        let (light, falloff) = self.light.to_light();
+        FrameParams {
+            mode: self.mode(),
+            shading: Shading {
+                ambient: s.ambient,
+                diffuse: s.diffuse,
+                specular: s.specular,
+                specular_power: s.specular_power,
+            },
+            light,
+            falloff,
+            slice_spacing_mm: Some(self.slice_spacing_voxels.clamp(0.05, 4.0) * min_spacing_mm),
+            ..base
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a preset serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_round_trip_with_defaults() {
+        let json = r#"{"name": "X", "modality": "CT", "source": "test",
+            "transfer_function": {"colour": [[0, 1, 0, 0], [100, 0, 0, 1, 0.3, 0.5]], "opacity": [[0, 0], [100, 1]]}}"#;
+        let p: Preset = serde_json::from_str(json).unwrap();
+        assert_eq!(p.shading.mode, "mdos");
+        assert_eq!(p.light.tilt_deg, 37.0);
+        assert_eq!(p.slice_spacing_voxels, 0.5);
+        let tf = p.transfer_function();
+        assert_eq!(
+            tf.colour_points()[1].segment,
+            Segment { midpoint: 0.3, sharpness: 0.5 },
+            "the segment belongs to the point it starts at"
+        );
+        assert_eq!(tf.colour_points()[0].value, 0.0);
+        let back: Preset = serde_json::from_str(&p.to_json()).unwrap();
+        assert_eq!(back, p);
+        assert_eq!(TransferSpec::from_transfer_function(&tf).to_transfer_function(), tf);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let spec =
+            TransferSpec { colour: vec![vec![0.0, 1.0]], opacity: vec![vec![0.0, 0.0]], gradient_opacity: vec![] };
+        let (field, reason) = spec.validate().unwrap_err();
+        assert_eq!(field, "colour");
+        assert!(reason.contains("point 0 has 2 numbers"));
+    }
+}
