@@ -117,6 +117,17 @@ fn every_slicer_preset_imports_and_renders() {
         }
     }
     assert!(empty.is_empty(), "rendered empty: {empty:?}");
+    // Import → export → import gives the same preset, in both export formats.
+    let dir = tempfile::tempdir().unwrap();
+    for p in &presets {
+        let file = dir.path().join("p.json");
+        std::fs::write(&file, p.to_json()).unwrap();
+        assert_eq!(&preset::import_file(&file).unwrap().0[0], p, "{}", p.name);
+        std::fs::write(&file, preset::to_paraview_json(p)).unwrap();
+        let back = preset::import_file(&file).unwrap().0.remove(0);
+        assert_eq!(back.transfer_function.colour, p.transfer_function.colour, "{}", p.name);
+        assert_eq!(back.transfer_function.opacity, p.transfer_function.opacity, "{}", p.name);
+    }
     let xray = presets.iter().find(|p| p.name == "CT-X-ray").unwrap();
     assert_eq!(xray.shading.mode, "slicing", "its malformed effectiveRange is tolerated");
 }
