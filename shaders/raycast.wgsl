@@ -26,7 +26,7 @@ fn fs_mip(in: VertexOut) -> @location(0) vec4<f32> {
     let count = u32(frame.slices.z);
     for (var i = 0u; i < count; i = i + 1u) {
         let idx = index_point(view_point(in.position.xy, slice_depth(i)));
-        if (inside_volume(idx)) {
+        if (inside_volume(idx) && !clipped(idx)) {
             best = max(best, physical_value(idx));
             hit = true;
         }

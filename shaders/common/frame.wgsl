@@ -33,8 +33,14 @@ struct Frame {
     shading: vec4<f32>,
     // Linear RGBA behind the volume (straight alpha).
     background: vec4<f32>,
-    // x: 1 when samples are lit by gradients (phong, raycast).
+    // x: 1 when samples are lit by gradients (phong, raycast); y: 1 for
+    // gradient-weighted specular; w: clip half-spaces in use.
     mode: vec4<u32>,
+    // Gradient magnitudes (physical units per mm) where the specular
+    // weight starts and reaches 1.
+    specular_gradient: vec4<f32>,
+    // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
+    clip: array<vec4<f32>, 16>,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;

@@ -51,35 +51,77 @@ fn step_length(pixel: vec2<f32>) -> f32 {
     return frame.slices.y;
 }
 
-// Central differences of physical values, in view space.
-fn gradient_in_view(idx: vec3<f32>) -> vec3<f32> {
+// Central differences of physical values over ±reach voxels, in view space
+// (physical units per mm).
+fn gradient_in_view(idx: vec3<f32>, reach: f32) -> vec3<f32> {
     let g = vec3<f32>(
-        physical_value(idx + vec3<f32>(1.0, 0.0, 0.0)) - physical_value(idx - vec3<f32>(1.0, 0.0, 0.0)),
-        physical_value(idx + vec3<f32>(0.0, 1.0, 0.0)) - physical_value(idx - vec3<f32>(0.0, 1.0, 0.0)),
-        physical_value(idx + vec3<f32>(0.0, 0.0, 1.0)) - physical_value(idx - vec3<f32>(0.0, 0.0, 1.0)),
-    ) * 0.5;
+        physical_value(idx + vec3<f32>(reach, 0.0, 0.0)) - physical_value(idx - vec3<f32>(reach, 0.0, 0.0)),
+        physical_value(idx + vec3<f32>(0.0, reach, 0.0)) - physical_value(idx - vec3<f32>(0.0, reach, 0.0)),
+        physical_value(idx + vec3<f32>(0.0, 0.0, reach)) - physical_value(idx - vec3<f32>(0.0, 0.0, reach)),
+    ) * (0.5 / reach);
     return frame.normal_from_index * g;
 }
 
-// Two-sided Blinn–Phong with the frame's light.
-fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
-    var to_eye = vec3<f32>(0.0, 0.0, 1.0);
-    if (frame.view_scale.z > 0.5) {
-        to_eye = -normalize(view);
+// Whether a clip plane or the crop box cuts `idx` away.
+fn clipped(idx: vec3<f32>) -> bool {
+    for (var i = 0u; i < frame.mode.w; i = i + 1u) {
+        let h = frame.clip[i];
+        if (dot(h.xyz, idx) + h.w < 0.0) {
+            return true;
+        }
     }
-    let g = gradient_in_view(idx);
-    var normal = to_eye;
+    return false;
+}
+
+fn to_eye(view: vec3<f32>) -> vec3<f32> {
+    if (frame.view_scale.z > 0.5) {
+        return -normalize(view);
+    }
+    return vec3<f32>(0.0, 0.0, 1.0);
+}
+
+// Two-sided normal from a gradient, facing the eye.
+fn facing_normal(g: vec3<f32>, eye: vec3<f32>) -> vec3<f32> {
+    var normal = eye;
     if (length(g) > 1e-6) {
         normal = -normalize(g);
     }
-    if (dot(normal, to_eye) < 0.0) {
+    if (dot(normal, eye) < 0.0) {
         normal = -normal;
     }
-    let light = frame.light.xyz;
-    let diffuse = max(dot(normal, light), 0.0);
-    let half_vector = normalize(light + to_eye);
-    let specular = pow(max(dot(normal, half_vector), 0.0), frame.shading.w);
-    return colour * (frame.shading.x + frame.shading.y * diffuse) + vec3<f32>(frame.shading.z * specular);
+    return normal;
+}
+
+// 0 for homogeneous or noisy regions, 1 on surfaces: a smoothstep of the
+// gradient magnitude over ±2 voxels, which averages speckle out.
+fn specular_weight(g: vec3<f32>) -> f32 {
+    return smoothstep(frame.specular_gradient.x, frame.specular_gradient.y, length(g));
+}
+
+fn specular_term(normal: vec3<f32>, eye: vec3<f32>) -> f32 {
+    let half_vector = normalize(frame.light.xyz + eye);
+    return frame.shading.z * pow(max(dot(normal, half_vector), 0.0), frame.shading.w);
+}
+
+// Two-sided Blinn–Phong with the frame's light; with gradient specular on,
+// the specular term is weighted by the gradient magnitude.
+fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
+    let eye = to_eye(view);
+    let normal = facing_normal(gradient_in_view(idx, 1.0), eye);
+    let diffuse = max(dot(normal, frame.light.xyz), 0.0);
+    var specular = specular_term(normal, eye);
+    if (frame.mode.y == 1u) {
+        specular = specular * specular_weight(gradient_in_view(idx, 2.0));
+    }
+    return colour * (frame.shading.x + frame.shading.y * diffuse) + vec3<f32>(specular);
+}
+
+// Gradient-weighted specular alone (mdos, dos, slicing): surfaces shine,
+// homogeneous and speckled regions stay matte.
+fn gradient_specular(idx: vec3<f32>, view: vec3<f32>) -> f32 {
+    let eye = to_eye(view);
+    let g = gradient_in_view(idx, 2.0);
+    return specular_term(facing_normal(g, eye), eye) * specular_weight(g);
 }
 
 // Colour (before occlusion) and corrected opacity of the sample seen
@@ -87,14 +129,18 @@ fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> 
 fn slice_sample(pixel: vec2<f32>, slice: u32) -> vec4<f32> {
     let view = view_point(pixel, slice_depth(slice));
     let idx = index_point(view);
-    if (!inside_volume(idx)) {
+    if (!inside_volume(idx) || clipped(idx)) {
         return vec4<f32>(0.0);
     }
     let c = classify(physical_value(idx));
     let alpha = correct_opacity(c.a, step_length(pixel));
     var colour = c.rgb;
-    if (frame.mode.x == 1u && alpha > 0.0) {
-        colour = blinn_phong(c.rgb, idx, view);
+    if (alpha > 0.0) {
+        if (frame.mode.x == 1u) {
+            colour = blinn_phong(c.rgb, idx, view);
+        } else if (frame.mode.y == 1u) {
+            colour = c.rgb + vec3<f32>(gradient_specular(idx, view));
+        }
     }
     return vec4<f32>(colour, alpha);
 }

@@ -8,7 +8,7 @@ mod plan;
 
 pub use plan::{FramePlan, MAX_SLICES, PixelRect, ValueMap, VolumeGeometry};
 
-use crate::geometry::{Camera, Light};
+use crate::geometry::{Camera, Clipping, Light};
 use crate::shading::Falloff;
 use std::fmt;
 use std::str::FromStr;
@@ -99,6 +99,12 @@ pub struct FrameParams {
     /// Distance between slices; `None` is half the smallest voxel spacing.
     pub slice_spacing_mm: Option<f64>,
     pub shading: Shading,
+    /// Specular highlights weighted by gradient magnitude: added to the
+    /// shaded colour in mdos, dos and slicing, and weighting Blinn–Phong's
+    /// specular term in phong and raycast.
+    pub gradient_specular: bool,
+    /// Clip planes and crop box, in every mode and in the occlusion.
+    pub clipping: Clipping,
     /// Linear RGBA behind the volume; alpha 0 renders a transparent background.
     pub background: [f32; 4],
 }
@@ -114,6 +120,8 @@ impl Default for FrameParams {
             falloff: Falloff::Linear,
             slice_spacing_mm: None,
             shading: Shading::default(),
+            gradient_specular: false,
+            clipping: Clipping::default(),
             background: [0.0, 0.0, 0.0, 1.0],
         }
     }

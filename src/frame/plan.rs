@@ -62,6 +62,8 @@ pub struct VolumeGeometry {
     pub world_from_index: glam::DAffine3,
     pub min_spacing_mm: f64,
     pub value_map: ValueMap,
+    /// Width of the physical value range.
+    pub value_width: f64,
 }
 
 impl VolumeGeometry {
@@ -71,6 +73,7 @@ impl VolumeGeometry {
             world_from_index: volume.world_from_index(),
             min_spacing_mm: volume.spacing_mm().min_element(),
             value_map: ValueMap::for_volume(volume),
+            value_width: volume.value_range().width(),
         }
     }
 }
@@ -103,6 +106,11 @@ pub struct FramePlan {
     /// smallest voxel spacing, as 3D Slicer sets VTK's unit distance).
     pub opacity_reference_mm: f32,
     pub value_map: ValueMap,
+    /// The kept region: n · idx + d ≥ 0 for every entry (index space).
+    pub clip_half_spaces: Vec<[f32; 4]>,
+    /// Gradient magnitudes (physical units per mm) over which the specular
+    /// weight rises from 0 to 1.
+    pub specular_gradient_mm: [f32; 2],
     pub warnings: Vec<String>,
 }
 
@@ -169,6 +177,15 @@ impl FramePlan {
             kernel_of_slice,
             opacity_reference_mm: min_spacing as f32,
             value_map: volume.value_map,
+            clip_half_spaces: params
+                .clipping
+                .index_half_spaces(world_from_index)
+                .iter()
+                .map(|h| h.map(|v| v as f32))
+                .collect(),
+            // A surface's gradient is a sizeable part of the value range per
+            // mm; noise and speckle, measured over ±2 voxels, much less.
+            specular_gradient_mm: [(0.05 * volume.value_width) as f32, (0.25 * volume.value_width) as f32],
             warnings,
         }
     }

@@ -5,9 +5,11 @@
 //! centre at (i + ½, j + ½).
 
 mod camera;
+mod clip;
 pub mod light;
 
 pub use camera::{Camera, Projection, View};
+pub use clip::{ClipPlane, Clipping, CropBox, CropSpace, IndexHalfSpace, MAX_CLIP_PLANES, kept};
 pub use light::{Light, LightFrame};
 
 use glam::{DAffine3, DVec3};

@@ -105,30 +105,64 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
     }
 
-    /// `gradient_in_view`: central differences of physical values, in view space.
-    fn gradient(&self, idx: Vec3) -> Vec3 {
+    /// `gradient_in_view`: central differences over ±`reach` voxels, in view space.
+    fn gradient(&self, idx: Vec3, reach: f32) -> Vec3 {
         let g = Vec3::new(
-            self.physical(idx + Vec3::X) - self.physical(idx - Vec3::X),
-            self.physical(idx + Vec3::Y) - self.physical(idx - Vec3::Y),
-            self.physical(idx + Vec3::Z) - self.physical(idx - Vec3::Z),
-        ) * 0.5;
+            self.physical(idx + Vec3::X * reach) - self.physical(idx - Vec3::X * reach),
+            self.physical(idx + Vec3::Y * reach) - self.physical(idx - Vec3::Y * reach),
+            self.physical(idx + Vec3::Z * reach) - self.physical(idx - Vec3::Z * reach),
+        ) * (0.5 / reach);
         self.plan.normal_from_index * g
+    }
+
+    /// `clipped`
+    fn clipped(&self, idx: Vec3) -> bool {
+        !crate::geometry::kept(&self.plan.clip_half_spaces[..self.plan.clip_half_spaces.len().min(16)], idx)
+    }
+
+    /// `to_eye`
+    fn to_eye(&self, view: Vec3) -> Vec3 {
+        if self.plan.perspective() { -view.normalize() } else { Vec3::Z }
+    }
+
+    /// `facing_normal`
+    fn facing_normal(g: Vec3, eye: Vec3) -> Vec3 {
+        let normal = if g.length() > 1e-6 { -g.normalize() } else { eye };
+        if normal.dot(eye) < 0.0 { -normal } else { normal }
+    }
+
+    /// `specular_weight`: WGSL's smoothstep of the gradient magnitude.
+    fn specular_weight(&self, g: Vec3) -> f32 {
+        let [lo, hi] = self.plan.specular_gradient_mm;
+        let t = ((g.length() - lo) / (hi - lo)).clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
+    }
+
+    /// `specular_term`
+    fn specular_term(&self, normal: Vec3, eye: Vec3) -> f32 {
+        let sh = &self.plan.params.shading;
+        let half = (self.plan.light.direction_in_view.as_vec3() + eye).normalize();
+        sh.specular * normal.dot(half).max(0.0).powf(sh.specular_power)
     }
 
     /// `blinn_phong`: two-sided, the light from the plan.
     fn blinn_phong(&self, colour: Vec3, idx: Vec3, view: Vec3) -> Vec3 {
         let sh = &self.plan.params.shading;
-        let to_eye = if self.plan.perspective() { -view.normalize() } else { Vec3::Z };
-        let g = self.gradient(idx);
-        let mut normal = if g.length() > 1e-6 { -g.normalize() } else { to_eye };
-        if normal.dot(to_eye) < 0.0 {
-            normal = -normal;
+        let eye = self.to_eye(view);
+        let normal = Self::facing_normal(self.gradient(idx, 1.0), eye);
+        let diffuse = normal.dot(self.plan.light.direction_in_view.as_vec3()).max(0.0);
+        let mut specular = self.specular_term(normal, eye);
+        if self.plan.params.gradient_specular {
+            specular *= self.specular_weight(self.gradient(idx, 2.0));
         }
-        let light = self.plan.light.direction_in_view.as_vec3();
-        let diffuse = normal.dot(light).max(0.0);
-        let half = (light + to_eye).normalize();
-        let specular = normal.dot(half).max(0.0).powf(sh.specular_power);
-        colour * (sh.ambient + sh.diffuse * diffuse) + Vec3::splat(sh.specular * specular)
+        colour * (sh.ambient + sh.diffuse * diffuse) + Vec3::splat(specular)
+    }
+
+    /// `gradient_specular`
+    fn gradient_specular(&self, idx: Vec3, view: Vec3) -> f32 {
+        let eye = self.to_eye(view);
+        let g = self.gradient(idx, 2.0);
+        self.specular_term(Self::facing_normal(g, eye), eye) * self.specular_weight(g)
     }
 
     /// `slice_sample`: colour (before occlusion) and corrected opacity of
@@ -136,13 +170,17 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn slice_sample(&self, pixel: Vec2, i: u32) -> (Vec3, f32) {
         let view = self.view_point(pixel, self.plan.slice_depth(i));
         let idx = self.index_point(view);
-        if !self.inside(idx) {
+        if !self.inside(idx) || self.clipped(idx) {
             return (Vec3::ZERO, 0.0);
         }
         let c = self.classify(self.physical(idx));
         let alpha = crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm);
-        let colour = if self.plan.params.mode.gradient_lit() && alpha > 0.0 {
+        let colour = if alpha <= 0.0 {
+            c.xyz()
+        } else if self.plan.params.mode.gradient_lit() {
             self.blinn_phong(c.xyz(), idx, view)
+        } else if self.plan.params.gradient_specular {
+            c.xyz() + Vec3::splat(self.gradient_specular(idx, view))
         } else {
             c.xyz()
         };
@@ -168,7 +206,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let mut best = f32::NEG_INFINITY;
         for i in 0..self.plan.slice_count {
             let idx = self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
-            if self.inside(idx) {
+            if self.inside(idx) && !self.clipped(idx) {
                 best = best.max(self.physical(idx));
             }
         }

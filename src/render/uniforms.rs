@@ -20,9 +20,14 @@ pub struct FrameUniforms {
     pub shading: [f32; 4],
     pub background: [f32; 4],
     pub mode: [u32; 4],
+    pub specular_gradient: [f32; 4],
+    pub clip: [[f32; 4]; MAX_HALF_SPACES],
 }
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 272);
+/// User planes and the crop box's six.
+pub const MAX_HALF_SPACES: usize = 16;
+
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 288 + 16 * MAX_HALF_SPACES);
 
 impl FrameUniforms {
     /// `texel_scale`: stored value per texel unit of the volume texture.
@@ -51,7 +56,14 @@ impl FrameUniforms {
             light: [l.x, l.y, l.z, 0.0],
             shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
             background: plan.params.background,
-            mode: [plan.params.mode.gradient_lit() as u32, 0, 0, 0],
+            mode: [
+                plan.params.mode.gradient_lit() as u32,
+                plan.params.gradient_specular as u32,
+                0,
+                plan.clip_half_spaces.len().min(MAX_HALF_SPACES) as u32,
+            ],
+            specular_gradient: [plan.specular_gradient_mm[0], plan.specular_gradient_mm[1], 0.0, 0.0],
+            clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
         }
     }
 }
