@@ -116,3 +116,28 @@ fn exact_loads_where_the_adapter_cannot_filter() {
         assert!(d.mean <= MEAN_LEVELS && d.p999 <= P999_LEVELS, "{kind}: mean {:.3}, p99.9 {}", d.mean, d.p999);
     }
 }
+
+#[test]
+fn clip_planes_crop_box_and_gradient_specular() {
+    use penumbra::geometry::{ClipPlane, CropBox, CropSpace};
+    let v = PhantomKind::ShadowScene.generate([64, 64, 64]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    for mode in Mode::ALL {
+        let mut params = top_view(mode, (192, 108));
+        params.camera.azimuth_rad = 0.4;
+        params.camera.elevation_rad = 1.1;
+        params.gradient_specular = true;
+        params.shading.specular = 0.6;
+        // An oblique plane through the sphere, a flipped one, and an index-space crop.
+        params.clipping.push(ClipPlane::new(glam::DVec3::new(0.0, 0.0, 20.0), glam::DVec3::new(0.3, -0.2, -1.0)));
+        let mut flipped = ClipPlane::new(glam::DVec3::new(30.0, 0.0, 0.0), glam::DVec3::X);
+        flipped.flip = true;
+        params.clipping.push(flipped);
+        params.clipping.crop = Some(CropBox {
+            space: CropSpace::Index,
+            min: glam::DVec3::new(4.0, 0.0, 0.0),
+            max: glam::DVec3::new(60.0, 50.0, 63.0),
+        });
+        agree(&format!("clipped-specular-{mode}"), &v, &tf, &params);
+    }
+}

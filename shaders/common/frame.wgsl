@@ -36,9 +36,9 @@ struct Frame {
     // x: 1 when samples are lit by gradients (phong, raycast); y: 1 for
     // gradient-weighted specular; w: clip half-spaces in use.
     mode: vec4<u32>,
-    // Gradient magnitudes (physical units per mm) where the specular
-    // weight starts and reaches 1.
-    specular_gradient: vec4<f32>,
+    // Surface strengths where the specular weight starts and reaches 1
+    // (`SPECULAR_RAMP`, src/shading/surface.rs).
+    specular_ramp: vec4<f32>,
     // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
     clip: array<vec4<f32>, 16>,
 }

@@ -4,9 +4,11 @@
 // Mirrors `src/reference/sampler.rs` function by function (names match).
 // Needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl).
 // Bindings: @group(0) @binding(2) lut (RGBA, linear RGB and opacity per
-// reference distance).
+// reference distance); @binding(6) surface (R8Unorm, one texel per 2×2×2
+// voxels: `SurfaceField`).
 
 @group(0) @binding(2) var<storage, read> lut: array<vec4<f32>>;
+@group(0) @binding(6) var surface: texture_3d<f32>;
 
 fn index_point(view: vec3<f32>) -> vec3<f32> {
     return (frame.index_from_view * vec4<f32>(view, 1.0)).xyz;
@@ -51,9 +53,10 @@ fn step_length(pixel: vec2<f32>) -> f32 {
     return frame.slices.y;
 }
 
-// Central differences of physical values over ±reach voxels, in view space
+// Central differences of physical values over ±1 voxel, in view space
 // (physical units per mm).
-fn gradient_in_view(idx: vec3<f32>, reach: f32) -> vec3<f32> {
+fn gradient_in_view(idx: vec3<f32>) -> vec3<f32> {
+    let reach = 1.0;
     let g = vec3<f32>(
         physical_value(idx + vec3<f32>(reach, 0.0, 0.0)) - physical_value(idx - vec3<f32>(reach, 0.0, 0.0)),
         physical_value(idx + vec3<f32>(0.0, reach, 0.0)) - physical_value(idx - vec3<f32>(0.0, reach, 0.0)),
@@ -92,10 +95,30 @@ fn facing_normal(g: vec3<f32>, eye: vec3<f32>) -> vec3<f32> {
     return normal;
 }
 
-// 0 for homogeneous or noisy regions, 1 on surfaces: a smoothstep of the
-// gradient magnitude over ±2 voxels, which averages speckle out.
-fn specular_weight(g: vec3<f32>) -> f32 {
-    return smoothstep(frame.specular_gradient.x, frame.specular_gradient.y, length(g));
+fn load_surface(p: vec3<u32>) -> f32 {
+    return textureLoad(surface, p, 0).x;
+}
+
+// `SurfaceField::sample`: trilinear between block centres (voxel 2b + 0.5),
+// clamped at the edges; loads, so it needs no sampler for any volume format.
+fn surface_strength(idx: vec3<f32>) -> f32 {
+    let max_block = vec3<f32>(textureDimensions(surface) - vec3<u32>(1u));
+    let p = clamp(idx * 0.5 - vec3<f32>(0.25), vec3<f32>(0.0), max_block);
+    let i0 = floor(p);
+    let f = p - i0;
+    let a = vec3<u32>(i0);
+    let b = vec3<u32>(min(i0 + vec3<f32>(1.0), max_block));
+    let c00 = mix(load_surface(vec3<u32>(a.x, a.y, a.z)), load_surface(vec3<u32>(b.x, a.y, a.z)), f.x);
+    let c10 = mix(load_surface(vec3<u32>(a.x, b.y, a.z)), load_surface(vec3<u32>(b.x, b.y, a.z)), f.x);
+    let c01 = mix(load_surface(vec3<u32>(a.x, a.y, b.z)), load_surface(vec3<u32>(b.x, a.y, b.z)), f.x);
+    let c11 = mix(load_surface(vec3<u32>(a.x, b.y, b.z)), load_surface(vec3<u32>(b.x, b.y, b.z)), f.x);
+    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+}
+
+// 0 for homogeneous or speckled regions, 1 on surfaces: a smoothstep of the
+// surface field (block-averaged gradient magnitude, which averages speckle out).
+fn specular_weight(idx: vec3<f32>) -> f32 {
+    return smoothstep(frame.specular_ramp.x, frame.specular_ramp.y, surface_strength(idx));
 }
 
 fn specular_term(normal: vec3<f32>, eye: vec3<f32>) -> f32 {
@@ -107,11 +130,11 @@ fn specular_term(normal: vec3<f32>, eye: vec3<f32>) -> f32 {
 // the specular term is weighted by the gradient magnitude.
 fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let eye = to_eye(view);
-    let normal = facing_normal(gradient_in_view(idx, 1.0), eye);
+    let normal = facing_normal(gradient_in_view(idx), eye);
     let diffuse = max(dot(normal, frame.light.xyz), 0.0);
     var specular = specular_term(normal, eye);
     if (frame.mode.y == 1u) {
-        specular = specular * specular_weight(gradient_in_view(idx, 2.0));
+        specular = specular * specular_weight(idx);
     }
     return colour * (frame.shading.x + frame.shading.y * diffuse) + vec3<f32>(specular);
 }
@@ -120,8 +143,11 @@ fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> 
 // homogeneous and speckled regions stay matte.
 fn gradient_specular(idx: vec3<f32>, view: vec3<f32>) -> f32 {
     let eye = to_eye(view);
-    let g = gradient_in_view(idx, 2.0);
-    return specular_term(facing_normal(g, eye), eye) * specular_weight(g);
+    let weight = specular_weight(idx);
+    if (weight <= 0.0) {
+        return 0.0;
+    }
+    return specular_term(facing_normal(gradient_in_view(idx), eye), eye) * weight;
 }
 
 // Colour (before occlusion) and corrected opacity of the sample seen

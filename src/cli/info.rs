@@ -50,6 +50,8 @@ pub fn to_json(name: &str, v: &Volume) -> serde_json::Value {
         "dims": v.dims(),
         "spacing_mm": v.spacing_mm().to_array(),
         "origin_mm": v.origin_mm().to_array(),
+        // The middle of the voxel grid in patient space (a natural point for --clip).
+        "centre_mm": v.world_from_index().transform_point3((glam::DVec3::from(v.dims().map(|d| d as f64)) - 1.0) / 2.0).to_array(),
         "direction": direction_rows(v),
         "voxel_type": v.voxel_type().name(),
         "value_range": [range.min, range.max],

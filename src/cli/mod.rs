@@ -1,6 +1,7 @@
 //! Command-line interface: `info`, `phantom`, `convert`.
 
 mod bench;
+mod clipping;
 mod info;
 mod input;
 mod presets;

@@ -1,5 +1,6 @@
 //! `penumbra render`: one frame, headless, to PNG.
 
+use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_size};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -46,6 +47,13 @@ pub struct RenderArgs {
     /// linear or gaussian kernel fall-off (default linear).
     #[arg(long, value_parser = ["linear", "gaussian"])]
     falloff: Option<String>,
+    #[command(flatten)]
+    clipping: ClipArgs,
+    /// Gradient-weighted specular highlights on surfaces (homogeneous and
+    /// speckled regions stay matte), optionally with the specular strength
+    /// (default the preset's, else 0.2); 0 turns them off.
+    #[arg(long, num_args = 0..=1, value_name = "STRENGTH")]
+    specular: Option<Option<f32>>,
     /// Distance between slices (default half the smallest voxel spacing).
     #[arg(long)]
     slice_spacing_mm: Option<f64>,
@@ -125,7 +133,7 @@ impl RenderArgs {
     }
 
     /// The frame: defaults, then the preset, then the flags given.
-    fn params(&self, preset: Option<&Preset>, min_spacing_mm: f64) -> FrameParams {
+    fn params(&self, preset: Option<&Preset>, volume: &Volume) -> Result<FrameParams> {
         let camera = Camera {
             azimuth_rad: self.azimuth_deg.to_radians(),
             elevation_rad: self.elevation_deg.to_radians(),
@@ -150,9 +158,21 @@ impl RenderArgs {
         light.frame = self.light.clone().unwrap_or(light.frame);
         light.falloff = self.falloff.clone().unwrap_or(light.falloff);
         let mut params = match preset {
-            Some(p) => p.apply(base, min_spacing_mm),
+            Some(p) => p.apply(base, volume.spacing_mm().min_element()),
             None => base,
         };
+        params.clipping = self.clipping.apply(params.clipping, volume.dims())?;
+        match self.specular {
+            Some(Some(strength)) if !(0.0..=10.0).contains(&strength) => {
+                bail!("--specular {strength}: give a strength in 0..=10")
+            }
+            Some(Some(strength)) => {
+                params.gradient_specular = strength > 0.0;
+                params.shading.specular = strength;
+            }
+            Some(None) => params.gradient_specular = true,
+            None => {}
+        }
         (params.light, params.falloff) = light.to_light();
         if let Some(mode) = self.mode {
             params.mode = mode;
@@ -160,7 +180,7 @@ impl RenderArgs {
         if let Some(d) = self.slice_spacing_mm {
             params.slice_spacing_mm = Some(d);
         }
-        params
+        Ok(params)
     }
 }
 
@@ -182,7 +202,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if let Some(p) = &preset {
         eprintln!("preset: {} ({})", p.name, p.modality.name());
     }
-    let params = args.params(preset.as_ref(), volume.spacing_mm().min_element());
+    let params = args.params(preset.as_ref(), &volume)?;
     let tf = match &preset {
         Some(p) => p.transfer_function(),
         None => TransferFunction::default_for(volume.modality(), volume.value_range()),

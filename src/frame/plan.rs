@@ -108,9 +108,6 @@ pub struct FramePlan {
     pub value_map: ValueMap,
     /// The kept region: n · idx + d ≥ 0 for every entry (index space).
     pub clip_half_spaces: Vec<[f32; 4]>,
-    /// Gradient magnitudes (physical units per mm) over which the specular
-    /// weight rises from 0 to 1.
-    pub specular_gradient_mm: [f32; 2],
     pub warnings: Vec<String>,
 }
 
@@ -183,9 +180,6 @@ impl FramePlan {
                 .iter()
                 .map(|h| h.map(|v| v as f32))
                 .collect(),
-            // A surface's gradient is a sizeable part of the value range per
-            // mm; noise and speckle, measured over ±2 voxels, much less.
-            specular_gradient_mm: [(0.05 * volume.value_width) as f32, (0.25 * volume.value_width) as f32],
             warnings,
         }
     }

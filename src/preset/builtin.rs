@@ -54,7 +54,7 @@ mod tests {
         let presets = builtin();
         assert!(presets.len() >= 20);
         for p in presets {
-            p.transfer_function.validate().unwrap_or_else(|(f, r)| panic!("{}: {f}: {r}", p.name));
+            p.validate().unwrap_or_else(|(f, r)| panic!("{}: {f}: {r}", p.name));
             assert!(p.source.len() > 30, "{} says where its numbers come from", p.name);
             assert!(p.shading.mode.parse::<crate::frame::Mode>().is_ok(), "{}: mode", p.name);
         }

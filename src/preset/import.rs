@@ -50,8 +50,7 @@ pub fn import_file(path: &Path) -> Result<(Vec<Preset>, ImportFormat), PresetErr
                 let name = item["name"].as_str().map(str::to_string);
                 let p: Preset = serde_json::from_value(item)
                     .map_err(|e| PresetError::invalid(path, name.as_deref(), None, e.to_string()))?;
-                p.transfer_function
-                    .validate()
+                p.validate()
                     .map_err(|(field, reason)| PresetError::invalid(path, Some(&p.name), Some(field), reason))?;
                 Ok(p)
             })

@@ -1,9 +1,10 @@
 //! The preset model and its JSON form.
 
 use crate::frame::{FrameParams, Mode, Shading};
-use crate::geometry::{Light, LightFrame};
+use crate::geometry::{ClipPlane, Clipping, Light, LightFrame, MAX_CLIP_PLANES};
 use crate::shading::Falloff;
 use crate::transfer::{ColourPoint, OpacityPoint, Segment, TransferFunction, WindowLevel};
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 /// Modality groups for the preset picker.
@@ -178,6 +179,21 @@ fn yes() -> bool {
     true
 }
 
+impl ClipPlaneSpec {
+    pub fn to_clip_plane(&self) -> ClipPlane {
+        ClipPlane {
+            point_mm: DVec3::from_array(self.point_mm),
+            normal: DVec3::from_array(self.normal),
+            enabled: self.enabled,
+            flip: self.flip,
+        }
+    }
+
+    pub fn from_clip_plane(p: &ClipPlane) -> ClipPlaneSpec {
+        ClipPlaneSpec { point_mm: p.point_mm.to_array(), normal: p.normal.to_array(), enabled: p.enabled, flip: p.flip }
+    }
+}
+
 /// Control points as JSON arrays: colour `[x, r, g, b]` and opacity `[x, α]`,
 /// each optionally followed by the segment's midpoint and sharpness.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -279,6 +295,24 @@ impl TransferSpec {
 }
 
 impl Preset {
+    /// Checks the transfer function's points and the clip planes;
+    /// `Err((field, reason))`.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        self.transfer_function.validate()?;
+        if self.clip_planes.len() > MAX_CLIP_PLANES {
+            return Err(("clip_planes", format!("{} planes; at most {MAX_CLIP_PLANES}", self.clip_planes.len())));
+        }
+        for (i, p) in self.clip_planes.iter().enumerate() {
+            if p.point_mm.iter().chain(&p.normal).any(|v| !v.is_finite()) {
+                return Err(("clip_planes", format!("plane {i} is not finite")));
+            }
+            if DVec3::from_array(p.normal).length() < 1e-9 {
+                return Err(("clip_planes", format!("plane {i} has a zero normal")));
+            }
+        }
+        Ok(())
+    }
+
     pub fn transfer_function(&self) -> TransferFunction {
         self.transfer_function.to_transfer_function()
     }
@@ -288,11 +322,17 @@ impl Preset {
         self.shading.mode.parse().unwrap_or(Mode::Mdos)
     }
 
-    /// `base` with this preset's mode, shading, light and slice spacing
-    /// (`min_spacing_mm`: the volume's smallest voxel spacing).
+    /// `base` with this preset's mode, shading, light, slice spacing and clip
+    /// planes (`min_spacing_mm`: the volume's smallest voxel spacing). The
+    /// preset's planes replace `base`'s; its crop box is kept, since a crop is
+    /// about one volume's indices, not about a look.
     pub fn apply(&self, base: FrameParams, min_spacing_mm: f64) -> FrameParams {
         let s = &self.shading;
         let (light, falloff) = self.light.to_light();
+        let mut clipping = Clipping { crop: base.clipping.crop, ..Default::default() };
+        for plane in self.clip_planes.iter().take(MAX_CLIP_PLANES) {
+            clipping.push(plane.to_clip_plane());
+        }
         FrameParams {
             mode: self.mode(),
             shading: Shading {
@@ -304,6 +344,8 @@ impl Preset {
             light,
             falloff,
             slice_spacing_mm: Some(self.slice_spacing_voxels.clamp(0.05, 4.0) * min_spacing_mm),
+            gradient_specular: s.gradient_specular,
+            clipping,
             ..base
         }
     }
@@ -316,6 +358,7 @@ impl Preset {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::{CropBox, CropSpace};
 
     #[test]
     fn json_round_trip_with_defaults() {
@@ -344,5 +387,33 @@ mod tests {
         let (field, reason) = spec.validate().unwrap_err();
         assert_eq!(field, "colour");
         assert!(reason.contains("point 0 has 2 numbers"));
+    }
+
+    #[test]
+    fn clip_planes_and_specular_reach_the_frame() {
+        let json = r#"{"name": "X", "modality": "US", "source": "test",
+            "transfer_function": {"colour": [[0, 1, 1, 1]], "opacity": [[0, 0], [100, 1]]},
+            "shading": {"gradient_specular": true},
+            "clip_planes": [{"point_mm": [1, 2, 3], "normal": [0, 0, 1], "flip": true}]}"#;
+        let p: Preset = serde_json::from_str(json).unwrap();
+        p.validate().unwrap();
+        let crop = CropBox { min: DVec3::ZERO, max: DVec3::ONE, space: CropSpace::Index };
+        let base = FrameParams { clipping: Clipping { crop: Some(crop), ..Default::default() }, ..Default::default() };
+        let params = p.apply(base, 1.0);
+        assert!(params.gradient_specular);
+        let plane = params.clipping.planes[0].unwrap();
+        assert_eq!(
+            (plane.point_mm, plane.normal, plane.enabled, plane.flip),
+            (DVec3::new(1.0, 2.0, 3.0), DVec3::Z, true, true)
+        );
+        assert!(params.clipping.planes[1].is_none());
+        assert_eq!(params.clipping.crop, Some(crop), "the crop box belongs to the volume, not the preset");
+        assert_eq!(ClipPlaneSpec::from_clip_plane(&plane), p.clip_planes[0]);
+
+        let mut bad = p.clone();
+        bad.clip_planes[0].normal = [0.0; 3];
+        assert_eq!(bad.validate().unwrap_err().0, "clip_planes");
+        bad.clip_planes = vec![p.clip_planes[0].clone(); MAX_CLIP_PLANES + 1];
+        assert!(bad.validate().unwrap_err().1.contains("at most 8"));
     }
 }

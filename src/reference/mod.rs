@@ -8,6 +8,7 @@
 mod sampler;
 
 use crate::frame::{FramePlan, Mode};
+use crate::shading::SurfaceField;
 use crate::transfer::{LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
 use glam::{Vec2, Vec3, Vec4};
@@ -24,12 +25,13 @@ pub struct Accumulation {
 /// Renders `plan` of `volume` with `tf`; returns the straight-alpha RGBA8 image.
 pub fn render(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> image::RgbaImage {
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
-    let acc = crate::with_voxels!(volume.voxels(), |values| accumulate(values, &lut, plan));
+    let surface = SurfaceField::of(volume);
+    let acc = crate::with_voxels!(volume.voxels(), |values| accumulate(values, &lut, &surface, plan));
     resolve(&acc, plan.params.background)
 }
 
-fn accumulate<T: Voxel>(values: &[T], lut: &[[f32; 4]], plan: &FramePlan) -> Accumulation {
-    let sampler = Sampler::new(values, lut, plan);
+fn accumulate<T: Voxel>(values: &[T], lut: &[[f32; 4]], surface: &SurfaceField, plan: &FramePlan) -> Accumulation {
+    let sampler = Sampler::new(values, lut, surface, plan);
     match plan.params.mode {
         Mode::Mdos | Mode::Dos => slices(&sampler, plan, true),
         Mode::Slicing | Mode::Phong => slices(&sampler, plan, false),

@@ -3,6 +3,7 @@
 //! Keep in sync with `shaders/common/*.wgsl` (names match).
 
 use crate::frame::FramePlan;
+use crate::shading::SurfaceField;
 use crate::volume::Voxel;
 use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 
@@ -15,6 +16,7 @@ fn mix(a: f32, b: f32, t: f32) -> f32 {
 pub struct Sampler<'a, T> {
     values: &'a [T],
     lut: &'a [[f32; 4]],
+    surface: &'a SurfaceField,
     plan: &'a FramePlan,
     dims: [usize; 3],
     max_index: Vec3,
@@ -24,11 +26,12 @@ pub struct Sampler<'a, T> {
 pub const EARLY_TERMINATION_ALPHA: f32 = 0.99;
 
 impl<'a, T: Voxel> Sampler<'a, T> {
-    pub fn new(values: &'a [T], lut: &'a [[f32; 4]], plan: &'a FramePlan) -> Self {
+    pub fn new(values: &'a [T], lut: &'a [[f32; 4]], surface: &'a SurfaceField, plan: &'a FramePlan) -> Self {
         let dims = plan.dims.map(|d| d as usize);
         Sampler {
             values,
             lut,
+            surface,
             plan,
             dims,
             max_index: Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0),
@@ -105,8 +108,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
     }
 
-    /// `gradient_in_view`: central differences over ±`reach` voxels, in view space.
-    fn gradient(&self, idx: Vec3, reach: f32) -> Vec3 {
+    /// `gradient_in_view`: central differences over ±1 voxel, in view space.
+    fn gradient(&self, idx: Vec3) -> Vec3 {
+        let reach = 1.0;
         let g = Vec3::new(
             self.physical(idx + Vec3::X * reach) - self.physical(idx - Vec3::X * reach),
             self.physical(idx + Vec3::Y * reach) - self.physical(idx - Vec3::Y * reach),
@@ -131,11 +135,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         if normal.dot(eye) < 0.0 { -normal } else { normal }
     }
 
-    /// `specular_weight`: WGSL's smoothstep of the gradient magnitude.
-    fn specular_weight(&self, g: Vec3) -> f32 {
-        let [lo, hi] = self.plan.specular_gradient_mm;
-        let t = ((g.length() - lo) / (hi - lo)).clamp(0.0, 1.0);
-        t * t * (3.0 - 2.0 * t)
+    /// `specular_weight`: WGSL's smoothstep of the surface field.
+    fn specular_weight(&self, idx: Vec3) -> f32 {
+        crate::shading::specular_weight(self.surface.sample(idx))
     }
 
     /// `specular_term`
@@ -149,11 +151,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     fn blinn_phong(&self, colour: Vec3, idx: Vec3, view: Vec3) -> Vec3 {
         let sh = &self.plan.params.shading;
         let eye = self.to_eye(view);
-        let normal = Self::facing_normal(self.gradient(idx, 1.0), eye);
+        let normal = Self::facing_normal(self.gradient(idx), eye);
         let diffuse = normal.dot(self.plan.light.direction_in_view.as_vec3()).max(0.0);
         let mut specular = self.specular_term(normal, eye);
         if self.plan.params.gradient_specular {
-            specular *= self.specular_weight(self.gradient(idx, 2.0));
+            specular *= self.specular_weight(idx);
         }
         colour * (sh.ambient + sh.diffuse * diffuse) + Vec3::splat(specular)
     }
@@ -161,8 +163,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// `gradient_specular`
     fn gradient_specular(&self, idx: Vec3, view: Vec3) -> f32 {
         let eye = self.to_eye(view);
-        let g = self.gradient(idx, 2.0);
-        self.specular_term(Self::facing_normal(g, eye), eye) * self.specular_weight(g)
+        let weight = self.specular_weight(idx);
+        if weight <= 0.0 {
+            return 0.0;
+        }
+        self.specular_term(Self::facing_normal(self.gradient(idx), eye), eye) * weight
     }
 
     /// `slice_sample`: colour (before occlusion) and corrected opacity of

@@ -181,6 +181,7 @@ impl VolumePipelines {
             storage(2, true, read),
             storage(3, true, read),
             storage(4, true, read),
+            texture(6, UNFILTERED, wgpu::TextureViewDimension::D3),
         ];
         if kind == SampleKind::Filtered {
             entries.push(wgpu::BindGroupLayoutEntry {

@@ -263,6 +263,7 @@ impl Renderer {
             wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 3, resource: self.taps.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 4, resource: self.ranges.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&volume.surface) },
         ];
         if volume.kind == SampleKind::Filtered {
             entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });

@@ -20,7 +20,7 @@ pub struct FrameUniforms {
     pub shading: [f32; 4],
     pub background: [f32; 4],
     pub mode: [u32; 4],
-    pub specular_gradient: [f32; 4],
+    pub specular_ramp: [f32; 4],
     pub clip: [[f32; 4]; MAX_HALF_SPACES],
 }
 
@@ -62,7 +62,7 @@ impl FrameUniforms {
                 0,
                 plan.clip_half_spaces.len().min(MAX_HALF_SPACES) as u32,
             ],
-            specular_gradient: [plan.specular_gradient_mm[0], plan.specular_gradient_mm[1], 0.0, 0.0],
+            specular_ramp: [crate::shading::SPECULAR_RAMP[0], crate::shading::SPECULAR_RAMP[1], 0.0, 0.0],
             clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
         }
     }

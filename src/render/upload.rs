@@ -3,6 +3,7 @@
 
 use super::{GpuContext, RenderError, SampleKind};
 use crate::frame::{ValueMap, VolumeGeometry};
+use crate::shading::SurfaceField;
 use crate::volume::{Volume, VoxelType};
 
 pub struct GpuVolume {
@@ -10,6 +11,8 @@ pub struct GpuVolume {
     pub kind: SampleKind,
     /// Stored value per texel unit (a normalised format reads s / (2ⁿ⁻¹ − 1)).
     pub texel_scale: f32,
+    /// The surface field weighting gradient specular (R8Unorm, ⌈dims / 2⌉).
+    pub surface: wgpu::TextureView,
     pub geometry: VolumeGeometry,
     pub bytes: u64,
 }
@@ -75,9 +78,10 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
             ));
         }
         let layout = texel_layout(v.voxel_type(), ctx.features);
-        match create_and_fill(ctx, v, layout) {
-            Ok((texture, bytes)) => {
+        match create_and_fill(ctx, v, layout).and_then(|(t, bytes)| Ok((t, surface_texture(ctx, v)?, bytes))) {
+            Ok((texture, (surface, surface_bytes), bytes)) => {
                 let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+                let bytes = bytes + surface_bytes;
                 let geometry = VolumeGeometry {
                     dims: d,
                     world_from_index: v.world_from_index(),
@@ -86,7 +90,8 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                     value_map: ValueMap::for_volume(volume),
                     value_width: volume.value_range().width(),
                 };
-                let volume = GpuVolume { view, kind: layout.kind, texel_scale: layout.texel_scale, geometry, bytes };
+                let volume =
+                    GpuVolume { view, kind: layout.kind, texel_scale: layout.texel_scale, surface, geometry, bytes };
                 return Ok((volume, warnings));
             }
             Err(RenderError::OutOfMemory(what)) if d.iter().all(|&x| x >= 2 * MIN_DIM) => {
@@ -96,6 +101,34 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
             Err(e) => return Err(e),
         }
     }
+}
+
+/// The surface field of the uploaded (possibly downsampled) volume.
+fn surface_texture(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::TextureView, u64), RenderError> {
+    let field = SurfaceField::of(v);
+    let [w, h, d] = field.dims.map(|n| n as u32);
+    let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: d };
+    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("surface field"),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::R8Unorm,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(RenderError::OutOfMemory(format!("a {w}×{h}×{d} surface field: {e}")));
+    }
+    ctx.queue.write_texture(
+        texture.as_image_copy(),
+        &field.strength,
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(w), rows_per_image: Some(h) },
+        size,
+    );
+    Ok((texture.create_view(&wgpu::TextureViewDescriptor::default()), field.bytes() as u64))
 }
 
 fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<(wgpu::Texture, u64), RenderError> {

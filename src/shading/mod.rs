@@ -3,8 +3,10 @@
 //! eq. 10–11, and opacity correction. Shared by the GPU and CPU renderers.
 
 mod kernel;
+mod surface;
 
 pub use kernel::{Falloff, Kernel, KernelShape, Tap};
+pub use surface::{SPECULAR_RAMP, SurfaceField, specular_weight};
 
 /// Semi-axes of the cone's section with the previous slice, by the paper's
 /// chain of eq. 2–9. Returns (A, B, |OC|) in the units of `d`.
