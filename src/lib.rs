@@ -6,6 +6,7 @@ pub mod bench;
 pub mod frame;
 pub mod geometry;
 pub mod io;
+pub mod mpr;
 pub mod phantom;
 pub mod preset;
 pub mod reference;

@@ -4,22 +4,14 @@
 
 use crate::frame::FramePlan;
 use crate::shading::SurfaceField;
-use crate::volume::Voxel;
+use crate::volume::{Trilinear, Voxel};
 use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 
-/// WGSL's `mix`: a·(1 − t) + b·t (not a + (b − a)·t, which rounds differently).
-#[inline]
-fn mix(a: f32, b: f32, t: f32) -> f32 {
-    a * (1.0 - t) + b * t
-}
-
 pub struct Sampler<'a, T> {
-    values: &'a [T],
+    grid: Trilinear<'a, T>,
     lut: &'a [[f32; 4]],
     surface: &'a SurfaceField,
     plan: &'a FramePlan,
-    dims: [usize; 3],
-    max_index: Vec3,
 }
 
 /// Ray casting stops once the accumulated opacity reaches this.
@@ -27,15 +19,7 @@ pub const EARLY_TERMINATION_ALPHA: f32 = 0.99;
 
 impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn new(values: &'a [T], lut: &'a [[f32; 4]], surface: &'a SurfaceField, plan: &'a FramePlan) -> Self {
-        let dims = plan.dims.map(|d| d as usize);
-        Sampler {
-            values,
-            lut,
-            surface,
-            plan,
-            dims,
-            max_index: Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0),
-        }
+        Sampler { grid: Trilinear::new(values, plan.dims.map(|d| d as usize)), lut, surface, plan }
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
@@ -55,33 +39,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// `inside_volume`: within the box the voxels fill.
     fn inside(&self, idx: Vec3) -> bool {
-        idx.cmpge(Vec3::splat(-0.5)).all() && idx.cmple(self.max_index + 0.5).all()
-    }
-
-    fn load(&self, i: usize, j: usize, k: usize) -> f32 {
-        self.values[i + self.dims[0] * (j + self.dims[1] * k)].to_f64() as f32
-    }
-
-    /// `sample_stored`: trilinear, clamped at the edges.
-    fn stored(&self, idx: Vec3) -> f32 {
-        let p = idx.clamp(Vec3::ZERO, self.max_index);
-        let i0 = p.floor();
-        let f = p - i0;
-        let i1 = (i0 + 1.0).min(self.max_index);
-        let (x0, y0, z0) = (i0.x as usize, i0.y as usize, i0.z as usize);
-        let (x1, y1, z1) = (i1.x as usize, i1.y as usize, i1.z as usize);
-        let lerp = mix;
-        let c00 = lerp(self.load(x0, y0, z0), self.load(x1, y0, z0), f.x);
-        let c10 = lerp(self.load(x0, y1, z0), self.load(x1, y1, z0), f.x);
-        let c01 = lerp(self.load(x0, y0, z1), self.load(x1, y0, z1), f.x);
-        let c11 = lerp(self.load(x0, y1, z1), self.load(x1, y1, z1), f.x);
-        lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+        self.grid.inside(idx)
     }
 
     /// `physical_value`
     fn physical(&self, idx: Vec3) -> f32 {
         let m = &self.plan.value_map;
-        self.stored(idx) * m.slope + m.intercept
+        self.grid.stored(idx) * m.slope + m.intercept
     }
 
     /// `classify`: linear RGB and reference opacity from the lookup table.

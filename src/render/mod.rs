@@ -5,6 +5,7 @@ mod context;
 mod passes;
 mod pipelines;
 mod renderer;
+mod reslice;
 mod shaders;
 mod targets;
 mod uniforms;

@@ -64,6 +64,55 @@ fn layout(device: &wgpu::Device, label: &str, entries: &[wgpu::BindGroupLayoutEn
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
 }
 
+fn volume_sample_type(kind: SampleKind) -> wgpu::TextureSampleType {
+    match kind {
+        SampleKind::Filtered => wgpu::TextureSampleType::Float { filterable: true },
+        SampleKind::Float => UNFILTERED,
+        SampleKind::Uint => wgpu::TextureSampleType::Uint,
+        SampleKind::Sint => wgpu::TextureSampleType::Sint,
+    }
+}
+
+fn sampler_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    }
+}
+
+/// The MPR reslice pass for volumes read as one kind.
+pub struct ReslicePipeline {
+    pub layout: wgpu::BindGroupLayout,
+    pub pipeline: wgpu::ComputePipeline,
+}
+
+impl ReslicePipeline {
+    pub fn new(device: &wgpu::Device, kind: SampleKind) -> ReslicePipeline {
+        let compute = wgpu::ShaderStages::COMPUTE;
+        let mut entries = vec![
+            buffer_entry(0, wgpu::BufferBindingType::Uniform, compute),
+            texture(1, volume_sample_type(kind), wgpu::TextureViewDimension::D3),
+            storage(7, false, compute),
+        ];
+        if kind == SampleKind::Filtered {
+            entries.push(sampler_entry(5, compute));
+        }
+        let layout = layout(device, "reslice", &entries);
+        let module = module(device, Program::Reslice, kind);
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("cs_reslice"),
+            layout: Some(&pipeline_layout(device, "reslice", &[Some(&layout)])),
+            module: &module,
+            entry_point: Some("cs_reslice"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        ReslicePipeline { layout, pipeline }
+    }
+}
+
 pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     let compute = wgpu::ShaderStages::COMPUTE;
     layout(device, "occlusion", &[storage(0, false, compute), storage(1, false, compute)])
@@ -168,28 +217,17 @@ impl VolumePipelines {
         occlusion: &wgpu::BindGroupLayout,
         pass_info: &wgpu::BindGroupLayout,
     ) -> Self {
-        let sample_type = match kind {
-            SampleKind::Filtered => wgpu::TextureSampleType::Float { filterable: true },
-            SampleKind::Float => UNFILTERED,
-            SampleKind::Uint => wgpu::TextureSampleType::Uint,
-            SampleKind::Sint => wgpu::TextureSampleType::Sint,
-        };
         let read = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
         let mut entries = vec![
             uniform(0),
-            texture(1, sample_type, wgpu::TextureViewDimension::D3),
+            texture(1, volume_sample_type(kind), wgpu::TextureViewDimension::D3),
             storage(2, true, read),
             storage(3, true, read),
             storage(4, true, read),
             texture(6, UNFILTERED, wgpu::TextureViewDimension::D3),
         ];
         if kind == SampleKind::Filtered {
-            entries.push(wgpu::BindGroupLayoutEntry {
-                binding: 5,
-                visibility: read,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            });
+            entries.push(sampler_entry(5, read));
         }
         let frame_layout = layout(device, "frame", &entries);
         let slice_module = module(device, Program::Slice, kind);

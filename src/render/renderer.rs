@@ -3,10 +3,12 @@
 
 use super::passes::{PassInputs, encode};
 use super::pipelines::{self, VolumePipelines};
+use super::reslice::Reslicer;
 use super::targets::{TargetLayouts, Targets};
 use super::upload::{GpuVolume, upload};
 use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
 use crate::frame::{FrameParams, FramePlan, MAX_SLICES};
+use crate::mpr::{ResliceRequest, SliceValues};
 use crate::transfer::{LUT_SIZE, TransferFunction};
 use crate::volume::{ValueRange, Volume};
 use std::collections::HashMap;
@@ -42,6 +44,7 @@ pub struct Renderer {
     frame_bind_group: Option<wgpu::BindGroup>,
     targets: Option<Targets>,
     transfer: Option<TransferFunction>,
+    reslicer: Reslicer,
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -117,6 +120,7 @@ impl Renderer {
             frame_bind_group: None,
             targets: None,
             transfer: None,
+            reslicer: Reslicer::default(),
             ctx,
         }
     }
@@ -163,6 +167,12 @@ impl Renderer {
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
         self.transfer = Some(tf.clone());
+    }
+
+    /// Reformats the uploaded volume on the GPU (`cs_reslice`).
+    pub fn reslice(&mut self, request: &ResliceRequest) -> Result<SliceValues, RenderError> {
+        let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
+        self.reslicer.run(&self.ctx, volume, &self.sampler, request)
     }
 
     /// The plan the next frame with `params` would be drawn from.

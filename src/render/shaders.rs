@@ -13,6 +13,7 @@ const SLICE: &str = include_str!("../../shaders/slice.wgsl");
 const OCCLUSION_PASS: &str = include_str!("../../shaders/occlusion.wgsl");
 const RAYCAST: &str = include_str!("../../shaders/raycast.wgsl");
 const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
+const RESLICE: &str = include_str!("../../shaders/reslice.wgsl");
 
 /// How volume texels are read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -64,10 +65,13 @@ pub enum Program {
     Raycast,
     /// fs_resolve, fs_resolve_buffer.
     Resolve,
+    /// cs_reslice (compute): MPR slices and slabs.
+    Reslice,
 }
 
 impl Program {
-    pub const ALL: [Program; 4] = [Program::Slice, Program::Occlusion, Program::Raycast, Program::Resolve];
+    pub const ALL: [Program; 5] =
+        [Program::Slice, Program::Occlusion, Program::Raycast, Program::Resolve, Program::Reslice];
 }
 
 /// The composed source of `program` for volumes read as `kind`.
@@ -78,6 +82,7 @@ pub fn source(program: Program, kind: SampleKind) -> String {
         Program::Occlusion => &[FRAME, sampling, VOLUME, OCCLUSION, OCCLUSION_PASS],
         Program::Raycast => &[FRAME, FOOTPRINT, sampling, VOLUME, RAYCAST],
         Program::Resolve => &[FRAME, FOOTPRINT, RESOLVE],
+        Program::Reslice => &[RESLICE, sampling],
     };
     parts.join("\n").replace("VOLUME_TEXTURE", kind.wgsl_type())
 }

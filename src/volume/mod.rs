@@ -6,12 +6,14 @@
 
 mod resample;
 mod stats;
+mod trilinear;
 mod voxels;
 
 use glam::{DAffine3, DMat3, DVec3};
 use std::fmt;
 
 pub use stats::{Histogram, ValueRange};
+pub use trilinear::{Trilinear, mix};
 pub use voxels::{Voxel, VoxelData, VoxelType};
 
 /// The imaging modality, as far as it changes defaults (transfer functions,

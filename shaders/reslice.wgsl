@@ -1,0 +1,79 @@
+// MPR reslice: one invocation per pixel samples the slab across the plane
+// (trilinear, physical units) and combines it. Mirrors `src/mpr/reslice.rs`
+// (`pixel`); needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl),
+// which reads `frame.volume_max`.
+
+struct Reslice {
+    // Index point of pixel (0, 0)'s first slab sample, and the steps per
+    // pixel right, per pixel down and per slab sample.
+    origin: vec4<f32>,
+    step_x: vec4<f32>,
+    step_y: vec4<f32>,
+    step_t: vec4<f32>,
+    // xyz: dims − 1.
+    volume_max: vec4<f32>,
+    // x: slope (texel units → physical), y: intercept.
+    value_map: vec4<f32>,
+    // width, height, slab samples, slab mode (0 mip, 1 minip, 2 mean).
+    size: vec4<u32>,
+    // x: clip half-spaces in use.
+    counts: vec4<u32>,
+    clip: array<vec4<f32>, 16>,
+}
+
+@group(0) @binding(0) var<uniform> frame: Reslice;
+// Per pixel: the value and the coverage (0 outside, 1 kept, 2 clipped).
+@group(0) @binding(7) var<storage, read_write> out_samples: array<vec2<f32>>;
+
+fn sample_point(x: u32, y: u32, i: f32) -> vec3<f32> {
+    return frame.origin.xyz + frame.step_x.xyz * f32(x) + frame.step_y.xyz * f32(y) + frame.step_t.xyz * i;
+}
+
+fn inside_volume(idx: vec3<f32>) -> bool {
+    return all(idx >= vec3<f32>(-0.5)) && all(idx <= frame.volume_max.xyz + vec3<f32>(0.5));
+}
+
+fn kept(idx: vec3<f32>) -> bool {
+    for (var i = 0u; i < frame.counts.x; i = i + 1u) {
+        let h = frame.clip[i];
+        if (dot(h.xyz, idx) + h.w < 0.0) {
+            return false;
+        }
+    }
+    return true;
+}
+
+@compute @workgroup_size(8, 8)
+fn cs_reslice(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= frame.size.x || id.y >= frame.size.y) {
+        return;
+    }
+    var acc = 0.0;
+    var count = 0u;
+    for (var i = 0u; i < frame.size.z; i = i + 1u) {
+        let idx = sample_point(id.x, id.y, f32(i));
+        if (!inside_volume(idx)) {
+            continue;
+        }
+        let v = sample_texel(idx) * frame.value_map.x + frame.value_map.y;
+        if (count == 0u) {
+            acc = v;
+        } else if (frame.size.w == 0u) {
+            acc = max(acc, v);
+        } else if (frame.size.w == 1u) {
+            acc = min(acc, v);
+        } else {
+            acc = acc + v;
+        }
+        count = count + 1u;
+    }
+    var result = vec2<f32>(0.0, 0.0);
+    if (count > 0u) {
+        if (frame.size.w == 2u) {
+            acc = acc / f32(count);
+        }
+        let centre = sample_point(id.x, id.y, f32(frame.size.z - 1u) * 0.5);
+        result = vec2<f32>(acc, select(2.0, 1.0, kept(centre)));
+    }
+    out_samples[id.y * frame.size.x + id.x] = result;
+}
