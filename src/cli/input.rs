@@ -130,3 +130,16 @@ mod tests {
         assert_eq!(parse_u64_triple("64,64,93"), Ok([64, 64, 93]));
     }
 }
+
+/// `WIDTHxHEIGHT`, each 1..=16384.
+pub fn parse_image_size(s: &str) -> Result<(u32, u32), String> {
+    let parts: Vec<u32> = s
+        .split(['x', ',', '×'])
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}': give WIDTHxHEIGHT"))?;
+    match parts.as_slice() {
+        [w, h] if (1..=16384).contains(w) && (1..=16384).contains(h) => Ok((*w, *h)),
+        _ => Err(format!("'{s}': give WIDTHxHEIGHT, each 1..=16384")),
+    }
+}

@@ -7,6 +7,7 @@ mod input;
 mod presets;
 mod progress;
 mod render;
+mod slice;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -40,6 +41,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// List, show, export and import transfer-function presets.
     Presets(presets::PresetsArgs),
+    /// One MPR slice or slab (axial, coronal, sagittal, oblique) to PNG.
+    Slice(Box<slice::SliceArgs>),
 }
 
 #[derive(Args)]
@@ -81,6 +84,7 @@ pub fn main() -> ExitCode {
         Command::Render(args) => render::run(*args),
         Command::Bench(args) => bench::run(args),
         Command::Presets(args) => presets::run(args),
+        Command::Slice(args) => slice::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

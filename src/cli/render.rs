@@ -1,7 +1,7 @@
 //! `penumbra render`: one frame, headless, to PNG.
 
 use super::clipping::ClipArgs;
-use super::input::{InputArgs, parse_size};
+use super::input::{InputArgs, parse_image_size, parse_size};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
@@ -88,18 +88,6 @@ pub struct RenderArgs {
 struct OptionalInput {
     #[command(flatten)]
     inner: InputArgs,
-}
-
-fn parse_image_size(s: &str) -> Result<(u32, u32), String> {
-    let parts: Vec<u32> = s
-        .split(['x', ',', '×'])
-        .map(|p| p.trim().parse::<u32>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}': give WIDTHxHEIGHT"))?;
-    match parts.as_slice() {
-        [w, h] if (1..=16384).contains(w) && (1..=16384).contains(h) => Ok((*w, *h)),
-        _ => Err(format!("'{s}': give WIDTHxHEIGHT, each 1..=16384")),
-    }
 }
 
 fn parse_background(s: &str) -> Result<[f32; 4], String> {

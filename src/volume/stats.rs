@@ -62,6 +62,19 @@ impl Histogram {
     pub fn total(&self) -> u64 {
         self.counts.iter().sum()
     }
+
+    /// The value below which a fraction `q` of the voxels lie (to a bin).
+    pub fn quantile(&self, q: f64) -> f64 {
+        let target = (q.clamp(0.0, 1.0) * self.total() as f64).ceil() as u64;
+        let mut seen = 0;
+        for (i, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= target.max(1) {
+                return self.bin_centre(i);
+            }
+        }
+        self.range.max
+    }
 }
 
 fn count_bins<T: Voxel>(values: &[T], rescale: Rescale, range: ValueRange, bins: usize) -> Vec<u64> {
