@@ -114,6 +114,19 @@ fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
     Ok(spacing)
 }
 
+/// `WIDTHxHEIGHT`, each 1..=16384.
+pub fn parse_image_size(s: &str) -> Result<(u32, u32), String> {
+    let parts: Vec<u32> = s
+        .split(['x', ',', '×'])
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}': give WIDTHxHEIGHT"))?;
+    match parts.as_slice() {
+        [w, h] if (1..=16384).contains(w) && (1..=16384).contains(h) => Ok((*w, *h)),
+        _ => Err(format!("'{s}': give WIDTHxHEIGHT, each 1..=16384")),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,18 +141,5 @@ mod tests {
         assert_eq!(parse_spacing("3.2,3.2,1.5"), Ok([3.2, 3.2, 1.5]));
         assert!(parse_spacing("-1").is_err());
         assert_eq!(parse_u64_triple("64,64,93"), Ok([64, 64, 93]));
-    }
-}
-
-/// `WIDTHxHEIGHT`, each 1..=16384.
-pub fn parse_image_size(s: &str) -> Result<(u32, u32), String> {
-    let parts: Vec<u32> = s
-        .split(['x', ',', '×'])
-        .map(|p| p.trim().parse::<u32>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}': give WIDTHxHEIGHT"))?;
-    match parts.as_slice() {
-        [w, h] if (1..=16384).contains(w) && (1..=16384).contains(h) => Ok((*w, *h)),
-        _ => Err(format!("'{s}': give WIDTHxHEIGHT, each 1..=16384")),
     }
 }
