@@ -4,11 +4,13 @@
 //! pass lives in `render` and walks the same [`ReslicePlan`].
 
 mod colour;
+mod cursor;
 mod overlay;
 mod plane;
 mod reslice;
 
 pub use colour::{CLIPPED_DIMMING, SliceColouring, colourize};
+pub use cursor::{LinkedCursor, distance_mm, plane_outline};
 pub use overlay::{annotate, scale_bar_mm};
 pub use plane::{
     EdgeLetters, Orientation, SliceGeometry, box_corners, direction_letters, nearest_index_axis, slice_step_mm,
