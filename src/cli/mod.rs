@@ -1,4 +1,5 @@
-//! Command-line interface: `info`, `phantom`, `convert`.
+//! Command-line interface: the viewer (no arguments, or `view`), `info`,
+//! `phantom`, `convert`, `render`, `slice`, `bench`, `presets`.
 
 mod bench;
 mod clipping;
@@ -23,12 +24,15 @@ use std::process::ExitCode;
     about = "CT and 3D ultrasound volume viewer with multidirectional occlusion shading"
 )]
 struct Cli {
+    /// Without a command, the viewer opens on the built-in phantom.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Open the desktop viewer (on a built-in phantom without a path).
+    View(ViewArgs),
     /// Print a volume's geometry, voxel type, value range and warnings.
     Info(info::InfoArgs),
     /// Write a synthetic volume (NRRD or MetaImage).
@@ -77,7 +81,8 @@ struct ConvertArgs {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
+    let result = match cli.command.unwrap_or(Command::View(ViewArgs::default())) {
+        Command::View(args) => view(args),
         Command::Info(args) => info::run(args),
         Command::Phantom(args) => phantom(args),
         Command::Convert(args) => convert(args),
@@ -93,6 +98,35 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+#[derive(Args, Default)]
+struct ViewArgs {
+    /// A DICOM folder or files, or a volume file.
+    paths: Vec<PathBuf>,
+    /// Save a screenshot of the whole window to FILE once the views are drawn, and exit.
+    #[arg(long, value_name = "FILE")]
+    screenshot: Option<PathBuf>,
+    /// With --screenshot: frames to draw first.
+    #[arg(long, default_value_t = 3, requires = "screenshot")]
+    frames: u32,
+    /// With --screenshot: replace an existing file.
+    #[arg(long, requires = "screenshot")]
+    force: bool,
+}
+
+fn view(args: ViewArgs) -> Result<()> {
+    if let Some(path) = &args.screenshot
+        && path.exists()
+        && !args.force
+    {
+        anyhow::bail!("{}: already exists (pass --force to overwrite)", path.display());
+    }
+    penumbra::app::run(penumbra::app::ViewerOptions {
+        paths: args.paths,
+        screenshot: args.screenshot,
+        frames: args.frames,
+    })
 }
 
 fn save_format(path: &std::path::Path, explicit: Option<&str>) -> Result<SaveFormat> {

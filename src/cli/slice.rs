@@ -13,7 +13,7 @@ use penumbra::mpr::{
 use penumbra::phantom::PhantomKind;
 use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
 use penumbra::transfer::{CT_WINDOWS, WindowLevel};
-use penumbra::volume::{Modality, Volume};
+use penumbra::volume::Volume;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -121,20 +121,6 @@ fn window_names() -> String {
     CT_WINDOWS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
 }
 
-/// CT: the soft-tissue window; otherwise the 0.5–99.5 % range of the values.
-fn default_window(v: &Volume) -> WindowLevel {
-    if v.modality() == Modality::Ct {
-        return WindowLevel { width: 400.0, centre: 40.0 };
-    }
-    let h = v.histogram(1024);
-    let (lo, hi) = (h.quantile(0.005), h.quantile(0.995));
-    if hi > lo {
-        WindowLevel { width: hi - lo, centre: (lo + hi) / 2.0 }
-    } else {
-        WindowLevel { width: 1.0, centre: lo }
-    }
-}
-
 fn colouring(args: &SliceArgs, v: &Volume) -> Result<SliceColouring> {
     if let Some(w) = &args.window {
         return Ok(SliceColouring::Window(parse_window(w)?));
@@ -147,7 +133,7 @@ fn colouring(args: &SliceArgs, v: &Volume) -> Result<SliceColouring> {
             None => SliceColouring::transfer(&p.transfer_function(), v.value_range()),
         });
     }
-    Ok(SliceColouring::Window(default_window(v)))
+    Ok(SliceColouring::Window(penumbra::mpr::default_window(v)))
 }
 
 pub fn run(args: SliceArgs) -> Result<()> {

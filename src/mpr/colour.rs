@@ -40,6 +40,21 @@ impl SliceColouring {
     }
 }
 
+/// The window a slice view opens with: for CT the soft-tissue window,
+/// otherwise the 0.5–99.5 % range of the volume's values.
+pub fn default_window(v: &crate::volume::Volume) -> WindowLevel {
+    if v.modality() == crate::volume::Modality::Ct {
+        return WindowLevel { width: 400.0, centre: 40.0 };
+    }
+    let h = v.histogram(1024);
+    let (lo, hi) = (h.quantile(0.005), h.quantile(0.995));
+    if hi > lo {
+        WindowLevel { width: hi - lo, centre: (lo + hi) / 2.0 }
+    } else {
+        WindowLevel { width: 1.0, centre: lo }
+    }
+}
+
 pub fn colourize(slice: &SliceValues, colouring: &SliceColouring) -> image::RgbaImage {
     let g = &slice.geometry;
     let mut img = image::RgbaImage::from_pixel(g.width, g.height, image::Rgba([0, 0, 0, 255]));

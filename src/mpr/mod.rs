@@ -9,7 +9,7 @@ mod overlay;
 mod plane;
 mod reslice;
 
-pub use colour::{CLIPPED_DIMMING, SliceColouring, colourize};
+pub use colour::{CLIPPED_DIMMING, SliceColouring, colourize, default_window};
 pub use cursor::{LinkedCursor, distance_mm, plane_outline};
 pub use overlay::{annotate, scale_bar_mm};
 pub use plane::{

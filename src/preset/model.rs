@@ -44,6 +44,26 @@ impl PresetModality {
         })
     }
 
+    /// The group a volume of `modality` belongs to.
+    pub fn for_volume(modality: crate::volume::Modality) -> PresetModality {
+        use crate::volume::Modality as M;
+        match modality {
+            M::Ct => PresetModality::Ct,
+            M::Mr => PresetModality::Mr,
+            M::Us => PresetModality::Us,
+            _ => PresetModality::Other,
+        }
+    }
+
+    /// Whether presets of this group suit a volume of `modality` (CTA and
+    /// micro-CT looks work on CT values too).
+    pub fn matches(self, modality: crate::volume::Modality) -> bool {
+        let group = PresetModality::for_volume(modality);
+        self == group
+            || (group == PresetModality::Ct && matches!(self, PresetModality::Cta | PresetModality::MicroCt))
+            || group == PresetModality::Other
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             PresetModality::Ct => "CT",
@@ -353,6 +373,51 @@ impl Preset {
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a preset serialises")
     }
+
+    /// The look of a frame as a preset: the inverse of [`Preset::apply`]
+    /// (the crop box is left out, as `apply` keeps it out).
+    pub fn capture(
+        name: &str,
+        modality: PresetModality,
+        tf: &TransferFunction,
+        params: &FrameParams,
+        min_spacing_mm: f64,
+        window: Option<WindowLevel>,
+    ) -> Preset {
+        let l = &params.light;
+        let (tilt_deg, rotation_deg, frame) = match l.frame {
+            LightFrame::Camera => (l.tilt_rad.to_degrees(), l.rotation_rad.to_degrees(), "camera"),
+            LightFrame::Patient { direction_in_world: d } => {
+                // Back to the anterior view's axes (see `LightSpec::to_light`).
+                let v = DVec3::new(d.x, d.z, -d.y).normalize();
+                (v.z.clamp(-1.0, 1.0).acos().to_degrees(), v.y.atan2(v.x).to_degrees(), "patient")
+            }
+        };
+        Preset {
+            name: name.to_string(),
+            modality,
+            source: "saved from penumbra's settings".to_string(),
+            transfer_function: TransferSpec::from_transfer_function(tf),
+            shading: ShadingSpec {
+                mode: params.mode.name().to_string(),
+                ambient: params.shading.ambient,
+                diffuse: params.shading.diffuse,
+                specular: params.shading.specular,
+                specular_power: params.shading.specular_power,
+                gradient_specular: params.gradient_specular,
+            },
+            light: LightSpec {
+                aperture_deg: l.aperture_rad.to_degrees(),
+                tilt_deg,
+                rotation_deg: rotation_deg.rem_euclid(360.0),
+                frame: frame.to_string(),
+                falloff: if params.falloff == Falloff::Gaussian { "gaussian" } else { "linear" }.to_string(),
+            },
+            slice_spacing_voxels: params.slice_spacing_mm.map_or(0.5, |d| d / min_spacing_mm),
+            window,
+            clip_planes: params.clipping.planes.iter().flatten().map(ClipPlaneSpec::from_clip_plane).collect(),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -387,6 +452,37 @@ mod tests {
         let (field, reason) = spec.validate().unwrap_err();
         assert_eq!(field, "colour");
         assert!(reason.contains("point 0 has 2 numbers"));
+    }
+
+    #[test]
+    fn a_captured_frame_applies_back_to_the_same_frame() {
+        let tf = crate::transfer::TransferFunction::default_for(
+            crate::volume::Modality::Ct,
+            crate::volume::ValueRange { min: -1000.0, max: 2000.0 },
+        );
+        for frame in ["camera", "patient"] {
+            let spec = LightSpec { tilt_deg: 30.0, rotation_deg: 200.0, frame: frame.into(), ..Default::default() };
+            let (light, _) = spec.to_light();
+            let mut params =
+                FrameParams { light, falloff: Falloff::Gaussian, gradient_specular: true, ..Default::default() };
+            params.mode = Mode::Phong;
+            params.shading.specular = 0.7;
+            params.slice_spacing_mm = Some(0.75);
+            params.clipping.push(ClipPlane::new(DVec3::new(1.0, 2.0, 3.0), DVec3::Z));
+            let window = Some(WindowLevel { width: 400.0, centre: 40.0 });
+            let p = Preset::capture("mine", PresetModality::Ct, &tf, &params, 1.5, window);
+            p.validate().expect("valid");
+            assert!((p.light.tilt_deg - 30.0).abs() < 1e-9 && (p.light.rotation_deg - 200.0).abs() < 1e-9, "{frame}");
+            let back = p.apply(FrameParams::default(), 1.5);
+            assert_eq!(back.mode, Mode::Phong);
+            assert_eq!(back.falloff, Falloff::Gaussian);
+            assert!(back.gradient_specular);
+            assert_eq!(back.clipping.planes, params.clipping.planes);
+            assert!((back.slice_spacing_mm.unwrap() - 0.75).abs() < 1e-12);
+            assert!((back.light.tilt_rad - params.light.tilt_rad).abs() < 1e-12);
+            assert_eq!(p.transfer_function(), tf);
+            assert_eq!(p.window, window);
+        }
     }
 
     #[test]

@@ -1,0 +1,525 @@
+//! The viewer's panels: the menu bar, the status bar, the control panel
+//! (volume, presets, rendering, light, transfer function, slices, clipping,
+//! export) and the dialogs (help, series picker, errors).
+
+use super::widgets::{light_widget, transfer_editor};
+use super::{VIEW_NAMES, Viewer};
+use crate::frame::Mode;
+use crate::geometry::{ClipPlane, CropBox, CropSpace, LightFrame, MAX_CLIP_PLANES};
+use crate::mpr::SlabMode;
+use crate::preset::{Preset, PresetModality, PresetStore, builtin, to_paraview_json};
+use egui::RichText;
+use std::path::PathBuf;
+
+pub fn top_bar(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::Panel::top("menu").show(ui, |ui| {
+        ui.horizontal(|ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("Open file…").clicked() {
+                    ui.close();
+                    if let Some(files) = rfd::FileDialog::new().pick_files() {
+                        app.open(files, None);
+                    }
+                }
+                if ui.button("Open DICOM folder…").clicked() {
+                    ui.close();
+                    if let Some(dir) = rfd::FileDialog::new().pick_folder() {
+                        app.open(vec![dir], None);
+                    }
+                }
+                if ui.button("Built-in phantom").clicked() {
+                    ui.close();
+                    let kind = crate::phantom::PhantomKind::ShadowScene;
+                    app.set_volume(kind.generate([96, 96, 96]), "phantom: shadow scene".into());
+                }
+            });
+            ui.menu_button("View", |ui| {
+                for (i, name) in VIEW_NAMES.iter().enumerate() {
+                    if ui.button(format!("Maximise {name}")).clicked() {
+                        app.settings.maximised = Some(i);
+                        ui.close();
+                    }
+                }
+                if ui.button("All four views").clicked() {
+                    app.settings.maximised = None;
+                    ui.close();
+                }
+                if ui.button("Reset view (Ctrl+R)").clicked() {
+                    app.reset_view();
+                    ui.close();
+                }
+            });
+            if ui.button("Help (F1)").clicked() {
+                app.show_help = !app.show_help;
+            }
+            ui.separator();
+            let label = ui.label("Open:");
+            let field = ui
+                .add(
+                    egui::TextEdit::singleline(&mut app.open_path)
+                        .hint_text("file or DICOM folder")
+                        .desired_width(320.0),
+                )
+                .labelled_by(label.id);
+            let enter = field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            if (ui.button("Open").clicked() || enter) && !app.open_path.trim().is_empty() {
+                app.open(vec![PathBuf::from(app.open_path.trim())], None);
+            }
+        });
+    });
+}
+
+pub fn status_bar(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::Panel::bottom("status").show(ui, |ui| {
+        ui.horizontal(|ui| {
+            if let Some(l) = &app.loading {
+                match l.fraction() {
+                    Some((f, stage)) => {
+                        ui.add(
+                            egui::ProgressBar::new(f).desired_width(200.0).text(format!("{stage} {:.0} %", f * 100.0)),
+                        );
+                    }
+                    None => {
+                        ui.spinner();
+                        ui.label("loading…");
+                    }
+                }
+                if ui.button("Cancel").clicked() {
+                    app.cancel_loading();
+                }
+                ui.separator();
+            }
+            match app.frame_ms {
+                Some(ms) => ui.label(format!("frame {ms:.0} ms")),
+                None => ui.label("frame —"),
+            };
+            ui.separator();
+            ui.label(&app.adapter);
+            if let Some(r) = &app.hover_readout {
+                ui.separator();
+                ui.label(RichText::new(r).monospace());
+            }
+            if let [a, b] = app.measure[..] {
+                ui.separator();
+                ui.label(format!("distance {:.2} mm", crate::mpr::distance_mm(a, b)));
+            }
+        });
+    });
+}
+
+pub fn side_panel(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::Panel::left("controls").default_size(330.0).resizable(true).show(ui, |ui| {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            volume_section(app, ui);
+            presets_section(app, ui);
+            rendering_section(app, ui);
+            light_section(app, ui);
+            transfer_section(app, ui);
+            slices_section(app, ui);
+            clipping_section(app, ui);
+            export_section(app, ui);
+        });
+    });
+}
+
+fn volume_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Volume").default_open(true).show(ui, |ui| {
+        let Some(v) = &app.volume else {
+            ui.label("no volume");
+            return;
+        };
+        let d = v.dims();
+        let s = v.spacing_mm();
+        let r = v.value_range();
+        ui.label(RichText::new(&app.volume_label).strong());
+        egui::Grid::new("info").num_columns(2).show(ui, |ui| {
+            ui.label("dims");
+            ui.label(format!("{} × {} × {}", d[0], d[1], d[2]));
+            ui.end_row();
+            ui.label("spacing");
+            ui.label(format!("{:.3} × {:.3} × {:.3} mm", s.x, s.y, s.z));
+            ui.end_row();
+            ui.label("modality");
+            ui.label(v.modality().name());
+            ui.end_row();
+            ui.label("values");
+            ui.label(format!("{:.0} … {:.0} {}", r.min, r.max, v.unit().symbol()));
+            ui.end_row();
+            ui.label("voxel type");
+            ui.label(v.voxel_type().name());
+            ui.end_row();
+        });
+        for w in v.warnings() {
+            ui.colored_label(egui::Color32::from_rgb(230, 180, 80), format!("⚠ {w}"));
+        }
+    });
+}
+
+fn presets_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Presets").default_open(true).show(ui, |ui| {
+        let store = PresetStore::user();
+        let mut all: Vec<Preset> = builtin().to_vec();
+        if let Some(store) = &store {
+            all.extend(store.presets().into_iter().filter_map(|(_, p)| p.ok()));
+        }
+        let mut chosen = None;
+        egui::ComboBox::from_label("Preset").selected_text(app.preset_name.clone()).width(220.0).show_ui(ui, |ui| {
+            for group in PresetModality::ALL {
+                let members: Vec<&Preset> = all.iter().filter(|p| p.modality == group).collect();
+                if members.is_empty() {
+                    continue;
+                }
+                ui.label(RichText::new(group.name()).strong());
+                for p in members {
+                    if ui.selectable_label(p.name == app.preset_name, &p.name).clicked() {
+                        chosen = Some(p.clone());
+                    }
+                }
+            }
+        });
+        if let Some(p) = chosen {
+            app.apply_preset(&p);
+            app.touch();
+        }
+        ui.horizontal(|ui| {
+            let label = ui.label("name");
+            ui.text_edit_singleline(&mut app.new_preset_name).labelled_by(label.id);
+            if ui.button("Save as preset").clicked() {
+                save_preset(app, store.as_ref());
+            }
+        });
+        ui.checkbox(&mut app.overwrite_preset, "replace a user preset of the same name");
+        ui.horizontal(|ui| {
+            if ui.button("Export penumbra JSON").clicked() {
+                export_preset(app, false);
+            }
+            if ui.button("Export ParaView JSON").clicked() {
+                export_preset(app, true);
+            }
+            if ui.button("Import…").clicked()
+                && let Some(path) = rfd::FileDialog::new().pick_file()
+            {
+                import_preset(app, &path, store.as_ref());
+            }
+        });
+        if let Some(s) = &app.preset_status {
+            ui.small(s);
+        }
+    });
+}
+
+fn current_preset(app: &Viewer, name: &str) -> Option<Preset> {
+    let v = app.volume.as_ref()?;
+    let modality = PresetModality::for_volume(v.modality());
+    Some(Preset::capture(name, modality, &app.tf, &app.params, v.spacing_mm().min_element(), Some(app.window)))
+}
+
+fn save_preset(app: &mut Viewer, store: Option<&PresetStore>) {
+    let name = app.new_preset_name.trim().to_string();
+    let (Some(store), Some(preset)) = (store, current_preset(app, &name)) else {
+        app.preset_status = Some("no preset folder (set XDG_CONFIG_HOME or HOME) or no volume".into());
+        return;
+    };
+    app.preset_status = Some(match store.save(&preset, app.overwrite_preset) {
+        Ok(path) => {
+            app.preset_name = name;
+            format!("saved {}", path.display())
+        }
+        Err(e) => e.to_string(),
+    });
+}
+
+fn export_preset(app: &mut Viewer, paraview: bool) {
+    let name = if app.preset_name.is_empty() { app.new_preset_name.clone() } else { app.preset_name.clone() };
+    let Some(preset) = current_preset(app, &name) else { return };
+    let slug = crate::preset::slug(&name);
+    let file = if paraview { format!("{slug}.paraview.json") } else { format!("{slug}.json") };
+    let path = PathBuf::from(&app.settings.export_dir).join(file);
+    let text = if paraview { to_paraview_json(&preset) } else { preset.to_json() };
+    let result = crate::io::write_atomically(&path, false, |out| std::io::Write::write_all(out, text.as_bytes()));
+    app.preset_status = Some(match result {
+        Ok(()) => format!("exported {}", path.display()),
+        Err(e) => format!("{}: {e}", path.display()),
+    });
+}
+
+fn import_preset(app: &mut Viewer, path: &std::path::Path, store: Option<&PresetStore>) {
+    match crate::preset::import_file(path) {
+        Ok((presets, format)) => {
+            let mut saved = 0;
+            for p in &presets {
+                if let Some(store) = store
+                    && store.save(p, false).is_ok()
+                {
+                    saved += 1;
+                }
+            }
+            if let Some(first) = presets.first() {
+                app.apply_preset(first);
+            }
+            app.preset_status =
+                Some(format!("imported {} presets ({format:?}); {saved} added to your presets", presets.len()));
+        }
+        Err(e) => app.preset_status = Some(e.to_string()),
+    }
+}
+
+fn rendering_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Rendering").default_open(true).show(ui, |ui| {
+        let before = app.params;
+        egui::ComboBox::from_label("Mode").selected_text(app.params.mode.name()).show_ui(ui, |ui| {
+            for m in Mode::ALL {
+                ui.selectable_value(&mut app.params.mode, m, m.name());
+            }
+        });
+        let min = app.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
+        let mut voxels = app.params.slice_spacing_mm.map_or(0.5, |d| d / min);
+        if ui.add(egui::Slider::new(&mut voxels, 0.1..=2.0).text("slice spacing (voxels)")).changed() {
+            app.params.slice_spacing_mm = Some(voxels * min);
+        }
+        ui.checkbox(&mut app.params.gradient_specular, "gradient specular (surfaces shine, speckle stays matte)");
+        ui.add(egui::Slider::new(&mut app.params.shading.specular, 0.0..=2.0).text("specular"));
+        let mut bg = app.settings.background;
+        ui.horizontal(|ui| {
+            ui.label("background");
+            if ui.color_edit_button_rgb(&mut bg).changed() {
+                app.settings.background = bg;
+            }
+        });
+        app.params.background = [bg[0], bg[1], bg[2], 1.0];
+        if app.params != before {
+            app.touch();
+        }
+    });
+}
+
+fn light_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Light").default_open(true).show(ui, |ui| {
+        let before = app.params.light;
+        ui.horizontal(|ui| {
+            light_widget(ui, &mut app.params.light, 120.0);
+            ui.vertical(|ui| {
+                let l = &mut app.params.light;
+                let mut aperture = l.aperture_rad.to_degrees();
+                let mut tilt = l.tilt_rad.to_degrees();
+                let mut rotation = l.rotation_rad.to_degrees();
+                ui.add(egui::Slider::new(&mut aperture, 5.0..=60.0).text("aperture °"));
+                ui.add(egui::Slider::new(&mut tilt, 0.0..=(89.0 - aperture)).text("tilt °"));
+                ui.add(egui::Slider::new(&mut rotation, 0.0..=360.0).text("rotation °"));
+                l.aperture_rad = aperture.to_radians();
+                l.tilt_rad = tilt.to_radians();
+                l.rotation_rad = rotation.to_radians();
+                let mut patient = matches!(l.frame, LightFrame::Patient { .. });
+                if ui.checkbox(&mut patient, "light stays with the patient").changed() {
+                    l.frame = if patient {
+                        let d = crate::geometry::Light::direction_in_view(l.tilt_rad, l.rotation_rad);
+                        // Fix the current direction in patient space (anterior view's axes).
+                        LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
+                    } else {
+                        LightFrame::Camera
+                    };
+                }
+            });
+        });
+        if app.params.light != before {
+            app.touch();
+        }
+    });
+}
+
+fn transfer_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Transfer function").default_open(false).show(ui, |ui| {
+        let Some(v) = &app.volume else { return };
+        let range = v.value_range();
+        if transfer_editor(ui, &mut app.tf, app.histogram.as_ref(), range, &mut app.editor) {
+            app.worker.send(super::worker::Job::Transfer(app.tf.clone()));
+            app.requested_frame = None;
+            app.touch();
+        }
+    });
+}
+
+fn slices_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Slices").default_open(true).show(ui, |ui| {
+        ui.horizontal(|ui| {
+            ui.add(egui::DragValue::new(&mut app.window.width).speed(2.0).range(1.0..=1e6).prefix("W "));
+            ui.add(egui::DragValue::new(&mut app.window.centre).speed(2.0).prefix("L "));
+            egui::ComboBox::from_label("CT window").selected_text("choose").show_ui(ui, |ui| {
+                for (name, w) in crate::transfer::CT_WINDOWS {
+                    if ui.selectable_label(false, name).clicked() {
+                        app.window = w;
+                    }
+                }
+            });
+        });
+        ui.horizontal(|ui| {
+            ui.add(egui::DragValue::new(&mut app.settings.slab_mm).speed(0.5).range(0.0..=200.0).suffix(" mm slab"));
+            for mode in [SlabMode::Mip, SlabMode::MinIp, SlabMode::Mean] {
+                if ui.selectable_label(app.settings.slab_mode == mode.name(), mode.name()).clicked() {
+                    app.settings.slab_mode = mode.name().into();
+                }
+            }
+        });
+        let p = app.cursor.point_mm;
+        ui.label(format!("crosshair ({:.1}, {:.1}, {:.1}) mm", p.x, p.y, p.z));
+        ui.small("click: crosshair · wheel: slice · right-drag: window/level · shift-click: measure");
+    });
+}
+
+fn clipping_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Clipping").default_open(false).show(ui, |ui| {
+        let before = app.params.clipping;
+        let mut remove = None;
+        for (i, slot) in app.params.clipping.planes.iter_mut().enumerate() {
+            let Some(plane) = slot else { continue };
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut plane.enabled, format!("plane {}", i + 1));
+                ui.checkbox(&mut plane.flip, "flip");
+                // Move the plane along its normal.
+                let n = plane.normal.normalize_or_zero();
+                let mut at = plane.point_mm.dot(n);
+                if ui.add(egui::DragValue::new(&mut at).speed(0.5).suffix(" mm")).changed() {
+                    plane.point_mm += n * (at - plane.point_mm.dot(n));
+                }
+                if ui.small_button("✕").clicked() {
+                    remove = Some(i);
+                }
+            });
+        }
+        if let Some(i) = remove {
+            app.params.clipping.planes[i] = None;
+        }
+        let count = app.params.clipping.planes.iter().flatten().count();
+        if count < MAX_CLIP_PLANES
+            && ui.button(format!("Add a plane ({} view, at the crosshair)", VIEW_NAMES[app.active_view])).clicked()
+        {
+            let orientation = super::MPR[app.active_view.clamp(1, 3) - 1];
+            app.params.clipping.push(ClipPlane::new(app.cursor.point_mm, orientation.normal()));
+        }
+        if let Some(v) = &app.volume {
+            let d = v.dims();
+            let mut on = app.params.clipping.crop.is_some();
+            ui.checkbox(&mut on, "crop box (voxel indices)");
+            if on {
+                let max = glam::DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0);
+                let crop = app.params.clipping.crop.get_or_insert(CropBox {
+                    min: glam::DVec3::ZERO,
+                    max,
+                    space: CropSpace::Index,
+                });
+                for (axis, name) in ["x", "y", "z"].iter().enumerate() {
+                    ui.horizontal(|ui| {
+                        ui.label(*name);
+                        ui.add(egui::DragValue::new(&mut crop.min[axis]).range(0.0..=max[axis]).speed(0.5));
+                        ui.add(egui::DragValue::new(&mut crop.max[axis]).range(0.0..=max[axis]).speed(0.5));
+                    });
+                }
+            } else {
+                app.params.clipping.crop = None;
+            }
+        }
+        if app.params.clipping != before {
+            app.touch();
+        }
+    });
+}
+
+fn export_section(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CollapsingHeader::new("Screenshots").default_open(false).show(ui, |ui| {
+        ui.horizontal(|ui| {
+            let label = ui.label("folder");
+            ui.text_edit_singleline(&mut app.settings.export_dir).labelled_by(label.id);
+        });
+        ui.horizontal(|ui| {
+            ui.label("scale");
+            for s in [1, 2, 4] {
+                ui.selectable_value(&mut app.settings.screenshot_scale, s, format!("{s}×"));
+            }
+        });
+        ui.horizontal_wrapped(|ui| {
+            for (i, name) in VIEW_NAMES.iter().enumerate() {
+                if ui.button(*name).clicked() {
+                    super::views::export_view(app, i);
+                }
+            }
+            if ui.button("Window (1×)").clicked() {
+                let path = super::views::export_path(app, "window");
+                let ctx = ui.ctx().clone();
+                ctx.request_screenshot(move |image| {
+                    let (w, h) = (image.size[0] as u32, image.size[1] as u32);
+                    let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+                    if let Some(img) = image::RgbaImage::from_raw(w, h, bytes) {
+                        let _ = crate::io::write_atomically(&path, false, |out| {
+                            img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+                        });
+                    }
+                });
+            }
+        });
+    });
+}
+
+pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
+    if let Some(e) = app.error.clone() {
+        let mut open = true;
+        egui::Window::new("Could not open").open(&mut open).collapsible(false).show(ctx, |ui| {
+            ui.colored_label(egui::Color32::from_rgb(255, 120, 110), &e);
+        });
+        if !open {
+            app.error = None;
+        }
+    }
+    if let Some((paths, series)) = app.series_choice.clone() {
+        egui::Window::new("Choose a series").collapsible(false).show(ctx, |ui| {
+            ui.label("The folder holds several series:");
+            for s in &series {
+                if ui.button(s.to_string()).clicked() {
+                    app.open(paths.clone(), Some(s.uid.clone()));
+                }
+            }
+            if ui.button("Cancel").clicked() {
+                app.series_choice = None;
+            }
+        });
+    }
+    if app.show_help {
+        egui::Window::new("Help").open(&mut app.show_help).show(ctx, |ui| {
+            egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
+                for (k, what) in [
+                    ("left-drag (3D)", "rotate"),
+                    ("right-drag / wheel (3D)", "zoom"),
+                    ("middle-drag (3D)", "pan"),
+                    ("click (slice)", "move the crosshair"),
+                    ("wheel (slice)", "step one voxel layer"),
+                    ("right-drag (slice)", "window (x) and level (y)"),
+                    ("shift-click (slice)", "measure between two points"),
+                    ("double-click a view", "maximise / restore"),
+                    ("drop files", "open them"),
+                    ("Ctrl+M", "maximise the 3D view"),
+                    ("Ctrl+R", "reset the view"),
+                    ("Esc", "all views, clear the measurement"),
+                    ("F1", "this help"),
+                ] {
+                    ui.label(RichText::new(k).monospace());
+                    ui.label(what);
+                    ui.end_row();
+                }
+            });
+        });
+    }
+    if !app.notes.is_empty() {
+        let mut clear = false;
+        egui::Window::new("Messages").default_open(true).anchor(egui::Align2::RIGHT_BOTTOM, [-10.0, -40.0]).show(
+            ctx,
+            |ui| {
+                for n in app.notes.iter().rev().take(6) {
+                    ui.label(n);
+                }
+                clear = ui.button("Dismiss").clicked();
+            },
+        );
+        if clear {
+            app.notes.clear();
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! Loading in the background: a thread per load, its progress shared with
+//! the UI, its result collected by polling. Cancelling drops the load: the
+//! UI is free at once, and the thread's result is discarded when it ends.
+
+use crate::io::{LoadError, LoadOptions, Progress, load_paths};
+use crate::volume::Volume;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::sync::{Arc, Mutex};
+
+pub struct Loading {
+    pub paths: Vec<PathBuf>,
+    pub progress: Arc<Mutex<Option<Progress>>>,
+    result: Receiver<Result<Volume, LoadError>>,
+}
+
+impl Loading {
+    pub fn start(paths: Vec<PathBuf>, series_uid: Option<String>, wake: impl Fn() + Send + Sync + 'static) -> Loading {
+        let progress = Arc::new(Mutex::new(None));
+        let (tx, result) = channel();
+        let shared = progress.clone();
+        let wake = Arc::new(wake);
+        let wake_on_progress = wake.clone();
+        let options = LoadOptions {
+            series_uid,
+            progress: Some(Arc::new(move |p: Progress| {
+                *shared.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
+                wake_on_progress();
+            })),
+            ..Default::default()
+        };
+        let to_load = paths.clone();
+        std::thread::Builder::new()
+            .name("penumbra-load".into())
+            .spawn(move || {
+                let _ = tx.send(load_paths(&to_load, &options));
+                wake();
+            })
+            .expect("spawn a loader thread");
+        Loading { paths, progress, result }
+    }
+
+    /// The result once the load has finished.
+    pub fn poll(&self) -> Option<Result<Volume, LoadError>> {
+        match self.result.try_recv() {
+            Ok(r) => Some(r),
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => Some(Err(LoadError::invalid(
+                self.paths.first().map_or(std::path::Path::new("."), |p| p.as_path()),
+                "the loader stopped unexpectedly",
+            ))),
+        }
+    }
+
+    /// Done / total of the current stage, and its name.
+    pub fn fraction(&self) -> Option<(f32, &'static str)> {
+        let p = (*self.progress.lock().unwrap_or_else(|e| e.into_inner()))?;
+        (p.total > 0).then(|| (p.done as f32 / p.total as f32, p.stage))
+    }
+}

@@ -1,0 +1,298 @@
+//! The four views: the 3D view (rotate, zoom, pan; fast frames while
+//! dragging, full quality when idle) and the MPR views (crosshair, slice
+//! scrolling, window/level, readout, measurement, orientation letters).
+
+use super::worker::Job;
+use super::{MPR, VIEW_NAMES, Viewer};
+use crate::mpr::{ResliceRequest, Slab, SliceGeometry, annotate, colourize, plane_outline, value_at};
+use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Vec2};
+use std::path::PathBuf;
+
+/// Largest MPR image side, in pixels.
+const MAX_SLICE_PIXELS: f32 = 1024.0;
+/// While dragging, the 3D view is drawn at this fraction of its size.
+const INTERACTIVE_SCALE: f32 = 0.5;
+
+pub fn central(app: &mut Viewer, ui: &mut egui::Ui) {
+    egui::CentralPanel::default().show(ui, |ui| {
+        let full = ui.available_rect_before_wrap();
+        let rects: Vec<(usize, Rect)> = match app.settings.maximised {
+            Some(i) => vec![(i.min(3), full)],
+            None => {
+                let half = full.size() / 2.0;
+                (0..4)
+                    .map(|i| {
+                        let min = full.min + Vec2::new((i % 2) as f32 * half.x, (i / 2) as f32 * half.y);
+                        (i, Rect::from_min_size(min, half).shrink(2.0))
+                    })
+                    .collect()
+            }
+        };
+        for (i, rect) in rects {
+            let response = if i == 0 { view_3d(app, ui, rect) } else { view_slice(app, ui, rect, i - 1) };
+            if response.double_clicked() {
+                app.settings.maximised = if app.settings.maximised.is_some() { None } else { Some(i) };
+            }
+            ui.painter().text(
+                rect.left_top() + Vec2::new(6.0, 4.0),
+                Align2::LEFT_TOP,
+                VIEW_NAMES[i],
+                FontId::proportional(13.0),
+                Color32::from_gray(170),
+            );
+        }
+    });
+}
+
+fn pixels(ui: &egui::Ui, rect: Rect, scale: f32) -> (u32, u32) {
+    let ppp = ui.ctx().pixels_per_point();
+    let w = (rect.width() * ppp * scale).round().clamp(16.0, 4096.0) as u32;
+    let h = (rect.height() * ppp * scale).round().clamp(16.0, 4096.0) as u32;
+    (w, h)
+}
+
+fn view_3d(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
+    let response = ui.interact(rect, egui::Id::unique("penumbra-3d-view"), Sense::click_and_drag());
+    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "3D view"));
+    let camera = &mut app.params.camera;
+    let before = *camera;
+    if response.dragged_by(egui::PointerButton::Primary) {
+        let d = response.drag_delta();
+        camera.azimuth_rad -= d.x as f64 * 0.01;
+        camera.elevation_rad = (camera.elevation_rad + d.y as f64 * 0.01).clamp(-1.55, 1.55);
+    }
+    if response.dragged_by(egui::PointerButton::Secondary) {
+        camera.zoom = (camera.zoom * (-(response.drag_delta().y as f64) * 0.01).exp()).clamp(0.1, 20.0);
+    }
+    if response.dragged_by(egui::PointerButton::Middle) {
+        let d = response.drag_delta() / rect.height();
+        camera.pan += glam::DVec2::new(d.x as f64, -(d.y as f64));
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            camera.zoom = (camera.zoom * (scroll as f64 * 0.002).exp()).clamp(0.1, 20.0);
+        }
+    }
+    if app.params.camera != before || response.dragged() {
+        app.touch();
+    }
+    // Ask for the frame this view needs: reduced while interacting.
+    let scale = if app.interacting() { INTERACTIVE_SCALE } else { 1.0 };
+    let (w, h) = pixels(ui, rect, scale);
+    let mut params = app.params;
+    params.width = w;
+    params.height = h;
+    if app.interacting() {
+        params.slice_spacing_mm = params.slice_spacing_mm.map(|d| d * 2.0);
+    }
+    if app.volume.is_some() && app.requested_frame.as_ref().is_none_or(|(p, _)| *p != params) {
+        app.frame_tag += 1;
+        app.requested_frame = Some((params, app.frame_tag));
+        app.worker.send(Job::Frame { params, tag: app.frame_tag });
+    }
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::BLACK);
+    if let Some(t) = &app.texture_3d {
+        painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
+    }
+    // The three slice planes, outlined where they cut the volume.
+    if let (Some(v), Some((p, _))) = (&app.volume, &app.requested_frame) {
+        let plan = crate::frame::FramePlan::for_volume(v, p);
+        let colours =
+            [Color32::from_rgb(90, 160, 255), Color32::from_rgb(110, 220, 120), Color32::from_rgb(255, 140, 90)];
+        for (o, colour) in MPR.iter().zip(colours) {
+            let outline = plane_outline(app.cursor.point_mm, o.normal(), v.dims(), v.world_from_index());
+            let points: Vec<Pos2> = outline
+                .iter()
+                .map(|q| {
+                    let s = plan.view.view_from_world.transform_point3(*q);
+                    let px = plan.view.pixel_of(s);
+                    rect.min
+                        + Vec2::new(
+                            px.x as f32 / p.width as f32 * rect.width(),
+                            px.y as f32 / p.height as f32 * rect.height(),
+                        )
+                })
+                .collect();
+            if points.len() >= 3 {
+                painter.add(egui::Shape::closed_line(points, Stroke::new(1.0, colour.gamma_multiply(0.8))));
+            }
+        }
+    }
+    response
+}
+
+fn slab(app: &Viewer) -> Option<Slab> {
+    (app.settings.slab_mm > 0.0).then(|| Slab {
+        thickness_mm: app.settings.slab_mm,
+        mode: app.settings.slab_mode.parse().unwrap_or(crate::mpr::SlabMode::Mip),
+    })
+}
+
+fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> egui::Response {
+    let response = ui.interact(rect, egui::Id::unique(("penumbra-slice-view", view)), Sense::click_and_drag());
+    response
+        .widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, format!("{} view", VIEW_NAMES[view + 1])));
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::BLACK);
+    let Some(v) = app.volume.clone() else { return response };
+    let scale = (MAX_SLICE_PIXELS / rect.width().max(rect.height())).min(ui.ctx().pixels_per_point());
+    let size = ((rect.width() * scale).max(16.0) as u32, (rect.height() * scale).max(16.0) as u32);
+    let geometry = app.cursor.view(MPR[view], v.dims(), v.world_from_index(), size);
+    let to_screen = |g: &SliceGeometry, (x, y): (f64, f64)| {
+        rect.min + Vec2::new(x as f32 / g.width as f32 * rect.width(), y as f32 / g.height as f32 * rect.height())
+    };
+    let to_pixel = |g: &SliceGeometry, p: Pos2| {
+        let d = p - rect.min;
+        (d.x as f64 / rect.width() as f64 * g.width as f64, d.y as f64 / rect.height() as f64 * g.height as f64)
+    };
+    if response.hovered() {
+        app.active_view = view + 1;
+    }
+    // Interaction.
+    if response.clicked()
+        && let Some(pos) = response.interact_pointer_pos()
+    {
+        let (x, y) = to_pixel(&geometry, pos);
+        if ui.input(|i| i.modifiers.shift) {
+            if app.measure.len() >= 2 {
+                app.measure.clear();
+            }
+            app.measure.push(geometry.patient_at(x, y));
+        } else {
+            app.cursor.click(&geometry, x, y);
+        }
+    }
+    if response.dragged_by(egui::PointerButton::Primary)
+        && let Some(pos) = response.interact_pointer_pos()
+    {
+        let (x, y) = to_pixel(&geometry, pos);
+        app.cursor.click(&geometry, x, y);
+    }
+    if response.dragged_by(egui::PointerButton::Secondary) {
+        let d = response.drag_delta();
+        let k = (v.value_range().width() / 1000.0).max(0.01);
+        app.window.width = (app.window.width + d.x as f64 * k).max(1.0);
+        app.window.centre -= d.y as f64 * k;
+    }
+    if response.hovered() {
+        // One voxel layer per wheel notch (or per trackpad event).
+        let notches: f64 = ui.input(|i| {
+            i.events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::MouseWheel { delta, .. } if delta.y != 0.0 => Some(delta.y.signum() as f64),
+                    _ => None,
+                })
+                .sum()
+        });
+        if notches != 0.0 {
+            app.cursor.scroll(&geometry, notches, v.world_from_index());
+        }
+    }
+    let geometry = app.cursor.view(MPR[view], v.dims(), v.world_from_index(), size);
+    // Ask for the slice when its plane, slab or clipping changed.
+    let request = ResliceRequest { geometry, slab: slab(app), clipping: app.params.clipping };
+    let s = &mut app.slices[view];
+    s.geometry = Some(geometry);
+    let key = (geometry, request.slab, request.clipping);
+    if s.requested.as_ref().is_none_or(|(g, _)| (*g, request.slab, request.clipping) != key)
+        || s.values.is_none() && s.requested.is_none()
+    {
+        app.frame_tag += 1;
+        s.requested = Some((geometry, app.frame_tag));
+        app.worker.send(Job::Slice { view, request, tag: app.frame_tag });
+    }
+    let colouring = app.colouring();
+    let s = &mut app.slices[view];
+    if let Some(values) = &s.values {
+        if s.texture.is_none() || s.texture_window != Some(app.window) {
+            let img = super::to_color_image(&colourize(values, &colouring));
+            s.texture = Some(ui.ctx().load_texture(format!("slice{view}"), img, egui::TextureOptions::LINEAR));
+            s.texture_window = Some(app.window);
+        }
+        if let Some(t) = &s.texture {
+            painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
+        }
+    }
+    // Crosshair, letters, readout, measurement.
+    let c = to_screen(&geometry, app.cursor.in_view(&geometry));
+    let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 210, 60, 160));
+    painter.line_segment([Pos2::new(rect.left(), c.y), Pos2::new(rect.right(), c.y)], stroke);
+    painter.line_segment([Pos2::new(c.x, rect.top()), Pos2::new(c.x, rect.bottom())], stroke);
+    let l = geometry.letters();
+    let font = FontId::proportional(15.0);
+    let letter = Color32::from_rgb(255, 220, 80);
+    painter.text(Pos2::new(rect.left() + 6.0, rect.center().y), Align2::LEFT_CENTER, &l.left, font.clone(), letter);
+    painter.text(Pos2::new(rect.right() - 6.0, rect.center().y), Align2::RIGHT_CENTER, &l.right, font.clone(), letter);
+    painter.text(Pos2::new(rect.center().x, rect.top() + 4.0), Align2::CENTER_TOP, &l.top, font.clone(), letter);
+    painter.text(Pos2::new(rect.center().x, rect.bottom() - 4.0), Align2::CENTER_BOTTOM, &l.bottom, font, letter);
+    if let Some(pos) = response.hover_pos() {
+        let (x, y) = to_pixel(&geometry, pos);
+        let p = geometry.patient_at(x, y);
+        app.hover_readout = Some(match value_at(&v, p) {
+            Some(value) => format!("({:.1}, {:.1}, {:.1}) mm  {value:.1} {}", p.x, p.y, p.z, v.unit().symbol()),
+            None => format!("({:.1}, {:.1}, {:.1}) mm  outside", p.x, p.y, p.z),
+        });
+    }
+    let marks: Vec<Pos2> = app.measure.iter().map(|p| to_screen(&geometry, geometry.pixel_of(*p))).collect();
+    for m in &marks {
+        painter.circle_stroke(*m, 4.0, Stroke::new(1.5, Color32::from_rgb(120, 255, 160)));
+    }
+    if let [a, b] = marks[..] {
+        painter.line_segment([a, b], Stroke::new(1.5, Color32::from_rgb(120, 255, 160)));
+        let d = crate::mpr::distance_mm(app.measure[0], app.measure[1]);
+        painter.text(
+            b + Vec2::new(6.0, -6.0),
+            Align2::LEFT_BOTTOM,
+            format!("{d:.1} mm"),
+            FontId::proportional(13.0),
+            Color32::from_rgb(120, 255, 160),
+        );
+    }
+    response
+}
+
+/// A fresh file name in the export folder (never an existing file).
+pub fn export_path(app: &Viewer, what: &str) -> PathBuf {
+    let dir = PathBuf::from(&app.settings.export_dir);
+    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let mut n = 0;
+    loop {
+        let name =
+            if n == 0 { format!("penumbra-{what}-{stamp}.png") } else { format!("penumbra-{what}-{stamp}-{n}.png") };
+        let path = dir.join(name);
+        if !path.exists() {
+            return path;
+        }
+        n += 1;
+    }
+}
+
+/// Renders view `i` offscreen at the chosen scale (not upscaled) and saves it.
+pub fn export_view(app: &mut Viewer, i: usize) {
+    let scale = app.settings.screenshot_scale.max(1);
+    let path = export_path(app, &VIEW_NAMES[i].to_ascii_lowercase());
+    if i == 0 {
+        let Some((mut params, _)) = app.requested_frame else { return };
+        params.width *= scale;
+        params.height *= scale;
+        params.slice_spacing_mm = app.params.slice_spacing_mm;
+        app.worker.send(Job::ExportFrame { params, path });
+        return;
+    }
+    let (Some(v), Some(g)) = (app.volume.clone(), app.slices[i - 1].geometry) else { return };
+    let geometry =
+        SliceGeometry { width: g.width * scale, height: g.height * scale, pixel_mm: g.pixel_mm / scale as f64, ..g };
+    let request = ResliceRequest { geometry, slab: slab(app), clipping: app.params.clipping };
+    let mut img = colourize(&crate::mpr::reslice(&v, &request), &app.colouring());
+    annotate(&mut img, &geometry);
+    let result = crate::io::write_atomically(&path, false, |out| {
+        img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+    });
+    app.notes.push(match result {
+        Ok(()) => format!("saved {}", path.display()),
+        Err(e) => format!("{}: {e}", path.display()),
+    });
+}

@@ -1,0 +1,204 @@
+//! The render thread: owns the GPU renderer (or falls back to the CPU
+//! reference), draws 3D frames and MPR slices off the UI thread, and keeps
+//! only the newest request of each kind, so a drag never queues stale work.
+
+use crate::frame::{FrameParams, FramePlan};
+use crate::mpr::{ResliceRequest, SliceValues, reslice};
+use crate::render::{AdapterPreference, GpuContext, Renderer};
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::time::Instant;
+
+pub enum Job {
+    Volume(Arc<Volume>),
+    Transfer(TransferFunction),
+    /// A 3D frame; `tag` comes back with it.
+    Frame {
+        params: FrameParams,
+        tag: u64,
+    },
+    /// An MPR slice for view `view`.
+    Slice {
+        view: usize,
+        request: ResliceRequest,
+        tag: u64,
+    },
+    /// A 3D frame written to `path` (an export at any resolution).
+    ExportFrame {
+        params: FrameParams,
+        path: std::path::PathBuf,
+    },
+}
+
+pub enum Done {
+    /// The adapter the worker draws with.
+    Adapter(String),
+    Frame {
+        image: image::RgbaImage,
+        ms: f64,
+        tag: u64,
+    },
+    Slice {
+        view: usize,
+        values: SliceValues,
+        tag: u64,
+    },
+    Exported(std::path::PathBuf),
+    Error(String),
+}
+
+pub struct Worker {
+    jobs: Option<Sender<Job>>,
+    pub done: Receiver<Done>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Worker {
+    /// Closes the queue and waits: the GPU device is released on its own
+    /// thread before the process tears down the driver.
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+enum Backend {
+    Gpu(Box<Renderer>),
+    Cpu,
+}
+
+impl Worker {
+    /// Starts the thread; `wake` is called after each result (the UI's repaint).
+    pub fn spawn(wake: impl Fn() + Send + 'static) -> Worker {
+        let (jobs, rx) = channel();
+        let (tx, done) = channel();
+        let thread = std::thread::Builder::new()
+            .name("penumbra-render".into())
+            .spawn(move || run(rx, tx, wake))
+            .expect("spawn the render thread");
+        Worker { jobs: Some(jobs), done, thread: Some(thread) }
+    }
+
+    pub fn send(&self, job: Job) {
+        if let Some(jobs) = &self.jobs {
+            // The thread only ends when this sender is dropped.
+            let _ = jobs.send(job);
+        }
+    }
+}
+
+fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
+    let mut backend = match GpuContext::headless(AdapterPreference::HighPerformance) {
+        Ok(ctx) => {
+            let _ = done.send(Done::Adapter(ctx.describe()));
+            Backend::Gpu(Box::new(Renderer::new(ctx)))
+        }
+        Err(e) => {
+            let _ = done.send(Done::Adapter(format!("CPU reference renderer ({e})")));
+            Backend::Cpu
+        }
+    };
+    wake();
+    let mut volume: Option<Arc<Volume>> = None;
+    let mut transfer: Option<TransferFunction> = None;
+    while let Ok(first) = jobs.recv() {
+        // Take everything queued; keep the newest frame and slice per view.
+        let mut batch = vec![first];
+        loop {
+            match jobs.try_recv() {
+                Ok(job) => batch.push(job),
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return,
+            }
+        }
+        let mut frame = None;
+        let mut slices: [Option<(ResliceRequest, u64)>; 3] = Default::default();
+        let mut exports = Vec::new();
+        for job in batch {
+            match job {
+                Job::Volume(v) => {
+                    if let Backend::Gpu(r) = &mut backend {
+                        match r.set_volume(&v) {
+                            Ok(warnings) => warnings.into_iter().for_each(|w| {
+                                let _ = done.send(Done::Error(format!("warning: {w}")));
+                            }),
+                            Err(e) => {
+                                let _ = done.send(Done::Error(format!("uploading the volume: {e}")));
+                            }
+                        }
+                        if let Some(tf) = &transfer {
+                            r.set_transfer_function(tf, v.value_range());
+                        }
+                    }
+                    volume = Some(v);
+                    frame = None;
+                    slices = Default::default();
+                }
+                Job::Transfer(tf) => {
+                    if let (Backend::Gpu(r), Some(v)) = (&mut backend, &volume) {
+                        r.set_transfer_function(&tf, v.value_range());
+                    }
+                    transfer = Some(tf);
+                }
+                Job::Frame { params, tag } => frame = Some((params, tag)),
+                Job::Slice { view, request, tag } => {
+                    if let Some(slot) = slices.get_mut(view) {
+                        *slot = Some((request, tag));
+                    }
+                }
+                Job::ExportFrame { params, path } => exports.push((params, path)),
+            }
+        }
+        let Some(v) = &volume else { continue };
+        for (view, slot) in slices.into_iter().enumerate() {
+            if let Some((request, tag)) = slot {
+                let values = reslice(v, &request);
+                let _ = done.send(Done::Slice { view, values, tag });
+                wake();
+            }
+        }
+        let tf = transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
+        if let Some((params, tag)) = frame {
+            let start = Instant::now();
+            match draw(&mut backend, v, &tf, &params) {
+                Ok(image) => {
+                    let ms = start.elapsed().as_secs_f64() * 1000.0;
+                    let _ = done.send(Done::Frame { image, ms, tag });
+                }
+                Err(e) => {
+                    let _ = done.send(Done::Error(e));
+                }
+            }
+            wake();
+        }
+        for (params, path) in exports {
+            let result = draw(&mut backend, v, &tf, &params).and_then(|image| {
+                crate::io::write_atomically(&path, false, |out| {
+                    image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+                })
+                .map_err(|e| format!("{}: {e}", path.display()))
+            });
+            let _ = done.send(match result {
+                Ok(()) => Done::Exported(path),
+                Err(e) => Done::Error(e),
+            });
+            wake();
+        }
+    }
+}
+
+fn draw(
+    backend: &mut Backend,
+    v: &Volume,
+    tf: &TransferFunction,
+    params: &FrameParams,
+) -> Result<image::RgbaImage, String> {
+    match backend {
+        Backend::Gpu(r) => r.render(params).map(|f| f.image).map_err(|e| format!("rendering: {e}")),
+        Backend::Cpu => Ok(crate::reference::render(v, tf, &FramePlan::for_volume(v, params))),
+    }
+}

@@ -1,0 +1,137 @@
+//! The desktop viewer driven through egui_kittest: real widgets, real
+//! clicks and drags, the real render thread (on lavapipe).
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use penumbra::app::{Viewer, ViewerOptions};
+use std::time::{Duration, Instant};
+
+fn harness() -> Harness<'static, Viewer> {
+    // A private config folder: the preset store must not touch the user's.
+    let config = std::env::temp_dir().join(format!("penumbra-viewer-test-{}", std::process::id()));
+    // SAFETY: set before any thread of this test binary reads the environment.
+    unsafe { std::env::set_var("PENUMBRA_CONFIG_DIR", &config) };
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_eframe(|cc| Viewer::new(cc, ViewerOptions::default()));
+    h.run_steps(3);
+    h
+}
+
+/// Steps the UI until `done` holds (the loader and render thread work in the background).
+fn step_until(h: &mut Harness<'static, Viewer>, what: &str, done: impl Fn(&Viewer) -> bool) {
+    let start = Instant::now();
+    while !done(h.state()) {
+        assert!(start.elapsed() < Duration::from_secs(60), "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(2);
+}
+
+#[test]
+fn choosing_a_preset_changes_the_transfer_function() {
+    let mut h = harness();
+    let before = h.state().tf.clone();
+    assert_ne!(h.state().preset_name, "CT Muscle");
+    h.get_by_label("Preset").click();
+    h.run_steps(2);
+    h.get_by_label("CT Muscle").click();
+    h.run_steps(2);
+    assert_eq!(h.state().preset_name, "CT Muscle");
+    assert_ne!(h.state().tf, before, "the transfer function follows the preset");
+    let muscle = penumbra::preset::find("CT Muscle", None).unwrap();
+    assert_eq!(h.state().tf, muscle.transfer_function());
+}
+
+#[test]
+fn dragging_the_light_widget_moves_the_light() {
+    let mut h = harness();
+    let before = h.state().params.light;
+    let rect = h.get_by_label("Light direction").rect();
+    let c = rect.center();
+    let r = rect.width() / 2.0 - 6.0;
+    // From the centre to the lower right: tilt grows, rotation becomes ~315°.
+    h.drag_at(c);
+    h.step();
+    h.hover_at(c + egui::vec2(0.35 * r, 0.35 * r));
+    h.step();
+    let end = c + egui::vec2(0.7 * r, 0.7 * r);
+    h.hover_at(end);
+    h.step();
+    h.drop_at(end);
+    h.run_steps(2);
+    let after = h.state().params.light;
+    assert_ne!(after, before);
+    assert!((after.rotation_rad.to_degrees() - 315.0).abs() < 2.0, "rotation {}", after.rotation_rad.to_degrees());
+    let expected = penumbra::app::light_disc_point(&after);
+    assert!((expected.0.hypot(expected.1) - 0.99).abs() < 0.05, "tilt at the drop point: {expected:?}");
+}
+
+#[test]
+fn opening_a_bad_file_shows_the_file_and_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.nrrd");
+    std::fs::write(&bad, b"NRRD0004\ntype: short\ndimension: 3\nsizes: 10 10\n\n").unwrap();
+    let mut h = harness();
+    h.state_mut().open_path = bad.display().to_string();
+    h.get_by_label("Open").click();
+    step_until(&mut h, "the load to fail", |v| v.error.is_some() && !v.is_loading());
+    let error = h.state().error.clone().unwrap();
+    assert!(error.contains("broken.nrrd"), "{error}");
+    h.get_by_label("Could not open");
+    // The whole message, file and reason, is on screen.
+    assert!(error.len() > "broken.nrrd".len() + 10, "a reason is given: {error}");
+    h.get_by_label(error.as_str());
+    // The previous volume is still there.
+    assert!(h.state().volume.is_some());
+}
+
+#[test]
+fn a_click_in_one_slice_view_moves_the_crosshair_in_the_others() {
+    let mut h = harness();
+    step_until(&mut h, "the slice views", |v| v.slices.iter().all(|s| s.geometry.is_some()));
+    let before = h.state().cursor.point_mm;
+    let axial = h.get_by_label("Axial view").rect();
+    let coronal_before = h.state().slices[1].geometry.unwrap();
+    let sagittal_before = h.state().slices[2].geometry.unwrap();
+    h.get_by_label("Axial view").hover();
+    h.step();
+    let at = axial.center() + egui::vec2(axial.width() * 0.2, -axial.height() * 0.15);
+    h.hover_at(at);
+    h.event(egui::Event::PointerButton {
+        pos: at,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+    h.event(egui::Event::PointerButton {
+        pos: at,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.run_steps(3);
+    let after = h.state().cursor.point_mm;
+    assert!((after.z - before.z).abs() < 1e-9, "the axial plane stays");
+    assert!(after.x > before.x + 1.0, "clicked right of centre: towards the patient's left ({before} → {after})");
+    assert!(after.y < before.y - 1.0, "clicked above centre: anterior");
+    let coronal = h.state().slices[1].geometry.unwrap();
+    let sagittal = h.state().slices[2].geometry.unwrap();
+    assert!((coronal.centre_mm.y - after.y).abs() < 1e-9 && coronal != coronal_before, "the coronal view moved");
+    assert!((sagittal.centre_mm.x - after.x).abs() < 1e-9 && sagittal != sagittal_before, "the sagittal view moved");
+    // And scrolling the coronal view steps one voxel layer along its normal.
+    let coronal_rect = h.get_by_label("Coronal view").rect();
+    h.hover_at(coronal_rect.center());
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Line,
+        delta: egui::vec2(0.0, 1.0),
+        modifiers: Default::default(),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+    });
+    h.run_steps(2);
+    let spacing = h.state().volume.as_ref().unwrap().spacing_mm().y;
+    assert!((h.state().cursor.point_mm.y - (after.y + spacing)).abs() < 1e-6, "one layer");
+}
