@@ -135,3 +135,29 @@ fn a_click_in_one_slice_view_moves_the_crosshair_in_the_others() {
     let spacing = h.state().volume.as_ref().unwrap().spacing_mm().y;
     assert!((h.state().cursor.point_mm.y - (after.y + spacing)).abs() < 1e-6, "one layer");
 }
+
+#[test]
+fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
+    let mut h = harness();
+    step_until(&mut h, "a first 3D frame", |v| v.frame_ms.is_some());
+    let before = h.state().params.camera;
+    let rect = h.get_by_label("3D view").rect();
+    let c = rect.center();
+    h.drag_at(c);
+    h.step();
+    for i in 1..=5 {
+        h.hover_at(c + egui::vec2(12.0 * i as f32, 4.0 * i as f32));
+        h.step();
+    }
+    let during = h.state().frame_scale;
+    h.drop_at(c + egui::vec2(60.0, 20.0));
+    h.step();
+    let after = h.state().params.camera;
+    assert!(after.azimuth_rad < before.azimuth_rad - 0.3, "dragging right turns the volume");
+    assert!(after.elevation_rad > before.elevation_rad, "dragging down raises the view");
+    assert!(during <= 0.5, "interactive frames are reduced: {during}");
+    // Once the drag settles, a frame at the idle budget's resolution follows.
+    std::thread::sleep(Duration::from_millis(400));
+    h.run_steps(3);
+    assert!(h.state().frame_scale > during, "idle frames are finer ({} vs {during})", h.state().frame_scale);
+}

@@ -90,7 +90,7 @@ pub fn status_bar(app: &mut Viewer, ui: &mut egui::Ui) {
                 ui.separator();
             }
             match app.frame_ms {
-                Some(ms) => ui.label(format!("frame {ms:.0} ms")),
+                Some(ms) => ui.label(format!("frame {ms:.0} ms at {:.0} % resolution", app.frame_scale * 100.0)),
                 None => ui.label("frame —"),
             };
             ui.separator();

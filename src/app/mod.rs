@@ -31,6 +31,8 @@ pub struct ViewerOptions {
     pub screenshot: Option<PathBuf>,
     /// Frames to draw before the screenshot (after the views are ready).
     pub frames: u32,
+    /// A preset (name or file) to apply once the volume is loaded.
+    pub preset: Option<Preset>,
 }
 
 /// Whether a window can be opened at all.
@@ -128,6 +130,12 @@ pub struct Viewer {
     requested_frame: Option<(FrameParams, u64)>,
     shown_frame: u64,
     pub frame_ms: Option<f64>,
+    /// Measured cost of a frame in ms per megapixel: [idle, while dragging].
+    pub frame_cost: [Option<f64>; 2],
+    /// The fraction of the 3D view's resolution the last request used.
+    pub frame_scale: f32,
+    /// Which requested frames were interactive ones.
+    frame_kinds: Vec<(u64, bool)>,
     pub adapter: String,
     last_interaction: Option<Instant>,
     /// The MPR view the mouse was last over (for new clip planes).
@@ -143,6 +151,8 @@ pub struct Viewer {
     overwrite_preset: bool,
     screenshot: Option<(PathBuf, u32)>,
     frames_drawn: u32,
+    /// Applied to the next volume that loads (from the command line).
+    pending_preset: Option<Preset>,
 }
 
 impl Viewer {
@@ -179,6 +189,9 @@ impl Viewer {
             requested_frame: None,
             shown_frame: 0,
             frame_ms: None,
+            frame_cost: [None; 2],
+            frame_scale: 1.0,
+            frame_kinds: Vec::new(),
             adapter: "starting…".into(),
             last_interaction: None,
             active_view: 1,
@@ -192,6 +205,7 @@ impl Viewer {
             overwrite_preset: false,
             screenshot: options.screenshot.map(|p| (p, options.frames.max(1))),
             frames_drawn: 0,
+            pending_preset: options.preset,
         };
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
@@ -249,7 +263,17 @@ impl Viewer {
                 }
             }
         }
+        if let Some(p) = self.pending_preset.take() {
+            self.apply_preset(&p);
+        }
         self.params.clipping = Default::default();
+        // A three-quarter view from the front: depth reads better than head-on.
+        self.params.camera = crate::geometry::Camera {
+            azimuth_rad: 25f64.to_radians(),
+            elevation_rad: 20f64.to_radians(),
+            zoom: 1.2,
+            ..Default::default()
+        };
         self.requested_frame = None;
         for s in &mut self.slices {
             *s = SliceView::default();
@@ -288,6 +312,10 @@ impl Viewer {
         self.last_interaction = Some(Instant::now());
     }
 
+    fn wants_full_quality(&self) -> bool {
+        self.screenshot.is_some()
+    }
+
     fn interacting(&self) -> bool {
         self.last_interaction.is_some_and(|t| t.elapsed() < Duration::from_millis(300))
     }
@@ -312,6 +340,12 @@ impl Viewer {
                     if tag >= self.shown_frame {
                         self.shown_frame = tag;
                         self.frame_ms = Some(ms);
+                        let mpix = image.width() as f64 * image.height() as f64 / 1e6;
+                        if let Some(&(_, interactive)) = self.frame_kinds.iter().find(|(t, _)| *t == tag)
+                            && mpix > 0.0
+                        {
+                            self.frame_cost[interactive as usize] = Some(ms / mpix);
+                        }
                         let img = to_color_image(&image);
                         match &mut self.texture_3d {
                             Some(t) => t.set(img, egui::TextureOptions::LINEAR),
@@ -408,7 +442,12 @@ impl Viewer {
     }
 
     pub fn reset_view(&mut self) {
-        self.params.camera = Default::default();
+        self.params.camera = crate::geometry::Camera {
+            azimuth_rad: 25f64.to_radians(),
+            elevation_rad: 20f64.to_radians(),
+            zoom: 1.2,
+            ..Default::default()
+        };
         if let Some(v) = &self.volume {
             self.cursor = LinkedCursor::centred(v.dims(), v.world_from_index());
         }

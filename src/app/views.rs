@@ -10,8 +10,22 @@ use std::path::PathBuf;
 
 /// Largest MPR image side, in pixels.
 const MAX_SLICE_PIXELS: f32 = 1024.0;
-/// While dragging, the 3D view is drawn at this fraction of its size.
-const INTERACTIVE_SCALE: f32 = 0.5;
+/// Frame-time budgets: while dragging, and for the full-quality frame when idle.
+const INTERACTIVE_BUDGET_MS: f64 = 150.0;
+const IDLE_BUDGET_MS: f64 = 2500.0;
+
+/// The fraction of the view's pixels (per axis) a frame can afford: the last
+/// frames' cost per megapixel predicts this one's. While dragging, the slices
+/// are twice as far apart as well; never under an eighth, and at most half
+/// while dragging.
+fn affordable_scale(cost_ms_per_mpix: Option<f64>, full_mpix: f64, interactive: bool) -> f32 {
+    let (budget, top) = if interactive { (INTERACTIVE_BUDGET_MS, 0.5) } else { (IDLE_BUDGET_MS, 1.0) };
+    match cost_ms_per_mpix {
+        Some(cost) if cost > 0.0 => ((budget / (cost * full_mpix)).sqrt() as f32).clamp(0.125, top),
+        // Unknown cost: a quick first frame measures it.
+        _ => 0.25,
+    }
+}
 
 pub fn central(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CentralPanel::default().show(ui, |ui| {
@@ -78,17 +92,28 @@ fn view_3d(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
         app.touch();
     }
     // Ask for the frame this view needs: reduced while interacting.
-    let scale = if app.interacting() { INTERACTIVE_SCALE } else { 1.0 };
+    let interactive = app.interacting();
+    let (fw, fh) = pixels(ui, rect, 1.0);
+    let cost = app.frame_cost[interactive as usize];
+    // A screenshot run (`view --screenshot`) waits for full quality.
+    let scale =
+        if app.wants_full_quality() { 1.0 } else { affordable_scale(cost, fw as f64 * fh as f64 / 1e6, interactive) };
     let (w, h) = pixels(ui, rect, scale);
     let mut params = app.params;
     params.width = w;
     params.height = h;
-    if app.interacting() {
-        params.slice_spacing_mm = params.slice_spacing_mm.map(|d| d * 2.0);
+    if interactive {
+        let min = app.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
+        params.slice_spacing_mm = Some(params.slice_spacing_mm.unwrap_or(0.5 * min) * 2.0);
     }
+    app.frame_scale = scale;
     if app.volume.is_some() && app.requested_frame.as_ref().is_none_or(|(p, _)| *p != params) {
         app.frame_tag += 1;
         app.requested_frame = Some((params, app.frame_tag));
+        app.frame_kinds.push((app.frame_tag, interactive));
+        if app.frame_kinds.len() > 64 {
+            app.frame_kinds.remove(0);
+        }
         app.worker.send(Job::Frame { params, tag: app.frame_tag });
     }
     let painter = ui.painter_at(rect);
@@ -295,4 +320,21 @@ pub fn export_view(app: &mut Viewer, i: usize) {
         Ok(()) => format!("saved {}", path.display()),
         Err(e) => format!("{}: {e}", path.display()),
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_are_sized_to_their_budget() {
+        // 4000 ms per megapixel, a 1-megapixel view: idle frames get
+        // √(2500 / 4000) of each axis, drags √(150 / 4000) (at most ½).
+        assert!((affordable_scale(Some(4000.0), 1.0, false) - 0.790_569).abs() < 1e-4);
+        assert!((affordable_scale(Some(4000.0), 1.0, true) - 0.193_649).abs() < 1e-4);
+        assert_eq!(affordable_scale(Some(10.0), 1.0, false), 1.0, "a fast GPU draws full resolution");
+        assert_eq!(affordable_scale(Some(10.0), 1.0, true), 0.5);
+        assert_eq!(affordable_scale(Some(1e7), 1.0, true), 0.125, "never below an eighth");
+        assert_eq!(affordable_scale(None, 1.0, false), 0.25, "a quick first frame measures the cost");
+    }
 }

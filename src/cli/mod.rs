@@ -113,6 +113,9 @@ struct ViewArgs {
     /// With --screenshot: replace an existing file.
     #[arg(long, requires = "screenshot")]
     force: bool,
+    /// A preset by name or file, applied once the volume is loaded.
+    #[arg(long)]
+    preset: Option<String>,
 }
 
 fn view(args: ViewArgs) -> Result<()> {
@@ -122,10 +125,12 @@ fn view(args: ViewArgs) -> Result<()> {
     {
         anyhow::bail!("{}: already exists (pass --force to overwrite)", path.display());
     }
+    let preset = args.preset.as_deref().map(presets::resolve).transpose()?;
     penumbra::app::run(penumbra::app::ViewerOptions {
         paths: args.paths,
         screenshot: args.screenshot,
         frames: args.frames,
+        preset,
     })
 }
 

@@ -56,12 +56,11 @@ impl PresetModality {
     }
 
     /// Whether presets of this group suit a volume of `modality` (CTA and
-    /// micro-CT looks work on CT values too).
+    /// micro-CT looks work on CT values too; a volume of unknown modality
+    /// gets only modality-free looks unless the user picks one).
     pub fn matches(self, modality: crate::volume::Modality) -> bool {
         let group = PresetModality::for_volume(modality);
-        self == group
-            || (group == PresetModality::Ct && matches!(self, PresetModality::Cta | PresetModality::MicroCt))
-            || group == PresetModality::Other
+        self == group || (group == PresetModality::Ct && matches!(self, PresetModality::Cta | PresetModality::MicroCt))
     }
 
     pub fn name(self) -> &'static str {
