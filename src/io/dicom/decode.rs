@@ -40,21 +40,47 @@ fn decode_into<T: Voxel>(
     let done = AtomicU64::new(0);
     let convert = Conversion::of(&plan.rescale);
     by_file.into_par_iter().try_for_each(|(path, targets)| {
-        let obj = dicom_object::OpenFileOptions::new()
-            .open_file(path)
-            .map_err(|e| LoadError::invalid(path, format!("unreadable DICOM file: {}", error_chain(&e))))?;
+        let unreadable = |e: dicom_object::ReadError| {
+            LoadError::invalid(path, format!("unreadable DICOM file: {}", error_chain(&e)))
+        };
+        let obj = match targets.first().and_then(|t| t.slice.valid_len) {
+            // Junk after the data set: read only the DICOM before it.
+            Some(len) => {
+                use std::io::{Read, Seek};
+                let mut file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?);
+                file.seek(std::io::SeekFrom::Start(128)).map_err(|e| LoadError::io(path, e))?;
+                dicom_object::OpenFileOptions::new().from_reader(file.take(len - 128)).map_err(unreadable)?
+            }
+            None => dicom_object::OpenFileOptions::new().open_file(path).map_err(unreadable)?,
+        };
         targets.into_par_iter().try_for_each(|t| {
             let frame = if t.slice.frames_in_file > 1 { Some(t.slice.frame) } else { None };
-            let decoded = match frame {
+            // The codecs (dicom-rs's own and the C libraries behind it) are
+            // not all hardened: an RLE stream cut short made one index past
+            // its buffer (found by tests/corrupt_corpus.rs). A panic in a
+            // decoder is this file's error, not the viewer's crash.
+            let decode = std::panic::AssertUnwindSafe(|| match frame {
                 Some(f) => obj.decode_pixel_data_frame(f),
                 None => obj.decode_pixel_data(),
-            }
-            .map_err(|e| {
-                LoadError::invalid(
-                    path,
-                    format!("{}: cannot decode pixel data: {}", frame_name(frame), error_chain(&e)),
-                )
-            })?;
+            });
+            let decoded = quietly(decode)
+                .map_err(|panic| {
+                    let what = panic
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| panic.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "unknown failure".into());
+                    LoadError::invalid(
+                        path,
+                        format!("{}: the pixel data is corrupt (the decoder failed: {what})", frame_name(frame)),
+                    )
+                })?
+                .map_err(|e| {
+                    LoadError::invalid(
+                        path,
+                        format!("{}: cannot decode pixel data: {}", frame_name(frame), error_chain(&e)),
+                    )
+                })?;
             let bytes = decoded
                 .frame_data(0)
                 .map_err(|e| LoadError::invalid(path, format!("{}: {}", frame_name(frame), error_chain(&e))))?;
@@ -89,6 +115,29 @@ fn fill_gaps<T: Voxel>(plan: &SeriesPlan, values: &mut [T], slice_len: usize) {
             out.fill(lowest);
         }
     }
+}
+
+thread_local! {
+    /// Set while a decoder runs under `quietly`: its panic is reported as the file's error.
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic into `Err` without the panic hook's printout
+/// (the error names the file instead); other threads' panics print as before.
+fn quietly<R>(f: impl FnOnce() -> R + std::panic::UnwindSafe) -> std::thread::Result<R> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                previous(info);
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(f);
+    QUIET.with(|q| q.set(false));
+    result
 }
 
 fn frame_name(frame: Option<u32>) -> String {

@@ -8,6 +8,7 @@
 mod decode;
 mod scan;
 pub mod series;
+mod structure;
 mod write;
 
 pub use scan::describe_sop_class;
@@ -42,6 +43,16 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     let (stack, mut warnings) = choose_stack(origin, series::group(slices), options)?;
     warnings.extend(skipped_warning(&skipped));
     let plan = series::plan(stack, origin)?;
+    let mut junk: Vec<String> =
+        plan.slots.iter().flatten().filter(|s| s.valid_len.is_some()).map(|s| s.path.display().to_string()).collect();
+    junk.dedup();
+    if !junk.is_empty() {
+        warnings.push(format!(
+            "{} file(s) end in bytes that are not DICOM after the pixel data; they were ignored: {}",
+            junk.len(),
+            junk.join(", ")
+        ));
+    }
     let dims = plan.dims.map(|d| d as u64);
     limits::check_dims(origin, dims, plan.voxel_type, options)?;
     let voxels = decode::decode(&plan, options)?;

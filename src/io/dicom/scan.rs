@@ -42,13 +42,20 @@ pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
     let meta = FileMetaTable::from_reader(&mut reader)
         .map_err(|e| failed(format!("unreadable DICOM file meta group: {}", crate::io::error_chain(&e))))?;
     check_transfer_syntax(path, &meta).map_err(Skip::Failed)?;
+    let transfer_syntax = meta.transfer_syntax().trim_end_matches('\0').to_string();
+    let structure = super::structure::check(path, &transfer_syntax).map_err(Skip::Failed)?;
+    let valid_len = (structure.trailing > 0).then_some(structure.valid_len);
     reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
     let obj = OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
-        .from_reader(reader.by_ref())
+        .from_reader(reader.by_ref().take(valid_len.map_or(u64::MAX, |n| n - 128)))
         .map_err(|e| failed(format!("unreadable DICOM header: {}", crate::io::error_chain(&e))))?;
     let sop_class = meta.media_storage_sop_class_uid().trim_end_matches('\0').to_string();
-    headers(path, &obj, &sop_class, meta.transfer_syntax().trim_end_matches('\0'))
+    let mut frames = headers(path, &obj, &sop_class, &transfer_syntax)?;
+    for f in &mut frames {
+        f.valid_len = valid_len;
+    }
+    Ok(frames)
 }
 
 /// Fails for a transfer syntax penumbra cannot decode pixels of.
@@ -249,6 +256,7 @@ fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) ->
         spacing_between_slices_mm: positive(obj, tags::SPACING_BETWEEN_SLICES),
         slice_thickness_mm: positive(obj, tags::SLICE_THICKNESS),
         rescale: rescale(obj),
+        valid_len: None,
     };
     if frames == 1 && obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).is_none() {
         return Ok(vec![base]);

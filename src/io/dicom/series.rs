@@ -87,6 +87,8 @@ pub struct SliceHeader {
     pub spacing_between_slices_mm: Option<f64>,
     pub slice_thickness_mm: Option<f64>,
     pub rescale: Option<Rescale>,
+    /// Set when junk follows the data set: the bytes of DICOM to read.
+    pub valid_len: Option<u64>,
 }
 
 /// Slices of one series sharing one orientation: one candidate volume.
@@ -475,6 +477,7 @@ mod tests {
             spacing_between_slices_mm: None,
             slice_thickness_mm: Some(3.0),
             rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
+            valid_len: None,
         }
     }
 
