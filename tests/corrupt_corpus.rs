@@ -153,10 +153,10 @@ fn series_variants(files: &[PathBuf], other_series: &[PathBuf], out: &Path) -> V
         let bad = out.join(format!("dicom-edit{i}.dcm"));
         rewrite(&files[1], &bad, |b| match edit {
             0 => {
-                // (0028,0010) US Rows: tag bytes 28 00 10 00, then (explicit VR) "US" len 2 value.
+                // (0028,0010) US Rows: the value follows the tag after 4 bytes
+                // in both encodings ("US" + u16 length, or a u32 length).
                 if let Some(p) = b.windows(4).position(|w| w == [0x28, 0x00, 0x10, 0x00]) {
-                    let value = p + if &b[p + 4..p + 6] == b"US" { 8 } else { 8 };
-                    b[value] = b[value].wrapping_add(7);
+                    b[p + 8] = b[p + 8].wrapping_add(7);
                 }
             }
             1 => {
