@@ -319,3 +319,26 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
         failures.join("\n")
     );
 }
+
+#[test]
+fn pipes_and_devices_are_refused_not_waited_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("pipe.nrrd");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().map(|s| s.success()).unwrap_or(false);
+    assert!(made, "mkfifo (coreutils) is needed for this test");
+    let nhdr = dir.path().join("zero.nhdr");
+    std::fs::write(&nhdr, "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: /dev/zero\n\n")
+        .unwrap();
+    let mhd = dir.path().join("zero.mhd");
+    std::fs::write(&mhd, "NDims = 3\nDimSize = 4 4 4\nElementType = MET_UCHAR\nElementDataFile = /dev/zero\n").unwrap();
+    let folder = dir.path().join("series");
+    std::fs::create_dir(&folder).unwrap();
+    let made = std::process::Command::new("mkfifo").arg(folder.join("slice.dcm")).status().map(|s| s.success());
+    assert!(made.unwrap_or(false));
+    for (v, culprit) in
+        [(&fifo, &fifo), (&nhdr, &PathBuf::from("/dev/zero")), (&mhd, &PathBuf::from("/dev/zero")), (&folder, &folder)]
+    {
+        let variant = Variant { name: v.display().to_string(), paths: vec![v.clone()], culprit: Some(culprit.clone()) };
+        assert_eq!(check(&variant), Ok("refused"), "{}", v.display());
+    }
+}

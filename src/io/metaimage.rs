@@ -106,7 +106,7 @@ fn element_type_name(t: VoxelType) -> &'static str {
 }
 
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
-    let file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let file = crate::io::open_source(path)?;
     let mut reader = BufReader::new(file);
     let h = read_header(path, &mut reader)?;
     let mut warnings = Vec::new();
@@ -143,7 +143,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     } else {
         let files = data_files(path, data_spec)?;
         if files.len() == 1 {
-            let file = std::fs::File::open(&files[0]).map_err(|e| LoadError::io(&files[0], e))?;
+            let file = crate::io::open_source(&files[0])?;
             let mut r = BufReader::new(file);
             r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
             let h0 = Header { fields: h.fields.clone(), header_len: 0 };
@@ -289,7 +289,7 @@ fn read_slices(
     let per_file = count / files.len();
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     for (n, f) in files.iter().enumerate() {
-        let file = std::fs::File::open(f).map_err(|e| LoadError::io(f, e))?;
+        let file = crate::io::open_source(f)?;
         read_part(f, &mut BufReader::new(file), &mut data, n * per_file, per_file, layout, true)?;
         options.report("reading MetaImage data files", n as u64 + 1, files.len() as u64);
     }

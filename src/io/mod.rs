@@ -87,6 +87,17 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
 
 /// Loads several paths as one input: DICOM files and folders of one series
 /// (a single non-DICOM path is loaded as by [`load`]).
+/// Opens a source file read-only. Anything but a regular file (a pipe, a
+/// socket, a device such as /dev/zero) is refused first: opening a pipe
+/// blocks, and reading a device never ends.
+pub(crate) fn open_source(path: &Path) -> Result<std::fs::File, LoadError> {
+    let meta = std::fs::metadata(path).map_err(|e| LoadError::io(path, e))?;
+    if !meta.is_file() {
+        return Err(LoadError::invalid(path, "not a regular file (a folder, pipe, socket or device): refused"));
+    }
+    std::fs::File::open(path).map_err(|e| LoadError::io(path, e))
+}
+
 pub fn load_paths(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadError> {
     match paths {
         [] => Err(LoadError::invalid(Path::new("."), "no input given")),
@@ -133,7 +144,7 @@ pub fn detect_format(path: &Path, options: &LoadOptions) -> Result<Format, LoadE
 
 fn sniff(path: &Path) -> Result<Format, LoadError> {
     let mut head = [0u8; 348];
-    let mut file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let mut file = crate::io::open_source(path)?;
     let n = samples::read_fully(&mut file, &mut head).map_err(|e| LoadError::io(path, e))?;
     let head = &head[..n];
     let text = String::from_utf8_lossy(&head[..n.min(64)]);

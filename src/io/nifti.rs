@@ -141,7 +141,7 @@ fn affine(h: &Header, warnings: &mut Vec<String>) -> DAffine3 {
 
 /// Opens a file, transparently gunzipping `.gz`.
 fn open(path: &Path) -> Result<Box<dyn Read>, LoadError> {
-    let file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let file = crate::io::open_source(path)?;
     let reader = BufReader::new(file);
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz")) {
         Ok(Box::new(flate2::bufread::MultiGzDecoder::new(reader)))

@@ -276,7 +276,7 @@ fn format_index(pattern: &str, i: i64) -> Option<String> {
 }
 
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
-    let file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let file = crate::io::open_source(path)?;
     let mut reader = BufReader::new(file);
     let header = read_header(path, &mut reader)?;
     let mut warnings = Vec::new();
@@ -364,7 +364,7 @@ fn read_data(
     }
     let per_file = count / files.len();
     for (n, file_path) in files.iter().enumerate() {
-        let file = std::fs::File::open(file_path).map_err(|e| LoadError::io(file_path, e))?;
+        let file = crate::io::open_source(file_path)?;
         let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
         read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;
         options.report("reading NRRD data files", n as u64 + 1, files.len() as u64);

@@ -40,7 +40,7 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
     if raw.spacing_mm.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(LoadError::invalid(path, format!("spacing {:?} mm must be positive", raw.spacing_mm)));
     }
-    let mut file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let mut file = crate::io::open_source(path)?;
     let gzip = raw.gzip || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz"));
     let voxels = if gzip {
         let mut decoder = flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file));

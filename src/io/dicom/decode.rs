@@ -47,7 +47,7 @@ fn decode_into<T: Voxel>(
             // Junk after the data set: read only the DICOM before it.
             Some(len) => {
                 use std::io::{Read, Seek};
-                let mut file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?);
+                let mut file = std::io::BufReader::new(crate::io::open_source(path)?);
                 file.seek(std::io::SeekFrom::Start(128)).map_err(|e| LoadError::io(path, e))?;
                 dicom_object::OpenFileOptions::new().from_reader(file.take(len - 128)).map_err(unreadable)?
             }

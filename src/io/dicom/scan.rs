@@ -29,7 +29,7 @@ pub enum Skip {
 
 /// Scans one file: its frames' headers, or why it has none.
 pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
-    let file = std::fs::File::open(path).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
+    let file = crate::io::open_source(path).map_err(Skip::Failed)?;
     let mut reader = BufReader::new(file);
     let mut preamble = [0u8; 132];
     let n =

@@ -73,7 +73,7 @@ fn read_header<R: Read>(r: &mut R, enc: Encoding) -> std::io::Result<Option<Head
 
 /// Walks `path` (a file with a DICM preamble) and checks every length.
 pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError> {
-    let file = std::fs::File::open(path).map_err(|e| LoadError::io(path, e))?;
+    let file = crate::io::open_source(path)?;
     let size = file.metadata().map_err(|e| LoadError::io(path, e))?.len();
     let mut r = BufReader::new(file);
     r.seek(SeekFrom::Start(132)).map_err(|e| LoadError::io(path, e))?;
