@@ -2,6 +2,7 @@
 //! occlusion shading. The library holds everything but the binary's
 //! argument parsing; data flows `io` → `volume` → (renderers).
 
+#[cfg(feature = "viewer")]
 pub mod app;
 pub mod bench;
 pub mod frame;

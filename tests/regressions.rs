@@ -22,3 +22,34 @@ fn a_corrupt_rle_segment_is_the_files_error_not_a_panic() {
     assert!(!stderr.contains("panicked"), "the decoder's panic leaked: {stderr}");
     assert!(stderr.contains("pixel data is corrupt"), "{stderr}");
 }
+
+/// `penumbra info` on `path` with its address space capped at 1.5 GiB (as
+/// `prlimit`, util-linux, sets it): an allocation of what a lying header
+/// claims aborts the process instead of passing unnoticed.
+fn info_in_little_memory(path: &std::path::Path) -> (Option<i32>, String) {
+    let mut cmd = std::process::Command::new("prlimit");
+    cmd.arg(format!("--as={}", 3u64 << 29)).arg("--").arg(env!("CARGO_BIN_EXE_penumbra")).arg("info").arg(path);
+    let (code, _, stderr) = common::run_command(&mut cmd, Duration::from_secs(20));
+    (code, stderr)
+}
+
+#[test]
+fn junk_after_the_pixel_data_is_ignored_not_allocated() {
+    let path = input("junk-after-pixel-data.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v = penumbra::io::load(&path, &Default::default()).expect("loads");
+    assert!(
+        v.warnings().iter().any(|w| w.contains("not DICOM") && w.contains("junk-after-pixel-data.dcm")),
+        "{:?}",
+        v.warnings()
+    );
+}
+
+#[test]
+fn a_lying_meta_length_is_refused_before_allocating() {
+    let path = input("meta-length-lies.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("meta-length-lies.dcm") && stderr.contains("claims"), "{stderr}");
+}

@@ -118,6 +118,14 @@ struct ViewArgs {
     preset: Option<String>,
 }
 
+#[cfg(not(feature = "viewer"))]
+fn view(_: ViewArgs) -> Result<()> {
+    anyhow::bail!(
+        "this penumbra was built without the viewer (cargo feature `viewer`); use `penumbra render` or `penumbra slice`"
+    )
+}
+
+#[cfg(feature = "viewer")]
 fn view(args: ViewArgs) -> Result<()> {
     if let Some(path) = &args.screenshot
         && path.exists()

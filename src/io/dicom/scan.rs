@@ -38,6 +38,7 @@ pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
         return Err(Skip::NotDicom);
     }
     let failed = |reason: String| Skip::Failed(LoadError::invalid(path, reason));
+    super::structure::check_meta(path).map_err(Skip::Failed)?;
     reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
     let meta = FileMetaTable::from_reader(&mut reader)
         .map_err(|e| failed(format!("unreadable DICOM file meta group: {}", crate::io::error_chain(&e))))?;

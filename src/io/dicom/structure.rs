@@ -31,8 +31,43 @@ enum Encoding {
     ExplicitBe,
 }
 
-fn long_vr(vr: [u8; 2]) -> bool {
-    matches!(&vr, b"OB" | b"OD" | b"OF" | b"OL" | b"OV" | b"OW" | b"SQ" | b"SV" | b"UC" | b"UN" | b"UR" | b"UT" | b"UV")
+/// The VRs with a 16-bit length (PS3.5 7.1.2); every other VR, unknown ones
+/// included (dicom-rs reads those as UN), has a 32-bit length.
+fn short_vr(vr: [u8; 2]) -> bool {
+    matches!(
+        &vr,
+        b"AE"
+            | b"AS"
+            | b"AT"
+            | b"CS"
+            | b"DA"
+            | b"DS"
+            | b"DT"
+            | b"FL"
+            | b"FD"
+            | b"IS"
+            | b"LO"
+            | b"LT"
+            | b"PN"
+            | b"SH"
+            | b"SL"
+            | b"SS"
+            | b"ST"
+            | b"TM"
+            | b"UI"
+            | b"UL"
+            | b"US"
+    )
+}
+
+/// Whether an implicit-VR element is a sequence, by the dictionary.
+fn dictionary_sequence(tag: (u16, u16)) -> bool {
+    use dicom_core::dictionary::{DataDictionary, VirtualVr};
+    use dicom_object::StandardDataDictionary;
+    matches!(
+        StandardDataDictionary.by_tag(dicom_core::Tag(tag.0, tag.1)).map(|e| e.vr),
+        Some(VirtualVr::Exact(dicom_core::VR::SQ))
+    )
 }
 
 struct Header {
@@ -59,25 +94,35 @@ fn read_header<R: Read>(r: &mut R, enc: Encoding) -> std::io::Result<Option<Head
     }
     let mut vr = [0u8; 2];
     r.read_exact(&mut vr)?;
-    let len = if long_vr(vr) {
-        r.read_exact(&mut [0u8; 2])?;
-        r.read_exact(&mut four)?;
-        u32_of(four)
-    } else {
+    let len = if short_vr(vr) {
         let mut two = [0u8; 2];
         r.read_exact(&mut two)?;
         u16_of(two) as u32
+    } else {
+        r.read_exact(&mut [0u8; 2])?;
+        r.read_exact(&mut four)?;
+        u32_of(four)
     };
     Ok(Some(Header { tag, vr: Some(vr), len }))
 }
 
+/// Checks the file meta group's lengths alone (before it is parsed for the
+/// transfer syntax the rest needs).
+pub fn check_meta(path: &Path) -> Result<(), LoadError> {
+    walk(path, None).map(|_| ())
+}
+
 /// Walks `path` (a file with a DICM preamble) and checks every length.
 pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError> {
+    walk(path, Some(transfer_syntax))
+}
+
+fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadError> {
     let file = crate::io::open_source(path)?;
     let size = file.metadata().map_err(|e| LoadError::io(path, e))?.len();
     let mut r = BufReader::new(file);
     r.seek(SeekFrom::Start(132)).map_err(|e| LoadError::io(path, e))?;
-    let body = match transfer_syntax {
+    let body = match transfer_syntax.unwrap_or_default() {
         "1.2.840.10008.1.2" => Encoding::ImplicitLe,
         "1.2.840.10008.1.2.2" => Encoding::ExplicitBe,
         // A deflated data set cannot be walked without inflating it; its
@@ -89,9 +134,15 @@ pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError>
     let mut pixel_data_done = false;
     // Undefined-length Pixel Data: its fragments run until a sequence delimiter.
     let mut in_encapsulated = false;
+    // Open sequences and items: where each ends (None: at its delimiter)
+    // and how its content is encoded (an undefined-length UN holds implicit VR).
+    let mut open: Vec<(Option<u64>, Encoding)> = Vec::new();
     loop {
+        while open.last().is_some_and(|(end, _)| end.is_some_and(|e| pos >= e)) {
+            open.pop();
+        }
         let start = pos;
-        let in_meta = {
+        let in_meta = open.is_empty() && {
             // Peek the group: the meta group is explicit little endian.
             let mut g = [0u8; 2];
             match r.read(&mut g[..1]) {
@@ -103,8 +154,11 @@ pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError>
             r.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
             second.is_ok() && u16::from_le_bytes(g) == 0x0002
         };
-        let enc = if in_meta { Encoding::ExplicitLe } else { body };
-        let done = pixel_data_done;
+        if !in_meta && open.is_empty() && transfer_syntax.is_none() {
+            return Ok(Structure { valid_len: pos, trailing: 0 });
+        }
+        let enc = if in_meta { Encoding::ExplicitLe } else { open.last().map_or(body, |f| f.1) };
+        let done = pixel_data_done && open.is_empty();
         let bad = |what: String| {
             if done {
                 Ok(Structure { valid_len: start, trailing: size - start })
@@ -114,52 +168,76 @@ pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError>
         };
         let header = match read_header(&mut r, enc) {
             Ok(Some(h)) => h,
-            Ok(None) => return Ok(Structure { valid_len: pos, trailing: 0 }),
+            Ok(None) if open.iter().all(|f| f.0.is_some()) => return Ok(Structure { valid_len: pos, trailing: 0 }),
+            Ok(None) => return bad("the file ends inside a sequence".into()),
             Err(_) => return bad(format!("an element header cut short ({} bytes left)", size - start)),
         };
         let header_len = r.stream_position().map_err(|e| LoadError::io(path, e))? - start;
         pos = start + header_len;
         let left = size - pos;
         let (g, e) = header.tag;
-        let sequence = header.vr == Some(*b"SQ") || (header.vr.is_none() && header.len == UNDEFINED && g != 0xFFFE);
-        let item = g == 0xFFFE;
-        if header.tag == PIXEL_DATA && header.len == UNDEFINED {
+        let len = header.len;
+        let fits = |what: &str| -> Result<(), String> {
+            if len as u64 > left { Err(format!("{what} claims {len} bytes but {left} remain")) } else { Ok(()) }
+        };
+        if g == 0xFFFE {
+            match e {
+                0xE000 if in_encapsulated => {
+                    // A fragment of encapsulated pixel data: stepped over.
+                    if let Err(why) = fits("a pixel data fragment") {
+                        return bad(why);
+                    }
+                    pos += len as u64;
+                    r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
+                }
+                0xE000 if len == UNDEFINED => open.push((None, enc)),
+                0xE000 => {
+                    if let Err(why) = fits("an item") {
+                        return bad(why);
+                    }
+                    open.push((Some(pos + len as u64), enc));
+                }
+                0xE00D | 0xE0DD if in_encapsulated && e == 0xE0DD => {
+                    in_encapsulated = false;
+                    pixel_data_done = true;
+                }
+                0xE00D | 0xE0DD => {
+                    if open.last().is_some_and(|f| f.0.is_none()) {
+                        open.pop();
+                    }
+                }
+                _ => return bad(format!("unknown item tag (FFFE,{e:04X})")),
+            }
+            continue;
+        }
+        if header.tag == PIXEL_DATA && len == UNDEFINED {
             in_encapsulated = true;
             continue;
         }
-        if item && e == 0xE0DD && in_encapsulated {
-            in_encapsulated = false;
-            pixel_data_done = true;
+        let sequence = match header.vr {
+            Some(vr) => &vr == b"SQ" || (&vr == b"UN" && len == UNDEFINED),
+            None => len == UNDEFINED || dictionary_sequence(header.tag),
+        };
+        if sequence {
+            // Stepped into: its items' lengths are checked too.
+            let inner = if header.vr == Some(*b"UN") { Encoding::ImplicitLe } else { enc };
+            if len == UNDEFINED {
+                open.push((None, inner));
+            } else {
+                if let Err(why) = fits(&format!("sequence ({g:04X},{e:04X})")) {
+                    return bad(why);
+                }
+                open.push((Some(pos + len as u64), inner));
+            }
+            continue;
         }
-        if header.len == UNDEFINED {
-            if header.vr == Some(*b"UN") {
-                // Undefined-length UN holds implicit-VR content; dicom-rs
-                // handles it, and the walk stops checking here.
-                return Ok(Structure { valid_len: size, trailing: 0 });
-            }
-            if sequence || item {
-                continue;
-            }
+        if len == UNDEFINED {
             return bad(format!("element ({g:04X},{e:04X}) has an undefined length"));
         }
-        // Items (of a sequence) are stepped into, fragments of encapsulated
-        // pixel data and every other value are stepped over.
-        if item && e == 0xE000 && !in_encapsulated {
-            if header.len as u64 > left {
-                return bad(format!("an item claims {} bytes but {left} remain", header.len));
-            }
-            continue;
+        if let Err(why) = fits(&format!("element ({g:04X},{e:04X})")) {
+            return bad(why);
         }
-        if sequence {
-            if header.len as u64 > left {
-                return bad(format!("sequence ({g:04X},{e:04X}) claims {} bytes but {left} remain", header.len));
-            }
-            continue;
-        }
-        if header.len as u64 > left {
-            return bad(format!("element ({g:04X},{e:04X}) claims {} bytes but {left} remain", header.len));
-        }
-        pos += header.len as u64;
+        pos += len as u64;
         r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
         if header.tag == PIXEL_DATA {
             pixel_data_done = true;
