@@ -53,3 +53,11 @@ fn a_lying_meta_length_is_refused_before_allocating() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("meta-length-lies.dcm") && stderr.contains("claims"), "{stderr}");
 }
+
+#[test]
+fn a_numeric_value_of_the_wrong_length_is_refused_before_it_misaligns_the_parser() {
+    let path = input("short-numeric-length.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("short-numeric-length.dcm") && stderr.contains("not a multiple of 4"), "{stderr}");
+}

@@ -161,3 +161,31 @@ fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
     h.run_steps(3);
     assert!(h.state().frame_scale > during, "idle frames are finer ({} vs {during})", h.state().frame_scale);
 }
+
+#[test]
+fn the_oblique_view_replaces_the_sagittal_one_and_turns_with_ctrl_drag() {
+    let mut h = harness();
+    h.get_by_label("oblique view (for sagittal)").click();
+    h.run_steps(3);
+    let first = h.state().slices[2].geometry.expect("a slice view");
+    assert!(matches!(first.orientation, penumbra::mpr::Orientation::Oblique { .. }));
+    let before = h.state().cursor.point_mm;
+    let rect = h.get_by_label("Sagittal view").rect();
+    let c = rect.center();
+    // Ctrl held for the whole drag.
+    h.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
+    h.drag_at(c);
+    h.step();
+    for i in 1..=4 {
+        h.hover_at(c + egui::vec2(10.0 * i as f32, 0.0));
+        h.step();
+    }
+    h.drop_at(c + egui::vec2(40.0, 0.0));
+    h.step();
+    h.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
+    h.run_steps(2);
+    let turned = h.state().slices[2].geometry.unwrap();
+    let angle = first.normal().angle_between(turned.normal()).to_degrees();
+    assert!(angle > 5.0, "the plane turned by {angle:.1}°");
+    assert_eq!(h.state().cursor.point_mm, before, "turning does not move the crosshair");
+}

@@ -360,9 +360,21 @@ fn slices_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
             }
         });
+        ui.horizontal(|ui| {
+            let mut oblique = app.oblique.is_some();
+            if ui.checkbox(&mut oblique, "oblique view (for sagittal)").changed() {
+                app.oblique = oblique.then_some(crate::mpr::Orientation::Sagittal.normal());
+            }
+            let first_plane = app.params.clipping.planes.iter().flatten().next().copied();
+            if let Some(plane) = first_plane
+                && ui.button("along clip plane 1").clicked()
+            {
+                app.oblique = Some(plane.normal.normalize());
+            }
+        });
         let p = app.cursor.point_mm;
         ui.label(format!("crosshair ({:.1}, {:.1}, {:.1}) mm", p.x, p.y, p.z));
-        ui.small("click: crosshair · wheel: slice · right-drag: window/level · shift-click: measure");
+        ui.small("click: crosshair · wheel: slice · right-drag: window/level · shift-click: measure · ctrl-drag: turn the oblique view");
     });
 }
 
@@ -393,7 +405,7 @@ fn clipping_section(app: &mut Viewer, ui: &mut egui::Ui) {
         if count < MAX_CLIP_PLANES
             && ui.button(format!("Add a plane ({} view, at the crosshair)", VIEW_NAMES[app.active_view])).clicked()
         {
-            let orientation = super::MPR[app.active_view.clamp(1, 3) - 1];
+            let orientation = app.orientation(app.active_view.clamp(1, 3) - 1);
             app.params.clipping.push(ClipPlane::new(app.cursor.point_mm, orientation.normal()));
         }
         if let Some(v) = &app.volume {
@@ -446,12 +458,9 @@ fn export_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 let path = super::views::export_path(app, "window");
                 let ctx = ui.ctx().clone();
                 ctx.request_screenshot(move |image| {
-                    let (w, h) = (image.size[0] as u32, image.size[1] as u32);
-                    let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
-                    if let Some(img) = image::RgbaImage::from_raw(w, h, bytes) {
-                        let _ = crate::io::write_atomically(&path, false, |out| {
-                            img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
-                        });
+                    // export_path never names an existing file.
+                    if let Err(e) = super::save_screenshot(&image, &path, false) {
+                        eprintln!("penumbra: {}: {e}", path.display());
                     }
                 });
             }
@@ -493,6 +502,7 @@ pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
                     ("wheel (slice)", "step one voxel layer"),
                     ("right-drag (slice)", "window (x) and level (y)"),
                     ("shift-click (slice)", "measure between two points"),
+                    ("ctrl-drag (oblique)", "turn the oblique plane about the crosshair"),
                     ("double-click a view", "maximise / restore"),
                     ("drop files", "open them"),
                     ("Ctrl+M", "maximise the 3D view"),

@@ -140,6 +140,8 @@ pub struct Viewer {
     last_interaction: Option<Instant>,
     /// The MPR view the mouse was last over (for new clip planes).
     pub active_view: usize,
+    /// The normal of the oblique view that replaces the sagittal one, if on.
+    pub oblique: Option<glam::DVec3>,
     /// Two points picked with shift-click, for a distance.
     pub measure: Vec<glam::DVec3>,
     pub hover_readout: Option<String>,
@@ -196,6 +198,7 @@ impl Viewer {
             last_interaction: None,
             active_view: 1,
             measure: Vec::new(),
+            oblique: None,
             hover_readout: None,
             show_help: false,
             open_path: String::new(),
@@ -303,6 +306,14 @@ impl Viewer {
         self.settings.look = Some(Preset::capture(&name, modality, &self.tf, &self.params, min, Some(self.window)));
     }
 
+    /// The plane slice view `view` (0 axial, 1 coronal, 2 sagittal or oblique) shows.
+    pub fn orientation(&self, view: usize) -> Orientation {
+        match (view, self.oblique) {
+            (2, Some(normal)) => Orientation::Oblique { normal },
+            _ => MPR[view.min(2)],
+        }
+    }
+
     pub fn colouring(&self) -> SliceColouring {
         SliceColouring::Window(self.window)
     }
@@ -389,17 +400,8 @@ impl Viewer {
         self.screenshot = None;
         let close = ctx.clone();
         ctx.request_screenshot(move |image| {
-            let (w, h) = (image.size[0] as u32, image.size[1] as u32);
-            let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
-            let result = image::RgbaImage::from_raw(w, h, bytes)
-                .ok_or_else(|| "screenshot of unexpected size".to_string())
-                .and_then(|img| {
-                    crate::io::write_atomically(&path, true, |out| {
-                        img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
-                    })
-                    .map_err(|e| e.to_string())
-                });
-            match result {
+            // `view --screenshot` checked the file (or was given --force).
+            match save_screenshot(&image, &path, true) {
                 Ok(()) => eprintln!("wrote {}", path.display()),
                 Err(e) => eprintln!("penumbra: error: {}: {e}", path.display()),
             }
@@ -482,6 +484,17 @@ impl eframe::App for Viewer {
             storage.set_string(STORAGE_KEY, json);
         }
     }
+}
+
+/// Writes a window screenshot as PNG (temporary file and rename).
+pub fn save_screenshot(image: &egui::ColorImage, path: &std::path::Path, overwrite: bool) -> Result<(), String> {
+    let (w, h) = (image.size[0] as u32, image.size[1] as u32);
+    let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+    let img = image::RgbaImage::from_raw(w, h, bytes).ok_or("a screenshot of unexpected size")?;
+    crate::io::write_atomically(path, overwrite, |out| {
+        img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+    })
+    .map_err(|e| e.to_string())
 }
 
 fn display_paths(paths: &[PathBuf]) -> String {

@@ -3,7 +3,7 @@
 //! scrolling, window/level, readout, measurement, orientation letters).
 
 use super::worker::Job;
-use super::{MPR, VIEW_NAMES, Viewer};
+use super::{VIEW_NAMES, Viewer};
 use crate::mpr::{ResliceRequest, Slab, SliceGeometry, annotate, colourize, plane_outline, value_at};
 use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Vec2};
 use std::path::PathBuf;
@@ -126,7 +126,8 @@ fn view_3d(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
         let plan = crate::frame::FramePlan::for_volume(v, p);
         let colours =
             [Color32::from_rgb(90, 160, 255), Color32::from_rgb(110, 220, 120), Color32::from_rgb(255, 140, 90)];
-        for (o, colour) in MPR.iter().zip(colours) {
+        for (view, colour) in colours.into_iter().enumerate() {
+            let o = app.orientation(view);
             let outline = plane_outline(app.cursor.point_mm, o.normal(), v.dims(), v.world_from_index());
             let points: Vec<Pos2> = outline
                 .iter()
@@ -164,7 +165,7 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
     let Some(v) = app.volume.clone() else { return response };
     let scale = (MAX_SLICE_PIXELS / rect.width().max(rect.height())).min(ui.ctx().pixels_per_point());
     let size = ((rect.width() * scale).max(16.0) as u32, (rect.height() * scale).max(16.0) as u32);
-    let geometry = app.cursor.view(MPR[view], v.dims(), v.world_from_index(), size);
+    let geometry = app.cursor.view(app.orientation(view), v.dims(), v.world_from_index(), size);
     let to_screen = |g: &SliceGeometry, (x, y): (f64, f64)| {
         rect.min + Vec2::new(x as f32 / g.width as f32 * rect.width(), y as f32 / g.height as f32 * rect.height())
     };
@@ -189,7 +190,15 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
             app.cursor.click(&geometry, x, y);
         }
     }
-    if response.dragged_by(egui::PointerButton::Primary)
+    let ctrl = ui.input(|i| i.modifiers.command);
+    if let (true, Some(normal)) = (response.dragged_by(egui::PointerButton::Primary) && ctrl && view == 2, app.oblique)
+    {
+        // Ctrl-drag turns the oblique plane about the crosshair.
+        let d = response.drag_delta();
+        let turn = glam::DQuat::from_axis_angle(geometry.down, d.x as f64 * 0.01)
+            * glam::DQuat::from_axis_angle(geometry.right, -d.y as f64 * 0.01);
+        app.oblique = Some((turn * normal).normalize());
+    } else if response.dragged_by(egui::PointerButton::Primary)
         && let Some(pos) = response.interact_pointer_pos()
     {
         let (x, y) = to_pixel(&geometry, pos);
@@ -216,7 +225,7 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
             app.cursor.scroll(&geometry, notches, v.world_from_index());
         }
     }
-    let geometry = app.cursor.view(MPR[view], v.dims(), v.world_from_index(), size);
+    let geometry = app.cursor.view(app.orientation(view), v.dims(), v.world_from_index(), size);
     // Ask for the slice when its plane, slab or clipping changed.
     let request = ResliceRequest { geometry, slab: slab(app), clipping: app.params.clipping };
     let s = &mut app.slices[view];
@@ -253,6 +262,20 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
     painter.text(Pos2::new(rect.right() - 6.0, rect.center().y), Align2::RIGHT_CENTER, &l.right, font.clone(), letter);
     painter.text(Pos2::new(rect.center().x, rect.top() + 4.0), Align2::CENTER_TOP, &l.top, font.clone(), letter);
     painter.text(Pos2::new(rect.center().x, rect.bottom() - 4.0), Align2::CENTER_BOTTOM, &l.bottom, font, letter);
+    // A scale bar: a round length of at most a quarter of the view.
+    let mm_per_point = geometry.pixel_mm * geometry.width as f64 / rect.width() as f64;
+    let bar_mm = crate::mpr::scale_bar_mm(rect.width() as f64 / 4.0 * mm_per_point);
+    if bar_mm > 0.0 {
+        let len = (bar_mm / mm_per_point) as f32;
+        let y = rect.bottom() - 22.0;
+        let x1 = rect.right() - 12.0;
+        let bar = Stroke::new(2.0, letter);
+        painter.line_segment([Pos2::new(x1 - len, y), Pos2::new(x1, y)], bar);
+        painter.line_segment([Pos2::new(x1 - len, y - 4.0), Pos2::new(x1 - len, y)], bar);
+        painter.line_segment([Pos2::new(x1, y - 4.0), Pos2::new(x1, y)], bar);
+        let label = if bar_mm >= 1.0 { format!("{bar_mm:.0} mm") } else { format!("{bar_mm} mm") };
+        painter.text(Pos2::new(x1, y + 3.0), Align2::RIGHT_TOP, label, FontId::proportional(12.0), letter);
+    }
     if let Some(pos) = response.hover_pos() {
         let (x, y) = to_pixel(&geometry, pos);
         let p = geometry.patient_at(x, y);

@@ -164,7 +164,17 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
         let tf = transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
         if let Some((params, tag)) = frame {
             let start = Instant::now();
-            match draw(&mut backend, v, &tf, &params) {
+            let drawn = draw(&mut backend, v, &tf, &params).or_else(|e| {
+                // A lost or failing GPU: keep the session, draw on the CPU from now on.
+                if matches!(backend, Backend::Gpu(_)) {
+                    backend = Backend::Cpu;
+                    let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
+                    draw(&mut backend, v, &tf, &params)
+                } else {
+                    Err(e)
+                }
+            });
+            match drawn {
                 Ok(image) => {
                     let ms = start.elapsed().as_secs_f64() * 1000.0;
                     let _ = done.send(Done::Frame { image, ms, tag });

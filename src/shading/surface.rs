@@ -14,7 +14,7 @@
 //! GPU holds it as an `R8Unorm` texture of an eighth of the voxels and both
 //! renderers interpolate the same bytes.
 
-use crate::volume::Volume;
+use crate::volume::{Trilinear, Volume};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -70,6 +70,7 @@ impl SurfaceField {
         self.strength.len()
     }
 
+    #[cfg(test)]
     fn load(&self, i: usize, j: usize, k: usize) -> f32 {
         self.strength[i + self.dims[0] * (j + self.dims[1] * k)] as f32 / 255.0
     }
@@ -77,19 +78,7 @@ impl SurfaceField {
     /// `surface_strength` of `volume.wgsl`: trilinear between block centres
     /// (block b's centre is voxel index 2b + 0.5), clamped at the edges.
     pub fn sample(&self, idx: Vec3) -> f32 {
-        let max = Vec3::new(self.dims[0] as f32 - 1.0, self.dims[1] as f32 - 1.0, self.dims[2] as f32 - 1.0);
-        let p = (idx * 0.5 - Vec3::splat(0.25)).clamp(Vec3::ZERO, max);
-        let i0 = p.floor();
-        let f = p - i0;
-        let i1 = (i0 + 1.0).min(max);
-        let (x0, y0, z0) = (i0.x as usize, i0.y as usize, i0.z as usize);
-        let (x1, y1, z1) = (i1.x as usize, i1.y as usize, i1.z as usize);
-        let mix = |a: f32, b: f32, t: f32| a * (1.0 - t) + b * t;
-        let c00 = mix(self.load(x0, y0, z0), self.load(x1, y0, z0), f.x);
-        let c10 = mix(self.load(x0, y1, z0), self.load(x1, y1, z0), f.x);
-        let c01 = mix(self.load(x0, y0, z1), self.load(x1, y0, z1), f.x);
-        let c11 = mix(self.load(x0, y1, z1), self.load(x1, y1, z1), f.x);
-        mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z)
+        Trilinear::new(&self.strength, self.dims).stored(idx * 0.5 - Vec3::splat(0.25)) / 255.0
     }
 }
 

@@ -60,6 +60,29 @@ fn short_vr(vr: [u8; 2]) -> bool {
     )
 }
 
+/// The size of one value of a binary VR. dicom-rs reads ⌊length / size⌋
+/// values and leaves the remainder unread, so a length that is not a
+/// multiple of it shifts every element after it (found by the fuzzer: a UL
+/// of length 2 turned the next bytes into an element claiming 4 GB).
+fn value_size(vr: [u8; 2]) -> Option<u32> {
+    match &vr {
+        b"US" | b"SS" | b"OW" => Some(2),
+        b"UL" | b"SL" | b"FL" | b"AT" | b"OF" | b"OL" => Some(4),
+        b"FD" | b"SV" | b"UV" | b"OD" | b"OV" => Some(8),
+        _ => None,
+    }
+}
+
+/// The dictionary's VR of a tag, as two letters (for implicit VR).
+fn dictionary_vr(tag: (u16, u16)) -> Option<[u8; 2]> {
+    use dicom_core::dictionary::{DataDictionary, VirtualVr};
+    use dicom_object::StandardDataDictionary;
+    match StandardDataDictionary.by_tag(dicom_core::Tag(tag.0, tag.1)).map(|e| e.vr) {
+        Some(VirtualVr::Exact(vr)) => vr.to_string().as_bytes().try_into().ok(),
+        _ => None,
+    }
+}
+
 /// Whether an implicit-VR element is a sequence, by the dictionary.
 fn dictionary_sequence(tag: (u16, u16)) -> bool {
     use dicom_core::dictionary::{DataDictionary, VirtualVr};
@@ -236,6 +259,14 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
         }
         if let Err(why) = fits(&format!("element ({g:04X},{e:04X})")) {
             return bad(why);
+        }
+        let vr = header.vr.or_else(|| dictionary_vr(header.tag));
+        if let Some((vr, size)) = vr.and_then(|vr| value_size(vr).map(|n| (vr, n)))
+            && len % size != 0
+            && header.tag != PIXEL_DATA
+        {
+            let name = String::from_utf8_lossy(&vr).into_owned();
+            return bad(format!("element ({g:04X},{e:04X}) {name} has length {len}, not a multiple of {size}"));
         }
         pos += len as u64;
         r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
