@@ -23,12 +23,12 @@ fn a_corrupt_rle_segment_is_the_files_error_not_a_panic() {
     assert!(stderr.contains("pixel data is corrupt"), "{stderr}");
 }
 
-/// `penumbra info` on `path` with its address space capped at 1.5 GiB (as
+/// `penumbra info` on `path` with its address space capped at 768 MiB (as
 /// `prlimit`, util-linux, sets it): an allocation of what a lying header
 /// claims aborts the process instead of passing unnoticed.
 fn info_in_little_memory(path: &std::path::Path) -> (Option<i32>, String) {
     let mut cmd = std::process::Command::new("prlimit");
-    cmd.arg(format!("--as={}", 3u64 << 29)).arg("--").arg(env!("CARGO_BIN_EXE_penumbra")).arg("info").arg(path);
+    cmd.arg(format!("--as={}", 3u64 << 28)).arg("--").arg(env!("CARGO_BIN_EXE_penumbra")).arg("info").arg(path);
     let (code, _, stderr) = common::run_command(&mut cmd, Duration::from_secs(20));
     (code, stderr)
 }
@@ -60,4 +60,12 @@ fn a_numeric_value_of_the_wrong_length_is_refused_before_it_misaligns_the_parser
     let (code, stderr) = info_in_little_memory(&path);
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("short-numeric-length.dcm") && stderr.contains("not a multiple of 4"), "{stderr}");
+}
+
+#[test]
+fn the_meta_group_is_checked_to_its_group_length() {
+    let path = input("meta-element-outside-group-2.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("meta-element-outside-group-2.dcm") && stderr.contains("claims"), "{stderr}");
 }

@@ -154,6 +154,15 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
         _ => Encoding::ExplicitLe,
     };
     let mut pos = 132u64;
+    // The meta group's end by its group length, as dicom-object reads it
+    // (whatever the groups of the elements inside).
+    let meta_end = {
+        let mut head = [0u8; 12];
+        let n = crate::io::samples::read_fully(&mut r, &mut head).map_err(|e| LoadError::io(path, e))?;
+        r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
+        (n == 12 && head[..4] == [0x02, 0x00, 0x00, 0x00] && &head[4..6] == b"UL")
+            .then(|| pos + 12 + u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as u64)
+    };
     let mut pixel_data_done = false;
     // Undefined-length Pixel Data: its fragments run until a sequence delimiter.
     let mut in_encapsulated = false;
@@ -165,18 +174,22 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
             open.pop();
         }
         let start = pos;
-        let in_meta = open.is_empty() && {
-            // Peek the group: the meta group is explicit little endian.
-            let mut g = [0u8; 2];
-            match r.read(&mut g[..1]) {
-                Ok(0) => return Ok(Structure { valid_len: pos, trailing: 0 }),
-                Ok(_) => {}
-                Err(e) => return Err(LoadError::io(path, e)),
-            }
-            let second = r.read_exact(&mut g[1..]);
-            r.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
-            second.is_ok() && u16::from_le_bytes(g) == 0x0002
-        };
+        let in_meta = open.is_empty()
+            && match meta_end {
+                Some(end) => pos < end,
+                None => {
+                    // Peek the group: the meta group is explicit little endian.
+                    let mut g = [0u8; 2];
+                    match r.read(&mut g[..1]) {
+                        Ok(0) => return Ok(Structure { valid_len: pos, trailing: 0 }),
+                        Ok(_) => {}
+                        Err(e) => return Err(LoadError::io(path, e)),
+                    }
+                    let second = r.read_exact(&mut g[1..]);
+                    r.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
+                    second.is_ok() && u16::from_le_bytes(g) == 0x0002
+                }
+            };
         if !in_meta && open.is_empty() && transfer_syntax.is_none() {
             return Ok(Structure { valid_len: pos, trailing: 0 });
         }
