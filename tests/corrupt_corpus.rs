@@ -269,6 +269,8 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
     save(&phantom, &series_dir, SaveFormat::Dicom, false).unwrap();
     save(&PhantomKind::SheppLogan.generate([24, 20, 6]), &other_dir, SaveFormat::Dicom, false).unwrap();
     variants.extend(series_variants(&dicom_files(&series_dir), &dicom_files(&other_dir), out));
+    variants.extend(file_variants(&dicom_files(&series_dir)[3], out, "dicom-slice"));
+    let phantom_only = variants.len();
 
     // The real files, where present.
     if let Some(data) = common::shared_data("corrupted corpus from real files") {
@@ -301,7 +303,7 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
         }
     }
 
-    assert!(variants.len() >= 50, "only {} variants", variants.len());
+    assert!(phantom_only >= 50, "only {phantom_only} variants without the data set");
     let mut failures = Vec::new();
     let mut tally = std::collections::BTreeMap::new();
     for v in &variants {
@@ -310,7 +312,7 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
             Err(e) => failures.push(e),
         }
     }
-    eprintln!("{} variants: {tally:?}", variants.len());
+    eprintln!("{} variants ({phantom_only} from phantom-written files): {tally:?}", variants.len());
     assert!(
         failures.is_empty(),
         "{} of {} variants misbehaved:\n{}",
