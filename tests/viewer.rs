@@ -150,16 +150,22 @@ fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
         h.step();
     }
     let during = h.state().frame_scale;
+    let base_spacing = h.state().params.slice_spacing_mm.expect("the preset sets a spacing");
+    let dragging = h.state().requested_frame_params().expect("a frame was asked for");
     h.drop_at(c + egui::vec2(60.0, 20.0));
     h.step();
     let after = h.state().params.camera;
     assert!(after.azimuth_rad < before.azimuth_rad - 0.3, "dragging right turns the volume");
     assert!(after.elevation_rad > before.elevation_rad, "dragging down raises the view");
     assert!(during <= 0.5, "interactive frames are reduced: {during}");
-    // Once the drag settles, a frame at the idle budget's resolution follows.
+    assert_eq!(dragging.slice_spacing_mm, Some(2.0 * base_spacing), "and their slices twice as far apart");
+    // Once the drag settles, the next frame asked for has the full slice
+    // count again (its size follows the measured cost, not asserted here).
     std::thread::sleep(Duration::from_millis(400));
     h.run_steps(3);
-    assert!(h.state().frame_scale > during, "idle frames are finer ({} vs {during})", h.state().frame_scale);
+    let idle = h.state().requested_frame_params().unwrap();
+    assert_eq!(idle.slice_spacing_mm, Some(base_spacing));
+    assert_eq!(idle.camera, h.state().params.camera);
 }
 
 #[test]

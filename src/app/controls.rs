@@ -332,7 +332,7 @@ fn transfer_section(app: &mut Viewer, ui: &mut egui::Ui) {
         let Some(v) = &app.volume else { return };
         let range = v.value_range();
         if transfer_editor(ui, &mut app.tf, app.histogram.as_ref(), range, &mut app.editor) {
-            app.worker.send(super::worker::Job::Transfer(app.tf.clone()));
+            app.transfer_changed();
             app.requested_frame = None;
             app.touch();
         }
@@ -360,6 +360,7 @@ fn slices_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
             }
         });
+        ui.checkbox(&mut app.settings.slice_colours, "slices in the transfer function's colours");
         ui.horizontal(|ui| {
             let mut oblique = app.oblique.is_some();
             if ui.checkbox(&mut oblique, "oblique view (for sagittal)").changed() {

@@ -75,6 +75,8 @@ pub struct Settings {
     pub background: [f32; 3],
     pub slab_mm: f64,
     pub slab_mode: String,
+    /// Slices in the transfer function's colours instead of grey.
+    pub slice_colours: bool,
     pub export_dir: String,
     pub screenshot_scale: u32,
 }
@@ -87,6 +89,7 @@ impl Default for Settings {
             background: [0.0; 3],
             slab_mm: 0.0,
             slab_mode: "mip".into(),
+            slice_colours: false,
             export_dir: ".".into(),
             screenshot_scale: 1,
         }
@@ -95,14 +98,22 @@ impl Default for Settings {
 
 const STORAGE_KEY: &str = "penumbra-settings";
 
+/// What a slice texture's colours depend on: the window, or the transfer
+/// function (by its version) when the slices show its colours.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SliceColouringKey {
+    Window(WindowLevel),
+    Transfer(u64),
+}
+
 /// An MPR view's latest slice and its texture.
 #[derive(Default)]
 pub struct SliceView {
     pub geometry: Option<SliceGeometry>,
     pub values: Option<SliceValues>,
     pub texture: Option<egui::TextureHandle>,
-    /// The window the texture was coloured with.
-    texture_window: Option<WindowLevel>,
+    /// What the texture was coloured with.
+    texture_colouring: Option<SliceColouringKey>,
     requested: Option<(SliceGeometry, u64)>,
     shown_tag: u64,
 }
@@ -120,6 +131,8 @@ pub struct Viewer {
     pub series_choice: Option<(Vec<PathBuf>, Vec<crate::io::SeriesSummary>)>,
     pub settings: Settings,
     pub tf: TransferFunction,
+    /// Counts changes of `tf` (slice textures in its colours follow it).
+    tf_version: u64,
     pub params: FrameParams,
     pub preset_name: String,
     pub window: WindowLevel,
@@ -181,6 +194,7 @@ impl Viewer {
             series_choice: None,
             settings,
             tf: TransferFunction::default_for(Modality::Ct, crate::volume::ValueRange { min: -1000.0, max: 1000.0 }),
+            tf_version: 0,
             params: FrameParams::default(),
             preset_name: String::new(),
             window: WindowLevel { width: 400.0, centre: 40.0 },
@@ -260,7 +274,7 @@ impl Viewer {
                     Some(p) => self.apply_preset(&p),
                     None => {
                         self.tf = TransferFunction::default_for(volume.modality(), volume.value_range());
-                        self.worker.send(Job::Transfer(self.tf.clone()));
+                        self.transfer_changed();
                         self.window = default_window(&volume);
                     }
                 }
@@ -293,7 +307,7 @@ impl Viewer {
             self.window = default_window(v);
         }
         self.preset_name = preset.name.clone();
-        self.worker.send(Job::Transfer(self.tf.clone()));
+        self.transfer_changed();
         self.remember_look();
     }
 
@@ -315,12 +329,34 @@ impl Viewer {
     }
 
     pub fn colouring(&self) -> SliceColouring {
-        SliceColouring::Window(self.window)
+        match &self.volume {
+            Some(v) if self.settings.slice_colours => SliceColouring::transfer(&self.tf, v.value_range()),
+            _ => SliceColouring::Window(self.window),
+        }
+    }
+
+    fn colouring_key(&self) -> SliceColouringKey {
+        if self.settings.slice_colours {
+            SliceColouringKey::Transfer(self.tf_version)
+        } else {
+            SliceColouringKey::Window(self.window)
+        }
+    }
+
+    /// `tf` changed: tell the render thread and the slice views.
+    fn transfer_changed(&mut self) {
+        self.tf_version += 1;
+        self.worker.send(Job::Transfer(self.tf.clone()));
     }
 
     /// Marks an interaction: frames are drawn fast until it settles.
     fn touch(&mut self) {
         self.last_interaction = Some(Instant::now());
+    }
+
+    /// The parameters of the last 3D frame asked of the render thread.
+    pub fn requested_frame_params(&self) -> Option<FrameParams> {
+        self.requested_frame.map(|(p, _)| p)
     }
 
     fn wants_full_quality(&self) -> bool {

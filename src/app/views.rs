@@ -238,13 +238,15 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
         s.requested = Some((geometry, app.frame_tag));
         app.worker.send(Job::Slice { view, request, tag: app.frame_tag });
     }
-    let colouring = app.colouring();
+    let key = app.colouring_key();
+    let stale = app.slices[view].texture.is_none() || app.slices[view].texture_colouring != Some(key);
+    let colouring = if stale && app.slices[view].values.is_some() { Some(app.colouring()) } else { None };
     let s = &mut app.slices[view];
     if let Some(values) = &s.values {
-        if s.texture.is_none() || s.texture_window != Some(app.window) {
+        if let Some(colouring) = colouring {
             let img = super::to_color_image(&colourize(values, &colouring));
             s.texture = Some(ui.ctx().load_texture(format!("slice{view}"), img, egui::TextureOptions::LINEAR));
-            s.texture_window = Some(app.window);
+            s.texture_colouring = Some(key);
         }
         if let Some(t) = &s.texture {
             painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);

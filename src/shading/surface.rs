@@ -44,7 +44,7 @@ impl SurfaceField {
         let full_step = volume.value_range().width() / (4.0 * volume.spacing_mm().min_element());
         let scale = if full_step > 0.0 { 1.0 / full_step } else { 0.0 };
         let [nx, ny, nz] = dims;
-        let at = |i: usize, j: usize, k: usize| means[i + nx * (j + ny * k)];
+        let at = |i: usize, j: usize, k: usize| means[i + nx * (j + ny * k)] as f64;
         let mut strength = vec![0u8; nx * ny * nz];
         strength.par_chunks_mut(nx * ny).enumerate().for_each(|(k, plane)| {
             for j in 0..ny {
@@ -82,8 +82,10 @@ impl SurfaceField {
     }
 }
 
-/// Mean physical value of each 2×2×2 block (blocks at an odd edge hold fewer voxels).
-fn block_means(volume: &Volume, dims: [usize; 3]) -> Vec<f64> {
+/// Mean physical value of each 2×2×2 block (blocks at an odd edge hold
+/// fewer voxels); f32, as the field is quantised to 8 bits anyway, so the
+/// temporary is half a voxel's worth of bytes per block.
+fn block_means(volume: &Volume, dims: [usize; 3]) -> Vec<f32> {
     let d = volume.dims();
     let [nx, ny, _] = dims;
     let mut means = vec![0.0; dims.iter().product()];
@@ -99,7 +101,7 @@ fn block_means(volume: &Volume, dims: [usize; 3]) -> Vec<f64> {
                         }
                     }
                 }
-                plane[bi + nx * bj] = sum / n as f64;
+                plane[bi + nx * bj] = (sum / n as f64) as f32;
             }
         }
     });
