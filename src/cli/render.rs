@@ -172,6 +172,27 @@ impl RenderArgs {
     }
 }
 
+/// A renderer on the best GPU adapter with `volume` uploaded, or `None`
+/// (said on stderr) when there is no adapter at all: the caller goes on with
+/// the CPU path.
+pub fn gpu_renderer(volume: &Volume) -> Result<Option<Renderer>> {
+    match GpuContext::headless(AdapterPreference::HighPerformance) {
+        Ok(ctx) => {
+            eprintln!("backend: GPU, {}", ctx.describe());
+            let mut renderer = Renderer::new(ctx);
+            for w in renderer.set_volume(volume)? {
+                eprintln!("warning: {w}");
+            }
+            Ok(Some(renderer))
+        }
+        Err(RenderError::NoAdapter) => {
+            eprintln!("backend: no GPU adapter found; using the CPU");
+            Ok(None)
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
 fn cpu(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> (image::RgbaImage, std::time::Duration) {
     let start = Instant::now();
     let image = penumbra::reference::render(volume, tf, plan);
@@ -199,25 +220,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
     for w in &plan.warnings {
         eprintln!("warning: {w}");
     }
-    let (image, elapsed) = match args.backend.as_str() {
-        "gpu" => match GpuContext::headless(AdapterPreference::HighPerformance) {
-            Ok(ctx) => {
-                eprintln!("backend: GPU, {}", ctx.describe());
-                let mut renderer = Renderer::new(ctx);
-                for w in renderer.set_volume(&volume)? {
-                    eprintln!("warning: {w}");
-                }
-                renderer.set_transfer_function(&tf, volume.value_range());
-                let frame = renderer.render(&params)?;
-                (frame.image, frame.gpu_time)
-            }
-            Err(RenderError::NoAdapter) => {
-                eprintln!("backend: no GPU adapter found; using the CPU reference renderer");
-                cpu(&volume, &tf, &plan)
-            }
-            Err(e) => return Err(e.into()),
-        },
-        _ => {
+    let renderer = if args.backend == "gpu" { gpu_renderer(&volume)? } else { None };
+    let (image, elapsed) = match renderer {
+        Some(mut renderer) => {
+            renderer.set_transfer_function(&tf, volume.value_range());
+            let frame = renderer.render(&params)?;
+            (frame.image, frame.gpu_time)
+        }
+        None => {
             eprintln!("backend: CPU reference renderer ({} threads)", rayon::current_num_threads());
             cpu(&volume, &tf, &plan)
         }

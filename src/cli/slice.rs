@@ -11,7 +11,6 @@ use penumbra::mpr::{
     nearest_index_axis, reslice, slice_step_mm,
 };
 use penumbra::phantom::PhantomKind;
-use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
 use penumbra::transfer::{CT_WINDOWS, WindowLevel};
 use penumbra::volume::Volume;
 use std::path::PathBuf;
@@ -161,23 +160,10 @@ pub fn run(args: SliceArgs) -> Result<()> {
         slab: args.slab_mm.map(|thickness_mm| Slab { thickness_mm, mode: args.slab }),
         clipping: args.clipping.apply(Default::default(), volume.dims())?,
     };
-    let values = match args.backend.as_str() {
-        "gpu" => match GpuContext::headless(AdapterPreference::HighPerformance) {
-            Ok(ctx) => {
-                eprintln!("backend: GPU, {}", ctx.describe());
-                let mut renderer = Renderer::new(ctx);
-                for w in renderer.set_volume(&volume)? {
-                    eprintln!("warning: {w}");
-                }
-                renderer.reslice(&request)?
-            }
-            Err(RenderError::NoAdapter) => {
-                eprintln!("backend: no GPU adapter found; reslicing on the CPU");
-                reslice(&volume, &request)
-            }
-            Err(e) => return Err(e.into()),
-        },
-        _ => reslice(&volume, &request),
+    let renderer = if args.backend == "gpu" { super::render::gpu_renderer(&volume)? } else { None };
+    let values = match renderer {
+        Some(mut renderer) => renderer.reslice(&request)?,
+        None => reslice(&volume, &request),
     };
     if values.coverage.iter().all(|c| *c == penumbra::mpr::Coverage::Outside) {
         eprintln!("warning: the plane misses the volume: the image is empty");
