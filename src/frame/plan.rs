@@ -62,8 +62,6 @@ pub struct VolumeGeometry {
     pub world_from_index: glam::DAffine3,
     pub min_spacing_mm: f64,
     pub value_map: ValueMap,
-    /// Width of the physical value range.
-    pub value_width: f64,
 }
 
 impl VolumeGeometry {
@@ -73,7 +71,6 @@ impl VolumeGeometry {
             world_from_index: volume.world_from_index(),
             min_spacing_mm: volume.spacing_mm().min_element(),
             value_map: ValueMap::for_volume(volume),
-            value_width: volume.value_range().width(),
         }
     }
 }

@@ -88,7 +88,6 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                     min_spacing_mm: volume.spacing_mm().min_element(),
                     // The original's range: the transfer function applies as on the full volume.
                     value_map: ValueMap::for_volume(volume),
-                    value_width: volume.value_range().width(),
                 };
                 let volume =
                     GpuVolume { view, kind: layout.kind, texel_scale: layout.texel_scale, surface, geometry, bytes };
