@@ -124,6 +124,61 @@ fn deflated_explicit_little_endian_loads() {
     assert_eq!(back.voxels(), volume.voxels());
 }
 
+/// A deflated series of the Shepp–Logan phantom, one file per slice.
+fn deflated_series(dir: &Path, dims: [usize; 3]) -> Vec<std::path::PathBuf> {
+    let volume = PhantomKind::SheppLogan.generate(dims);
+    let files = write_series(&volume, &dir.join("s"), &DicomWriteOptions::default(), false).unwrap();
+    for f in &files {
+        common::edit_dicom(f, |obj| {
+            obj.meta_mut().set_transfer_syntax(
+                &dicom_transfer_syntax_registry::entries::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN.erased(),
+            );
+        });
+    }
+    files
+}
+
+/// Inflates a deflated file's data set, edits it and deflates it back.
+fn edit_inflated(path: &Path, edit: impl FnOnce(&mut Vec<u8>)) {
+    use std::io::{Read, Write};
+    let bytes = std::fs::read(path).unwrap();
+    let meta_end = 144 + u32::from_le_bytes(bytes[140..144].try_into().unwrap()) as usize;
+    let mut body = Vec::new();
+    flate2::read::DeflateDecoder::new(&bytes[meta_end..]).read_to_end(&mut body).unwrap();
+    edit(&mut body);
+    let mut deflater = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::default());
+    deflater.write_all(&body).unwrap();
+    std::fs::write(path, [&bytes[..meta_end], &deflater.finish().unwrap()[..]].concat()).unwrap();
+}
+
+#[test]
+fn a_lying_length_inside_a_deflated_data_set_is_refused_before_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = deflated_series(dir.path(), [12, 10, 2]).swap_remove(0);
+    edit_inflated(&file, |body| {
+        // Pixel Data (7FE0,0010) OW: its 32-bit length now claims 2 GB.
+        let at = body.windows(4).position(|w| w == [0xE0, 0x7F, 0x10, 0x00]).expect("pixel data");
+        body[at + 8..at + 12].copy_from_slice(&0x7FFF_FFF0u32.to_le_bytes());
+    });
+    let err = io::load(&file, &LoadOptions::default()).expect_err("a lying length");
+    let message = err.to_string();
+    assert!(message.contains(&file.file_name().unwrap().to_string_lossy().to_string()), "{message}");
+    assert!(message.contains("of the inflated data set") && message.contains("claims 2147483632 bytes"), "{message}");
+}
+
+#[test]
+fn a_deflated_data_set_inflating_past_the_memory_limit_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // One slice of 256 × 256 × 2 bytes inflates to 128 KiB and more; the limit is 64 KiB.
+    let file = deflated_series(dir.path(), [256, 256, 2]).swap_remove(0);
+    let options = LoadOptions { max_bytes: Some(64 << 10), ..Default::default() };
+    let message = io::load(&file, &options).expect_err("over the limit").to_string();
+    assert!(message.contains("inflates to more than 64.0 KiB"), "{message}");
+    // Under a limit it fits, the same file loads.
+    let options = LoadOptions { max_bytes: Some(1 << 20), ..Default::default() };
+    assert_eq!(io::load(&file, &options).unwrap().dims(), [256, 256, 1]);
+}
+
 #[test]
 fn progress_reaches_every_slice() {
     let dir = tempfile::tempdir().unwrap();

@@ -80,10 +80,11 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
 fn scan_all(files: &[PathBuf], options: &LoadOptions) -> (Vec<SliceHeader>, Vec<(PathBuf, Skip)>) {
     let done = AtomicU64::new(0);
     let total = files.len() as u64;
+    let (max_inflated, _) = crate::io::limits::memory_limit(options);
     let results: Vec<_> = files
         .par_iter()
         .map(|f| {
-            let r = scan::scan_file(f);
+            let r = scan::scan_file(f, max_inflated);
             options.report("reading headers", done.fetch_add(1, Ordering::Relaxed) + 1, total);
             (f, r)
         })

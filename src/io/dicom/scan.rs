@@ -27,8 +27,9 @@ pub enum Skip {
     Failed(LoadError),
 }
 
-/// Scans one file: its frames' headers, or why it has none.
-pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
+/// Scans one file: its frames' headers, or why it has none. A deflated data
+/// set may inflate to at most `max_inflated` bytes.
+pub fn scan_file(path: &Path, max_inflated: u64) -> Result<Vec<SliceHeader>, Skip> {
     let file = crate::io::open_source(path).map_err(Skip::Failed)?;
     let mut reader = BufReader::new(file);
     let mut preamble = [0u8; 132];
@@ -44,7 +45,7 @@ pub fn scan_file(path: &Path) -> Result<Vec<SliceHeader>, Skip> {
         .map_err(|e| failed(format!("unreadable DICOM file meta group: {}", crate::io::error_chain(&e))))?;
     check_transfer_syntax(path, &meta).map_err(Skip::Failed)?;
     let transfer_syntax = meta.transfer_syntax().trim_end_matches('\0').to_string();
-    let structure = super::structure::check(path, &transfer_syntax).map_err(Skip::Failed)?;
+    let structure = super::structure::check(path, &transfer_syntax, max_inflated).map_err(Skip::Failed)?;
     let valid_len = (structure.trailing > 0).then_some(structure.valid_len);
     reader.seek(SeekFrom::Start(128)).map_err(|e| Skip::Failed(LoadError::io(path, e)))?;
     let obj = OpenFileOptions::new()

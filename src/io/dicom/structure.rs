@@ -135,33 +135,145 @@ pub fn check_meta(path: &Path) -> Result<(), LoadError> {
     walk(path, None).map(|_| ())
 }
 
-/// Walks `path` (a file with a DICM preamble) and checks every length.
-pub fn check(path: &Path, transfer_syntax: &str) -> Result<Structure, LoadError> {
+/// Walks `path` (a file with a DICM preamble) and checks every length. A
+/// deflated data set is inflated on the fly and walked the same way; it may
+/// inflate to at most `max_inflated` bytes (a few hundred bytes of deflate
+/// can claim gigabytes).
+pub fn check(path: &Path, transfer_syntax: &str, max_inflated: u64) -> Result<Structure, LoadError> {
+    if transfer_syntax == DEFLATED {
+        let meta = walk(path, None)?;
+        check_deflated(path, meta.valid_len, max_inflated)?;
+        let size = std::fs::metadata(path).map_err(|e| LoadError::io(path, e))?.len();
+        return Ok(Structure { valid_len: size, trailing: 0 });
+    }
     walk(path, Some(transfer_syntax))
 }
+
+const DEFLATED: &str = "1.2.840.10008.1.2.1.99";
 
 fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadError> {
     let file = crate::io::open_source(path)?;
     let size = file.metadata().map_err(|e| LoadError::io(path, e))?.len();
     let mut r = BufReader::new(file);
     r.seek(SeekFrom::Start(132)).map_err(|e| LoadError::io(path, e))?;
-    let body = match transfer_syntax.unwrap_or_default() {
-        "1.2.840.10008.1.2" => Encoding::ImplicitLe,
-        "1.2.840.10008.1.2.2" => Encoding::ExplicitBe,
-        // A deflated data set cannot be walked without inflating it; its
-        // inflater reads what is there and stops.
-        "1.2.840.10008.1.2.1.99" => return Ok(Structure { valid_len: size, trailing: 0 }),
-        _ => Encoding::ExplicitLe,
+    let body = match transfer_syntax {
+        None => None,
+        Some("1.2.840.10008.1.2") => Some(Encoding::ImplicitLe),
+        Some("1.2.840.10008.1.2.2") => Some(Encoding::ExplicitBe),
+        Some(_) => Some(Encoding::ExplicitLe),
     };
-    let mut pos = 132u64;
+    walk_elements(&mut r, Walk { start: 132, size, meta: true, body }).map_err(|e| match e {
+        WalkError::Io(e) => LoadError::io(path, e),
+        WalkError::Corrupt(at, what) => {
+            LoadError::invalid(path, format!("corrupt DICOM structure at byte {at}: {what}"))
+        }
+    })
+}
+
+/// Inflates the data set after the meta group (ending at `meta_end`) twice:
+/// once to learn its length, then to walk it.
+fn check_deflated(path: &Path, meta_end: u64, max_inflated: u64) -> Result<(), LoadError> {
+    let inflater = || -> Result<_, LoadError> {
+        let mut file = BufReader::new(crate::io::open_source(path)?);
+        file.seek(SeekFrom::Start(meta_end)).map_err(|e| LoadError::io(path, e))?;
+        Ok(BufReader::new(flate2::read::DeflateDecoder::new(file)))
+    };
+    let corrupt = |e: std::io::Error| LoadError::invalid(path, format!("the deflated data set is corrupt: {e}"));
+    let size = std::io::copy(&mut inflater()?.take(max_inflated + 1), &mut std::io::sink()).map_err(corrupt)?;
+    if size > max_inflated {
+        return Err(LoadError::invalid(
+            path,
+            format!(
+                "the deflated data set inflates to more than {} (the memory limit)",
+                crate::io::human_bytes(max_inflated)
+            ),
+        ));
+    }
+    let mut r = ForwardSeek { inner: inflater()?, pos: 0 };
+    let walked = walk_elements(&mut r, Walk { start: 0, size, meta: false, body: Some(Encoding::ExplicitLe) });
+    match walked {
+        Ok(s) if s.trailing == 0 => Ok(()),
+        Ok(s) => Err(LoadError::invalid(
+            path,
+            format!("{} bytes after the pixel data of the deflated data set are not DICOM", s.trailing),
+        )),
+        Err(WalkError::Io(e)) => Err(corrupt(e)),
+        Err(WalkError::Corrupt(at, what)) => Err(LoadError::invalid(
+            path,
+            format!("corrupt DICOM structure at byte {at} of the inflated data set: {what}"),
+        )),
+    }
+}
+
+/// A stream that "seeks" forward by reading and dropping bytes: enough for
+/// the walk, which only ever moves forward once past the meta group.
+struct ForwardSeek<R> {
+    inner: R,
+    pos: u64,
+}
+
+impl<R: Read> Read for ForwardSeek<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.pos += n as u64;
+        Ok(n)
+    }
+}
+
+impl<R: Read> Seek for ForwardSeek<R> {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        let target = match to {
+            SeekFrom::Start(p) => Some(p),
+            SeekFrom::Current(d) => self.pos.checked_add_signed(d),
+            SeekFrom::End(_) => None,
+        };
+        match target {
+            Some(t) if t >= self.pos => {
+                self.pos += std::io::copy(&mut (&mut self.inner).take(t - self.pos), &mut std::io::sink())?;
+                Ok(self.pos)
+            }
+            _ => Err(std::io::Error::new(std::io::ErrorKind::Unsupported, "a forward-only stream")),
+        }
+    }
+}
+
+/// Where a walk starts and what it reads.
+struct Walk {
+    /// Offset of the first element and the stream's length.
+    start: u64,
+    size: u64,
+    /// Whether the stream begins with the file meta group (explicit LE).
+    meta: bool,
+    /// The data set's encoding; `None` walks the meta group alone.
+    body: Option<Encoding>,
+}
+
+enum WalkError {
+    Io(std::io::Error),
+    /// The offset of the element and what is wrong with it.
+    Corrupt(u64, String),
+}
+
+impl From<std::io::Error> for WalkError {
+    fn from(e: std::io::Error) -> Self {
+        WalkError::Io(e)
+    }
+}
+
+fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, WalkError> {
+    let Walk { start: mut pos, size, meta, body } = walk;
+    let meta_only = body.is_none();
+    let body = body.unwrap_or(Encoding::ExplicitLe);
     // The meta group's end by its group length, as dicom-object reads it
     // (whatever the groups of the elements inside).
-    let meta_end = {
+    let meta_end = if meta {
         let mut head = [0u8; 12];
-        let n = crate::io::samples::read_fully(&mut r, &mut head).map_err(|e| LoadError::io(path, e))?;
-        r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
+        let n = crate::io::samples::read_fully(r, &mut head)?;
+        r.seek(SeekFrom::Start(pos))?;
         (n == 12 && head[..4] == [0x02, 0x00, 0x00, 0x00] && &head[4..6] == b"UL")
             .then(|| pos + 12 + u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as u64)
+    } else {
+        Some(pos)
     };
     let mut pixel_data_done = false;
     // Undefined-length Pixel Data: its fragments run until a sequence delimiter.
@@ -180,17 +292,15 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
                 None => {
                     // Peek the group: the meta group is explicit little endian.
                     let mut g = [0u8; 2];
-                    match r.read(&mut g[..1]) {
-                        Ok(0) => return Ok(Structure { valid_len: pos, trailing: 0 }),
-                        Ok(_) => {}
-                        Err(e) => return Err(LoadError::io(path, e)),
+                    if r.read(&mut g[..1])? == 0 {
+                        return Ok(Structure { valid_len: pos, trailing: 0 });
                     }
                     let second = r.read_exact(&mut g[1..]);
-                    r.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
+                    r.seek(SeekFrom::Start(start))?;
                     second.is_ok() && u16::from_le_bytes(g) == 0x0002
                 }
             };
-        if !in_meta && open.is_empty() && transfer_syntax.is_none() {
+        if !in_meta && open.is_empty() && meta_only {
             return Ok(Structure { valid_len: pos, trailing: 0 });
         }
         let enc = if in_meta { Encoding::ExplicitLe } else { open.last().map_or(body, |f| f.1) };
@@ -199,16 +309,16 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
             if done {
                 Ok(Structure { valid_len: start, trailing: size - start })
             } else {
-                Err(LoadError::invalid(path, format!("corrupt DICOM structure at byte {start}: {what}")))
+                Err(WalkError::Corrupt(start, what))
             }
         };
-        let header = match read_header(&mut r, enc) {
+        let header = match read_header(r, enc) {
             Ok(Some(h)) => h,
             Ok(None) if open.iter().all(|f| f.0.is_some()) => return Ok(Structure { valid_len: pos, trailing: 0 }),
             Ok(None) => return bad("the file ends inside a sequence".into()),
             Err(_) => return bad(format!("an element header cut short ({} bytes left)", size - start)),
         };
-        let header_len = r.stream_position().map_err(|e| LoadError::io(path, e))? - start;
+        let header_len = r.stream_position()? - start;
         pos = start + header_len;
         let left = size - pos;
         let (g, e) = header.tag;
@@ -224,7 +334,7 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
                         return bad(why);
                     }
                     pos += len as u64;
-                    r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
+                    r.seek(SeekFrom::Start(pos))?;
                 }
                 0xE000 if len == UNDEFINED => open.push((None, enc)),
                 0xE000 => {
@@ -282,7 +392,7 @@ fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadErr
             return bad(format!("element ({g:04X},{e:04X}) {name} has length {len}, not a multiple of {size}"));
         }
         pos += len as u64;
-        r.seek(SeekFrom::Start(pos)).map_err(|e| LoadError::io(path, e))?;
+        r.seek(SeekFrom::Start(pos))?;
         if header.tag == PIXEL_DATA {
             pixel_data_done = true;
         }
