@@ -141,7 +141,8 @@ pub struct Viewer {
     texture_3d: Option<egui::TextureHandle>,
     frame_tag: u64,
     requested_frame: Option<(FrameParams, u64)>,
-    shown_frame: u64,
+    /// The tag of the 3D frame on screen (later requests have larger tags).
+    pub shown_frame: u64,
     pub frame_ms: Option<f64>,
     /// Measured cost of a frame in ms per megapixel: [idle, while dragging].
     pub frame_cost: [Option<f64>; 2],

@@ -123,15 +123,23 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
                 Job::Volume(v) => {
                     if let Backend::Gpu(r) = &mut backend {
                         match r.set_volume(&v) {
-                            Ok(warnings) => warnings.into_iter().for_each(|w| {
-                                let _ = done.send(Done::Error(format!("warning: {w}")));
-                            }),
-                            Err(e) => {
-                                let _ = done.send(Done::Error(format!("uploading the volume: {e}")));
+                            Ok(warnings) => {
+                                warnings.into_iter().for_each(|w| {
+                                    let _ = done.send(Done::Error(format!("warning: {w}")));
+                                });
+                                if let Some(tf) = &transfer {
+                                    r.set_transfer_function(tf, v.value_range());
+                                }
+                                if crate::render::simulate_gpu_loss() {
+                                    r.lose_device();
+                                }
                             }
-                        }
-                        if let Some(tf) = &transfer {
-                            r.set_transfer_function(tf, v.value_range());
+                            Err(e) => {
+                                // The CPU reference draws what the GPU could not hold or lost.
+                                backend = Backend::Cpu;
+                                let _ =
+                                    done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
+                            }
                         }
                     }
                     volume = Some(v);

@@ -172,25 +172,38 @@ impl RenderArgs {
     }
 }
 
-/// A renderer on the best GPU adapter with `volume` uploaded, or `None`
-/// (said on stderr) when there is no adapter at all: the caller goes on with
-/// the CPU path.
-pub fn gpu_renderer(volume: &Volume) -> Result<Option<Renderer>> {
-    match GpuContext::headless(AdapterPreference::HighPerformance) {
-        Ok(ctx) => {
-            eprintln!("backend: GPU, {}", ctx.describe());
-            let mut renderer = Renderer::new(ctx);
-            for w in renderer.set_volume(volume)? {
-                eprintln!("warning: {w}");
-            }
-            Ok(Some(renderer))
+/// `gpu` on the best GPU adapter with `volume` uploaded, or `cpu` when
+/// `backend` is "cpu", there is no adapter, or the GPU fails on the way
+/// (device creation, upload, a lost device): the job is finished either
+/// way, and stderr says which renderer did it and why.
+pub fn gpu_or_cpu<T>(
+    backend: &str,
+    volume: &Volume,
+    gpu: impl FnOnce(&mut Renderer) -> Result<T, RenderError>,
+    cpu: impl FnOnce() -> T,
+) -> T {
+    if backend == "gpu" {
+        match gpu_renderer(volume).and_then(|mut r| gpu(&mut r)) {
+            Ok(done) => return done,
+            Err(RenderError::NoAdapter) => eprintln!("backend: no GPU adapter found; using the CPU"),
+            Err(e) => eprintln!("warning: the GPU failed ({e}); finishing on the CPU"),
         }
-        Err(RenderError::NoAdapter) => {
-            eprintln!("backend: no GPU adapter found; using the CPU");
-            Ok(None)
-        }
-        Err(e) => Err(e.into()),
     }
+    eprintln!("backend: CPU reference renderer ({} threads)", rayon::current_num_threads());
+    cpu()
+}
+
+fn gpu_renderer(volume: &Volume) -> Result<Renderer, RenderError> {
+    let ctx = GpuContext::headless(AdapterPreference::HighPerformance)?;
+    eprintln!("backend: GPU, {}", ctx.describe());
+    let mut renderer = Renderer::new(ctx);
+    for w in renderer.set_volume(volume)? {
+        eprintln!("warning: {w}");
+    }
+    if penumbra::render::simulate_gpu_loss() {
+        renderer.lose_device();
+    }
+    Ok(renderer)
 }
 
 fn cpu(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> (image::RgbaImage, std::time::Duration) {
@@ -220,18 +233,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
     for w in &plan.warnings {
         eprintln!("warning: {w}");
     }
-    let renderer = if args.backend == "gpu" { gpu_renderer(&volume)? } else { None };
-    let (image, elapsed) = match renderer {
-        Some(mut renderer) => {
+    let (image, elapsed) = gpu_or_cpu(
+        &args.backend,
+        &volume,
+        |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());
-            let frame = renderer.render(&params)?;
-            (frame.image, frame.gpu_time)
-        }
-        None => {
-            eprintln!("backend: CPU reference renderer ({} threads)", rayon::current_num_threads());
-            cpu(&volume, &tf, &plan)
-        }
-    };
+            renderer.render(&params).map(|frame| (frame.image, frame.gpu_time))
+        },
+        || cpu(&volume, &tf, &plan),
+    );
     eprintln!(
         "{} {}×{}: {} slices, frame {:.1} ms",
         params.mode,

@@ -160,11 +160,12 @@ pub fn run(args: SliceArgs) -> Result<()> {
         slab: args.slab_mm.map(|thickness_mm| Slab { thickness_mm, mode: args.slab }),
         clipping: args.clipping.apply(Default::default(), volume.dims())?,
     };
-    let renderer = if args.backend == "gpu" { super::render::gpu_renderer(&volume)? } else { None };
-    let values = match renderer {
-        Some(mut renderer) => renderer.reslice(&request)?,
-        None => reslice(&volume, &request),
-    };
+    let values = super::render::gpu_or_cpu(
+        &args.backend,
+        &volume,
+        |renderer| renderer.reslice(&request),
+        || reslice(&volume, &request),
+    );
     if values.coverage.iter().all(|c| *c == penumbra::mpr::Coverage::Outside) {
         eprintln!("warning: the plane misses the volume: the image is empty");
     }

@@ -19,6 +19,17 @@ pub struct GpuContext {
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
     pub features: wgpu::Features,
+    /// What the device reported outside an error scope (wgpu's default
+    /// handler would panic on it): its loss, and the first uncaught error.
+    failures: Arc<Mutex<Failures>>,
+}
+
+use std::sync::{Arc, Mutex};
+
+#[derive(Default)]
+struct Failures {
+    lost: Option<String>,
+    error: Option<String>,
 }
 
 impl GpuContext {
@@ -62,7 +73,42 @@ impl GpuContext {
         };
         let (device, queue) =
             pollster::block_on(adapter.request_device(&descriptor)).map_err(|e| RenderError::Device(e.to_string()))?;
-        Ok(GpuContext { device, queue, info: adapter.get_info(), limits, features })
+        let failures: Arc<Mutex<Failures>> = Arc::default();
+        let slot = failures.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            let lost = match message.as_str() {
+                "" => format!("the device was lost ({reason:?})"),
+                _ => format!("the device was lost ({reason:?}: {message})"),
+            };
+            slot.lock().unwrap_or_else(|e| e.into_inner()).lost.get_or_insert(lost);
+        });
+        let slot = failures.clone();
+        device.on_uncaptured_error(Arc::new(move |e| {
+            slot.lock().unwrap_or_else(|e| e.into_inner()).error.get_or_insert(format!("GPU error: {e}"));
+        }));
+        Ok(GpuContext { device, queue, info: adapter.get_info(), limits, features, failures })
+    }
+
+    /// The error for a failed device call: the device's own report of what
+    /// happened (a loss) when it has one, else `e`. A destroyed device
+    /// reports its loss only at the next poll, so it is polled first.
+    pub fn device_error(&self, e: impl std::fmt::Display) -> RenderError {
+        let _ = self.device.poll(wgpu::PollType::Poll);
+        match self.check() {
+            Err(reported) => reported,
+            Ok(()) => RenderError::Device(e.to_string()),
+        }
+    }
+
+    /// Fails once the device has been lost or reported an error that no
+    /// error scope caught; the device is of no further use then. A loss is
+    /// the news: the errors after it (objects made invalid) follow from it.
+    pub fn check(&self) -> Result<(), RenderError> {
+        let failures = self.failures.lock().unwrap_or_else(|e| e.into_inner());
+        match failures.lost.as_ref().or(failures.error.as_ref()) {
+            Some(what) => Err(RenderError::Device(what.clone())),
+            None => Ok(()),
+        }
     }
 
     /// "llvmpipe (LLVM 15.0.6, 256 bits), Vulkan, Mesa 22.3.6 (LLVM 15.0.6)".

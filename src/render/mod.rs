@@ -16,6 +16,13 @@ pub use renderer::{RenderedFrame, Renderer};
 pub use shaders::{Program, SampleKind, source};
 pub use uniforms::{FrameUniforms, kernel_arrays};
 
+/// `PENUMBRA_SIMULATE_GPU_LOSS=1` makes the CLI and the viewer destroy their
+/// device right after the first volume upload, as a driver reset would: the
+/// switch the fallback tests (and anyone checking a deployment) use.
+pub fn simulate_gpu_loss() -> bool {
+    std::env::var_os("PENUMBRA_SIMULATE_GPU_LOSS").is_some_and(|v| v == "1")
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("no GPU adapter found (not even a software one such as Mesa's lavapipe)")]

@@ -56,10 +56,6 @@ fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsag
     })
 }
 
-fn device_error(e: impl std::fmt::Display) -> RenderError {
-    RenderError::Device(e.to_string())
-}
-
 impl Renderer {
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
@@ -129,6 +125,13 @@ impl Renderer {
         &self.ctx
     }
 
+    /// Destroys the device as a driver reset would: every later call fails
+    /// with [`RenderError::Device`]. For failure tests and the
+    /// `PENUMBRA_SIMULATE_GPU_LOSS` switch of the CLI and the viewer.
+    pub fn lose_device(&self) {
+        self.ctx.device.destroy();
+    }
+
     /// Bytes of GPU memory held for the volume, the targets and the tables.
     pub fn gpu_bytes(&self) -> u64 {
         let volume = self.volume.as_ref().map_or(0, |v| v.bytes);
@@ -141,6 +144,7 @@ impl Renderer {
     pub fn set_volume(&mut self, volume: &Volume) -> Result<Vec<String>, RenderError> {
         self.volume = None;
         self.frame_bind_group = None;
+        self.ctx.check()?;
         let (gpu, warnings) = upload(&self.ctx, volume)?;
         let kind = gpu.kind;
         if !self.pipelines.contains_key(&kind) {
@@ -153,6 +157,7 @@ impl Renderer {
             );
             self.pipelines.insert(kind, p);
         }
+        self.ctx.check()?;
         self.volume = Some(gpu);
         let tf = self
             .transfer
@@ -172,7 +177,10 @@ impl Renderer {
     /// Reformats the uploaded volume on the GPU (`cs_reslice`).
     pub fn reslice(&mut self, request: &ResliceRequest) -> Result<SliceValues, RenderError> {
         let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
-        self.reslicer.run(&self.ctx, volume, &self.sampler, request)
+        self.ctx.check()?;
+        let values = self.reslicer.run(&self.ctx, volume, &self.sampler, request)?;
+        self.ctx.check()?;
+        Ok(values)
     }
 
     /// The plan the next frame with `params` would be drawn from.
@@ -184,9 +192,11 @@ impl Renderer {
     /// Renders one frame and reads it back.
     pub fn render(&mut self, params: &FrameParams) -> Result<RenderedFrame, RenderError> {
         let plan = self.plan(params)?;
+        self.ctx.check()?;
         let start = Instant::now();
         self.submit(&plan, true);
         let image = self.read_back()?;
+        self.ctx.check()?;
         Ok(RenderedFrame { image, gpu_time: start.elapsed(), slices: plan.slice_count, warnings: plan.warnings })
     }
 
@@ -194,9 +204,11 @@ impl Renderer {
     /// the image back (for benchmarks: the viewer does not read back either).
     pub fn render_and_wait(&mut self, params: &FrameParams) -> Result<Duration, RenderError> {
         let plan = self.plan(params)?;
+        self.ctx.check()?;
         let start = Instant::now();
         self.submit(&plan, false);
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(device_error)?;
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| self.ctx.device_error(e))?;
+        self.ctx.check()?;
         Ok(start.elapsed())
     }
 
@@ -292,11 +304,11 @@ impl Renderer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = sender.send(r);
         });
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(device_error)?;
-        receiver.recv().map_err(device_error)?.map_err(device_error)?;
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| self.ctx.device_error(e))?;
+        receiver.recv().map_err(|e| self.ctx.device_error(e))?.map_err(|e| self.ctx.device_error(e))?;
         let mut image = image::RgbaImage::new(t.width, t.height);
         {
-            let data = slice.get_mapped_range().map_err(device_error)?;
+            let data = slice.get_mapped_range().map_err(|e| self.ctx.device_error(e))?;
             let row = (t.width * 4) as usize;
             for (y, dst) in image.chunks_mut(row).enumerate() {
                 let start = y * t.padded_row as usize;

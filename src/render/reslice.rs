@@ -27,10 +27,6 @@ pub struct Reslicer {
     pipelines: HashMap<SampleKind, ReslicePipeline>,
 }
 
-fn device_error(e: impl std::fmt::Display) -> RenderError {
-    RenderError::Device(e.to_string())
-}
-
 impl Reslicer {
     pub fn run(
         &mut self,
@@ -109,9 +105,9 @@ impl Reslicer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = sender.send(r);
         });
-        device.poll(wgpu::PollType::wait_indefinitely()).map_err(device_error)?;
-        receiver.recv().map_err(device_error)?.map_err(device_error)?;
-        let data = slice.get_mapped_range().map_err(device_error)?;
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| ctx.device_error(e))?;
+        receiver.recv().map_err(|e| ctx.device_error(e))?.map_err(|e| ctx.device_error(e))?;
+        let data = slice.get_mapped_range().map_err(|e| ctx.device_error(e))?;
         let pairs: &[[f32; 2]] = bytemuck::cast_slice(&data[..(pixels * 8) as usize]);
         let mut values = Vec::with_capacity(pixels as usize);
         let mut coverage = Vec::with_capacity(pixels as usize);
