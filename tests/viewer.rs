@@ -195,3 +195,35 @@ fn the_oblique_view_replaces_the_sagittal_one_and_turns_with_ctrl_drag() {
     assert!(angle > 5.0, "the plane turned by {angle:.1}°");
     assert_eq!(h.state().cursor.point_mm, before, "turning does not move the crosshair");
 }
+
+#[test]
+fn exporting_onto_an_existing_file_asks_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness();
+    step_until(&mut h, "the phantom", |v| v.volume.is_some());
+    h.state_mut().settings.export_dir = dir.path().display().to_string();
+    h.get_by_label("Export penumbra JSON").click();
+    h.run_steps(2);
+    let written: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(written.len(), 1, "{written:?}");
+    let file = &written[0];
+    assert!(h.state().pending_replace.is_none(), "a new file needs no question");
+    std::fs::write(file, "the user's own notes").unwrap();
+    // Again: nothing is written until the user answers; "Keep the file" keeps it.
+    h.get_by_label("Export penumbra JSON").click();
+    h.run_steps(2);
+    assert!(h.state().pending_replace.is_some(), "the viewer asks");
+    assert_eq!(std::fs::read_to_string(file).unwrap(), "the user's own notes");
+    h.get_by_label("Keep the file").click();
+    h.run_steps(2);
+    assert!(h.state().pending_replace.is_none());
+    assert_eq!(std::fs::read_to_string(file).unwrap(), "the user's own notes");
+    // And "Replace" replaces it with the preset.
+    h.get_by_label("Export penumbra JSON").click();
+    h.run_steps(2);
+    h.get_by_label("Replace").click();
+    h.run_steps(2);
+    let (presets, _) = penumbra::preset::import_file(file).expect("the preset was written");
+    assert_eq!(presets.len(), 1);
+    assert!(h.state().preset_status.as_deref().is_some_and(|s| s.starts_with("exported")));
+}

@@ -3,7 +3,7 @@
 //! export) and the dialogs (help, series picker, errors).
 
 use super::widgets::{light_widget, transfer_editor};
-use super::{VIEW_NAMES, Viewer};
+use super::{PendingReplace, PendingWrite, VIEW_NAMES, Viewer};
 use crate::frame::Mode;
 use crate::geometry::{ClipPlane, CropBox, CropSpace, LightFrame, MAX_CLIP_PLANES};
 use crate::mpr::SlabMode;
@@ -188,7 +188,6 @@ fn presets_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 save_preset(app, store.as_ref());
             }
         });
-        ui.checkbox(&mut app.overwrite_preset, "replace a user preset of the same name");
         ui.horizontal(|ui| {
             if ui.button("Export penumbra JSON").clicked() {
                 export_preset(app, false);
@@ -220,9 +219,19 @@ fn save_preset(app: &mut Viewer, store: Option<&PresetStore>) {
         app.preset_status = Some("no preset folder (set XDG_CONFIG_HOME or HOME) or no volume".into());
         return;
     };
-    app.preset_status = Some(match store.save(&preset, app.overwrite_preset) {
+    let path = store.path_for(&name);
+    let builtin_name = builtin().iter().any(|b| b.name.eq_ignore_ascii_case(&name));
+    if path.exists() && !builtin_name {
+        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::Preset(preset) });
+        return;
+    }
+    finish_save(app, store, &preset, false);
+}
+
+fn finish_save(app: &mut Viewer, store: &PresetStore, preset: &Preset, replace: bool) {
+    app.preset_status = Some(match store.save(preset, replace) {
         Ok(path) => {
-            app.preset_name = name;
+            app.preset_name = preset.name.clone();
             format!("saved {}", path.display())
         }
         Err(e) => e.to_string(),
@@ -236,11 +245,50 @@ fn export_preset(app: &mut Viewer, paraview: bool) {
     let file = if paraview { format!("{slug}.paraview.json") } else { format!("{slug}.json") };
     let path = PathBuf::from(&app.settings.export_dir).join(file);
     let text = if paraview { to_paraview_json(&preset) } else { preset.to_json() };
-    let result = crate::io::write_atomically(&path, false, |out| std::io::Write::write_all(out, text.as_bytes()));
+    if path.exists() {
+        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::File(text.into_bytes()) });
+        return;
+    }
+    finish_export(app, &path, text.as_bytes(), false);
+}
+
+fn finish_export(app: &mut Viewer, path: &std::path::Path, bytes: &[u8], replace: bool) {
+    let result = crate::io::write_atomically(path, replace, |out| std::io::Write::write_all(out, bytes));
     app.preset_status = Some(match result {
         Ok(()) => format!("exported {}", path.display()),
         Err(e) => format!("{}: {e}", path.display()),
     });
+}
+
+/// Asks whether a pending write may replace the file it names.
+fn replace_dialog(app: &mut Viewer, ctx: &egui::Context) {
+    let Some(pending) = &app.pending_replace else { return };
+    let mut answer = None;
+    egui::Window::new("Replace the file?").collapsible(false).resizable(false).show(ctx, |ui| {
+        ui.label(format!("{} already exists.", pending.path.display()));
+        ui.label("Replacing it loses what it holds now.");
+        ui.horizontal(|ui| {
+            if ui.button("Replace").clicked() {
+                answer = Some(true);
+            }
+            if ui.button("Keep the file").clicked() {
+                answer = Some(false);
+            }
+        });
+    });
+    let Some(replace) = answer else { return };
+    let pending = app.pending_replace.take().expect("shown above");
+    if !replace {
+        app.preset_status = Some(format!("kept {}; nothing written", pending.path.display()));
+        return;
+    }
+    match pending.write {
+        PendingWrite::Preset(preset) => match PresetStore::user() {
+            Some(store) => finish_save(app, &store, &preset, true),
+            None => app.preset_status = Some("no preset folder (set XDG_CONFIG_HOME or HOME)".into()),
+        },
+        PendingWrite::File(bytes) => finish_export(app, &pending.path, &bytes, true),
+    }
 }
 
 fn import_preset(app: &mut Viewer, path: &std::path::Path, store: Option<&PresetStore>) {
@@ -470,6 +518,7 @@ fn export_section(app: &mut Viewer, ui: &mut egui::Ui) {
 }
 
 pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
+    replace_dialog(app, ctx);
     if let Some(e) = app.error.clone() {
         let mut open = true;
         egui::Window::new("Could not open").open(&mut open).collapsible(false).show(ctx, |ui| {

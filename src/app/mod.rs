@@ -118,6 +118,19 @@ pub struct SliceView {
     shown_tag: u64,
 }
 
+/// A write whose target exists: done only once the user says "Replace".
+pub struct PendingReplace {
+    pub path: PathBuf,
+    pub write: PendingWrite,
+}
+
+pub enum PendingWrite {
+    /// Over the user preset of the same name.
+    Preset(Preset),
+    /// Bytes of an exported file.
+    File(Vec<u8>),
+}
+
 pub struct Viewer {
     worker: Worker,
     wake: Arc<dyn Fn() + Send + Sync>,
@@ -164,7 +177,8 @@ pub struct Viewer {
     editor: widgets::EditorState,
     pub preset_status: Option<String>,
     new_preset_name: String,
-    overwrite_preset: bool,
+    /// A write waiting for the user to say whether it may replace a file.
+    pub pending_replace: Option<PendingReplace>,
     screenshot: Option<(PathBuf, u32)>,
     frames_drawn: u32,
     /// Applied to the next volume that loads (from the command line).
@@ -220,7 +234,7 @@ impl Viewer {
             editor: Default::default(),
             preset_status: None,
             new_preset_name: "My preset".into(),
-            overwrite_preset: false,
+            pending_replace: None,
             screenshot: options.screenshot.map(|p| (p, options.frames.max(1))),
             frames_drawn: 0,
             pending_preset: options.preset,

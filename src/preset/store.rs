@@ -55,10 +55,15 @@ impl PresetStore {
             .collect()
     }
 
+    /// Where a user preset of this name is (or would be) kept.
+    pub fn path_for(&self, name: &str) -> PathBuf {
+        self.dir.join(format!("{}.json", slug(name)))
+    }
+
     /// Saves `preset` as `<slug>.json`. Refuses a built-in's name, and an
     /// existing user preset of that name unless `force`.
     pub fn save(&self, preset: &Preset, force: bool) -> Result<PathBuf, PresetError> {
-        let path = self.dir.join(format!("{}.json", slug(&preset.name)));
+        let path = self.path_for(&preset.name);
         if builtin().iter().any(|b| b.name.eq_ignore_ascii_case(&preset.name)) {
             return Err(PresetError::Refused {
                 path,
