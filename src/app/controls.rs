@@ -222,7 +222,7 @@ fn save_preset(app: &mut Viewer, store: Option<&PresetStore>) {
     let path = store.path_for(&name);
     let builtin_name = builtin().iter().any(|b| b.name.eq_ignore_ascii_case(&name));
     if path.exists() && !builtin_name {
-        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::Preset(preset) });
+        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::Preset(Box::new(preset)) });
         return;
     }
     finish_save(app, store, &preset, false);

@@ -126,7 +126,7 @@ pub struct PendingReplace {
 
 pub enum PendingWrite {
     /// Over the user preset of the same name.
-    Preset(Preset),
+    Preset(Box<Preset>),
     /// Bytes of an exported file.
     File(Vec<u8>),
 }
