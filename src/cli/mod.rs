@@ -5,6 +5,7 @@ mod bench;
 mod clipping;
 mod info;
 mod input;
+mod output;
 mod presets;
 mod progress;
 mod render;

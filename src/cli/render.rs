@@ -2,7 +2,7 @@
 
 use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_image_size, parse_size};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{Camera, Projection};
@@ -11,7 +11,6 @@ use penumbra::preset::Preset;
 use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
 use penumbra::transfer::TransferFunction;
 use penumbra::volume::Volume;
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Args)]
@@ -72,15 +71,8 @@ pub struct RenderArgs {
     /// black, white, transparent, #rrggbb or r,g,b in 0..1.
     #[arg(long, default_value = "black", value_parser = parse_background)]
     background: [f32; 4],
-    /// gpu (a real GPU, else Mesa's software Vulkan) or cpu (the reference renderer).
-    #[arg(long, default_value = "gpu", value_parser = ["gpu", "cpu"])]
-    backend: String,
-    /// Output PNG.
-    #[arg(short, long)]
-    output: PathBuf,
-    /// Replace an existing output file.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    out: super::output::ImageOutput,
 }
 
 /// The input of `render`: files are optional when a phantom is given.
@@ -213,9 +205,7 @@ fn cpu(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> (image::Rgba
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
-    if !args.force && args.output.exists() {
-        bail!("{}: already exists (pass --force to overwrite)", args.output.display());
-    }
+    args.out.check_free()?;
     let volume = args.volume()?;
     for w in volume.warnings() {
         eprintln!("warning: {w}");
@@ -234,7 +224,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let (image, elapsed) = gpu_or_cpu(
-        &args.backend,
+        &args.out.backend,
         &volume,
         |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());
@@ -250,10 +240,5 @@ pub fn run(args: RenderArgs) -> Result<()> {
         plan.slice_count,
         elapsed.as_secs_f64() * 1000.0
     );
-    penumbra::io::write_atomically(&args.output, args.force, |out| {
-        image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
-    })
-    .with_context(|| format!("writing {}", args.output.display()))?;
-    eprintln!("wrote {}", args.output.display());
-    Ok(())
+    args.out.write(&image)
 }

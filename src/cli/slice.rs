@@ -3,7 +3,7 @@
 
 use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_image_size, parse_size};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use glam::DVec3;
 use penumbra::mpr::{
@@ -13,7 +13,6 @@ use penumbra::mpr::{
 use penumbra::phantom::PhantomKind;
 use penumbra::transfer::{CT_WINDOWS, WindowLevel};
 use penumbra::volume::Volume;
-use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct SliceArgs {
@@ -58,15 +57,8 @@ pub struct SliceArgs {
     /// Leave out the orientation letters and the scale bar.
     #[arg(long)]
     no_annotations: bool,
-    /// gpu (a real GPU, else Mesa's software Vulkan) or cpu.
-    #[arg(long, default_value = "gpu", value_parser = ["gpu", "cpu"])]
-    backend: String,
-    /// Output PNG.
-    #[arg(short, long)]
-    output: PathBuf,
-    /// Replace an existing output file.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    out: super::output::ImageOutput,
 }
 
 /// The patient point the plane passes through.
@@ -136,9 +128,7 @@ fn colouring(args: &SliceArgs, v: &Volume) -> Result<SliceColouring> {
 }
 
 pub fn run(args: SliceArgs) -> Result<()> {
-    if !args.force && args.output.exists() {
-        bail!("{}: already exists (pass --force to overwrite)", args.output.display());
-    }
+    args.out.check_free()?;
     if let Some(t) = args.slab_mm
         && !(t.is_finite() && t >= 0.0)
     {
@@ -161,7 +151,7 @@ pub fn run(args: SliceArgs) -> Result<()> {
         clipping: args.clipping.apply(Default::default(), volume.dims())?,
     };
     let values = super::render::gpu_or_cpu(
-        &args.backend,
+        &args.out.backend,
         &volume,
         |renderer| renderer.reslice(&request),
         || reslice(&volume, &request),
@@ -191,10 +181,5 @@ pub fn run(args: SliceArgs) -> Result<()> {
     if !args.no_annotations {
         annotate(&mut image, &geometry);
     }
-    penumbra::io::write_atomically(&args.output, args.force, |out| {
-        image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
-    })
-    .with_context(|| format!("writing {}", args.output.display()))?;
-    eprintln!("wrote {}", args.output.display());
-    Ok(())
+    args.out.write(&image)
 }

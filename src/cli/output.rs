@@ -1,0 +1,40 @@
+//! The arguments `render` and `slice` share: which renderer draws, and the
+//! PNG it goes to (never replacing a file without `--force`).
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ImageOutput {
+    /// gpu (a real GPU, else Mesa's software Vulkan; the CPU if the GPU fails)
+    /// or cpu (the reference renderer).
+    #[arg(long, default_value = "gpu", value_parser = ["gpu", "cpu"])]
+    pub backend: String,
+    /// Output PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl ImageOutput {
+    /// Fails before any work when the output exists and `--force` is not given.
+    pub fn check_free(&self) -> Result<()> {
+        if !self.force && self.output.exists() {
+            bail!("{}: already exists (pass --force to overwrite)", self.output.display());
+        }
+        Ok(())
+    }
+
+    /// Writes `image` as PNG through a temporary file and a rename.
+    pub fn write(&self, image: &image::RgbaImage) -> Result<()> {
+        penumbra::io::write_atomically(&self.output, self.force, |out| {
+            image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+        })
+        .with_context(|| format!("writing {}", self.output.display()))?;
+        eprintln!("wrote {}", self.output.display());
+        Ok(())
+    }
+}
