@@ -33,16 +33,6 @@ fn inside_volume(idx: vec3<f32>) -> bool {
     return all(idx >= vec3<f32>(-0.5)) && all(idx <= frame.volume_max.xyz + vec3<f32>(0.5));
 }
 
-fn kept(idx: vec3<f32>) -> bool {
-    for (var i = 0u; i < frame.counts.x; i = i + 1u) {
-        let h = frame.clip[i];
-        if (dot(h.xyz, idx) + h.w < 0.0) {
-            return false;
-        }
-    }
-    return true;
-}
-
 @compute @workgroup_size(8, 8)
 fn cs_reslice(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x >= frame.size.x || id.y >= frame.size.y) {
@@ -73,7 +63,7 @@ fn cs_reslice(@builtin(global_invocation_id) id: vec3<u32>) {
             acc = acc / f32(count);
         }
         let centre = sample_point(id.x, id.y, f32(frame.size.z - 1u) * 0.5);
-        result = vec2<f32>(acc, select(2.0, 1.0, kept(centre)));
+        result = vec2<f32>(acc, select(1.0, 2.0, clipped(centre)));
     }
     out_samples[id.y * frame.size.x + id.x] = result;
 }

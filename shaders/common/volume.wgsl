@@ -65,17 +65,6 @@ fn gradient_in_view(idx: vec3<f32>) -> vec3<f32> {
     return frame.normal_from_index * g;
 }
 
-// Whether a clip plane or the crop box cuts `idx` away.
-fn clipped(idx: vec3<f32>) -> bool {
-    for (var i = 0u; i < frame.mode.w; i = i + 1u) {
-        let h = frame.clip[i];
-        if (dot(h.xyz, idx) + h.w < 0.0) {
-            return true;
-        }
-    }
-    return false;
-}
-
 fn to_eye(view: vec3<f32>) -> vec3<f32> {
     if (frame.view_scale.z > 0.5) {
         return -normalize(view);

@@ -1,0 +1,12 @@
+// Whether a clip plane or the crop box cuts `idx` (index space) away:
+// `frame.clip` holds half-spaces kept where dot(n, idx) + d >= 0, and
+// CLIP_COUNT (the program's own uniform field) says how many are set.
+fn clipped(idx: vec3<f32>) -> bool {
+    for (var i = 0u; i < CLIP_COUNT; i = i + 1u) {
+        let h = frame.clip[i];
+        if (dot(h.xyz, idx) + h.w < 0.0) {
+            return true;
+        }
+    }
+    return false;
+}
