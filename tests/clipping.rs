@@ -153,11 +153,9 @@ fn highlight(volume: &Volume, tf: &TransferFunction, p: &FrameParams) -> (image:
 
 /// A mid-grey bone: a white one is already at full brightness where it
 /// faces the eye, so a highlight added there would saturate unseen.
+/// Mid-grey bone: a highlight on it shows instead of saturating.
 fn grey_bone() -> TransferFunction {
-    TransferFunction::new(
-        vec![ColourPoint::new(-1000.0, [0.55; 3]), ColourPoint::new(2000.0, [0.55; 3])],
-        vec![OpacityPoint::new(500.0, 0.0), OpacityPoint::new(900.0, 1.0)],
-    )
+    common::render::bone_of(0.55)
 }
 
 fn specular_view(mode: Mode, rotation_deg: f64) -> FrameParams {

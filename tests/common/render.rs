@@ -41,8 +41,13 @@ pub fn cpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> imag
 /// Opaque white above 500 HU, transparent below: sphere, plate and rod
 /// only, so shadows on the plate are all there is to see.
 pub fn bone_white() -> TransferFunction {
+    bone_of(1.0)
+}
+
+/// Bone (500–900 HU ramp) in one grey level `g`.
+pub fn bone_of(g: f32) -> TransferFunction {
     TransferFunction::new(
-        vec![ColourPoint::new(-1000.0, [1.0; 3]), ColourPoint::new(2000.0, [1.0; 3])],
+        vec![ColourPoint::new(-1000.0, [g; 3]), ColourPoint::new(2000.0, [g; 3])],
         vec![OpacityPoint::new(500.0, 0.0), OpacityPoint::new(900.0, 1.0)],
     )
 }
