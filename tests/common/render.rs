@@ -45,7 +45,7 @@ pub fn bone_white() -> TransferFunction {
 }
 
 /// Bone (500–900 HU ramp) in one grey level `g`.
-pub fn bone_of(g: f32) -> TransferFunction {
+pub fn bone_of(g: f64) -> TransferFunction {
     TransferFunction::new(
         vec![ColourPoint::new(-1000.0, [g; 3]), ColourPoint::new(2000.0, [g; 3])],
         vec![OpacityPoint::new(500.0, 0.0), OpacityPoint::new(900.0, 1.0)],
