@@ -43,30 +43,56 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
     Ok(vec![path.to_path_buf()])
 }
 
-/// Writes through `<path>.partial` and renames, so a crash or a full disk
-/// leaves no half-written file under the final name.
+/// Writes to a fresh hidden file beside `path` and moves it into place, so a
+/// crash or a full disk leaves no half-written file under the final name.
+/// Without `overwrite` the move is a hard link, which fails if `path` has
+/// appeared meanwhile (no check-then-replace race); filesystems without hard
+/// links get a rename after a last check.
 pub fn write_atomically(
     path: &Path,
     overwrite: bool,
     write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), SaveError> {
+    let exists = || SaveError::Exists { path: path.to_path_buf() };
     if !overwrite && path.exists() {
-        return Err(SaveError::Exists { path: path.to_path_buf() });
+        return Err(exists());
     }
-    let mut partial = path.as_os_str().to_owned();
-    partial.push(".partial");
-    let partial = PathBuf::from(partial);
-    let result = (|| {
-        let file = std::fs::File::create(&partial)?;
+    let (partial, file) = partial_file(path).map_err(|e| SaveError::io(path, e))?;
+    let written = (|| {
         let mut out = BufWriter::new(file);
         write(&mut out)?;
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&partial, path)
+        out.into_inner().map_err(|e| e.into_error())?.sync_all()
     })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&partial);
-        SaveError::io(path, e)
-    })
+    let placed = written.map_err(|e| SaveError::io(path, e)).and_then(|()| {
+        if overwrite {
+            return std::fs::rename(&partial, path).map_err(|e| SaveError::io(path, e));
+        }
+        match std::fs::hard_link(&partial, path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(exists()),
+            Err(_) if path.exists() => Err(exists()),
+            Err(_) => std::fs::rename(&partial, path).map_err(|e| SaveError::io(path, e)),
+        }
+    });
+    let _ = std::fs::remove_file(&partial);
+    placed
+}
+
+/// `.<name>.<pid>-<n>.partial` in `path`'s folder, created new (never one
+/// that exists, whoever made it).
+fn partial_file(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
+    loop {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let partial = path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&partial) {
+            Ok(file) => return Ok((partial, file)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
 }
 
 /// The voxels mapped to physical values, in the narrowest type that holds
@@ -133,6 +159,23 @@ mod tests {
         assert_eq!(std::fs::read(&path).unwrap(), b"precious");
         save(&ct(), &path, SaveFormat::Nrrd, true).unwrap();
         assert_ne!(std::fs::read(&path).unwrap(), b"precious");
-        assert!(!dir.path().join("v.nrrd.partial").exists());
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, ["v.nrrd"], "no temporary file is left behind");
+    }
+
+    #[test]
+    fn a_users_file_named_like_a_temporary_one_is_left_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.png");
+        let theirs = dir.path().join("out.png.partial");
+        std::fs::write(&theirs, b"theirs").unwrap();
+        write_atomically(&path, false, |out| std::io::Write::write_all(out, b"ours")).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"ours");
+        assert_eq!(std::fs::read(&theirs).unwrap(), b"theirs");
+        // A write that fails leaves neither a final nor a temporary file.
+        let failed = dir.path().join("failed.png");
+        let e = write_atomically(&failed, false, |_| Err(std::io::Error::other("disk full"))).unwrap_err();
+        assert!(e.to_string().contains("failed.png") && e.to_string().contains("disk full"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 }
