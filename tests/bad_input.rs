@@ -181,6 +181,36 @@ fn huge_or_overflowing_dims_are_refused_before_allocating() {
 }
 
 #[test]
+fn the_memory_ceiling_is_configurable() {
+    let dir = tempfile::tempdir().unwrap();
+    // 32³ voxels of i16: 64 KiB.
+    let v = phantom_file(dir.path(), "v.nrrd");
+    let info = |args: &[&str], env: Option<&str>| {
+        let mut cmd = common::penumbra();
+        cmd.arg("info").arg(&v).args(args);
+        match env {
+            Some(limit) => cmd.env("PENUMBRA_MAX_MEMORY", limit),
+            None => cmd.env_remove("PENUMBRA_MAX_MEMORY"),
+        };
+        common::run_command(&mut cmd, Duration::from_secs(20))
+    };
+    let (code, _, err) = info(&["--max-memory", "32KiB"], None);
+    assert_eq!(code, Some(1), "{err}");
+    for part in ["v.nrrd", "64.0 KiB", "limit of 32.0 KiB (the configured limit)", "--max-memory"] {
+        assert!(err.contains(part), "expected '{part}' in: {err}");
+    }
+    let (code, _, err) = info(&[], Some("40KiB"));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("limit of 40.0 KiB (PENUMBRA_MAX_MEMORY=40KiB)"), "{err}");
+    // The flag wins over the environment; a generous limit loads.
+    let (code, _, err) = info(&["--max-memory", "1MiB"], Some("40KiB"));
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = info(&["--max-memory", "lots"], None);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("'lots' is not a size"), "{err}");
+}
+
+#[test]
 fn an_unknown_transfer_syntax() {
     let dir = tempfile::tempdir().unwrap();
     let files = dicom_series(dir.path(), "2.25.400");

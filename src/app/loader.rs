@@ -15,7 +15,12 @@ pub struct Loading {
 }
 
 impl Loading {
-    pub fn start(paths: Vec<PathBuf>, series_uid: Option<String>, wake: impl Fn() + Send + Sync + 'static) -> Loading {
+    pub fn start(
+        paths: Vec<PathBuf>,
+        series_uid: Option<String>,
+        max_bytes: Option<u64>,
+        wake: impl Fn() + Send + Sync + 'static,
+    ) -> Loading {
         let progress = Arc::new(Mutex::new(None));
         let (tx, result) = channel();
         let shared = progress.clone();
@@ -23,6 +28,7 @@ impl Loading {
         let wake_on_progress = wake.clone();
         let options = LoadOptions {
             series_uid,
+            max_bytes,
             progress: Some(Arc::new(move |p: Progress| {
                 *shared.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
                 wake_on_progress();

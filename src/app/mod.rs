@@ -33,6 +33,8 @@ pub struct ViewerOptions {
     pub frames: u32,
     /// A preset (name or file) to apply once the volume is loaded.
     pub preset: Option<Preset>,
+    /// The largest decoded volume to accept (`None`: the default ceiling).
+    pub max_memory: Option<u64>,
 }
 
 /// Whether a window can be opened at all.
@@ -177,6 +179,8 @@ pub struct Viewer {
     editor: widgets::EditorState,
     pub preset_status: Option<String>,
     new_preset_name: String,
+    /// The ceiling on a decoded volume's size for every load.
+    max_memory: Option<u64>,
     /// A write waiting for the user to say whether it may replace a file.
     pub pending_replace: Option<PendingReplace>,
     screenshot: Option<(PathBuf, u32)>,
@@ -238,6 +242,7 @@ impl Viewer {
             screenshot: options.screenshot.map(|p| (p, options.frames.max(1))),
             frames_drawn: 0,
             pending_preset: options.preset,
+            max_memory: options.max_memory,
         };
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
@@ -257,7 +262,7 @@ impl Viewer {
         self.error = None;
         self.series_choice = None;
         let wake = self.wake.clone();
-        self.loading = Some(Loading::start(paths, series_uid, move || wake()));
+        self.loading = Some(Loading::start(paths, series_uid, self.max_memory, move || wake()));
     }
 
     pub fn is_loading(&self) -> bool {

@@ -31,6 +31,10 @@ pub struct InputArgs {
     /// Raw input: the modality (CT values are taken as HU).
     #[arg(long, value_parser = ["ct", "mr", "us", "other"])]
     pub modality: Option<String>,
+    /// The largest decoded volume to accept (e.g. 6GiB, 512MiB); by default
+    /// PENUMBRA_MAX_MEMORY, else 75 % of the memory available.
+    #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
+    pub max_memory: Option<u64>,
 }
 
 impl InputArgs {
@@ -45,6 +49,7 @@ impl InputArgs {
             endian: Endian::Little,
             header_bytes: 0,
             modality: None,
+            max_memory: None,
         }
     }
 
@@ -57,7 +62,7 @@ impl InputArgs {
             raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
             raw
         });
-        LoadOptions { raw, series_uid: self.series.clone(), max_bytes: None, progress: progress::bar() }
+        LoadOptions { raw, series_uid: self.series.clone(), max_bytes: self.max_memory, progress: progress::bar() }
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {

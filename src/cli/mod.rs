@@ -117,6 +117,10 @@ struct ViewArgs {
     /// A preset by name or file, applied once the volume is loaded.
     #[arg(long)]
     preset: Option<String>,
+    /// The largest decoded volume to accept (e.g. 6GiB); by default
+    /// PENUMBRA_MAX_MEMORY, else 75 % of the memory available.
+    #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
+    max_memory: Option<u64>,
 }
 
 #[cfg(not(feature = "viewer"))]
@@ -140,6 +144,7 @@ fn view(args: ViewArgs) -> Result<()> {
         screenshot: args.screenshot,
         frames: args.frames,
         preset,
+        max_memory: args.max_memory,
     })
 }
 

@@ -45,7 +45,7 @@ pub enum LoadError {
     )]
     DataLength { path: PathBuf, dims: [usize; 3], sample_type: String, expected: u64, actual: u64 },
     #[error(
-        "{}: the volume would need {} ({dims:?} voxels of {bytes_per_voxel} bytes), more than the limit of {} ({limit_source}); refused before allocating",
+        "{}: the volume would need {} ({dims:?} voxels of {bytes_per_voxel} bytes), more than the limit of {} ({limit_source}); refused before allocating (--max-memory or PENUMBRA_MAX_MEMORY raise it)",
         .path.display(), human_bytes(*.bytes), human_bytes(*.limit)
     )]
     TooLarge { path: PathBuf, dims: [u64; 3], bytes_per_voxel: usize, bytes: u64, limit: u64, limit_source: String },

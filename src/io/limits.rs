@@ -9,22 +9,63 @@ const DEFAULT_MEMORY_FRACTION: f64 = 0.75;
 /// Used where available memory cannot be read (non-Linux hosts).
 const FALLBACK_LIMIT_BYTES: u64 = 8 << 30;
 
-/// The most bytes a decoded volume may occupy, and where that figure comes from.
+/// Names a ceiling for every load of the process (CLI and viewer alike)
+/// where `LoadOptions::max_bytes` does not: a size such as `6GiB`.
+pub const MAX_MEMORY_VAR: &str = "PENUMBRA_MAX_MEMORY";
+
+/// The most bytes a decoded volume may occupy, and where that figure comes
+/// from: the options, else `PENUMBRA_MAX_MEMORY`, else a share of the
+/// memory available now.
 pub fn memory_limit(options: &LoadOptions) -> (u64, String) {
     if let Some(limit) = options.max_bytes {
         return (limit, "the configured limit".to_string());
     }
+    let from_env = std::env::var(MAX_MEMORY_VAR).ok().map(|v| (parse_bytes(&v), v));
+    if let Some((Ok(limit), text)) = &from_env {
+        return (*limit, format!("{MAX_MEMORY_VAR}={text}"));
+    }
+    let ignored = match &from_env {
+        Some((Err(why), _)) => format!("; {MAX_MEMORY_VAR} ignored: {why}"),
+        _ => String::new(),
+    };
     match available_memory_bytes() {
         Some(available) => (
             (available as f64 * DEFAULT_MEMORY_FRACTION) as u64,
             format!(
-                "{:.0}% of the {} of memory available",
+                "{:.0}% of the {} of memory available{ignored}",
                 DEFAULT_MEMORY_FRACTION * 100.0,
                 super::human_bytes(available)
             ),
         ),
-        None => (FALLBACK_LIMIT_BYTES, "the default limit; available memory is unknown".to_string()),
+        None => (FALLBACK_LIMIT_BYTES, format!("the default limit; available memory is unknown{ignored}")),
     }
+}
+
+/// A size in bytes: `1000000`, `512M`, `512MiB`, `1.5G`, `6GiB`, `2TB`.
+/// K, M, G, T and KiB … TiB are powers of 1024; KB … TB powers of 1000.
+pub fn parse_bytes(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let bad = || format!("'{text}' is not a size (give e.g. 4GiB, 512MiB or a byte count)");
+    let value: f64 = number.parse().map_err(|_| bad())?;
+    let scale = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1.0,
+        "k" | "kib" => 1024f64,
+        "m" | "mib" => 1024f64.powi(2),
+        "g" | "gib" => 1024f64.powi(3),
+        "t" | "tib" => 1024f64.powi(4),
+        "kb" => 1e3,
+        "mb" => 1e6,
+        "gb" => 1e9,
+        "tb" => 1e12,
+        _ => return Err(bad()),
+    };
+    let bytes = value * scale;
+    if !bytes.is_finite() || bytes < 1.0 || bytes > u64::MAX as f64 {
+        return Err(bad());
+    }
+    Ok(bytes as u64)
 }
 
 /// `MemAvailable` from /proc/meminfo.
@@ -100,6 +141,19 @@ mod tests {
         assert!(matches!(e, LoadError::TooLarge { bytes: 2097152, .. }), "{e}");
         let (dims, n) = check_dims(p, [512, 512, 2], VoxelType::U16, &opts).unwrap();
         assert_eq!((dims, n), ([512, 512, 2], 524288));
+    }
+
+    #[test]
+    fn sizes_parse_in_binary_and_decimal_units() {
+        assert_eq!(parse_bytes("1000000"), Ok(1_000_000));
+        assert_eq!(parse_bytes("512M"), Ok(512 << 20));
+        assert_eq!(parse_bytes("6GiB"), Ok(6 << 30));
+        assert_eq!(parse_bytes(" 1.5 gib "), Ok(3 << 29));
+        assert_eq!(parse_bytes("2TB"), Ok(2_000_000_000_000));
+        for bad in ["", "GiB", "-1G", "1.2.3G", "4 apples", "0", "1e30T"] {
+            let e = parse_bytes(bad).unwrap_err();
+            assert!(e.contains(&format!("'{bad}'")), "{bad}: {e}");
+        }
     }
 
     #[test]

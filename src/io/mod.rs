@@ -16,7 +16,7 @@ mod samples;
 mod save;
 
 pub use error::{LoadError, SaveError, SeriesSummary, error_chain, human_bytes};
-pub use limits::{available_memory_bytes, memory_limit};
+pub use limits::{MAX_MEMORY_VAR, available_memory_bytes, memory_limit, parse_bytes};
 pub use raw::RawOptions;
 pub use samples::Endian;
 pub use save::{SaveFormat, save, write_atomically};
