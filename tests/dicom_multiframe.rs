@@ -196,3 +196,37 @@ fn progress_reaches_every_slice() {
         assert!(seen.iter().filter(|p| p.stage == stage).all(|p| p.total == 6));
     }
 }
+
+#[test]
+fn a_cancelled_load_stops_at_the_next_file() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = tempfile::tempdir().unwrap();
+    write_series(&PhantomKind::ShadowScene.generate([8, 8, 40]), dir.path(), &DicomWriteOptions::default(), false)
+        .unwrap();
+    // Cancelled from the progress callback once three slices are decoded.
+    let cancel = Arc::new(AtomicBool::new(false));
+    let decoded = Arc::new(Mutex::new(0u64));
+    let (flag, count) = (cancel.clone(), decoded.clone());
+    let options = LoadOptions {
+        progress: Some(Arc::new(move |p: Progress| {
+            if p.stage == "decoding slices" {
+                *count.lock().unwrap() += 1;
+                if p.done >= 3 {
+                    flag.store(true, Ordering::Relaxed);
+                }
+            }
+        })),
+        cancel: Some(cancel.clone()),
+        ..Default::default()
+    };
+    let err = io::load(dir.path(), &options).expect_err("cancelled");
+    assert!(matches!(err, io::LoadError::Cancelled { .. }), "{err}");
+    assert!(err.to_string().ends_with("loading cancelled"), "{err}");
+    let decoded = *decoded.lock().unwrap();
+    // Slices decode in parallel: those already started finish, no more.
+    assert!((3..=3 + rayon::current_num_threads() as u64).contains(&decoded), "{decoded} of 40 slices decoded");
+    // Cancelled before it starts: not one header is read.
+    let options = LoadOptions { cancel: Some(cancel), ..Default::default() };
+    let err = io::load(dir.path(), &options).expect_err("cancelled");
+    assert!(matches!(err, io::LoadError::Cancelled { .. }), "{err}");
+}

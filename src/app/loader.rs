@@ -1,10 +1,12 @@
 //! Loading in the background: a thread per load, its progress shared with
-//! the UI, its result collected by polling. Cancelling drops the load: the
-//! UI is free at once, and the thread's result is discarded when it ends.
+//! the UI, its result collected by polling. Dropping a `Loading` (Cancel, or
+//! opening something else) cancels it: the UI is free at once, and the
+//! thread stops at its next file and frees what it had read.
 
 use crate::io::{LoadError, LoadOptions, Progress, load_paths};
 use crate::volume::Volume;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
 use std::sync::{Arc, Mutex};
 
@@ -12,6 +14,13 @@ pub struct Loading {
     pub paths: Vec<PathBuf>,
     pub progress: Arc<Mutex<Option<Progress>>>,
     result: Receiver<Result<Volume, LoadError>>,
+    cancel: Arc<AtomicBool>,
+}
+
+impl Drop for Loading {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
 }
 
 impl Loading {
@@ -26,9 +35,11 @@ impl Loading {
         let shared = progress.clone();
         let wake = Arc::new(wake);
         let wake_on_progress = wake.clone();
+        let cancel = Arc::new(AtomicBool::new(false));
         let options = LoadOptions {
             series_uid,
             max_bytes,
+            cancel: Some(cancel.clone()),
             progress: Some(Arc::new(move |p: Progress| {
                 *shared.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
                 wake_on_progress();
@@ -43,7 +54,7 @@ impl Loading {
                 wake();
             })
             .expect("spawn a loader thread");
-        Loading { paths, progress, result }
+        Loading { paths, progress, result, cancel }
     }
 
     /// The result once the load has finished.

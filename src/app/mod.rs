@@ -391,7 +391,7 @@ impl Viewer {
         if let Some(l) = &self.loading
             && let Some(result) = l.poll()
         {
-            let paths = self.loading.take().map(|l| l.paths).unwrap_or_default();
+            let paths = self.loading.take().map(|l| l.paths.clone()).unwrap_or_default();
             match result {
                 Ok(v) => self.set_volume(v, display_paths(&paths)),
                 Err(crate::io::LoadError::MultipleSeries { series, .. }) => {

@@ -62,7 +62,13 @@ impl InputArgs {
             raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
             raw
         });
-        LoadOptions { raw, series_uid: self.series.clone(), max_bytes: self.max_memory, progress: progress::bar() }
+        LoadOptions {
+            raw,
+            series_uid: self.series.clone(),
+            max_bytes: self.max_memory,
+            progress: progress::bar(),
+            cancel: None,
+        }
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {

@@ -39,6 +39,8 @@ pub enum LoadError {
     /// The file's content is malformed or inconsistent.
     #[error("{}: {reason}", .path.display())]
     Invalid { path: PathBuf, reason: String },
+    #[error("{}: loading cancelled", .path.display())]
+    Cancelled { path: PathBuf },
     #[error(
         "{}: the data holds {actual} bytes but the header's dims {dims:?} of {sample_type} need {expected} bytes",
         .path.display()
@@ -83,6 +85,7 @@ impl LoadError {
         match self {
             LoadError::Io { path, .. }
             | LoadError::Invalid { path, .. }
+            | LoadError::Cancelled { path }
             | LoadError::DataLength { path, .. }
             | LoadError::TooLarge { path, .. }
             | LoadError::UnsupportedTransferSyntax { path, .. }

@@ -289,6 +289,7 @@ fn read_slices(
     let per_file = count / files.len();
     let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     for (n, f) in files.iter().enumerate() {
+        options.check_cancelled(f)?;
         let file = crate::io::open_source(f)?;
         read_part(f, &mut BufReader::new(file), &mut data, n * per_file, per_file, layout, true)?;
         options.report("reading MetaImage data files", n as u64 + 1, files.len() as u64);

@@ -46,12 +46,27 @@ pub struct LoadOptions {
     /// Ceiling on the decoded volume's bytes; by default a share of available memory.
     pub max_bytes: Option<u64>,
     pub progress: Option<ProgressFn>,
+    /// Set to stop the load: it ends with [`LoadError::Cancelled`] at the next
+    /// file (DICOM slices, NRRD and MetaImage data files), freeing its memory.
+    pub cancel: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl LoadOptions {
     fn report(&self, stage: &'static str, done: u64, total: u64) {
         if let Some(progress) = &self.progress {
             progress(Progress { stage, done, total });
+        }
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// Fails once the load has been cancelled; called before each file.
+    fn check_cancelled(&self, path: &Path) -> Result<(), LoadError> {
+        match self.cancelled() {
+            true => Err(LoadError::Cancelled { path: path.to_path_buf() }),
+            false => Ok(()),
         }
     }
 }

@@ -364,6 +364,7 @@ fn read_data(
     }
     let per_file = count / files.len();
     for (n, file_path) in files.iter().enumerate() {
+        options.check_cancelled(file_path)?;
         let file = crate::io::open_source(file_path)?;
         let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
         read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;

@@ -40,6 +40,7 @@ fn decode_into<T: Voxel>(
     let done = AtomicU64::new(0);
     let convert = Conversion::of(&plan.rescale);
     by_file.into_par_iter().try_for_each(|(path, targets)| {
+        options.check_cancelled(path)?;
         let unreadable = |e: dicom_object::ReadError| {
             LoadError::invalid(path, format!("unreadable DICOM file: {}", error_chain(&e)))
         };

@@ -37,6 +37,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
         }
     }
     let (slices, skipped) = scan_all(&files, options);
+    options.check_cancelled(origin)?;
     if slices.is_empty() {
         return Err(no_images(origin, &files, explicit_file.is_some() && paths.len() == 1, skipped));
     }
@@ -84,6 +85,9 @@ fn scan_all(files: &[PathBuf], options: &LoadOptions) -> (Vec<SliceHeader>, Vec<
     let results: Vec<_> = files
         .par_iter()
         .map(|f| {
+            if options.cancelled() {
+                return (f, Err(Skip::NotDicom));
+            }
             let r = scan::scan_file(f, max_inflated);
             options.report("reading headers", done.fetch_add(1, Ordering::Relaxed) + 1, total);
             (f, r)
