@@ -343,4 +343,9 @@ fn pipes_and_devices_are_refused_not_waited_on() {
         let variant = Variant { name: v.display().to_string(), paths: vec![v.clone()], culprit: Some(culprit.clone()) };
         assert_eq!(check(&variant), Ok("refused"), "{}", v.display());
     }
+    // A preset "file" that is a pipe: refused, not read forever.
+    let preset = dir.path().join("preset.json");
+    assert!(std::process::Command::new("mkfifo").arg(&preset).status().is_ok_and(|s| s.success()));
+    let err = penumbra::preset::import_file(&preset).expect_err("a pipe");
+    assert!(err.to_string().contains("preset.json") && err.to_string().contains("not a regular file"), "{err}");
 }

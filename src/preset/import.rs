@@ -19,7 +19,12 @@ const MAX_PRESET_FILE_BYTES: u64 = 16 << 20;
 /// Every preset in `path`, and the format it was read as.
 pub fn import_file(path: &Path) -> Result<(Vec<Preset>, ImportFormat), PresetError> {
     let io = |e| PresetError::Io { path: path.to_path_buf(), source: e };
-    let len = std::fs::metadata(path).map_err(io)?.len();
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        // A pipe or device would block the read or never end.
+        return Err(PresetError::invalid(path, None, None, "not a regular file"));
+    }
+    let len = meta.len();
     if len > MAX_PRESET_FILE_BYTES {
         return Err(PresetError::invalid(path, None, None, format!("{len} bytes is too large for a preset file")));
     }
