@@ -58,12 +58,12 @@ impl LoadOptions {
         }
     }
 
-    fn cancelled(&self) -> bool {
+    pub(crate) fn cancelled(&self) -> bool {
         self.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
     }
 
     /// Fails once the load has been cancelled; called before each file.
-    fn check_cancelled(&self, path: &Path) -> Result<(), LoadError> {
+    pub(crate) fn check_cancelled(&self, path: &Path) -> Result<(), LoadError> {
         match self.cancelled() {
             true => Err(LoadError::Cancelled { path: path.to_path_buf() }),
             false => Ok(()),

@@ -29,7 +29,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     let mut explicit_file = None;
     for p in paths {
         if p.is_dir() {
-            files.extend(scan::walk(p)?);
+            files.extend(scan::walk(p, options)?);
         } else {
             std::fs::metadata(p).map_err(|e| LoadError::io(p, e))?;
             explicit_file = Some(p.clone());

@@ -294,10 +294,13 @@ pub fn describe_sop_class(uid: &str) -> String {
 }
 
 /// All files under `root`, recursively, in a stable order.
-pub fn walk(root: &Path) -> Result<Vec<PathBuf>, LoadError> {
+pub fn walk(root: &Path, options: &crate::io::LoadOptions) -> Result<Vec<PathBuf>, LoadError> {
     let mut files = Vec::new();
     let mut pending = vec![root.to_path_buf()];
     while let Some(dir) = pending.pop() {
+        // A folder opened by mistake (a home folder, a whole disk) can hold
+        // millions of files: the walk stops when the load is cancelled.
+        options.check_cancelled(root)?;
         let entries = std::fs::read_dir(&dir).map_err(|e| LoadError::io(&dir, e))?;
         for entry in entries {
             let entry = entry.map_err(|e| LoadError::io(&dir, e))?;
