@@ -270,6 +270,14 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
     save(&PhantomKind::SheppLogan.generate([24, 20, 6]), &other_dir, SaveFormat::Dicom, false).unwrap();
     variants.extend(series_variants(&dicom_files(&series_dir), &dicom_files(&other_dir), out));
     variants.extend(file_variants(&dicom_files(&series_dir)[3], out, "dicom-slice"));
+    // The same slice deflated: cuts and flips land in the deflate stream.
+    let deflated = out.join("deflated.dcm");
+    std::fs::copy(dicom_files(&series_dir)[3].clone(), &deflated).unwrap();
+    common::edit_dicom(&deflated, |obj| {
+        obj.meta_mut()
+            .set_transfer_syntax(&dicom_transfer_syntax_registry::entries::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN.erased());
+    });
+    variants.extend(file_variants(&deflated, out, "dicom-deflated"));
     let phantom_only = variants.len();
 
     // The real files, where present.
