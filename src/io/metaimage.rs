@@ -135,7 +135,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let endian = if msb { Endian::Big } else { Endian::Little };
     let world_from_index = geometry(path, &h, ndims)?;
 
-    let layout = Layout { sample_type: sample, dims, endian };
+    let layout = Layout { sample_type: sample, dims, endian, options };
     let compressed = h.flag("CompressedData");
     let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
     let voxels = if data_spec.eq_ignore_ascii_case("LOCAL") {
@@ -224,7 +224,7 @@ fn read_payload(
         let skip = header_size.max(0) as u64;
         reader.seek(SeekFrom::Start(h.header_len + skip)).map_err(|e| LoadError::io(path, e))?;
         let mut z = flate2::bufread::ZlibDecoder::new(reader);
-        return read_voxels(path, &mut z, layout.sample_type, layout.dims, layout.endian, true);
+        return read_voxels(path, &mut z, layout, true);
     }
     let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
     // HeaderSize = -1: the data are the last bytes of the file.
@@ -239,7 +239,7 @@ fn read_payload(
         });
     }
     reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
-    read_voxels(path, &mut reader, layout.sample_type, layout.dims, layout.endian, true)
+    read_voxels(path, &mut reader, layout, true)
 }
 
 /// `ElementDataFile` as a file name or a `%d` pattern with `min max step`.

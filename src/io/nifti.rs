@@ -5,7 +5,7 @@
 //! qform (quaternion) when `qform_code > 0`, else the pixdim scaling
 //! ("method 1" of the NIfTI-1 header notes), with a warning.
 
-use super::samples::{Endian, SampleType, read_fully, read_voxels};
+use super::samples::{Endian, Layout, SampleType, read_fully, read_voxels};
 use super::{LoadError, LoadOptions, limits};
 use crate::volume::{Rescale, Volume, VoxelType};
 use glam::{DAffine3, DMat3, DQuat, DVec3};
@@ -180,6 +180,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let dims = [extent(1) as u64, extent(2) as u64, extent(3) as u64];
     let sample = sample_type(path, h.datatype)?;
     let (dims, _) = limits::check_dims(path, dims, sample.storage(), options)?;
+    let layout = Layout { sample_type: sample, dims, endian: h.endian, options };
 
     let voxels = if h.single_file {
         if !(h.vox_offset >= HEADER_BYTES as f32 && h.vox_offset < (1u64 << 32) as f32) {
@@ -187,11 +188,11 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         }
         let skip = h.vox_offset as u64 - HEADER_BYTES as u64;
         std::io::copy(&mut (&mut reader).take(skip), &mut std::io::sink()).map_err(|e| LoadError::io(path, e))?;
-        read_voxels(path, &mut reader, sample, dims, h.endian, extra == 1)?
+        read_voxels(path, &mut reader, layout, extra == 1)?
     } else {
         let img = image_path(path);
         let mut data = open(&img)?;
-        read_voxels(&img, &mut data, sample, dims, h.endian, extra == 1)?
+        read_voxels(&img, &mut data, layout, extra == 1)?
     };
     let world_from_index = affine(&h, &mut warnings);
     warnings.extend(sample.conversion_warning());

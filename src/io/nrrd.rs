@@ -309,7 +309,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         None => Endian::NATIVE,
     };
     let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
-    let layout = Layout { sample_type: sample, dims, endian };
+    let layout = Layout { sample_type: sample, dims, endian, options };
     let voxels = read_data(path, &header, &mut reader, layout, count, options)?;
     warnings.extend(sample.conversion_warning());
 

@@ -1,6 +1,6 @@
 //! Headerless raw volumes: the layout comes from the caller.
 
-use super::samples::{Endian, SampleType, read_voxels};
+use super::samples::{Endian, Layout, SampleType, read_voxels};
 use super::{LoadError, LoadOptions, limits};
 use crate::volume::{Modality, Volume, VoxelType};
 use glam::DVec3;
@@ -40,13 +40,14 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
     if raw.spacing_mm.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(LoadError::invalid(path, format!("spacing {:?} mm must be positive", raw.spacing_mm)));
     }
+    let layout = Layout { sample_type: SampleType::Stored(raw.voxel_type), dims, endian: raw.endian, options };
     let mut file = crate::io::open_source(path)?;
     let gzip = raw.gzip || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz"));
     let voxels = if gzip {
         let mut decoder = flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file));
         std::io::copy(&mut (&mut decoder).take(raw.header_bytes), &mut std::io::sink())
             .map_err(|e| LoadError::io(path, e))?;
-        read_voxels(path, &mut decoder, SampleType::Stored(raw.voxel_type), dims, raw.endian, true)?
+        read_voxels(path, &mut decoder, layout, true)?
     } else {
         let len = file.metadata().map_err(|e| LoadError::io(path, e))?.len();
         let expected = raw.header_bytes + (dims.iter().product::<usize>() * raw.voxel_type.size_bytes()) as u64;
@@ -60,14 +61,7 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
             });
         }
         file.seek(SeekFrom::Start(raw.header_bytes)).map_err(|e| LoadError::io(path, e))?;
-        read_voxels(
-            path,
-            &mut std::io::BufReader::new(file),
-            SampleType::Stored(raw.voxel_type),
-            dims,
-            raw.endian,
-            true,
-        )?
+        read_voxels(path, &mut std::io::BufReader::new(file), layout, true)?
     };
     let spacing = DVec3::from_array(raw.spacing_mm);
     let mut volume = Volume::axis_aligned(dims, voxels, spacing, DVec3::ZERO)

@@ -1,7 +1,7 @@
 //! Reading voxel samples from byte streams straight into typed storage,
 //! so a volume is never held twice (bytes, then values) while loading.
 
-use super::LoadError;
+use super::{LoadError, LoadOptions};
 use crate::volume::{VoxelData, VoxelType};
 use std::io::Read;
 use std::path::Path;
@@ -85,25 +85,70 @@ pub fn read_fully(reader: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usi
 pub fn read_voxels(
     path: &Path,
     reader: &mut impl Read,
-    sample_type: SampleType,
-    dims: [usize; 3],
-    endian: Endian,
+    layout: Layout,
     expect_end: bool,
 ) -> Result<VoxelData, LoadError> {
-    let count = dims[0] * dims[1] * dims[2];
-    let mut data = VoxelData::zeroed(sample_type.storage(), count);
-    let layout = Layout { sample_type, dims, endian };
+    let count = layout.dims.iter().product();
+    let mut data = VoxelData::zeroed(layout.sample_type.storage(), count);
     read_part(path, reader, &mut data, 0, count, layout, expect_end)?;
     Ok(data)
 }
 
-/// What a file says about its samples, for filling part of a volume.
-#[derive(Clone, Copy, Debug)]
-pub struct Layout {
+/// What a file says about its samples, for filling part of a volume, and
+/// the load they are read for.
+#[derive(Clone, Copy)]
+pub struct Layout<'a> {
     pub sample_type: SampleType,
     /// The whole volume's dims (for messages).
     pub dims: [usize; 3],
     pub endian: Endian,
+    /// Its progress callback hears how far a whole-volume read is; its
+    /// cancel flag stops any read.
+    pub options: &'a LoadOptions,
+}
+
+/// The most bytes one read takes, so a cancel is seen within that many.
+const WATCH_BYTES: usize = 4 << 20;
+
+/// A reader that reports progress (each whole MiB) and stops once the load
+/// is cancelled (checked at every read, reads at most [`WATCH_BYTES`]).
+struct Watched<'a, R> {
+    inner: R,
+    options: &'a LoadOptions,
+    /// Total MiB to read when progress is reported; `None` for a part of a
+    /// multi-file volume (its caller reports per file).
+    total_mib: Option<u64>,
+    read: u64,
+}
+
+/// The error a cancelled read returns, told apart in [`stream_error`].
+#[derive(Debug)]
+struct CancelledRead;
+
+impl std::fmt::Display for CancelledRead {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("loading cancelled")
+    }
+}
+
+impl std::error::Error for CancelledRead {}
+
+impl<R: Read> Read for Watched<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.options.cancelled() {
+            return Err(std::io::Error::other(CancelledRead));
+        }
+        let len = buf.len().min(WATCH_BYTES);
+        let n = self.inner.read(&mut buf[..len])?;
+        let before = self.read >> 20;
+        self.read += n as u64;
+        if let Some(total) = self.total_mib
+            && (self.read >> 20) > before
+        {
+            self.options.report("reading voxels (MiB)", (self.read >> 20).min(total), total);
+        }
+        Ok(n)
+    }
 }
 
 /// Fills voxels `first .. first + count` of `data` from `reader`.
@@ -117,6 +162,9 @@ pub fn read_part(
     expect_end: bool,
 ) -> Result<(), LoadError> {
     let size = layout.sample_type.size_bytes();
+    let whole = first == 0 && count == data.len();
+    let total_mib = whole.then(|| ((count * size) as u64).div_ceil(1 << 20));
+    let reader = &mut Watched { inner: reader, options: layout.options, total_mib, read: 0 };
     let mismatch = |actual: u64| LoadError::DataLength {
         path: path.to_path_buf(),
         dims: layout.dims,
@@ -182,6 +230,9 @@ fn read_f64_as_f32(reader: &mut impl Read, out: &mut [f32], endian: Endian) -> s
 /// Decompression errors surface as `io::Error`s; say which file and that
 /// the stream (not the disk) is at fault.
 fn stream_error(path: &Path, e: std::io::Error) -> LoadError {
+    if e.get_ref().is_some_and(|inner| inner.is::<CancelledRead>()) {
+        return LoadError::Cancelled { path: path.to_path_buf() };
+    }
     match e.kind() {
         std::io::ErrorKind::InvalidInput | std::io::ErrorKind::InvalidData => {
             LoadError::invalid(path, format!("corrupt compressed data: {e}"))
@@ -196,7 +247,46 @@ mod tests {
     use super::*;
 
     fn read(bytes: &[u8], t: SampleType, dims: [usize; 3], endian: Endian, end: bool) -> Result<VoxelData, LoadError> {
-        read_voxels(Path::new("t"), &mut &bytes[..], t, dims, endian, end)
+        let options = LoadOptions::default();
+        let layout = Layout { sample_type: t, dims, endian, options: &options };
+        read_voxels(Path::new("t"), &mut &bytes[..], layout, end)
+    }
+
+    #[test]
+    fn whole_volume_reads_report_progress_and_stop_when_cancelled() {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use std::sync::{Arc, Mutex};
+        let bytes = vec![7u8; 9 << 20];
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (sink, flag) = (seen.clone(), cancel.clone());
+        let options = LoadOptions {
+            progress: Some(Arc::new(move |p: super::super::Progress| sink.lock().unwrap().push((p.done, p.total)))),
+            cancel: Some(cancel.clone()),
+            ..Default::default()
+        };
+        let layout = Layout {
+            sample_type: SampleType::Stored(VoxelType::U8),
+            dims: [1024, 1024, 9],
+            endian: Endian::Little,
+            options: &options,
+        };
+        read_voxels(Path::new("v.raw"), &mut &bytes[..], layout, true).unwrap();
+        let reports = seen.lock().unwrap().clone();
+        assert_eq!(reports.last(), Some(&(9, 9)), "{reports:?}");
+        assert!(reports.windows(2).all(|w| w[0].0 < w[1].0), "{reports:?}");
+        // Cancelled once the first MiB is in: the read stops with the file named.
+        let options = LoadOptions {
+            progress: Some(Arc::new(move |_| flag.store(true, Ordering::Relaxed))),
+            cancel: Some(cancel.clone()),
+            ..Default::default()
+        };
+        cancel.store(false, Ordering::Relaxed);
+        let layout = Layout { options: &options, ..layout };
+        let mut reader = &bytes[..];
+        let e = read_voxels(Path::new("v.raw"), &mut reader, layout, true).unwrap_err();
+        assert!(matches!(e, LoadError::Cancelled { .. }) && e.to_string().starts_with("v.raw"), "{e}");
+        assert!(reader.len() >= 4 << 20, "{} bytes left: the read went on", reader.len());
     }
 
     #[test]
