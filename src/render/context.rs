@@ -2,6 +2,7 @@
 //! lavapipe (software Vulkan); `WGPU_BACKEND` narrows the backends.
 
 use super::RenderError;
+use std::sync::{Arc, Mutex};
 
 /// Which adapter to prefer when several are present.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -23,8 +24,6 @@ pub struct GpuContext {
     /// handler would panic on it): its loss, and the first uncaught error.
     failures: Arc<Mutex<Failures>>,
 }
-
-use std::sync::{Arc, Mutex};
 
 #[derive(Default)]
 struct Failures {
