@@ -69,3 +69,11 @@ fn the_meta_group_is_checked_to_its_group_length() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("meta-element-outside-group-2.dcm") && stderr.contains("claims"), "{stderr}");
 }
+
+#[test]
+fn pixel_data_of_a_binary_vr_must_hold_whole_values() {
+    let path = input("pixel-data-ov-odd-length.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("pixel-data-ov-odd-length.dcm") && stderr.contains("not a multiple of 8"), "{stderr}");
+}

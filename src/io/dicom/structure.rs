@@ -63,7 +63,8 @@ fn short_vr(vr: [u8; 2]) -> bool {
 /// The size of one value of a binary VR. dicom-rs reads ⌊length / size⌋
 /// values and leaves the remainder unread, so a length that is not a
 /// multiple of it shifts every element after it (found by the fuzzer: a UL
-/// of length 2 turned the next bytes into an element claiming 4 GB).
+/// of length 2 turned the next bytes into an element claiming 4 GB; Pixel
+/// Data as OV of 142 bytes, 6 left unread, into one claiming 1.4 GB).
 fn value_size(vr: [u8; 2]) -> Option<u32> {
     match &vr {
         b"US" | b"SS" | b"OW" => Some(2),
@@ -386,7 +387,6 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         let vr = header.vr.or_else(|| dictionary_vr(header.tag));
         if let Some((vr, size)) = vr.and_then(|vr| value_size(vr).map(|n| (vr, n)))
             && len % size != 0
-            && header.tag != PIXEL_DATA
         {
             let name = String::from_utf8_lossy(&vr).into_owned();
             return bad(format!("element ({g:04X},{e:04X}) {name} has length {len}, not a multiple of {size}"));
