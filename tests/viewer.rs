@@ -227,3 +227,28 @@ fn exporting_onto_an_existing_file_asks_first() {
     assert_eq!(presets.len(), 1);
     assert!(h.state().preset_status.as_deref().is_some_and(|s| s.starts_with("exported")));
 }
+
+#[test]
+fn saving_over_a_user_preset_asks_first() {
+    let mut h = harness();
+    step_until(&mut h, "the phantom", |v| v.volume.is_some());
+    let name = format!("Replace test {}", std::process::id());
+    h.get_by_label("name").click();
+    h.run_steps(1);
+    h.get_by_label("name").type_text(&name);
+    h.run_steps(1);
+    h.get_by_label("Save as preset").click();
+    h.run_steps(2);
+    let status = h.state().preset_status.clone().unwrap_or_default();
+    assert!(status.starts_with("saved"), "{status}");
+    assert!(h.state().pending_replace.is_none());
+    // The same name again: asked, and kept until the answer.
+    h.get_by_label("Save as preset").click();
+    h.run_steps(2);
+    assert!(h.state().pending_replace.is_some(), "the viewer asks before replacing {name}");
+    h.get_by_label("Replace").click();
+    h.run_steps(2);
+    assert!(h.state().pending_replace.is_none());
+    let status = h.state().preset_status.clone().unwrap_or_default();
+    assert!(status.starts_with("saved"), "{status}");
+}
