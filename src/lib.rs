@@ -9,6 +9,7 @@ pub mod frame;
 pub mod geometry;
 pub mod io;
 pub mod mpr;
+pub mod panics;
 pub mod phantom;
 pub mod preset;
 pub mod reference;

@@ -226,7 +226,14 @@ fn a_cancelled_load_stops_at_the_next_file() {
     // Slices decode in parallel: those already started finish, no more.
     assert!((3..=3 + rayon::current_num_threads() as u64).contains(&decoded), "{decoded} of 40 slices decoded");
     // Cancelled before it starts: not one header is read.
-    let options = LoadOptions { cancel: Some(cancel), ..Default::default() };
+    let reports = Arc::new(Mutex::new(0));
+    let count = reports.clone();
+    let options = LoadOptions {
+        progress: Some(Arc::new(move |_| *count.lock().unwrap() += 1)),
+        cancel: Some(cancel),
+        ..Default::default()
+    };
     let err = io::load(dir.path(), &options).expect_err("cancelled");
     assert!(matches!(err, io::LoadError::Cancelled { .. }), "{err}");
+    assert_eq!(*reports.lock().unwrap(), 0, "headers were read after the cancel");
 }

@@ -9,8 +9,10 @@ use std::time::{Duration, Instant};
 fn harness() -> Harness<'static, Viewer> {
     // A private config folder: the preset store must not touch the user's.
     let config = std::env::temp_dir().join(format!("penumbra-viewer-test-{}", std::process::id()));
-    // SAFETY: set before any thread of this test binary reads the environment.
-    unsafe { std::env::set_var("PENUMBRA_CONFIG_DIR", &config) };
+    static CONFIG: std::sync::Once = std::sync::Once::new();
+    // SAFETY: once, by the first test to start, before it starts a viewer;
+    // the tests starting beside it do no more than wait on this Once.
+    CONFIG.call_once(|| unsafe { std::env::set_var("PENUMBRA_CONFIG_DIR", &config) });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))
         .build_eframe(|cc| Viewer::new(cc, ViewerOptions::default()));
@@ -233,22 +235,30 @@ fn saving_over_a_user_preset_asks_first() {
     let mut h = harness();
     step_until(&mut h, "the phantom", |v| v.volume.is_some());
     let name = format!("Replace test {}", std::process::id());
-    h.get_by_label("name").click();
-    h.run_steps(1);
-    h.get_by_label("name").type_text(&name);
+    h.state_mut().new_preset_name = name.clone();
     h.run_steps(1);
     h.get_by_label("Save as preset").click();
     h.run_steps(2);
     let status = h.state().preset_status.clone().unwrap_or_default();
     assert!(status.starts_with("saved"), "{status}");
     assert!(h.state().pending_replace.is_none());
-    // The same name again: asked, and kept until the answer.
+    let file = penumbra::preset::PresetStore::user().unwrap().path_for(&name);
+    std::fs::write(&file, "the user's edit").unwrap();
+    // The same name again: asked, and the file kept until the answer.
     h.get_by_label("Save as preset").click();
     h.run_steps(2);
     assert!(h.state().pending_replace.is_some(), "the viewer asks before replacing {name}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "the user's edit");
     h.get_by_label("Replace").click();
     h.run_steps(2);
     assert!(h.state().pending_replace.is_none());
+    let replaced = penumbra::preset::import_file(&file);
+    assert!(
+        replaced.is_ok(),
+        "replaced by the preset: {:?} {:?}",
+        replaced.err().map(|e| e.to_string()),
+        h.state().preset_status
+    );
     let status = h.state().preset_status.clone().unwrap_or_default();
     assert!(status.starts_with("saved"), "{status}");
 }

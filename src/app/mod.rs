@@ -178,7 +178,7 @@ pub struct Viewer {
     pub open_path: String,
     editor: widgets::EditorState,
     pub preset_status: Option<String>,
-    new_preset_name: String,
+    pub new_preset_name: String,
     /// The ceiling on a decoded volume's size for every load.
     max_memory: Option<u64>,
     /// A write waiting for the user to say whether it may replace a file.

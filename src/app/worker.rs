@@ -4,7 +4,7 @@
 
 use crate::frame::{FrameParams, FramePlan};
 use crate::mpr::{ResliceRequest, SliceValues, reslice};
-use crate::render::{AdapterPreference, GpuContext, Renderer};
+use crate::render::{AdapterPreference, GpuContext, RenderError, Renderer};
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use std::sync::Arc;
@@ -122,7 +122,9 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
             match job {
                 Job::Volume(v) => {
                     if let Backend::Gpu(r) = &mut backend {
-                        match r.set_volume(&v) {
+                        let uploaded = crate::panics::quietly(|| r.set_volume(&v))
+                            .unwrap_or_else(|panic| Err(RenderError::Device(panic)));
+                        match uploaded {
                             Ok(warnings) => {
                                 warnings.into_iter().for_each(|w| {
                                     let _ = done.send(Done::Error(format!("warning: {w}")));
@@ -172,34 +174,17 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
         let tf = transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
         if let Some((params, tag)) = frame {
             let start = Instant::now();
-            let drawn = draw(&mut backend, v, &tf, &params).or_else(|e| {
-                // A lost or failing GPU: keep the session, draw on the CPU from now on.
-                if matches!(backend, Backend::Gpu(_)) {
-                    backend = Backend::Cpu;
-                    let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
-                    draw(&mut backend, v, &tf, &params)
-                } else {
-                    Err(e)
-                }
-            });
-            match drawn {
-                Ok(image) => {
-                    let ms = start.elapsed().as_secs_f64() * 1000.0;
-                    let _ = done.send(Done::Frame { image, ms, tag });
-                }
-                Err(e) => {
-                    let _ = done.send(Done::Error(e));
-                }
-            }
+            let image = draw_or_fall_back(&mut backend, &done, v, &tf, &params);
+            let ms = start.elapsed().as_secs_f64() * 1000.0;
+            let _ = done.send(Done::Frame { image, ms, tag });
             wake();
         }
         for (params, path) in exports {
-            let result = draw(&mut backend, v, &tf, &params).and_then(|image| {
-                crate::io::write_atomically(&path, false, |out| {
-                    image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
-                })
-                .map_err(|e| format!("{}: {e}", path.display()))
-            });
+            let image = draw_or_fall_back(&mut backend, &done, v, &tf, &params);
+            let result = crate::io::write_atomically(&path, false, |out| {
+                image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
+            })
+            .map_err(|e| format!("{}: {e}", path.display()));
             let _ = done.send(match result {
                 Ok(()) => Done::Exported(path),
                 Err(e) => Done::Error(e),
@@ -209,14 +194,25 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
     }
 }
 
-fn draw(
+/// Draws on the current backend; when the GPU fails (an error, or a panic
+/// inside wgpu), switches to the CPU for the rest of the session, says so,
+/// and draws there: the user keeps the volume, the look and the views.
+fn draw_or_fall_back(
     backend: &mut Backend,
+    done: &Sender<Done>,
     v: &Volume,
     tf: &TransferFunction,
     params: &FrameParams,
-) -> Result<image::RgbaImage, String> {
-    match backend {
-        Backend::Gpu(r) => r.render(params).map(|f| f.image).map_err(|e| format!("rendering: {e}")),
-        Backend::Cpu => Ok(crate::reference::render(v, tf, &FramePlan::for_volume(v, params))),
+) -> image::RgbaImage {
+    if let Backend::Gpu(r) = backend {
+        let drawn = crate::panics::quietly(|| r.render(params)).unwrap_or_else(|panic| Err(RenderError::Device(panic)));
+        match drawn {
+            Ok(frame) => return frame.image,
+            Err(e) => {
+                *backend = Backend::Cpu;
+                let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
+            }
+        }
     }
+    crate::reference::render(v, tf, &FramePlan::for_volume(v, params))
 }

@@ -28,7 +28,8 @@ impl ImageOutput {
         Ok(())
     }
 
-    /// Writes `image` as PNG through a temporary file and a rename.
+    /// Writes `image` as PNG through a temporary file moved into place
+    /// (`penumbra::io::write_atomically`).
     pub fn write(&self, image: &image::RgbaImage) -> Result<()> {
         penumbra::io::write_atomically(&self.output, self.force, |out| {
             image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)

@@ -175,7 +175,11 @@ pub fn gpu_or_cpu<T>(
     cpu: impl FnOnce() -> T,
 ) -> T {
     if backend == "gpu" {
-        match gpu_renderer(volume).and_then(|mut r| gpu(&mut r)) {
+        // A panic inside wgpu (it treats some device losses as fatal) is a
+        // GPU failure like any other.
+        let on_gpu = penumbra::panics::quietly(|| gpu_renderer(volume).and_then(|mut r| gpu(&mut r)))
+            .unwrap_or_else(|panic| Err(RenderError::Device(panic)));
+        match on_gpu {
             Ok(done) => return done,
             Err(RenderError::NoAdapter) => eprintln!("backend: no GPU adapter found; using the CPU"),
             Err(e) => eprintln!("warning: the GPU failed ({e}); finishing on the CPU"),

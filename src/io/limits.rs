@@ -62,7 +62,8 @@ pub fn parse_bytes(text: &str) -> Result<u64, String> {
         _ => return Err(bad()),
     };
     let bytes = value * scale;
-    if !bytes.is_finite() || bytes < 1.0 || bytes > u64::MAX as f64 {
+    // 2⁶⁴ itself rounds to u64::MAX as f64: refused with everything above it.
+    if !bytes.is_finite() || bytes < 1.0 || bytes >= 2f64.powi(64) {
         return Err(bad());
     }
     Ok(bytes as u64)
@@ -150,7 +151,7 @@ mod tests {
         assert_eq!(parse_bytes("6GiB"), Ok(6 << 30));
         assert_eq!(parse_bytes(" 1.5 gib "), Ok(3 << 29));
         assert_eq!(parse_bytes("2TB"), Ok(2_000_000_000_000));
-        for bad in ["", "GiB", "-1G", "1.2.3G", "4 apples", "0", "1e30T"] {
+        for bad in ["", "GiB", "-1G", "1.2.3G", "4 apples", "0", "1e30T", "16777216T", "18446744073709551616"] {
             let e = parse_bytes(bad).unwrap_err();
             assert!(e.contains(&format!("'{bad}'")), "{bad}: {e}");
         }

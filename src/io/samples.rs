@@ -115,10 +115,12 @@ const WATCH_BYTES: usize = 4 << 20;
 struct Watched<'a, R> {
     inner: R,
     options: &'a LoadOptions,
-    /// Total MiB to read when progress is reported; `None` for a part of a
+    /// The bytes to read when progress is reported; `None` for a part of a
     /// multi-file volume (its caller reports per file).
-    total_mib: Option<u64>,
+    total: Option<u64>,
     read: u64,
+    /// The last MiB count reported.
+    reported: u64,
 }
 
 /// The error a cancelled read returns, told apart in [`stream_error`].
@@ -140,12 +142,15 @@ impl<R: Read> Read for Watched<'_, R> {
         }
         let len = buf.len().min(WATCH_BYTES);
         let n = self.inner.read(&mut buf[..len])?;
-        let before = self.read >> 20;
         self.read += n as u64;
-        if let Some(total) = self.total_mib
-            && (self.read >> 20) > before
-        {
-            self.options.report("reading voxels (MiB)", (self.read >> 20).min(total), total);
+        if let Some(total) = self.total {
+            // Whole MiB as they pass, and the last one at the end.
+            let total_mib = total.div_ceil(1 << 20);
+            let done = if self.read >= total { total_mib } else { self.read >> 20 };
+            if done > self.reported {
+                self.reported = done;
+                self.options.report("reading voxels (MiB)", done, total_mib);
+            }
         }
         Ok(n)
     }
@@ -163,8 +168,8 @@ pub fn read_part(
 ) -> Result<(), LoadError> {
     let size = layout.sample_type.size_bytes();
     let whole = first == 0 && count == data.len();
-    let total_mib = whole.then(|| ((count * size) as u64).div_ceil(1 << 20));
-    let reader = &mut Watched { inner: reader, options: layout.options, total_mib, read: 0 };
+    let total = whole.then_some((count * size) as u64);
+    let reader = &mut Watched { inner: reader, options: layout.options, total, read: 0, reported: 0 };
     let mismatch = |actual: u64| LoadError::DataLength {
         path: path.to_path_buf(),
         dims: layout.dims,
@@ -273,8 +278,13 @@ mod tests {
         };
         read_voxels(Path::new("v.raw"), &mut &bytes[..], layout, true).unwrap();
         let reports = seen.lock().unwrap().clone();
-        assert_eq!(reports.last(), Some(&(9, 9)), "{reports:?}");
-        assert!(reports.windows(2).all(|w| w[0].0 < w[1].0), "{reports:?}");
+        // Reads of at most 4 MiB: a report as each one ends, the last at the end, none after.
+        assert_eq!(reports, [(4, 9), (8, 9), (9, 9)]);
+        // A volume of 1.5 MiB, read at once, ends on 2 of 2.
+        seen.lock().unwrap().clear();
+        let layout15 = Layout { dims: [1024, 1536, 1], ..layout };
+        read_voxels(Path::new("v.raw"), &mut &bytes[..3 << 19], layout15, true).unwrap();
+        assert_eq!(*seen.lock().unwrap(), [(2, 2)]);
         // Cancelled once the first MiB is in: the read stops with the file named.
         let options = LoadOptions {
             progress: Some(Arc::new(move |_| flag.store(true, Ordering::Relaxed))),

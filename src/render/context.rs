@@ -92,10 +92,25 @@ impl GpuContext {
     /// happened (a loss) when it has one, else `e`. A destroyed device
     /// reports its loss only at the next poll, so it is polled first.
     pub fn device_error(&self, e: impl std::fmt::Display) -> RenderError {
-        let _ = self.device.poll(wgpu::PollType::Poll);
+        let _ = self.poll(wgpu::PollType::Poll);
         match self.check() {
             Err(reported) => reported,
             Ok(()) => RenderError::Device(e.to_string()),
+        }
+    }
+
+    /// Polls the device. wgpu 30 treats a device lost during a poll as fatal
+    /// and panics (`handle_error_fatal`); here that panic is the device's
+    /// loss, recorded as the device-lost callback would.
+    pub fn poll(&self, poll: wgpu::PollType) -> Result<(), RenderError> {
+        match crate::panics::quietly(|| self.device.poll(poll)) {
+            Ok(Ok(_)) => Ok(()),
+            Ok(Err(e)) => Err(RenderError::Device(e.to_string())),
+            Err(panic) => {
+                let lost = format!("the device was lost ({panic})");
+                self.failures.lock().unwrap_or_else(|e| e.into_inner()).lost.get_or_insert(lost.clone());
+                Err(RenderError::Device(lost))
+            }
         }
     }
 

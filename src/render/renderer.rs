@@ -207,7 +207,7 @@ impl Renderer {
         self.ctx.check()?;
         let start = Instant::now();
         self.submit(&plan, false);
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| self.ctx.device_error(e))?;
+        self.ctx.poll(wgpu::PollType::wait_indefinitely())?;
         self.ctx.check()?;
         Ok(start.elapsed())
     }
@@ -304,7 +304,7 @@ impl Renderer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = sender.send(r);
         });
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| self.ctx.device_error(e))?;
+        self.ctx.poll(wgpu::PollType::wait_indefinitely())?;
         receiver.recv().map_err(|e| self.ctx.device_error(e))?.map_err(|e| self.ctx.device_error(e))?;
         let mut image = image::RgbaImage::new(t.width, t.height);
         {

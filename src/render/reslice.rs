@@ -105,7 +105,7 @@ impl Reslicer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = sender.send(r);
         });
-        device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| ctx.device_error(e))?;
+        ctx.poll(wgpu::PollType::wait_indefinitely())?;
         receiver.recv().map_err(|e| ctx.device_error(e))?.map_err(|e| ctx.device_error(e))?;
         let data = slice.get_mapped_range().map_err(|e| ctx.device_error(e))?;
         let pairs: &[[f32; 2]] = bytemuck::cast_slice(&data[..(pixels * 8) as usize]);

@@ -60,17 +60,12 @@ fn decode_into<T: Voxel>(
             // not all hardened: an RLE stream cut short made one index past
             // its buffer (found by tests/corrupt_corpus.rs). A panic in a
             // decoder is this file's error, not the viewer's crash.
-            let decode = std::panic::AssertUnwindSafe(|| match frame {
+            let decode = || match frame {
                 Some(f) => obj.decode_pixel_data_frame(f),
                 None => obj.decode_pixel_data(),
-            });
-            let decoded = quietly(decode)
-                .map_err(|panic| {
-                    let what = panic
-                        .downcast_ref::<&str>()
-                        .map(|s| s.to_string())
-                        .or_else(|| panic.downcast_ref::<String>().cloned())
-                        .unwrap_or_else(|| "unknown failure".into());
+            };
+            let decoded = crate::panics::quietly(decode)
+                .map_err(|what| {
                     LoadError::invalid(
                         path,
                         format!("{}: the pixel data is corrupt (the decoder failed: {what})", frame_name(frame)),
@@ -116,29 +111,6 @@ fn fill_gaps<T: Voxel>(plan: &SeriesPlan, values: &mut [T], slice_len: usize) {
             out.fill(lowest);
         }
     }
-}
-
-thread_local! {
-    /// Set while a decoder runs under `quietly`: its panic is reported as the file's error.
-    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Runs `f`, turning a panic into `Err` without the panic hook's printout
-/// (the error names the file instead); other threads' panics print as before.
-fn quietly<R>(f: impl FnOnce() -> R + std::panic::UnwindSafe) -> std::thread::Result<R> {
-    static HOOK: std::sync::Once = std::sync::Once::new();
-    HOOK.call_once(|| {
-        let previous = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !QUIET.with(|q| q.get()) {
-                previous(info);
-            }
-        }));
-    });
-    QUIET.with(|q| q.set(true));
-    let result = std::panic::catch_unwind(f);
-    QUIET.with(|q| q.set(false));
-    result
 }
 
 fn frame_name(frame: Option<u32>) -> String {

@@ -302,7 +302,10 @@ pub fn walk(root: &Path, options: &crate::io::LoadOptions) -> Result<Vec<PathBuf
         // millions of files: the walk stops when the load is cancelled.
         options.check_cancelled(root)?;
         let entries = std::fs::read_dir(&dir).map_err(|e| LoadError::io(&dir, e))?;
-        for entry in entries {
+        for (n, entry) in entries.enumerate() {
+            if n % 1024 == 1023 {
+                options.check_cancelled(root)?;
+            }
             let entry = entry.map_err(|e| LoadError::io(&dir, e))?;
             let kind = entry.file_type().map_err(|e| LoadError::io(&entry.path(), e))?;
             let path = entry.path();

@@ -180,7 +180,8 @@ fn check_deflated(path: &Path, meta_end: u64, max_inflated: u64) -> Result<(), L
         Ok(BufReader::new(flate2::read::DeflateDecoder::new(file)))
     };
     let corrupt = |e: std::io::Error| LoadError::invalid(path, format!("the deflated data set is corrupt: {e}"));
-    let size = std::io::copy(&mut inflater()?.take(max_inflated + 1), &mut std::io::sink()).map_err(corrupt)?;
+    let size =
+        std::io::copy(&mut inflater()?.take(max_inflated.saturating_add(1)), &mut std::io::sink()).map_err(corrupt)?;
     if size > max_inflated {
         return Err(LoadError::invalid(
             path,
@@ -190,7 +191,8 @@ fn check_deflated(path: &Path, meta_end: u64, max_inflated: u64) -> Result<(), L
             ),
         ));
     }
-    let mut r = ForwardSeek { inner: inflater()?, pos: 0 };
+    // Capped at the length measured: a file that grew meanwhile is not walked past it.
+    let mut r = ForwardSeek { inner: inflater()?.take(size), pos: 0 };
     let walked = walk_elements(&mut r, Walk { start: 0, size, meta: false, body: Some(Encoding::ExplicitLe) });
     match walked {
         Ok(s) if s.trailing == 0 => Ok(()),
@@ -308,7 +310,7 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         let done = pixel_data_done && open.is_empty();
         let bad = |what: String| {
             if done {
-                Ok(Structure { valid_len: start, trailing: size - start })
+                Ok(Structure { valid_len: start, trailing: size.saturating_sub(start) })
             } else {
                 Err(WalkError::Corrupt(start, what))
             }
@@ -317,11 +319,11 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
             Ok(Some(h)) => h,
             Ok(None) if open.iter().all(|f| f.0.is_some()) => return Ok(Structure { valid_len: pos, trailing: 0 }),
             Ok(None) => return bad("the file ends inside a sequence".into()),
-            Err(_) => return bad(format!("an element header cut short ({} bytes left)", size - start)),
+            Err(_) => return bad(format!("an element header cut short ({} bytes left)", size.saturating_sub(start))),
         };
         let header_len = r.stream_position()? - start;
         pos = start + header_len;
-        let left = size - pos;
+        let left = size.saturating_sub(pos); // the file may have grown since its size was read
         let (g, e) = header.tag;
         let len = header.len;
         let fits = |what: &str| -> Result<(), String> {
