@@ -77,3 +77,12 @@ fn pixel_data_of_a_binary_vr_must_hold_whole_values() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("pixel-data-ov-odd-length.dcm") && stderr.contains("not a multiple of 8"), "{stderr}");
 }
+
+#[test]
+fn a_data_file_pattern_with_an_absurd_width_is_refused() {
+    let path = input("nrrd-pattern-width.nhdr");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(stderr.contains("nrrd-pattern-width.nhdr") && stderr.contains("field width"), "{stderr}");
+}

@@ -253,18 +253,9 @@ fn data_files(path: &Path, spec: &str) -> Result<Vec<PathBuf>, LoadError> {
         };
         let (min, max) = (n(parts[1])?, n(parts[2])?);
         let step = if parts.len() > 3 { n(parts[3])? } else { 1 };
-        if step <= 0 || max < min || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(path, format!("MetaImage ElementDataFile range '{spec}' is not usable")));
-        }
-        let (prefix, rest) = parts[0].split_once('%').expect("checked above");
-        let (width, suffix) = rest
-            .split_once('d')
-            .ok_or_else(|| LoadError::invalid(path, "MetaImage ElementDataFile pattern needs %d"))?;
-        let width: usize = width.trim_start_matches('0').parse().unwrap_or(0);
-        return Ok((min..=max)
-            .step_by(step as usize)
-            .map(|i| dir.join(format!("{prefix}{i:0width$}{suffix}")))
-            .collect());
+        let names = super::pattern::numbered_names(parts[0], min, max, step)
+            .map_err(|why| LoadError::invalid(path, format!("MetaImage ElementDataFile: {why}")))?;
+        return Ok(names.into_iter().map(|name| dir.join(name)).collect());
     }
     if spec.eq_ignore_ascii_case("LIST") {
         return Err(LoadError::invalid(path, "MetaImage ElementDataFile LIST is not supported; use a %d pattern"));

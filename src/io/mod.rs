@@ -11,6 +11,7 @@ mod limits;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
+mod pattern;
 pub mod raw;
 mod samples;
 mod save;

@@ -241,20 +241,8 @@ fn data_files(path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>, LoadError
         let [min, max, step] = nums[..] else {
             return Err(LoadError::invalid(path, "NRRD 'data file' pattern needs <min> <max> <step>"));
         };
-        if step == 0 || (max - min).signum() * step.signum() < 0 || (max - min) / step > 1 << 20 {
-            return Err(LoadError::invalid(path, format!("NRRD 'data file' range {min} {max} {step} is not usable")));
-        }
-        let mut names = Vec::new();
-        let mut i = min;
-        while (step > 0 && i <= max) || (step < 0 && i >= max) {
-            names.push(
-                format_index(first, i).ok_or_else(|| {
-                    LoadError::invalid(path, format!("NRRD 'data file' pattern '{first}' needs one %d"))
-                })?,
-            );
-            i += step;
-        }
-        names
+        super::pattern::numbered_names(first, min, max, step)
+            .map_err(|why| LoadError::invalid(path, format!("NRRD 'data file': {why}")))?
     } else {
         vec![spec.to_string()]
     };
@@ -262,17 +250,6 @@ fn data_files(path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>, LoadError
         return Err(LoadError::invalid(path, "NRRD 'data file' names no files"));
     }
     Ok(Some(names.into_iter().map(|n| dir.join(n)).collect()))
-}
-
-/// printf-style `%d`, `%03d` substitution.
-fn format_index(pattern: &str, i: i64) -> Option<String> {
-    let start = pattern.find('%')?;
-    let rest = &pattern[start + 1..];
-    let end = rest.find('d')?;
-    let spec = &rest[..end];
-    let width: usize = if spec.is_empty() { 0 } else { spec.trim_start_matches('0').parse().ok().unwrap_or(0) };
-    let number = if spec.starts_with('0') { format!("{i:0width$}") } else { format!("{i:width$}") };
-    Some(format!("{}{}{}", &pattern[..start], number, &rest[end + 1..]))
 }
 
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
@@ -555,8 +532,6 @@ mod tests {
 
     #[test]
     fn pattern_data_files_and_index_formatting() {
-        assert_eq!(format_index("q.%d", 7).unwrap(), "q.7");
-        assert_eq!(format_index("s%03d.raw", 7).unwrap(), "s007.raw");
         let dir = tempfile::tempdir().unwrap();
         for k in 1..=3u8 {
             std::fs::write(dir.path().join(format!("s{k}.raw")), [k, k + 10]).unwrap();
