@@ -86,3 +86,11 @@ fn a_data_file_pattern_with_an_absurd_width_is_refused() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(stderr.contains("nrrd-pattern-width.nhdr") && stderr.contains("field width"), "{stderr}");
 }
+
+#[test]
+fn an_element_running_past_its_item_is_refused() {
+    let path = input("element-past-its-item.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("element-past-its-item.dcm") && stderr.contains("remain"), "{stderr}");
+}

@@ -323,7 +323,17 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         };
         let header_len = r.stream_position()? - start;
         pos = start + header_len;
-        let left = size.saturating_sub(pos); // the file may have grown since its size was read
+        // A value must fit in the nearest enclosing item or sequence of
+        // defined length, not just in the file: dicom-rs steps over such a
+        // container by its length (over a stray top-level item as one
+        // value), so an element running past its end would put the two
+        // walks out of step (found by the fuzzer: an AE of 20 564 bytes in
+        // an item of 4 742 hid an 874 MB claim).
+        let end = open.iter().rev().find_map(|f| f.0).unwrap_or(size).min(size);
+        if pos > end {
+            return bad(format!("an element header runs {} bytes past the end of its item", pos - end));
+        }
+        let left = end - pos;
         let (g, e) = header.tag;
         let len = header.len;
         let fits = |what: &str| -> Result<(), String> {
