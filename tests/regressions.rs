@@ -94,3 +94,11 @@ fn an_element_running_past_its_item_is_refused() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("element-past-its-item.dcm") && stderr.contains("remain"), "{stderr}");
 }
+
+#[test]
+fn nothing_inside_the_meta_groups_length_is_cut_off_as_junk() {
+    let path = input("pixel-data-inside-the-meta-group.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("pixel-data-inside-the-meta-group.dcm") && stderr.contains("claims 825032716"), "{stderr}");
+}

@@ -307,7 +307,12 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
             return Ok(Structure { valid_len: pos, trailing: 0 });
         }
         let enc = if in_meta { Encoding::ExplicitLe } else { open.last().map_or(body, |f| f.1) };
-        let done = pixel_data_done && open.is_empty();
+        // Junk after the pixel data is cut off, but never inside the meta
+        // group's declared length: dicom-object reads all of that as meta
+        // elements (found by the fuzzer: a Pixel Data inside a meta group
+        // claiming 13 MB let the junk after it through, and the meta parser
+        // allocated an 825 MB "transfer syntax").
+        let done = pixel_data_done && open.is_empty() && !in_meta;
         let bad = |what: String| {
             if done {
                 Ok(Structure { valid_len: start, trailing: size.saturating_sub(start) })
