@@ -102,3 +102,11 @@ fn nothing_inside_the_meta_groups_length_is_cut_off_as_junk() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("pixel-data-inside-the-meta-group.dcm") && stderr.contains("claims 825032716"), "{stderr}");
 }
+
+#[test]
+fn a_group_length_of_another_vr_still_bounds_the_meta_group() {
+    let path = input("meta-group-length-as-us.dcm");
+    let (code, stderr) = info_in_little_memory(&path);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("meta-group-length-as-us.dcm") && stderr.contains("claims 1999926637"), "{stderr}");
+}

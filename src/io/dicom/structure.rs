@@ -267,14 +267,22 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
     let Walk { start: mut pos, size, meta, body } = walk;
     let meta_only = body.is_none();
     let body = body.unwrap_or(Encoding::ExplicitLe);
-    // The meta group's end by its group length, as dicom-object reads it
-    // (whatever the groups of the elements inside).
+    // The meta group's end by its group length, as dicom-object reads it:
+    // whatever the groups of the elements inside, and whatever the group
+    // length's own VR as long as its length is 4 (found by the fuzzer: a
+    // group length as US hid a 2 GB meta element past the point where the
+    // walk, wanting UL, had ended the group).
     let meta_end = if meta {
-        let mut head = [0u8; 12];
-        let n = crate::io::samples::read_fully(r, &mut head)?;
+        let group_length = match read_header(r, Encoding::ExplicitLe) {
+            Ok(Some(Header { tag: (0x0002, 0x0000), len: 4, .. })) => {
+                let mut value = [0u8; 4];
+                let header_end = r.stream_position()?;
+                r.read_exact(&mut value).ok().map(|()| header_end + 4 + u32::from_le_bytes(value) as u64)
+            }
+            _ => None,
+        };
         r.seek(SeekFrom::Start(pos))?;
-        (n == 12 && head[..4] == [0x02, 0x00, 0x00, 0x00] && &head[4..6] == b"UL")
-            .then(|| pos + 12 + u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as u64)
+        group_length
     } else {
         Some(pos)
     };
