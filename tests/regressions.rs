@@ -33,6 +33,17 @@ fn info_in_little_memory(path: &std::path::Path) -> (Option<i32>, String) {
     (code, stderr)
 }
 
+/// The input is refused in little memory, with its name, each of `reasons`
+/// and no panic in the message.
+fn refused_in_little_memory(name: &str, reasons: &[&str]) {
+    let (code, stderr) = info_in_little_memory(&input(name));
+    assert_eq!(code, Some(1), "{name}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    for part in std::iter::once(name).chain(reasons.iter().copied()) {
+        assert!(stderr.contains(part), "{name}: expected '{part}' in {stderr}");
+    }
+}
+
 #[test]
 fn junk_after_the_pixel_data_is_ignored_not_allocated() {
     let path = input("junk-after-pixel-data.dcm");
@@ -48,65 +59,40 @@ fn junk_after_the_pixel_data_is_ignored_not_allocated() {
 
 #[test]
 fn a_lying_meta_length_is_refused_before_allocating() {
-    let path = input("meta-length-lies.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("meta-length-lies.dcm") && stderr.contains("claims"), "{stderr}");
+    refused_in_little_memory("meta-length-lies.dcm", &["claims"]);
 }
 
 #[test]
 fn a_numeric_value_of_the_wrong_length_is_refused_before_it_misaligns_the_parser() {
-    let path = input("short-numeric-length.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("short-numeric-length.dcm") && stderr.contains("not a multiple of 4"), "{stderr}");
+    refused_in_little_memory("short-numeric-length.dcm", &["not a multiple of 4"]);
 }
 
 #[test]
 fn the_meta_group_is_checked_to_its_group_length() {
-    let path = input("meta-element-outside-group-2.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("meta-element-outside-group-2.dcm") && stderr.contains("claims"), "{stderr}");
+    refused_in_little_memory("meta-element-outside-group-2.dcm", &["claims"]);
 }
 
 #[test]
 fn pixel_data_of_a_binary_vr_must_hold_whole_values() {
-    let path = input("pixel-data-ov-odd-length.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("pixel-data-ov-odd-length.dcm") && stderr.contains("not a multiple of 8"), "{stderr}");
+    refused_in_little_memory("pixel-data-ov-odd-length.dcm", &["not a multiple of 8"]);
 }
 
 #[test]
 fn a_data_file_pattern_with_an_absurd_width_is_refused() {
-    let path = input("nrrd-pattern-width.nhdr");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(stderr.contains("nrrd-pattern-width.nhdr") && stderr.contains("field width"), "{stderr}");
+    refused_in_little_memory("nrrd-pattern-width.nhdr", &["field width"]);
 }
 
 #[test]
 fn an_element_running_past_its_item_is_refused() {
-    let path = input("element-past-its-item.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("element-past-its-item.dcm") && stderr.contains("remain"), "{stderr}");
+    refused_in_little_memory("element-past-its-item.dcm", &["remain"]);
 }
 
 #[test]
 fn nothing_inside_the_meta_groups_length_is_cut_off_as_junk() {
-    let path = input("pixel-data-inside-the-meta-group.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("pixel-data-inside-the-meta-group.dcm") && stderr.contains("claims 825032716"), "{stderr}");
+    refused_in_little_memory("pixel-data-inside-the-meta-group.dcm", &["claims 825032716"]);
 }
 
 #[test]
 fn a_group_length_of_another_vr_still_bounds_the_meta_group() {
-    let path = input("meta-group-length-as-us.dcm");
-    let (code, stderr) = info_in_little_memory(&path);
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("meta-group-length-as-us.dcm") && stderr.contains("claims 1999926637"), "{stderr}");
+    refused_in_little_memory("meta-group-length-as-us.dcm", &["claims 1999926637"]);
 }
