@@ -96,3 +96,8 @@ fn nothing_inside_the_meta_groups_length_is_cut_off_as_junk() {
 fn a_group_length_of_another_vr_still_bounds_the_meta_group() {
     refused_in_little_memory("meta-group-length-as-us.dcm", &["claims 1999926637"]);
 }
+
+#[test]
+fn declared_frames_must_fit_in_the_file() {
+    refused_in_little_memory("frames-declared-past-the-file.dcm", &["NumberOfFrames 65024", "cannot fit"]);
+}

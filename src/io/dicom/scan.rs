@@ -238,6 +238,23 @@ fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) ->
     if !(1..=1 << 16).contains(&frames) {
         return Err(failed(format!("NumberOfFrames {frames} is not usable")));
     }
+    // One header is made per declared frame, so the declaration is held
+    // against what the file can hold before they are made (found by
+    // scripts/fuzz-peaks: 65 024 frames declared in 1.5 KB cost 65 MB of
+    // headers): native pixels take their full size, an encapsulated frame at
+    // least an 8-byte item. A deflated data set is exempt (it inflates).
+    let file_len = std::fs::metadata(path).map_err(|e| Skip::Failed(LoadError::io(path, e)))?.len();
+    let native = matches!(transfer_syntax, "1.2.840.10008.1.2" | "1.2.840.10008.1.2.1" | "1.2.840.10008.1.2.2");
+    let min_frame_bytes = if native {
+        (rows as u64 * columns as u64 * pixel.samples_per_pixel as u64 * pixel.bits_allocated as u64).div_ceil(8)
+    } else {
+        8
+    };
+    if transfer_syntax != "1.2.840.10008.1.2.1.99" && frames as u64 * min_frame_bytes > file_len {
+        return Err(failed(format!(
+            "NumberOfFrames {frames} of at least {min_frame_bytes} bytes each cannot fit in the file's {file_len} bytes"
+        )));
+    }
     let base = SliceHeader {
         path: path.to_path_buf(),
         frame: 0,
