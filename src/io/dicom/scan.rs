@@ -53,7 +53,8 @@ pub fn scan_file(path: &Path, max_inflated: u64) -> Result<Vec<SliceHeader>, Ski
         .from_reader(reader.by_ref().take(valid_len.map_or(u64::MAX, |n| n - 128)))
         .map_err(|e| failed(format!("unreadable DICOM header: {}", crate::io::error_chain(&e))))?;
     let sop_class = meta.media_storage_sop_class_uid().trim_end_matches('\0').to_string();
-    let mut frames = headers(path, &obj, &sop_class, &transfer_syntax)?;
+    let file_len = reader.get_ref().metadata().map_err(|e| Skip::Failed(LoadError::io(path, e)))?.len();
+    let mut frames = headers(path, file_len, &obj, &sop_class, &transfer_syntax)?;
     for f in &mut frames {
         f.valid_len = valid_len;
     }
@@ -214,7 +215,13 @@ impl FrameGroups {
     }
 }
 
-fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) -> Result<Vec<SliceHeader>, Skip> {
+fn headers(
+    path: &Path,
+    file_len: u64,
+    obj: &Object,
+    sop_class: &str,
+    transfer_syntax: &str,
+) -> Result<Vec<SliceHeader>, Skip> {
     let (Some(rows), Some(columns)) = (int(obj, tags::ROWS), int(obj, tags::COLUMNS)) else {
         return Err(Skip::NotImage(LoadError::NotAnImage {
             path: path.to_path_buf(),
@@ -243,14 +250,13 @@ fn headers(path: &Path, obj: &Object, sop_class: &str, transfer_syntax: &str) ->
     // scripts/fuzz-peaks: 65 024 frames declared in 1.5 KB cost 65 MB of
     // headers): native pixels take their full size, an encapsulated frame at
     // least an 8-byte item. A deflated data set is exempt (it inflates).
-    let file_len = std::fs::metadata(path).map_err(|e| Skip::Failed(LoadError::io(path, e)))?.len();
     let native = matches!(transfer_syntax, "1.2.840.10008.1.2" | "1.2.840.10008.1.2.1" | "1.2.840.10008.1.2.2");
     let min_frame_bytes = if native {
         (rows as u64 * columns as u64 * pixel.samples_per_pixel as u64 * pixel.bits_allocated as u64).div_ceil(8)
     } else {
         8
     };
-    if transfer_syntax != "1.2.840.10008.1.2.1.99" && frames as u64 * min_frame_bytes > file_len {
+    if transfer_syntax != super::structure::DEFLATED && frames as u64 * min_frame_bytes > file_len {
         return Err(failed(format!(
             "NumberOfFrames {frames} of at least {min_frame_bytes} bytes each cannot fit in the file's {file_len} bytes"
         )));

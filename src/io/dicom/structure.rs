@@ -150,7 +150,8 @@ pub fn check(path: &Path, transfer_syntax: &str, max_inflated: u64) -> Result<St
     walk(path, Some(transfer_syntax))
 }
 
-const DEFLATED: &str = "1.2.840.10008.1.2.1.99";
+/// Deflated Explicit VR Little Endian.
+pub(super) const DEFLATED: &str = "1.2.840.10008.1.2.1.99";
 
 fn walk(path: &Path, transfer_syntax: Option<&str>) -> Result<Structure, LoadError> {
     let file = crate::io::open_source(path)?;
