@@ -122,9 +122,7 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
             match job {
                 Job::Volume(v) => {
                     if let Backend::Gpu(r) = &mut backend {
-                        let uploaded = crate::panics::quietly(|| r.set_volume(&v))
-                            .unwrap_or_else(|panic| Err(RenderError::Device(panic)));
-                        match uploaded {
+                        match crate::render::contained(|| r.set_volume(&v)) {
                             Ok(warnings) => {
                                 warnings.into_iter().for_each(|w| {
                                     let _ = done.send(Done::Error(format!("warning: {w}")));
@@ -136,12 +134,8 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
                                     r.lose_device();
                                 }
                             }
-                            Err(e) => {
-                                // The CPU reference draws what the GPU could not hold or lost.
-                                backend = Backend::Cpu;
-                                let _ =
-                                    done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
-                            }
+                            // The CPU reference draws what the GPU could not hold or lost.
+                            Err(e) => fall_back(&mut backend, &done, &e),
                         }
                     }
                     volume = Some(v);
@@ -194,6 +188,12 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
     }
 }
 
+/// Moves the session to the CPU reference renderer for good, and says why.
+fn fall_back(backend: &mut Backend, done: &Sender<Done>, e: &RenderError) {
+    *backend = Backend::Cpu;
+    let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
+}
+
 /// Draws on the current backend; when the GPU fails (an error, or a panic
 /// inside wgpu), switches to the CPU for the rest of the session, says so,
 /// and draws there: the user keeps the volume, the look and the views.
@@ -205,13 +205,9 @@ fn draw_or_fall_back(
     params: &FrameParams,
 ) -> image::RgbaImage {
     if let Backend::Gpu(r) = backend {
-        let drawn = crate::panics::quietly(|| r.render(params)).unwrap_or_else(|panic| Err(RenderError::Device(panic)));
-        match drawn {
+        match crate::render::contained(|| r.render(params)) {
             Ok(frame) => return frame.image,
-            Err(e) => {
-                *backend = Backend::Cpu;
-                let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
-            }
+            Err(e) => fall_back(backend, done, &e),
         }
     }
     crate::reference::render(v, tf, &FramePlan::for_volume(v, params))

@@ -175,10 +175,7 @@ pub fn gpu_or_cpu<T>(
     cpu: impl FnOnce() -> T,
 ) -> T {
     if backend == "gpu" {
-        // A panic inside wgpu (it treats some device losses as fatal) is a
-        // GPU failure like any other.
-        let on_gpu = penumbra::panics::quietly(|| gpu_renderer(volume).and_then(|mut r| gpu(&mut r)))
-            .unwrap_or_else(|panic| Err(RenderError::Device(panic)));
+        let on_gpu = penumbra::render::contained(|| gpu_renderer(volume).and_then(|mut r| gpu(&mut r)));
         match on_gpu {
             Ok(done) => return done,
             Err(RenderError::NoAdapter) => eprintln!("backend: no GPU adapter found; using the CPU"),

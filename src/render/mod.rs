@@ -23,6 +23,12 @@ pub fn simulate_gpu_loss() -> bool {
     std::env::var_os("PENUMBRA_SIMULATE_GPU_LOSS").is_some_and(|v| v == "1")
 }
 
+/// Runs GPU work with a panic inside it (wgpu treats some device losses as
+/// fatal) counted as a device failure like any other.
+pub fn contained<T>(gpu_work: impl FnOnce() -> Result<T, RenderError>) -> Result<T, RenderError> {
+    crate::panics::quietly(gpu_work).unwrap_or_else(|panic| Err(RenderError::Device(panic)))
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("no GPU adapter found (not even a software one such as Mesa's lavapipe)")]
