@@ -344,7 +344,7 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
         Modality::Ct => writeln!(out, "Modality = MET_MOD_CT")?,
         Modality::Mr => writeln!(out, "Modality = MET_MOD_MR")?,
         Modality::Us => writeln!(out, "Modality = MET_MOD_US")?,
-        Modality::Other => {}
+        Modality::RtDose | Modality::Other => {}
     }
     writeln!(out, "ElementType = {}", element_type_name(voxels.voxel_type()))?;
     writeln!(out, "ElementDataFile = LOCAL")?;

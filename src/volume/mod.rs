@@ -23,6 +23,8 @@ pub enum Modality {
     Ct,
     Mr,
     Us,
+    /// RT Dose: a dose grid from treatment planning.
+    RtDose,
     Other,
 }
 
@@ -33,6 +35,7 @@ impl Modality {
             "CT" => Modality::Ct,
             "MR" => Modality::Mr,
             "US" | "IVUS" => Modality::Us,
+            "RTDOSE" => Modality::RtDose,
             _ => Modality::Other,
         }
     }
@@ -42,6 +45,7 @@ impl Modality {
             Modality::Ct => "CT",
             Modality::Mr => "MR",
             Modality::Us => "US",
+            Modality::RtDose => "RTDOSE",
             Modality::Other => "other",
         }
     }
@@ -85,6 +89,8 @@ impl Default for Rescale {
 pub enum ValueUnit {
     /// Hounsfield units (CT after rescale).
     Hounsfield,
+    /// Gray: absorbed dose (RT Dose with DoseUnits GY).
+    Gray,
     /// No calibrated unit: MR signal, ultrasound echo, raw values.
     Arbitrary,
 }
@@ -93,6 +99,7 @@ impl ValueUnit {
     pub fn symbol(self) -> &'static str {
         match self {
             ValueUnit::Hounsfield => "HU",
+            ValueUnit::Gray => "Gy",
             ValueUnit::Arbitrary => "",
         }
     }

@@ -1,6 +1,7 @@
 //! Pixel decoding: fills a planned volume slice by slice, files in
 //! parallel, each decoded straight into its place in the volume.
 
+use super::codec::{self, FrameShape};
 use super::series::{PixelFormat, RescalePlan, SeriesPlan, SliceHeader};
 use crate::io::{LoadError, LoadOptions, error_chain};
 use crate::volume::{Rescale, Voxel, VoxelData};
@@ -56,33 +57,13 @@ fn decode_into<T: Voxel>(
         };
         targets.into_par_iter().try_for_each(|t| {
             let frame = if t.slice.frames_in_file > 1 { Some(t.slice.frame) } else { None };
-            // The codecs (dicom-rs's own and the C libraries behind it) are
-            // not all hardened: an RLE stream cut short made one index past
-            // its buffer (found by tests/corrupt_corpus.rs). A panic in a
-            // decoder is this file's error, not the viewer's crash.
-            let decode = || match frame {
-                Some(f) => obj.decode_pixel_data_frame(f),
-                None => obj.decode_pixel_data(),
+            let samples = decode_frame(&obj, path, t.slice, frame)?;
+            let layout = SampleLayout {
+                format: t.slice.pixel,
+                planar: samples.planar,
+                luminance_only: t.slice.photometric.starts_with("YBR"),
             };
-            let decoded = crate::panics::quietly(decode)
-                .map_err(|what| {
-                    LoadError::invalid(
-                        path,
-                        format!("{}: the pixel data is corrupt (the decoder failed: {what})", frame_name(frame)),
-                    )
-                })?
-                .map_err(|e| {
-                    LoadError::invalid(
-                        path,
-                        format!("{}: cannot decode pixel data: {}", frame_name(frame), error_chain(&e)),
-                    )
-                })?;
-            let bytes = decoded
-                .frame_data(0)
-                .map_err(|e| LoadError::invalid(path, format!("{}: {}", frame_name(frame), error_chain(&e))))?;
-            let planar = decoded.planar_configuration() == dicom_pixeldata::PlanarConfiguration::PixelFirst;
-            let layout =
-                SampleLayout { format: t.slice.pixel, planar, luminance_only: t.slice.photometric.starts_with("YBR") };
+            let bytes = &samples.bytes;
             fill(path, frame, bytes, layout, convert.rescale(t.slice), t.out)?;
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             options.report("decoding slices", n, total);
@@ -93,6 +74,64 @@ fn decode_into<T: Voxel>(
         fill_gaps(plan, values, slice_len);
     }
     Ok(())
+}
+
+/// One frame's samples, `bits_allocated` bits each in native byte order.
+struct Samples {
+    bytes: Vec<u8>,
+    /// Colour planes one after the other (Planar Configuration 1).
+    planar: bool,
+}
+
+/// Decodes one frame with penumbra's own codecs where they apply
+/// ([`codec::decodes_frame`]), with dicom-pixeldata's otherwise.
+fn decode_frame(
+    obj: &dicom_object::DefaultDicomObject,
+    path: &Path,
+    slice: &SliceHeader,
+    frame: Option<u32>,
+) -> Result<Samples, LoadError> {
+    let failed = |what: String| LoadError::invalid(path, format!("{}: {what}", frame_name(frame)));
+    if let Some(stream) = encapsulated_frame(obj, slice).map_err(failed)? {
+        if codec::decodes_frame(&slice.transfer_syntax, &stream) {
+            let shape = FrameShape { rows: slice.rows, columns: slice.columns, pixel: slice.pixel };
+            // Pure Rust, and checked, but a panic would still be this file's error.
+            let decoded = crate::panics::quietly(|| codec::decode_frame(&slice.transfer_syntax, &stream, shape))
+                .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
+                .map_err(|e| failed(format!("cannot decode pixel data: {e}")))?;
+            return Ok(Samples { bytes: decoded.bytes, planar: decoded.planar });
+        }
+    }
+    // The codecs (dicom-rs's own and the C library behind it) are not all
+    // hardened: an RLE stream cut short made one index past its buffer
+    // (found by tests/corrupt_corpus.rs). A panic in a decoder is this
+    // file's error, not the viewer's crash.
+    let decode = || match frame {
+        Some(f) => obj.decode_pixel_data_frame(f),
+        None => obj.decode_pixel_data(),
+    };
+    let decoded = crate::panics::quietly(decode)
+        .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
+        .map_err(|e| failed(format!("cannot decode pixel data: {}", error_chain(&e))))?;
+    let bytes = decoded.frame_data(0).map_err(|e| failed(error_chain(&e)))?.to_vec();
+    let planar = decoded.planar_configuration() == dicom_pixeldata::PlanarConfiguration::PixelFirst;
+    Ok(Samples { bytes, planar })
+}
+
+/// The compressed bytes of the slice's frame, for encapsulated transfer
+/// syntaxes penumbra may decode itself; `None` for the others.
+fn encapsulated_frame(obj: &dicom_object::DefaultDicomObject, slice: &SliceHeader) -> Result<Option<Vec<u8>>, String> {
+    use dicom_core::value::Value;
+    if !codec::decodes(&slice.transfer_syntax) && slice.transfer_syntax != codec::JPEG_EXTENDED {
+        return Ok(None);
+    }
+    let element = obj.element(dicom_dictionary_std::tags::PIXEL_DATA).map_err(|_| "no Pixel Data".to_string())?;
+    match element.value() {
+        Value::PixelSequence(seq) => {
+            codec::frame_bytes(seq.offset_table(), seq.fragments(), slice.frames_in_file, slice.frame).map(Some)
+        }
+        _ => Err(format!("transfer syntax {} needs encapsulated pixel data", slice.transfer_syntax)),
+    }
 }
 
 /// Missing slices get the lowest decoded value: visibly empty, and no

@@ -5,6 +5,7 @@
 //! [`decode`] decodes pixel data in parallel into the planned volume.
 //! [`write`] writes a volume as a series (for tests and export).
 
+mod codec;
 mod decode;
 mod scan;
 pub mod series;
@@ -15,7 +16,7 @@ pub use scan::describe_sop_class;
 pub use write::{DicomWriteOptions, write_series};
 
 use super::{LoadError, LoadOptions, limits};
-use crate::volume::{Modality, Rescale, ValueUnit, Volume};
+use crate::volume::{Modality, Rescale, Volume};
 use rayon::prelude::*;
 use scan::Skip;
 use series::{RescalePlan, SliceHeader, Stack};
@@ -68,8 +69,8 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
         .with_rescale(rescale)
         .with_modality(modality)
         .with_series_uid(plan.series_uid.clone());
-    if modality == Modality::Ct {
-        volume = volume.with_unit(ValueUnit::Hounsfield);
+    if let Some(first) = plan.slots.iter().flatten().next() {
+        volume = volume.with_unit(first.unit);
     }
     for w in warnings.into_iter().chain(plan.warnings) {
         volume.push_warning(w);

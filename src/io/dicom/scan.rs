@@ -3,7 +3,7 @@
 
 use super::series::{PixelFormat, SliceHeader};
 use crate::io::LoadError;
-use crate::volume::Rescale;
+use crate::volume::{Rescale, ValueUnit};
 use dicom_core::value::{PrimitiveValue, Value as DicomValue};
 use dicom_core::{Tag, VR};
 use dicom_dictionary_std::tags;
@@ -71,6 +71,8 @@ pub fn check_transfer_syntax(path: &Path, meta: &FileMetaTable) -> Result<(), Lo
         name: name.to_string(),
     };
     match dicom_transfer_syntax_registry::TransferSyntaxRegistry.get(uid) {
+        // Registered as stubs without CharLS; decoded by super::codec.
+        Some(_) if super::codec::decodes(uid) => Ok(()),
         None => Err(unsupported("unknown")),
         Some(ts) if !ts.can_decode_dataset() || ts.is_unsupported_pixel_encapsulation() => Err(unsupported(ts.name())),
         Some(_) => Ok(()),
@@ -280,7 +282,8 @@ fn headers(
         pixel_spacing_mm: pixel_spacing(obj),
         spacing_between_slices_mm: positive(obj, tags::SPACING_BETWEEN_SLICES),
         slice_thickness_mm: positive(obj, tags::SLICE_THICKNESS),
-        rescale: rescale(obj),
+        rescale: rescale(obj).or_else(|| dose_grid_scaling(obj)),
+        unit: unit(obj),
         valid_len: None,
     };
     if frames == 1 && obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).is_none() {
@@ -288,13 +291,15 @@ fn headers(
     }
     let shared = frame_groups(first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE));
     let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
+    let grid = grid_frame_positions(obj, &base, frames as usize).map_err(failed)?;
     Ok((0..frames as u32)
         .map(|f| {
             let own = frame_groups(per_frame.and_then(|items| items.get(f as usize)));
             let g = own.or(&shared);
+            let top_level = if frames == 1 { base.position_mm } else { grid.as_ref().map(|p| p[f as usize]) };
             SliceHeader {
                 frame: f,
-                position_mm: g.position.or(if frames == 1 { base.position_mm } else { None }),
+                position_mm: g.position.or(top_level),
                 orientation: g.orientation.or(base.orientation),
                 pixel_spacing_mm: g.pixel_spacing.or(base.pixel_spacing_mm),
                 spacing_between_slices_mm: g.spacing_between.or(base.spacing_between_slices_mm),
@@ -304,6 +309,50 @@ fn headers(
             }
         })
         .collect())
+}
+
+/// Frame positions of a multi-frame image placed by Grid Frame Offset
+/// Vector (3004,000C; RT Dose, PS3.3 C.8.8.3.2): frame f lies at the
+/// top-level Image Position plus (offset_f − offset_0) along the normal of
+/// Image Orientation. The vector is relative when its first value is 0 and
+/// holds z coordinates when that value is the position's z (axial only);
+/// both come to the same difference. `None` without such a vector.
+fn grid_frame_positions(obj: &Object, base: &SliceHeader, frames: usize) -> Result<Option<Vec<DVec3>>, String> {
+    let Some(offsets) = floats(obj, tags::GRID_FRAME_OFFSET_VECTOR) else {
+        return Ok(None);
+    };
+    if offsets.len() != frames {
+        return Err(format!("GridFrameOffsetVector has {} values for {frames} frames", offsets.len()));
+    }
+    let (Some(origin), Some([row, column])) = (base.position_mm, base.orientation) else {
+        return Ok(None);
+    };
+    let normal = row.cross(column).normalize_or_zero();
+    if normal == DVec3::ZERO {
+        return Ok(None);
+    }
+    if offsets[0] != 0.0 && ((offsets[0] - origin.z).abs() > 1e-3 || normal.z.abs() < 1.0 - 1e-6) {
+        return Err(format!(
+            "GridFrameOffsetVector starts at {} mm: neither 0 (relative) nor the position's z {} mm of an axial grid",
+            offsets[0], origin.z
+        ));
+    }
+    Ok(Some(offsets.iter().map(|o| origin + normal * (o - offsets[0])).collect()))
+}
+
+/// Dose Grid Scaling (3004,000E): stored values × scaling = dose.
+fn dose_grid_scaling(obj: &Object) -> Option<Rescale> {
+    let scaling = floats(obj, tags::DOSE_GRID_SCALING)?.first().copied()?;
+    (scaling != 0.0).then_some(Rescale { slope: scaling, intercept: 0.0 })
+}
+
+/// The unit of the physical values: HU for CT, Gy for an RT Dose in GY.
+fn unit(obj: &Object) -> ValueUnit {
+    match text(obj, tags::MODALITY).as_deref() {
+        Some("CT") => ValueUnit::Hounsfield,
+        Some("RTDOSE") if text(obj, tags::DOSE_UNITS).as_deref() == Some("GY") => ValueUnit::Gray,
+        _ => ValueUnit::Arbitrary,
+    }
 }
 
 /// `1.2.840.10008.5.1.4.1.1.88.11 (Basic Text SR Storage)`.

@@ -4,7 +4,7 @@
 //! No I/O here; [`super::decode`] fills the planned volume.
 
 use super::super::{LoadError, SeriesSummary};
-use crate::volume::{Rescale, VoxelType};
+use crate::volume::{Rescale, ValueUnit, VoxelType};
 use glam::{DAffine3, DMat3, DVec3};
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -87,6 +87,8 @@ pub struct SliceHeader {
     pub spacing_between_slices_mm: Option<f64>,
     pub slice_thickness_mm: Option<f64>,
     pub rescale: Option<Rescale>,
+    /// What the physical values measure (HU for CT, Gy for RT Dose).
+    pub unit: ValueUnit,
     /// Set when junk follows the data set: the bytes of DICOM to read.
     pub valid_len: Option<u64>,
 }
@@ -477,6 +479,7 @@ mod tests {
             spacing_between_slices_mm: None,
             slice_thickness_mm: Some(3.0),
             rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
+            unit: ValueUnit::Hounsfield,
             valid_len: None,
         }
     }

@@ -99,6 +99,8 @@ pub fn write_series(
         Modality::Ct => (uids::CT_IMAGE_STORAGE, "CT"),
         Modality::Mr => (uids::MR_IMAGE_STORAGE, "MR"),
         Modality::Us => (uids::ULTRASOUND_IMAGE_STORAGE, "US"),
+        // A dose grid is written as slices, not as an RT Dose object.
+        Modality::RtDose => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "RTDOSE"),
         Modality::Other => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
     };
     let rescale = volume.rescale();
