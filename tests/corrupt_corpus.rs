@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::dicom_files::{Encoding, RtDose};
 use penumbra::io::{LoadOptions, SaveFormat, load_paths, save};
 use penumbra::phantom::PhantomKind;
 use std::path::{Path, PathBuf};
@@ -278,6 +279,19 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
             .set_transfer_syntax(&dicom_transfer_syntax_registry::entries::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN.erased());
     });
     variants.extend(file_variants(&deflated, out, "dicom-deflated"));
+    // The encodings penumbra decodes itself: 12-bit JPEG, JPEG-LS
+    // near-lossless (committed, made by dcmtk), a 32-bit RT Dose natively
+    // and in RLE.
+    let codecs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/codecs");
+    for name in ["ct12-jpeg-extended.dcm", "ct12-jpegls-near.dcm", "us8-jpeg-baseline.dcm"] {
+        variants.extend(file_variants(&codecs.join(name), out, name));
+    }
+    let grid: Vec<f64> = (0..RtDose::FRAMES).map(|k| 5.0 * k as f64).collect();
+    for (encoding, name) in [(Encoding::Native, "rtdose-native.dcm"), (Encoding::Rle, "rtdose-rle.dcm")] {
+        let path = out.join(name);
+        RtDose::write(&path, encoding, &grid);
+        variants.extend(file_variants(&path, out, name));
+    }
     let phantom_only = variants.len();
 
     // The real files, where present.

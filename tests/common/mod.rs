@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod dicom_files;
 pub mod render;
 
 use std::path::PathBuf;
@@ -69,4 +70,30 @@ pub fn put_ds(obj: &mut dicom_object::DefaultDicomObject, tag: dicom_core::Tag, 
     use dicom_core::value::PrimitiveValue;
     let strs: dicom_core::value::C<String> = values.iter().map(|v| v.to_string()).collect();
     obj.put(dicom_core::DataElement::new(tag, dicom_core::VR::DS, PrimitiveValue::Strs(strs)));
+}
+
+/// An external tool the test compares against (dcmtk's codecs), or `None`
+/// with SKIPPED printed when it is not installed. CI installs it and sets
+/// PENUMBRA_REQUIRE_TOOLS=1, which turns the skip into a failure.
+pub fn tool(name: &str, test: &str) -> Option<PathBuf> {
+    let found = std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .map(|dir| dir.join(name))
+        .find(|p| p.is_file());
+    if found.is_none() {
+        assert!(
+            std::env::var_os("PENUMBRA_REQUIRE_TOOLS").is_none(),
+            "{test}: {name} is not installed, and PENUMBRA_REQUIRE_TOOLS is set (Debian: apt-get install dcmtk)"
+        );
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {name} not found on PATH (Debian package dcmtk)");
+    }
+    found
+}
+
+/// Runs an external tool, which must succeed.
+pub fn run_tool(tool: &std::path::Path, args: &[&std::ffi::OsStr]) {
+    let out = std::process::Command::new(tool).args(args).output().expect("run tool");
+    assert!(out.status.success(), "{} {args:?}: {}", tool.display(), String::from_utf8_lossy(&out.stderr));
 }
