@@ -64,10 +64,12 @@ fn index_at_mm_slab_and_backends_agree_with_the_library() {
     let (by_index, _) = run("index.png", &["--index", "24", "--backend", "cpu"]);
     let (by_mm, _) = run("mm.png", &["--at-mm", &z.to_string(), "--backend", "cpu"]);
     assert_eq!(by_index, by_mm, "--index 24 and --at-mm {z} are the same plane");
-    let (gpu, err) = run("gpu.png", &["--index", "24", "--backend", "gpu"]);
-    assert!(err.contains("backend: GPU"), "{err}");
-    let d = common::render::difference(&gpu, &by_index);
-    assert!(d.mean <= 1.0 && d.p999 <= 4.0, "GPU vs CPU: mean {:.3}, p99.9 {}", d.mean, d.p999);
+    if common::render::gpu_context("index_at_mm_slab_and_backends_agree_with_the_library").is_some() {
+        let (gpu, err) = run("gpu.png", &["--index", "24", "--backend", "gpu"]);
+        assert!(err.contains("backend: GPU"), "{err}");
+        let d = common::render::difference(&gpu, &by_index);
+        assert!(d.mean <= 1.0 && d.p999 <= 4.0, "GPU vs CPU: mean {:.3}, p99.9 {}", d.mean, d.p999);
+    }
     let (thin, _) = run("thin.png", &["--backend", "cpu"]);
     let (mip, _) = run("mip.png", &["--slab-mm", "30", "--slab", "mip", "--backend", "cpu"]);
     let (minip, _) = run("minip.png", &["--slab-mm", "30", "--slab", "minip", "--backend", "cpu"]);

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::render::{bone_white, gpu, luminance, pixel_of, plate_darkening, shadow_moments, top_view};
+use common::render::{bone_white, draw, luminance, pixel_of, plate_darkening, shadow_moments, top_view};
 use glam::{DVec2, DVec3};
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{ClipPlane, Clipping, CropBox, CropSpace};
@@ -47,8 +47,8 @@ fn a_plane_through_the_sphere_removes_half_of_it_in_every_mode() {
     let cut = ClipPlane::new(s.sphere_centre_mm, DVec3::X);
     for mode in Mode::ALL {
         let p = top_view(mode, SIZE);
-        let whole = lit_pixels(&gpu(&v, &bone_white(), &p));
-        let half = lit_pixels(&gpu(&v, &bone_white(), &clipped(p, &[cut])));
+        let whole = lit_pixels(&draw(&v, &bone_white(), &p));
+        let half = lit_pixels(&draw(&v, &bone_white(), &clipped(p, &[cut])));
         // The disc has πR² pixels; the cut line crosses 2R of them, each of
         // which may fall either way, so the half may be off by 2R pixels.
         let r = sphere_radius_px(&s, &v, &p);
@@ -72,11 +72,11 @@ fn the_kept_side_follows_the_normal_and_flip() {
     let minus_x = pixel_of(&plan, s.sphere_centre_mm - DVec3::X * s.sphere_radius_mm * 0.5);
     let lum = |img: &image::RgbaImage, px: DVec2| luminance(img, px.x as u32, px.y as u32);
     let mut plane = ClipPlane::new(s.sphere_centre_mm, DVec3::X);
-    let keep_plus = gpu(&v, &bone_white(), &clipped(p, &[plane]));
+    let keep_plus = draw(&v, &bone_white(), &clipped(p, &[plane]));
     plane.flip = true;
-    let keep_minus = gpu(&v, &bone_white(), &clipped(p, &[plane]));
+    let keep_minus = draw(&v, &bone_white(), &clipped(p, &[plane]));
     plane.enabled = false;
-    let disabled = gpu(&v, &bone_white(), &clipped(p, &[plane]));
+    let disabled = draw(&v, &bone_white(), &clipped(p, &[plane]));
     assert!(lum(&keep_plus, plus_x) > 0.5 && lum(&keep_plus, minus_x) < 0.03, "normal +x keeps +x (at {centre})");
     assert!(lum(&keep_minus, minus_x) > 0.5 && lum(&keep_minus, plus_x) < 0.03, "flip keeps −x");
     assert!(lum(&disabled, minus_x) > 0.5 && lum(&disabled, plus_x) > 0.5, "a disabled plane cuts nothing");
@@ -86,7 +86,7 @@ fn the_kept_side_follows_the_normal_and_flip() {
 fn crop_boxes_in_index_and_patient_space_cut_where_they_say() {
     let (s, v) = sphere_only();
     let p = top_view(Mode::Slicing, SIZE);
-    let whole = lit_pixels(&gpu(&v, &bone_white(), &p));
+    let whole = lit_pixels(&draw(&v, &bone_white(), &p));
     // Voxel centres sit at −63 + 2i mm: cells 0..=27 end at x = −8 mm, the
     // sphere's centre; the same box in patient mm must cut the same.
     let boundary_index = ((s.sphere_centre_mm.x + 63.0) / 2.0 - 0.5).round();
@@ -100,7 +100,7 @@ fn crop_boxes_in_index_and_patient_space_cut_where_they_say() {
     let mut images = Vec::new();
     for crop in [index, patient] {
         let params = FrameParams { clipping: Clipping { crop: Some(crop), ..Default::default() }, ..p };
-        let img = gpu(&v, &bone_white(), &params);
+        let img = draw(&v, &bone_white(), &params);
         let ratio = lit_pixels(&img) as f64 / whole as f64;
         assert!((ratio - 0.5).abs() <= 2.0 * r / whole as f64, "{:?} crop keeps {ratio:.3} of the sphere", crop.space);
         images.push(img);
@@ -116,17 +116,17 @@ fn a_clipped_away_sphere_casts_no_shadow() {
     let empty = ShadowScene { sphere_radius_mm: 0.0, ..s }.generate(DIMS);
     let mut p = top_view(Mode::Mdos, SIZE);
     p.light.aperture_rad = 20f64.to_radians();
-    let plain = gpu(&empty, &bone_white(), &p);
+    let plain = draw(&empty, &bone_white(), &p);
     let plan = FramePlan::for_volume(&v, &p);
     let sphere = (pixel_of(&plan, s.sphere_centre_mm), sphere_radius_px(&s, &v, &p) + 3.0);
-    let (_, _, shadow) = shadow_moments(&plate_darkening(&gpu(&v, &bone_white(), &p), &plain, &[sphere]), 0.1)
+    let (_, _, shadow) = shadow_moments(&plate_darkening(&draw(&v, &bone_white(), &p), &plain, &[sphere]), 0.1)
         .expect("the unclipped sphere shadows the plate");
     assert!(shadow > 50.0, "a visible shadow to remove: {shadow:.1}");
 
     // Keep everything below a plane between the plate and the sphere: the
     // plate stays in view, lit from the same light, and nothing falls on it.
     let below = ClipPlane::new(DVec3::new(0.0, 0.0, s.plate_top_z_mm() + 10.0), -DVec3::Z);
-    let img = gpu(&v, &bone_white(), &clipped(p, &[below]));
+    let img = draw(&v, &bone_white(), &clipped(p, &[below]));
     let left = shadow_moments(&plate_darkening(&img, &plain, &[]), 0.02).map_or(0.0, |m| m.2);
     assert!(left < 0.02 * shadow, "darkening left on the plate: {left:.2} (was {shadow:.1})");
     let unclipped_plate = plain.pixels().filter(|px| px[0] > 128).count();
@@ -137,10 +137,10 @@ fn a_clipped_away_sphere_casts_no_shadow() {
 /// specular term (in phong and raycast the coefficient alone would add an
 /// unweighted one).
 fn highlight(volume: &Volume, tf: &TransferFunction, p: &FrameParams) -> (image::RgbaImage, Vec<(f64, DVec2)>) {
-    let on = gpu(volume, tf, &FrameParams { gradient_specular: true, ..*p });
+    let on = draw(volume, tf, &FrameParams { gradient_specular: true, ..*p });
     let mut matte = FrameParams { gradient_specular: false, ..*p };
     matte.shading.specular = 0.0;
-    let off = gpu(volume, tf, &matte);
+    let off = draw(volume, tf, &matte);
     let mut out = Vec::new();
     for y in 0..on.height() {
         for x in 0..on.width() {
@@ -198,8 +198,8 @@ fn the_highlight_sits_towards_the_light_and_turns_with_it() {
 fn with_gradient_specular_off_mdos_has_no_specular_term() {
     let (_, v) = sphere_only();
     let p = specular_view(Mode::Mdos, 135.0);
-    let off = gpu(&v, &grey_bone(), &p);
-    let no_coefficient = gpu(&v, &grey_bone(), &FrameParams { shading: Default::default(), ..p });
+    let off = draw(&v, &grey_bone(), &p);
+    let no_coefficient = draw(&v, &grey_bone(), &FrameParams { shading: Default::default(), ..p });
     assert_eq!(common::render::difference(&off, &no_coefficient).max, 0, "the coefficient acts only when on");
     let (_, diff) = highlight(&v, &grey_bone(), &p);
     assert!(diff.iter().any(|d| d.0 > 0.25), "and it does act when on");
@@ -310,9 +310,9 @@ fn a_plane_through_the_cavity_reveals_its_wall_in_mdos() {
         }
         (inside.0 / inside.1 as f64, ring.0 / ring.1 as f64)
     };
-    let mdos_whole = regions(&gpu(&v, &tf, &p));
-    let mdos_cut = regions(&gpu(&v, &tf, &clipped(p, &[cut])));
-    let slicing_cut = regions(&gpu(&v, &tf, &clipped(FrameParams { mode: Mode::Slicing, ..p }, &[cut])));
+    let mdos_whole = regions(&draw(&v, &tf, &p));
+    let mdos_cut = regions(&draw(&v, &tf, &clipped(p, &[cut])));
+    let slicing_cut = regions(&draw(&v, &tf, &clipped(FrameParams { mode: Mode::Slicing, ..p }, &[cut])));
     eprintln!("inside/ring: mdos whole {mdos_whole:?}, mdos cut {mdos_cut:?}, slicing cut {slicing_cut:?}");
     // The cut opens the cavity: its far wall is in view, not background.
     assert!(mdos_cut.0 > 0.05, "the cavity's far wall is visible: {:.3}", mdos_cut.0);

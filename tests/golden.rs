@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::render::{difference, gpu, top_view, write_diff};
+use common::render::{difference, draw, top_view, write_diff};
 use penumbra::frame::Mode;
 use penumbra::phantom::PhantomKind;
 use penumbra::transfer::TransferFunction;
@@ -37,7 +37,7 @@ fn every_mode_matches_its_golden_image() {
     let bless = std::env::var_os("PENUMBRA_BLESS").is_some();
     let mut failures = Vec::new();
     for (mode, mean, p999) in TOLERANCES {
-        let actual = gpu(&v, &tf, &top_view(mode, (256, 160)));
+        let actual = draw(&v, &tf, &top_view(mode, (256, 160)));
         let path = golden_path(mode);
         if bless {
             actual.save(&path).expect("write golden");

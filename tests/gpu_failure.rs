@@ -8,11 +8,11 @@ use penumbra::frame::Mode;
 use penumbra::geometry::Clipping;
 use penumbra::mpr::{Orientation, ResliceRequest, SliceGeometry};
 use penumbra::phantom::PhantomKind;
-use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
+use penumbra::render::{RenderError, Renderer};
 
 #[test]
 fn every_call_on_a_lost_device_is_an_error_not_a_panic() {
-    let ctx = GpuContext::headless(AdapterPreference::Software).expect("a Vulkan driver");
+    let Some(ctx) = common::render::gpu_context("every_call_on_a_lost_device_is_an_error_not_a_panic") else { return };
     let mut renderer = Renderer::new(ctx);
     let volume = PhantomKind::ShadowScene.generate([32, 32, 32]);
     renderer.set_volume(&volume).unwrap();
@@ -55,6 +55,9 @@ fn cli(command: &str, dir: &std::path::Path, name: &str, backend: &str, lose_gpu
 
 #[test]
 fn the_cli_finishes_on_the_cpu_when_the_gpu_is_lost() {
+    if common::render::gpu_context("the_cli_finishes_on_the_cpu_when_the_gpu_is_lost").is_none() {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     for command in ["render", "slice"] {
         let (stderr, fallback) = cli(command, dir.path(), &format!("{command}-lost.png"), "gpu", true);

@@ -55,10 +55,18 @@ fn request(v: &Volume, orientation: Orientation, through: DVec3, size: (u32, u32
     }
 }
 
-fn gpu_reslice(v: &Volume, r: &ResliceRequest) -> SliceValues {
-    let mut renderer = renderer();
+/// The GPU's reslice; `None` without an adapter (SKIPPED printed for `test`).
+fn gpu_reslice(v: &Volume, r: &ResliceRequest, test: &str) -> Option<SliceValues> {
+    let mut renderer = renderer(test)?;
     renderer.set_volume(v).expect("upload");
-    renderer.reslice(r).expect("reslice")
+    Some(renderer.reslice(r).expect("reslice"))
+}
+
+/// The CPU's reslice and, where there is an adapter, the GPU's.
+fn reslices(v: &Volume, r: &ResliceRequest, test: &str) -> Vec<(&'static str, SliceValues)> {
+    let mut out = vec![("cpu", reslice(v, r))];
+    out.extend(gpu_reslice(v, r, test).map(|s| ("gpu", s)));
+    out
 }
 
 /// Radius in pixels of the region above `threshold`, from its area.
@@ -75,7 +83,8 @@ fn a_sphere_sliced_at_height_h_shows_a_disc_of_radius_sqrt_r2_minus_h2() {
         for h in [0.0, 9.0, 16.0] {
             let through = centre + orientation.normal() * h;
             let r = request(&v, orientation, through, (160, 160));
-            for (backend, s) in [("cpu", reslice(&v, &r)), ("gpu", gpu_reslice(&v, &r))] {
+            for (backend, s) in reslices(&v, &r, "a_sphere_sliced_at_height_h_shows_a_disc_of_radius_sqrt_r2_minus_h2")
+            {
                 let expected = (R * R - h * h).sqrt() / r.geometry.pixel_mm;
                 let measured = disc_radius_px(&s, 500.0);
                 assert!(
@@ -213,12 +222,15 @@ fn slabs_combine_across_their_thickness() {
     let min = |s: &SliceValues| s.values.iter().copied().fold(f32::MAX, f32::min);
     let thin_values = reslice(&v, &thin);
     assert!(max(&thin_values) < 500.0 && min(&thin_values) > -500.0, "neither ball cuts the thin slice");
-    for backend in ["cpu", "gpu"] {
-        let run = |r: &ResliceRequest| if backend == "cpu" { reslice(&v, r) } else { gpu_reslice(&v, r) };
-        assert!(max(&run(&slab(SlabMode::Mip))) > 2900.0, "{backend}: the MIP slab shows the bright ball");
-        assert!(min(&run(&slab(SlabMode::MinIp))) < -2900.0, "{backend}: the MinIP slab shows the dark ball");
-        // The mean of a linear ramp over a centred slab is its centre value.
-        let mean = run(&slab(SlabMode::Mean));
+    let test = "slabs_combine_across_their_thickness";
+    for (backend, s) in reslices(&v, &slab(SlabMode::Mip), test) {
+        assert!(max(&s) > 2900.0, "{backend}: the MIP slab shows the bright ball");
+    }
+    for (backend, s) in reslices(&v, &slab(SlabMode::MinIp), test) {
+        assert!(min(&s) < -2900.0, "{backend}: the MinIP slab shows the dark ball");
+    }
+    // The mean of a linear ramp over a centred slab is its centre value.
+    for (backend, mean) in reslices(&v, &slab(SlabMode::Mean), test) {
         let (x, y) = thin.geometry.pixel_of(DVec3::new(0.0, 20.0, 0.0));
         let got = mean.value_at_pixel(x as u32, y as u32).expect("inside");
         assert!((got - 100.0).abs() < 0.5, "{backend}: slab mean {got}");
@@ -232,7 +244,7 @@ fn clipped_away_parts_are_marked_and_shown_dimmed() {
     // Keep the patient's left half.
     r.clipping.push(ClipPlane::new(centre, DVec3::X));
     let colouring = SliceColouring::Window(WindowLevel { width: 1000.0, centre: 500.0 });
-    for (backend, s) in [("cpu", reslice(&v, &r)), ("gpu", gpu_reslice(&v, &r))] {
+    for (backend, s) in reslices(&v, &r, "clipped_away_parts_are_marked_and_shown_dimmed") {
         let img = colourize(&s, &colouring);
         let (cx, cy) = r.geometry.pixel_of(centre);
         let right_of_screen = (cx + 10.0 / r.geometry.pixel_mm) as u32;
@@ -261,7 +273,8 @@ fn gpu_and_cpu_reslices_agree() {
         ("oblique-minip", oblique, Some(Slab { thickness_mm: 6.0, mode: SlabMode::MinIp })),
     ] {
         let r = ResliceRequest { slab, ..request(&v, orientation, c, (192, 160)) };
-        let (cpu, gpu) = (reslice(&v, &r), gpu_reslice(&v, &r));
+        let Some(gpu) = gpu_reslice(&v, &r, "gpu_and_cpu_reslices_agree") else { return };
+        let cpu = reslice(&v, &r);
         let mismatched = cpu.coverage.iter().zip(&gpu.coverage).filter(|(a, b)| a != b).count();
         assert!(mismatched <= 2 * 192, "{name}: coverage differs on {mismatched} px");
         let (a, b) = (colourize(&cpu, &window), colourize(&gpu, &window));

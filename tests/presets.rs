@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::render::gpu;
+use common::render::draw;
 use penumbra::frame::FrameParams;
 use penumbra::geometry::Camera;
 use penumbra::io::{self, LoadOptions};
@@ -73,7 +73,7 @@ fn render(p: &Preset, v: &Volume) -> image::RgbaImage {
         ..Default::default()
     };
     let params = p.apply(base, v.spacing_mm().min_element());
-    gpu(v, &p.transfer_function(), &params)
+    draw(v, &p.transfer_function(), &params)
 }
 
 /// Fraction of pixels the volume changed, and their mean brightness.

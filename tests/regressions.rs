@@ -16,11 +16,13 @@ fn a_corrupt_rle_segment_is_the_files_error_not_a_panic() {
     let path = input("rle-segment-overrun.dcm");
     let err = penumbra::io::load(&path, &Default::default()).expect_err("corrupt pixel data");
     let message = err.to_string();
-    assert!(message.contains("rle-segment-overrun.dcm") && message.contains("corrupt"), "{message}");
+    // penumbra's own RLE decoder (src/io/dicom/codec/rle.rs) finds the
+    // overrun that made dicom-pixeldata's index past its buffer.
+    assert!(message.contains("rle-segment-overrun.dcm") && message.contains("RLE segment 1"), "{message}");
     let (code, _, stderr) = common::run(&[std::ffi::OsStr::new("info"), path.as_os_str()], Duration::from_secs(20));
     assert_eq!(code, Some(1), "{stderr}");
     assert!(!stderr.contains("panicked"), "the decoder's panic leaked: {stderr}");
-    assert!(stderr.contains("pixel data is corrupt"), "{stderr}");
+    assert!(stderr.contains("cannot decode pixel data: RLE segment 1"), "{stderr}");
 }
 
 /// `penumbra info` on `path` with its address space capped at 768 MiB (as

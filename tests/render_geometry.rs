@@ -3,12 +3,12 @@
 
 mod common;
 
-use common::render::{cpu, gpu};
+use common::render::{cpu, draw};
 use glam::DVec3;
 use penumbra::frame::{FrameParams, Mode};
 use penumbra::geometry::Camera;
 use penumbra::phantom::{Scene, Shape};
-use penumbra::render::{AdapterPreference, GpuContext, Renderer};
+use penumbra::render::Renderer;
 use penumbra::transfer::{ColourPoint, OpacityPoint, TransferFunction};
 use penumbra::volume::{Modality, Volume};
 
@@ -39,7 +39,7 @@ fn anisotropic_voxels_keep_a_ball_round() {
     let v = anisotropic_ball();
     // From the front the ball's z axis (3 mm voxels) runs up the screen.
     let params = FrameParams { width: 120, height: 120, mode: Mode::Slicing, ..Default::default() };
-    for img in [gpu(&v, &opaque(), &params), cpu(&v, &opaque(), &params)] {
+    for img in [draw(&v, &opaque(), &params), cpu(&v, &opaque(), &params)] {
         let (w, h) = extent(&img);
         assert!(w.abs_diff(h) <= 2, "the ball is {w}×{h} pixels");
         // Zoom 1 fits the box's bounding sphere to the view height: 60 px for its radius.
@@ -51,7 +51,7 @@ fn anisotropic_voxels_keep_a_ball_round() {
 
 #[test]
 fn oversized_volumes_are_downsampled_with_a_warning() {
-    let mut ctx = GpuContext::headless(AdapterPreference::Software).expect("a Vulkan driver (see .ci/run)");
+    let Some(mut ctx) = common::render::gpu_context("oversized_volumes_are_downsampled_with_a_warning") else { return };
     ctx.limits.max_texture_dimension_3d = 32;
     let mut renderer = Renderer::new(ctx);
     let v = anisotropic_ball();

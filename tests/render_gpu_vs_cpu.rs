@@ -18,7 +18,7 @@ const MEAN_LEVELS: f64 = 1.0;
 const P999_LEVELS: f64 = 4.0;
 
 fn agree(name: &str, volume: &Volume, tf: &TransferFunction, params: &FrameParams) {
-    let g = gpu(volume, tf, params);
+    let Some(g) = gpu(volume, tf, params, name) else { return };
     let c = cpu(volume, tf, params);
     let d = difference(&g, &c);
     let opaque = c.pixels().filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8)).count();
@@ -100,8 +100,8 @@ fn signed_head_and_float_volumes() {
 fn exact_loads_where_the_adapter_cannot_filter() {
     // Without 16-bit normalised or filterable float textures the volume is
     // read with exact loads and interpolated in the shader.
-    use penumbra::render::{AdapterPreference, GpuContext, Renderer};
-    let mut ctx = GpuContext::headless(AdapterPreference::Software).expect("a Vulkan driver (see .ci/run)");
+    use penumbra::render::Renderer;
+    let Some(mut ctx) = common::render::gpu_context("exact_loads_where_the_adapter_cannot_filter") else { return };
     ctx.features.remove(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE);
     let mut renderer = Renderer::new(ctx);
     for kind in [PhantomKind::ShadowScene, PhantomKind::Ultrasound] {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::render::{bone_white, gpu, pixel_of, plate_darkening, shadow_moments, top_view};
+use common::render::{bone_white, draw, pixel_of, plate_darkening, shadow_moments, top_view};
 use glam::{DVec2, DVec3};
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::phantom::ShadowScene;
@@ -47,8 +47,8 @@ fn sphere_on_screen(s: &ShadowScene, v: &Volume, p: &FrameParams) -> (DVec2, f64
 fn shadow(mode: Mode, tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> (DVec2, f64, f64) {
     let (s, v) = scene();
     let p = params(mode, tilt_deg, aperture_deg, rotation_deg);
-    let shaded = gpu(&v, &bone_white(), &p);
-    let plain = gpu(&empty_plate(), &bone_white(), &p);
+    let shaded = draw(&v, &bone_white(), &p);
+    let plain = draw(&empty_plate(), &bone_white(), &p);
     let (centre, radius) = sphere_on_screen(&s, &v, &p);
     let darkening = plate_darkening(&shaded, &plain, &[(centre, radius + 3.0)]);
     let (c, spread, total) =
@@ -97,7 +97,7 @@ fn offset_grows_with_tilt() {
 fn plain_slicing_casts_no_shadow() {
     let (s, v) = scene();
     let p = params(Mode::Slicing, 37.0, 20.0, 135.0);
-    let img = gpu(&v, &bone_white(), &p);
+    let img = draw(&v, &bone_white(), &p);
     let plan = FramePlan::for_volume(&v, &p);
     // Where MDOS puts the shadow, and its mirror image across the sphere.
     let to_light = p.light.resolve(plan.view.view_from_world).direction_in_view;
@@ -111,7 +111,7 @@ fn plain_slicing_casts_no_shadow() {
     };
     let (a, b) = (lum(shadow), lum(mirror));
     assert!(a > 0.5 && (a - b).abs() < 0.02, "plate {a:.3} where the shadow would be, {b:.3} opposite");
-    let mdos = gpu(&v, &bone_white(), &FrameParams { mode: Mode::Mdos, ..p });
+    let mdos = draw(&v, &bone_white(), &FrameParams { mode: Mode::Mdos, ..p });
     let px = pixel_of(&plan, shadow);
     assert!(common::render::luminance(&mdos, px.x as u32, px.y as u32) < 0.8 * a, "MDOS darkens the same spot");
 }
@@ -130,8 +130,8 @@ fn edge_width(mode: Mode, tilt_deg: f64, aperture_deg: f64) -> f64 {
     let (s, v) = scene();
     // Light from the bottom left: the shadow falls towards the plate's centre.
     let p = params(mode, tilt_deg, aperture_deg, 225.0);
-    let shaded = gpu(&v, &bone_white(), &p);
-    let plain = gpu(&empty_plate(), &bone_white(), &p);
+    let shaded = draw(&v, &bone_white(), &p);
+    let plain = draw(&empty_plate(), &bone_white(), &p);
     let (centre, radius) = sphere_on_screen(&s, &v, &p);
     let darkening = plate_darkening(&shaded, &plain, &[(centre, radius + 3.0)]);
     let (c, _, _) = shadow_moments(&darkening, 0.1).expect("a shadow");

@@ -3,12 +3,17 @@
 //! volume, the transfer function and the views as they were. Its own test
 //! binary: the loss is switched on for the whole process.
 
+mod common;
+
 use egui_kittest::Harness;
 use penumbra::app::{Viewer, ViewerOptions};
 use std::time::{Duration, Instant};
 
 #[test]
 fn a_lost_gpu_switches_the_viewer_to_the_cpu_and_keeps_the_session() {
+    if common::render::gpu_context("a_lost_gpu_switches_the_viewer_to_the_cpu_and_keeps_the_session").is_none() {
+        return;
+    }
     let config = std::env::temp_dir().join(format!("penumbra-gpu-loss-test-{}", std::process::id()));
     // SAFETY: set before any thread of this test binary reads the environment.
     unsafe {

@@ -50,6 +50,13 @@ impl Drop for Xvfb {
 
 #[test]
 fn the_viewer_opens_a_window_draws_every_view_and_saves_a_screenshot() {
+    // eframe draws the window with wgpu: no Vulkan driver, no window.
+    if common::render::gpu_context("the_viewer_opens_a_window_draws_every_view_and_saves_a_screenshot").is_none() {
+        return;
+    }
+    if common::tool("Xvfb", "the_viewer_opens_a_window_draws_every_view_and_saves_a_screenshot").is_none() {
+        return;
+    }
     let x = Xvfb::start();
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("window.png");

@@ -72,9 +72,10 @@ pub fn put_ds(obj: &mut dicom_object::DefaultDicomObject, tag: dicom_core::Tag, 
     obj.put(dicom_core::DataElement::new(tag, dicom_core::VR::DS, PrimitiveValue::Strs(strs)));
 }
 
-/// An external tool the test compares against (dcmtk's codecs), or `None`
-/// with SKIPPED printed when it is not installed. CI installs it and sets
-/// PENUMBRA_REQUIRE_TOOLS=1, which turns the skip into a failure.
+/// An external program a test needs (dcmtk's codecs to compare against,
+/// Xvfb for a window), or `None` with SKIPPED printed when it is not
+/// installed. CI installs them and sets PENUMBRA_REQUIRE_TOOLS=1, which
+/// turns the skip into a failure.
 pub fn tool(name: &str, test: &str) -> Option<PathBuf> {
     let found = std::env::var_os("PATH")
         .into_iter()
@@ -84,10 +85,11 @@ pub fn tool(name: &str, test: &str) -> Option<PathBuf> {
     if found.is_none() {
         assert!(
             std::env::var_os("PENUMBRA_REQUIRE_TOOLS").is_none(),
-            "{test}: {name} is not installed, and PENUMBRA_REQUIRE_TOOLS is set (Debian: apt-get install dcmtk)"
+            "{test}: {name} is not installed, and PENUMBRA_REQUIRE_TOOLS is set (see .ci/run for the packages)"
         );
         use std::io::Write;
-        let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {name} not found on PATH (Debian package dcmtk)");
+        let _ =
+            writeln!(std::io::stderr(), "SKIPPED {test}: {name} not found on PATH (.ci/run lists the Debian packages)");
     }
     found
 }

@@ -11,27 +11,82 @@ use penumbra::volume::Volume;
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
-/// The software adapter first (re_renderer's test context does the same):
-/// deterministic images. A machine without any Vulkan driver fails here
-/// with the reason, rather than skipping the GPU tests.
-pub fn renderer() -> std::sync::MutexGuard<'static, Renderer> {
-    static RENDERER: OnceLock<Mutex<Renderer>> = OnceLock::new();
-    RENDERER
-        .get_or_init(|| {
-            let ctx = GpuContext::headless(AdapterPreference::Software)
-                .expect("GPU tests need a Vulkan driver: install mesa-vulkan-drivers (see .ci/run)");
-            eprintln!("GPU tests on: {}", ctx.describe());
-            Mutex::new(Renderer::new(ctx))
-        })
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
+/// A headless GPU context on the software adapter first (re_renderer's test
+/// context does the same: deterministic images), or `None` where the
+/// machine has no Vulkan driver: then `SKIPPED` is printed for `test`, or,
+/// with PENUMBRA_REQUIRE_GPU set (CI sets it), the test fails with the reason.
+pub fn gpu_context(test: &str) -> Option<GpuContext> {
+    match GpuContext::headless(AdapterPreference::Software) {
+        Ok(ctx) => Some(ctx),
+        Err(e) => {
+            skip(test, &e.to_string());
+            None
+        }
+    }
 }
 
-pub fn gpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> image::RgbaImage {
-    let mut r = renderer();
+fn skip(test: &str, reason: &str) {
+    assert!(
+        std::env::var_os("PENUMBRA_REQUIRE_GPU").is_none(),
+        "{test}: PENUMBRA_REQUIRE_GPU is set and no GPU adapter opens ({reason}); install mesa-vulkan-drivers (see .ci/run)"
+    );
+    use std::io::Write;
+    let _ =
+        writeln!(std::io::stderr(), "SKIPPED {test} on the GPU: {reason}; install mesa-vulkan-drivers for lavapipe");
+}
+
+/// The test binary's one renderer, or why there is none.
+fn shared() -> &'static Result<Mutex<Renderer>, String> {
+    static RENDERER: OnceLock<Result<Mutex<Renderer>, String>> = OnceLock::new();
+    RENDERER.get_or_init(|| match GpuContext::headless(AdapterPreference::Software) {
+        Ok(ctx) => {
+            eprintln!("GPU tests on: {}", ctx.describe());
+            Ok(Mutex::new(Renderer::new(ctx)))
+        }
+        Err(e) => Err(e.to_string()),
+    })
+}
+
+/// The shared test renderer, or `None` without an adapter (SKIPPED printed
+/// for `test`; a failure under PENUMBRA_REQUIRE_GPU).
+pub fn renderer(test: &str) -> Option<std::sync::MutexGuard<'static, Renderer>> {
+    match shared() {
+        Ok(r) => Some(r.lock().unwrap_or_else(|e| e.into_inner())),
+        Err(reason) => {
+            skip(test, reason);
+            None
+        }
+    }
+}
+
+/// The GPU's image, for tests that compare it with something (the CPU
+/// renderer, a golden image); `None` without an adapter.
+pub fn gpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams, test: &str) -> Option<image::RgbaImage> {
+    let mut r = renderer(test)?;
     r.set_volume(volume).expect("upload");
     r.set_transfer_function(tf, volume.value_range());
-    r.render(params).expect("render").image
+    Some(r.render(params).expect("render").image)
+}
+
+/// An image for tests of what a frame shows (shadows, clipping, presets):
+/// drawn on the GPU, or by the CPU renderer where there is no adapter —
+/// the two agree within the tolerances of tests/render_gpu_vs_cpu.rs, so
+/// these tests hold on a machine without a Vulkan driver too.
+pub fn draw(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> image::RgbaImage {
+    match shared() {
+        Ok(_) => gpu(volume, tf, params, "draw").expect("a renderer"),
+        Err(reason) => {
+            static SAID: std::sync::Once = std::sync::Once::new();
+            SAID.call_once(|| {
+                assert!(
+                    std::env::var_os("PENUMBRA_REQUIRE_GPU").is_none(),
+                    "PENUMBRA_REQUIRE_GPU is set and no GPU adapter opens ({reason})"
+                );
+                eprintln!("no GPU adapter ({reason}): images are drawn by the CPU renderer");
+            });
+            cpu(volume, tf, params)
+        }
+    }
 }
 
 pub fn cpu(volume: &Volume, tf: &TransferFunction, params: &FrameParams) -> image::RgbaImage {

@@ -92,15 +92,15 @@ fn decode_frame(
     frame: Option<u32>,
 ) -> Result<Samples, LoadError> {
     let failed = |what: String| LoadError::invalid(path, format!("{}: {what}", frame_name(frame)));
-    if let Some(stream) = encapsulated_frame(obj, slice).map_err(failed)? {
-        if codec::decodes_frame(&slice.transfer_syntax, &stream) {
-            let shape = FrameShape { rows: slice.rows, columns: slice.columns, pixel: slice.pixel };
-            // Pure Rust, and checked, but a panic would still be this file's error.
-            let decoded = crate::panics::quietly(|| codec::decode_frame(&slice.transfer_syntax, &stream, shape))
-                .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
-                .map_err(|e| failed(format!("cannot decode pixel data: {e}")))?;
-            return Ok(Samples { bytes: decoded.bytes, planar: decoded.planar });
-        }
+    if let Some(stream) = encapsulated_frame(obj, slice).map_err(failed)?
+        && codec::decodes_frame(&slice.transfer_syntax, &stream)
+    {
+        let shape = FrameShape { rows: slice.rows, columns: slice.columns, pixel: slice.pixel };
+        // Pure Rust, and checked, but a panic would still be this file's error.
+        let decoded = crate::panics::quietly(|| codec::decode_frame(&slice.transfer_syntax, &stream, shape))
+            .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
+            .map_err(|e| failed(format!("cannot decode pixel data: {e}")))?;
+        return Ok(Samples { bytes: decoded.bytes, planar: decoded.planar });
     }
     // The codecs (dicom-rs's own and the C library behind it) are not all
     // hardened: an RLE stream cut short made one index past its buffer
