@@ -3,7 +3,8 @@
 // as the slice passes. Output: premultiplied RGBA (no blending).
 // Mirrors `raycast` and `mip` in `src/reference/sampler.rs`.
 
-const EARLY_TERMINATION_ALPHA: f32 = 0.99;
+// Later samples could add at most half an 8-bit level.
+const EARLY_TERMINATION_ALPHA: f32 = 1.0 - 0.5 / 255.0;
 
 @fragment
 fn fs_raycast(in: VertexOut) -> @location(0) vec4<f32> {

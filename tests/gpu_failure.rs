@@ -62,11 +62,11 @@ fn the_cli_finishes_on_the_cpu_when_the_gpu_is_lost() {
     for command in ["render", "slice"] {
         let (stderr, fallback) = cli(command, dir.path(), &format!("{command}-lost.png"), "gpu", true);
         assert!(stderr.contains("warning: the GPU failed (") && stderr.contains("lost"), "{command}: {stderr}");
-        assert!(stderr.contains("backend: CPU reference renderer"), "{command}: {stderr}");
+        assert!(stderr.contains("backend: CPU renderer"), "{command}: {stderr}");
         let (_, reference) = cli(command, dir.path(), &format!("{command}-cpu.png"), "cpu", false);
         assert!(fallback == reference, "{command}: the fallback image is not the CPU renderer's");
         // Without the loss the GPU finishes the job itself.
         let (stderr, _) = cli(command, dir.path(), &format!("{command}-gpu.png"), "gpu", false);
-        assert!(!stderr.contains("failed") && !stderr.contains("CPU reference"), "{command}: {stderr}");
+        assert!(!stderr.contains("failed") && !stderr.contains("CPU renderer"), "{command}: {stderr}");
     }
 }

@@ -20,11 +20,11 @@ fn a_lost_gpu_switches_the_viewer_to_the_cpu_and_keeps_the_session() {
         std::env::set_var("PENUMBRA_CONFIG_DIR", &config);
         std::env::set_var("PENUMBRA_SIMULATE_GPU_LOSS", "1");
     }
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1200.0, 800.0))
-        .build_eframe(|cc| Viewer::new(cc, ViewerOptions::default()));
+    let mut h = Harness::builder().with_size(egui::vec2(1200.0, 800.0)).build_eframe(|cc| {
+        Viewer::new(cc, ViewerOptions { backend: Some(penumbra::render::BackendChoice::Gpu), ..Default::default() })
+    });
     let start = Instant::now();
-    while !(h.state().frame_ms.is_some() && h.state().adapter.starts_with("CPU reference renderer")) {
+    while !(h.state().frame_ms.is_some() && h.state().adapter.starts_with("CPU renderer")) {
         assert!(start.elapsed() < Duration::from_secs(90), "no CPU frame after the loss: {}", h.state().adapter);
         h.step();
         std::thread::sleep(Duration::from_millis(20));

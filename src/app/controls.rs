@@ -8,6 +8,7 @@ use crate::frame::Mode;
 use crate::geometry::{ClipPlane, CropBox, CropSpace, LightFrame, MAX_CLIP_PLANES};
 use crate::mpr::SlabMode;
 use crate::preset::{Preset, PresetModality, PresetStore, builtin, to_paraview_json};
+use crate::render::BackendChoice;
 use egui::RichText;
 use std::path::PathBuf;
 
@@ -320,6 +321,19 @@ fn rendering_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 ui.selectable_value(&mut app.params.mode, m, m.name());
             }
         });
+        let mut backend = app.settings.backend;
+        egui::ComboBox::from_label("Renderer").selected_text(backend.name()).show_ui(ui, |ui| {
+            for b in BackendChoice::ALL {
+                ui.selectable_value(&mut backend, b, b.name()).on_hover_text(match b {
+                    BackendChoice::Auto => "a hardware GPU, else the CPU renderer (faster than software Vulkan)",
+                    BackendChoice::Gpu => "any GPU adapter, Mesa's software lavapipe included",
+                    BackendChoice::Cpu => "the CPU renderer",
+                });
+            }
+        });
+        if backend != app.settings.backend {
+            app.set_backend(backend);
+        }
         let min = app.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
         let mut voxels = app.params.slice_spacing_mm.map_or(0.5, |d| d / min);
         if ui.add(egui::Slider::new(&mut voxels, 0.1..=2.0).text("slice spacing (voxels)")).changed() {

@@ -14,6 +14,7 @@ pub use widgets::{light_disc_point, set_light_from_disc};
 use crate::frame::FrameParams;
 use crate::mpr::{LinkedCursor, Orientation, SliceColouring, SliceGeometry, SliceValues, default_window};
 use crate::preset::{Preset, PresetModality};
+use crate::render::BackendChoice;
 use crate::transfer::{TransferFunction, WindowLevel};
 use crate::volume::{Histogram, Modality, Volume};
 use loader::Loading;
@@ -35,6 +36,8 @@ pub struct ViewerOptions {
     pub preset: Option<Preset>,
     /// The largest decoded volume to accept (`None`: the default ceiling).
     pub max_memory: Option<u64>,
+    /// The renderer to use, over the saved setting (`None`: the setting).
+    pub backend: Option<BackendChoice>,
 }
 
 /// Whether a window can be opened at all.
@@ -81,6 +84,8 @@ pub struct Settings {
     pub slice_colours: bool,
     pub export_dir: String,
     pub screenshot_scale: u32,
+    /// Which renderer draws the 3D view (auto: the CPU on a software adapter).
+    pub backend: BackendChoice,
 }
 
 impl Default for Settings {
@@ -94,6 +99,7 @@ impl Default for Settings {
             slice_colours: false,
             export_dir: ".".into(),
             screenshot_scale: 1,
+            backend: BackendChoice::Auto,
         }
     }
 }
@@ -197,10 +203,14 @@ impl Viewer {
             .and_then(|s| s.get_string(STORAGE_KEY))
             .and_then(|json| serde_json::from_str(&json).ok())
             .unwrap_or_default();
+        let mut settings = settings;
+        if let Some(b) = options.backend {
+            settings.backend = b;
+        }
         let ctx = cc.egui_ctx.clone();
         let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(move || ctx.request_repaint());
         let w = wake.clone();
-        let worker = Worker::spawn(move || w());
+        let worker = Worker::spawn(settings.backend, move || w());
         let mut viewer = Viewer {
             worker,
             wake,
@@ -272,6 +282,24 @@ impl Viewer {
     pub fn cancel_loading(&mut self) {
         if let Some(l) = self.loading.take() {
             self.notes.push(format!("cancelled loading {}", display_paths(&l.paths)));
+        }
+    }
+
+    /// Draws with `backend` from now on: a new render thread, given the
+    /// volume and the look; the views are drawn again.
+    pub fn set_backend(&mut self, backend: BackendChoice) {
+        self.settings.backend = backend;
+        let w = self.wake.clone();
+        self.worker = Worker::spawn(backend, move || w());
+        self.adapter = "starting…".into();
+        if let Some(v) = &self.volume {
+            self.worker.send(Job::Volume(v.clone()));
+            self.worker.send(Job::Transfer(self.tf.clone()));
+        }
+        self.requested_frame = None;
+        self.frame_cost = [None; 2];
+        for s in &mut self.slices {
+            s.requested = None;
         }
     }
 

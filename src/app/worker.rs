@@ -1,10 +1,13 @@
-//! The render thread: owns the GPU renderer (or falls back to the CPU
-//! reference), draws 3D frames and MPR slices off the UI thread, and keeps
-//! only the newest request of each kind, so a drag never queues stale work.
+//! The render thread: owns the renderer the backend setting chooses (the
+//! GPU, or the CPU renderer on a software rasteriser or without an
+//! adapter, or after the GPU failed), draws 3D frames and MPR slices off
+//! the UI thread, and keeps only the newest request of each kind, so a
+//! drag never queues stale work.
 
 use crate::frame::{FrameParams, FramePlan};
 use crate::mpr::{ResliceRequest, SliceValues, reslice};
-use crate::render::{AdapterPreference, GpuContext, RenderError, Renderer};
+use crate::reference::Prepared;
+use crate::render::{BackendChoice, Chosen, RenderError, Renderer};
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use std::sync::Arc;
@@ -72,13 +75,14 @@ enum Backend {
 }
 
 impl Worker {
-    /// Starts the thread; `wake` is called after each result (the UI's repaint).
-    pub fn spawn(wake: impl Fn() + Send + 'static) -> Worker {
+    /// Starts the thread on `backend`; `wake` is called after each result
+    /// (the UI's repaint).
+    pub fn spawn(backend: BackendChoice, wake: impl Fn() + Send + 'static) -> Worker {
         let (jobs, rx) = channel();
         let (tx, done) = channel();
         let thread = std::thread::Builder::new()
             .name("penumbra-render".into())
-            .spawn(move || run(rx, tx, wake))
+            .spawn(move || run(backend, rx, tx, wake))
             .expect("spawn the render thread");
         Worker { jobs: Some(jobs), done, thread: Some(thread) }
     }
@@ -91,19 +95,17 @@ impl Worker {
     }
 }
 
-fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
-    let mut backend = match GpuContext::headless(AdapterPreference::HighPerformance) {
-        Ok(ctx) => {
-            let _ = done.send(Done::Adapter(ctx.describe()));
-            Backend::Gpu(Box::new(Renderer::new(ctx)))
-        }
-        Err(e) => {
-            let _ = done.send(Done::Adapter(format!("CPU reference renderer ({e})")));
-            Backend::Cpu
-        }
+fn run(choice: BackendChoice, jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
+    let chosen = crate::render::choose(choice);
+    let _ = done.send(Done::Adapter(chosen.describe()));
+    let mut backend = match chosen {
+        Chosen::Gpu(ctx) => Backend::Gpu(Box::new(Renderer::new(*ctx))),
+        Chosen::Cpu { .. } => Backend::Cpu,
     };
     wake();
     let mut volume: Option<Arc<Volume>> = None;
+    // What the CPU renderer keeps of the volume, made at its first frame.
+    let mut prepared: Option<Prepared> = None;
     let mut transfer: Option<TransferFunction> = None;
     while let Ok(first) = jobs.recv() {
         // Take everything queued; keep the newest frame and slice per view.
@@ -139,6 +141,7 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
                         }
                     }
                     volume = Some(v);
+                    prepared = None;
                     frame = None;
                     slices = Default::default();
                 }
@@ -168,13 +171,13 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
         let tf = transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
         if let Some((params, tag)) = frame {
             let start = Instant::now();
-            let image = draw_or_fall_back(&mut backend, &done, v, &tf, &params);
+            let image = draw_or_fall_back(&mut backend, &done, v, &mut prepared, &tf, &params);
             let ms = start.elapsed().as_secs_f64() * 1000.0;
             let _ = done.send(Done::Frame { image, ms, tag });
             wake();
         }
         for (params, path) in exports {
-            let image = draw_or_fall_back(&mut backend, &done, v, &tf, &params);
+            let image = draw_or_fall_back(&mut backend, &done, v, &mut prepared, &tf, &params);
             let result = crate::io::write_atomically(&path, false, |out| {
                 image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
             })
@@ -188,10 +191,11 @@ fn run(jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
     }
 }
 
-/// Moves the session to the CPU reference renderer for good, and says why.
+/// Moves the session to the CPU renderer for good, and says why.
 fn fall_back(backend: &mut Backend, done: &Sender<Done>, e: &RenderError) {
     *backend = Backend::Cpu;
-    let _ = done.send(Done::Adapter(format!("CPU reference renderer (the GPU failed: {e})")));
+    let why = format!("the GPU failed: {e}");
+    let _ = done.send(Done::Adapter(Chosen::Cpu { why }.describe()));
 }
 
 /// Draws on the current backend; when the GPU fails (an error, or a panic
@@ -201,6 +205,7 @@ fn draw_or_fall_back(
     backend: &mut Backend,
     done: &Sender<Done>,
     v: &Volume,
+    prepared: &mut Option<Prepared>,
     tf: &TransferFunction,
     params: &FrameParams,
 ) -> image::RgbaImage {
@@ -210,5 +215,6 @@ fn draw_or_fall_back(
             Err(e) => fall_back(backend, done, &e),
         }
     }
-    crate::reference::render(v, tf, &FramePlan::for_volume(v, params))
+    let prepared = prepared.get_or_insert_with(|| Prepared::of(v));
+    crate::reference::render_prepared(v, prepared, tf, &FramePlan::for_volume(v, params))
 }

@@ -1,10 +1,12 @@
 //! The benchmark: frame times of every mode on built-in configurations
-//! (the paper's), measured one after the other in one run, so that ratios
-//! such as mdos / slicing compare like with like. Frames wait for the GPU.
+//! (the paper's), on the GPU and on the CPU renderer, measured one after
+//! the other in one run, so that ratios such as mdos / slicing compare like
+//! with like. GPU frames wait for the GPU.
 
 use crate::frame::{FrameParams, FramePlan, Mode};
 use crate::geometry::Camera;
 use crate::phantom::PhantomKind;
+use crate::reference::Prepared;
 use crate::render::{RenderError, Renderer};
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
@@ -97,7 +99,12 @@ pub struct ConfigResult {
     /// Fraction of viewport pixels the volume changes (render cost scales with it).
     pub coverage: f64,
     pub timings: Vec<Timing>,
+    /// `mdos` on the backend `auto` picks: the GPU series' name it copies.
+    pub mdos_default: Option<&'static str>,
+    /// GPU memory the volume and buffers take (0 without a GPU).
     pub gpu_bytes: u64,
+    /// What the CPU renderer derives from the volume once (ms).
+    pub cpu_prepare_ms: Option<f64>,
 }
 
 impl ConfigResult {
@@ -124,6 +131,11 @@ impl ConfigResult {
     pub fn interactive_over_full(&self) -> Option<f64> {
         self.ratio("mdos_interactive", "mdos")
     }
+
+    /// The same ratios for the CPU renderer's series.
+    pub fn cpu_ratio(&self, a: &str, b: &str) -> Option<f64> {
+        self.ratio(&format!("cpu_{a}"), &format!("cpu_{b}"))
+    }
 }
 
 /// How many frames to time, and of which series.
@@ -131,10 +143,11 @@ impl ConfigResult {
 pub struct BenchOptions {
     pub warmup: usize,
     pub frames: usize,
-    /// Frames of the CPU reference (slow on big volumes); 0 skips it.
-    pub cpu_frames: usize,
-    /// Only these series (mode names, `mdos_light_moving`); all when empty.
+    /// Only these series (mode names, `mdos_light_moving`, each also with
+    /// `cpu_` before it); all when empty.
     pub only: Vec<String>,
+    /// Whether `auto` would draw on the GPU here (a hardware adapter).
+    pub auto_uses_gpu: bool,
 }
 
 impl BenchOptions {
@@ -146,10 +159,10 @@ impl BenchOptions {
 /// A series' frame parameters in round `i`.
 type Frames = Box<dyn Fn(usize) -> FrameParams>;
 
-/// The GPU series: each mode with the camera turning 1° per frame, MDOS with
+/// The series (for each backend): each mode with the camera turning 1° per frame, MDOS with
 /// the light turning too, and MDOS as the viewer draws it while the camera
 /// moves (half the resolution, twice the slice spacing, shadows kept).
-fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Frames)> {
+fn series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Frames)> {
     let turned = move |mode: Mode| {
         move |i: usize| {
             let mut p = FrameParams { mode, ..base };
@@ -181,35 +194,104 @@ fn gpu_series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, 
     list
 }
 
-/// Measures every mode on `volume` as `config` sets it up. The series are
-/// timed round-robin — one frame of each, then the next round — so that a
-/// slow spell on a shared machine hits all of them alike and the ratios stay
-/// fair. `progress` hears about each round.
+/// Measures every mode on `volume` as `config` sets it up, on `gpu` when
+/// given and on the CPU renderer when `cpu` is set. The series of each
+/// backend are timed round-robin — one frame of each, then the next round —
+/// so that a slow spell on a shared machine hits all of them alike and the
+/// ratios stay fair. `progress` hears about each round.
 pub fn run(
-    renderer: &mut Renderer,
+    mut gpu: Option<&mut Renderer>,
+    cpu: bool,
     config: &BenchConfig,
     volume: &Volume,
     opts: &BenchOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<ConfigResult, RenderError> {
-    renderer.set_volume(volume)?;
     let tf = TransferFunction::slicer_ct_bone();
-    renderer.set_transfer_function(&tf, volume.value_range());
     let base =
         FrameParams { width: config.width, height: config.height, camera: config.camera, ..FrameParams::default() };
-    let default_spacing = renderer.plan(&base)?.slice_spacing_mm as f64;
-    let image = renderer.render(&base)?.image;
+    let plan = FramePlan::for_volume(volume, &base);
+    let (default_spacing, slices) = (plan.slice_spacing_mm as f64, plan.slice_count);
+    let mut timings = Vec::new();
+    let mut gpu_bytes = 0;
+    let image = match gpu.as_deref_mut() {
+        Some(renderer) => {
+            renderer.set_volume(volume)?;
+            renderer.set_transfer_function(&tf, volume.value_range());
+            let series = wanted(series(base, default_spacing), opts, "");
+            timings.extend(time_rounds(&series, opts, progress, "GPU", |p| renderer.render_and_wait(p))?);
+            gpu_bytes = renderer.gpu_bytes();
+            renderer.render(&base)?.image
+        }
+        None => crate::reference::render(volume, &tf, &plan),
+    };
     let coverage =
         image.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
+    let mut cpu_prepare_ms = None;
+    if cpu {
+        let start = Instant::now();
+        let prepared = Prepared::of(volume);
+        cpu_prepare_ms = Some(start.elapsed().as_secs_f64() * 1000.0);
+        let series = wanted(series(base, default_spacing), opts, "cpu_");
+        let draw = |p: &FrameParams| {
+            let start = Instant::now();
+            crate::reference::render_prepared(volume, &prepared, &tf, &FramePlan::for_volume(volume, p));
+            Ok(start.elapsed())
+        };
+        timings.extend(time_rounds(&series, opts, progress, "CPU", draw)?);
+    }
+    let mdos_default = match (opts.auto_uses_gpu && gpu.is_some(), cpu) {
+        (true, _) => Some("mdos"),
+        (false, true) => Some("cpu_mdos"),
+        (false, false) => None,
+    };
+    let mut plan_us: Vec<f64> = (0..50)
+        .map(|i| {
+            let mut p = FrameParams { mode: Mode::Mdos, ..base };
+            p.light.rotation_rad += (i as f64).to_radians();
+            let start = Instant::now();
+            let plan = FramePlan::for_volume(volume, &p);
+            let us = start.elapsed().as_secs_f64() * 1e6;
+            drop(plan);
+            us
+        })
+        .collect();
+    plan_us.sort_by(f64::total_cmp);
+    Ok(ConfigResult {
+        config: *config,
+        slices,
+        plan_after_light_move_us: median(&plan_us),
+        coverage,
+        timings,
+        mdos_default,
+        gpu_bytes,
+        cpu_prepare_ms,
+    })
+}
 
-    let series: Vec<_> = gpu_series(base, default_spacing).into_iter().filter(|(name, _)| opts.wants(name)).collect();
+/// The series `opts` asks for, named with `prefix`.
+fn wanted(series: Vec<(&'static str, Frames)>, opts: &BenchOptions, prefix: &str) -> Vec<(String, Frames)> {
+    series.into_iter().map(|(name, f)| (format!("{prefix}{name}"), f)).filter(|(name, _)| opts.wants(name)).collect()
+}
+
+/// Times `series` round-robin with `draw`, which returns a frame's time.
+fn time_rounds(
+    series: &[(String, Frames)],
+    opts: &BenchOptions,
+    progress: &mut dyn FnMut(&str),
+    backend: &str,
+    mut draw: impl FnMut(&FrameParams) -> Result<Duration, RenderError>,
+) -> Result<Vec<Timing>, RenderError> {
     let mut first = vec![Duration::ZERO; series.len()];
     let mut times = vec![Vec::with_capacity(opts.frames); series.len()];
     let rounds = opts.warmup.max(1) + opts.frames;
     for round in 0..rounds {
-        progress(&format!("round {}/{rounds}", round + 1));
+        if series.is_empty() {
+            break;
+        }
+        progress(&format!("{backend} round {}/{rounds}", round + 1));
         for (n, (_, f)) in series.iter().enumerate() {
-            let t = renderer.render_and_wait(&f(round))?;
+            let t = draw(&f(round))?;
             if round == 0 {
                 first[n] = t;
             }
@@ -218,44 +300,7 @@ pub fn run(
             }
         }
     }
-    let mut timings: Vec<Timing> =
-        series.iter().zip(first).zip(&times).map(|(((name, _), first), t)| Timing::of(name, first, t)).collect();
-
-    if opts.cpu_frames > 0 && opts.wants("cpu_reference_mdos") {
-        progress("cpu_reference_mdos");
-        let mdos = FrameParams { mode: Mode::Mdos, ..base };
-        let mut cpu = Vec::new();
-        for i in 0..=opts.cpu_frames {
-            let mut p = mdos;
-            p.camera.azimuth_rad += (i as f64).to_radians();
-            let plan = FramePlan::for_volume(volume, &p);
-            let start = Instant::now();
-            crate::reference::render(volume, &tf, &plan);
-            cpu.push(start.elapsed());
-        }
-        timings.push(Timing::of("cpu_reference_mdos", cpu[0], &cpu[1..]));
-    }
-    let mut plan_us: Vec<f64> = (0..50)
-        .map(|i| {
-            let mut p = FrameParams { mode: Mode::Mdos, ..base };
-            p.light.rotation_rad += (i as f64).to_radians();
-            let start = Instant::now();
-            let plan = renderer.plan(&p);
-            let us = start.elapsed().as_secs_f64() * 1e6;
-            drop(plan);
-            us
-        })
-        .collect();
-    plan_us.sort_by(f64::total_cmp);
-    let slices = renderer.plan(&base)?.slice_count;
-    Ok(ConfigResult {
-        config: *config,
-        slices,
-        plan_after_light_move_us: median(&plan_us),
-        coverage,
-        timings,
-        gpu_bytes: renderer.gpu_bytes(),
-    })
+    Ok(series.iter().zip(first).zip(&times).map(|(((name, _), first), t)| Timing::of(name, first, t)).collect())
 }
 
 /// Peak resident memory of this process (`VmHWM`), in bytes.

@@ -6,7 +6,7 @@ use clap::Args;
 use penumbra::bench::{self, BenchConfig, BenchOptions, ConfigResult};
 use penumbra::geometry::Camera;
 use penumbra::phantom::PhantomKind;
-use penumbra::render::{AdapterPreference, GpuContext, Renderer};
+use penumbra::render::{AdapterPreference, BackendChoice, GpuContext, Renderer};
 use serde_json::json;
 
 #[derive(Args)]
@@ -20,14 +20,16 @@ pub struct BenchArgs {
     /// Untimed frames before each series.
     #[arg(long, default_value_t = 2)]
     warmup: usize,
-    /// Frames of the CPU reference renderer (0 skips it).
-    #[arg(long, default_value_t = 2)]
-    cpu_frames: usize,
+    /// auto (the GPU path, when there is an adapter, and the CPU renderer:
+    /// `mdos_default` is the one `auto` draws with), gpu or cpu (that one only).
+    #[arg(long, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
     /// gecko or foot; all built-in configurations by default.
     #[arg(long, value_parser = ["gecko", "foot"])]
     config: Option<String>,
     /// Only these series (slicing, dos, mdos, phong, raycast, mip,
-    /// mdos_light_moving, mdos_interactive, cpu_reference_mdos), comma-separated.
+    /// mdos_light_moving, mdos_interactive; cpu_ before any of them for the
+    /// CPU renderer's), comma-separated.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
     /// Benchmark a file instead (768×407, anterior view).
@@ -40,16 +42,18 @@ fn configs(args: &BenchArgs) -> Vec<BenchConfig> {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
-    let ctx = GpuContext::headless(AdapterPreference::HighPerformance)?;
-    let adapter = ctx.describe();
-    let (driver, device_type) = (ctx.info.driver.clone(), format!("{:?}", ctx.info.device_type));
-    let mut renderer = Renderer::new(ctx);
-    let opts = BenchOptions {
-        warmup: args.warmup,
-        frames: args.frames.max(1),
-        cpu_frames: args.cpu_frames,
-        only: args.only.clone(),
+    let ctx = match args.backend {
+        BackendChoice::Cpu => None,
+        BackendChoice::Gpu => Some(GpuContext::headless(AdapterPreference::HighPerformance)?),
+        BackendChoice::Auto => GpuContext::headless(AdapterPreference::HighPerformance).ok(),
     };
+    let adapter = ctx.as_ref().map_or("none".to_string(), GpuContext::describe);
+    let driver = ctx.as_ref().map(|c| c.info.driver.clone());
+    let device_type = ctx.as_ref().map(|c| format!("{:?}", c.info.device_type));
+    let auto_uses_gpu = ctx.as_ref().is_some_and(|c| !c.is_software());
+    let mut renderer = ctx.map(Renderer::new);
+    let cpu = args.backend != BackendChoice::Gpu;
+    let opts = BenchOptions { warmup: args.warmup, frames: args.frames.max(1), only: args.only.clone(), auto_uses_gpu };
     let mut jobs: Vec<(BenchConfig, penumbra::volume::Volume)> = Vec::new();
     if !args.input.is_empty() {
         let input = InputArgs { paths: args.input.clone(), ..InputArgs::none() };
@@ -79,13 +83,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
     for (config, volume) in &jobs {
         eprintln!("{}: {}", config.name, config.description);
         let mut progress = |name: &str| eprintln!("  {name}");
-        results.push(bench::run(&mut renderer, config, volume, &opts, &mut progress)?);
+        results.push(bench::run(renderer.as_mut(), cpu, config, volume, &opts, &mut progress)?);
     }
     let rss = bench::peak_rss_bytes();
     if args.json {
         let configs: Vec<_> = results.iter().map(config_json).collect();
         let out = json!({
             "adapter": adapter,
+            "cpu_threads": rayon::current_num_threads(),
             "driver": driver,
             "device_type": device_type,
             "frames": opts.frames,
@@ -106,16 +111,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
 }
 
 fn config_json(r: &ConfigResult) -> serde_json::Value {
-    let modes: serde_json::Map<String, serde_json::Value> = r
-        .timings
-        .iter()
-        .map(|t| {
-            (
-                t.name.clone(),
-                json!({ "median_ms": t.median_ms, "min_ms": t.min_ms, "first_ms": t.first_ms, "frames": t.frames }),
-            )
-        })
-        .collect();
+    let timing = |t: &penumbra::bench::Timing| json!({ "median_ms": t.median_ms, "min_ms": t.min_ms, "first_ms": t.first_ms, "frames": t.frames });
+    let mut modes: serde_json::Map<String, serde_json::Value> =
+        r.timings.iter().map(|t| (t.name.clone(), timing(t))).collect();
+    if let Some(t) = r.mdos_default.and_then(|name| r.timing(name)) {
+        let mut default = timing(t);
+        default["backend"] = json!(if t.name.starts_with("cpu_") { "cpu" } else { "gpu" });
+        modes.insert("mdos_default".into(), default);
+    }
     json!({
         "name": r.config.name,
         "description": r.config.description,
@@ -129,8 +132,12 @@ fn config_json(r: &ConfigResult) -> serde_json::Value {
             "light_moving_over_static": r.light_moving_over_static(),
             "raycast_over_slicing": r.raycast_over_slicing(),
             "interactive_over_full": r.interactive_over_full(),
+            "cpu_mdos_over_slicing": r.cpu_ratio("mdos", "slicing"),
+            "cpu_light_moving_over_static": r.cpu_ratio("mdos_light_moving", "mdos"),
+            "cpu_interactive_over_full": r.cpu_ratio("mdos_interactive", "mdos"),
         },
         "gpu_memory_bytes": r.gpu_bytes,
+        "cpu_prepare_ms": r.cpu_prepare_ms,
         "plan_after_light_move_us": r.plan_after_light_move_us,
     })
 }
@@ -153,13 +160,25 @@ fn print_table(r: &ConfigResult) {
     for t in &r.timings {
         println!("  {:<20} {:>10.1} {:>10.1} {:>10.1} {:>7}", t.name, t.median_ms, t.min_ms, t.first_ms, t.frames);
     }
+    if let Some(name) = r.mdos_default {
+        println!("  mdos_default is {name} (the backend auto draws with)");
+    }
+    if let Some(ms) = r.cpu_prepare_ms {
+        println!("  CPU renderer's per-volume preparation (brick ranges): {ms:.0} ms, once per volume");
+    }
     println!("  frame plan after a light move (kernel rebuilt): {:.0} µs", r.plan_after_light_move_us);
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     println!(
-        "  mdos/slicing {}   light moving/static {}   raycast/slicing {}   interactive/full {}",
+        "  GPU: mdos/slicing {}   light moving/static {}   raycast/slicing {}   interactive/full {}",
         f(r.mdos_over_slicing()),
         f(r.light_moving_over_static()),
         f(r.raycast_over_slicing()),
         f(r.interactive_over_full())
+    );
+    println!(
+        "  CPU: mdos/slicing {}   light moving/static {}   interactive/full {}",
+        f(r.cpu_ratio("mdos", "slicing")),
+        f(r.cpu_ratio("mdos_light_moving", "mdos")),
+        f(r.cpu_ratio("mdos_interactive", "mdos"))
     );
 }

@@ -121,6 +121,10 @@ struct ViewArgs {
     /// PENUMBRA_MAX_MEMORY, else 75 % of the memory available.
     #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
     max_memory: Option<u64>,
+    /// auto, gpu or cpu, over the saved setting (auto: a hardware GPU, else
+    /// the CPU renderer, faster than a software rasteriser).
+    #[arg(long)]
+    backend: Option<penumbra::render::BackendChoice>,
 }
 
 #[cfg(not(feature = "viewer"))]
@@ -145,6 +149,7 @@ fn view(args: ViewArgs) -> Result<()> {
         frames: args.frames,
         preset,
         max_memory: args.max_memory,
+        backend: args.backend,
     })
 }
 

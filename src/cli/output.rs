@@ -3,14 +3,16 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use penumbra::render::BackendChoice;
 use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct ImageOutput {
-    /// gpu (a real GPU, else Mesa's software Vulkan; the CPU if the GPU fails)
-    /// or cpu (the reference renderer).
-    #[arg(long, default_value = "gpu", value_parser = ["gpu", "cpu"])]
-    pub backend: String,
+    /// auto (a hardware GPU, else the CPU renderer: faster than a software
+    /// rasteriser), gpu (any GPU adapter, Mesa's lavapipe included) or cpu.
+    /// The CPU finishes the job if the GPU fails.
+    #[arg(long, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
     /// Output PNG.
     #[arg(short, long)]
     pub output: PathBuf,

@@ -8,7 +8,7 @@ use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{Camera, Projection};
 use penumbra::phantom::PhantomKind;
 use penumbra::preset::Preset;
-use penumbra::render::{AdapterPreference, GpuContext, RenderError, Renderer};
+use penumbra::render::{BackendChoice, Chosen, GpuContext, RenderError, Renderer};
 use penumbra::transfer::TransferFunction;
 use penumbra::volume::Volume;
 use std::time::Instant;
@@ -164,31 +164,31 @@ impl RenderArgs {
     }
 }
 
-/// `gpu` on the best GPU adapter with `volume` uploaded, or `cpu` when
-/// `backend` is "cpu", there is no adapter, or the GPU fails on the way
-/// (device creation, upload, a lost device): the job is finished either
+/// `gpu` on the GPU `backend` chooses (penumbra::render::choose) with
+/// `volume` uploaded, or `cpu` when it chooses the CPU renderer or the GPU
+/// fails on the way (upload, a lost device): the job is finished either
 /// way, and stderr says which renderer did it and why.
 pub fn gpu_or_cpu<T>(
-    backend: &str,
+    backend: BackendChoice,
     volume: &Volume,
     gpu: impl FnOnce(&mut Renderer) -> Result<T, RenderError>,
     cpu: impl FnOnce() -> T,
 ) -> T {
-    if backend == "gpu" {
-        let on_gpu = penumbra::render::contained(|| gpu_renderer(volume).and_then(|mut r| gpu(&mut r)));
-        match on_gpu {
-            Ok(done) => return done,
-            Err(RenderError::NoAdapter) => eprintln!("backend: no GPU adapter found; using the CPU"),
-            Err(e) => eprintln!("warning: the GPU failed ({e}); finishing on the CPU"),
+    match penumbra::render::choose(backend) {
+        Chosen::Gpu(ctx) => {
+            eprintln!("backend: GPU, {}", ctx.describe());
+            match penumbra::render::contained(|| gpu_renderer(*ctx, volume).and_then(|mut r| gpu(&mut r))) {
+                Ok(done) => return done,
+                Err(e) => eprintln!("warning: the GPU failed ({e}); finishing on the CPU"),
+            }
+            eprintln!("backend: CPU renderer ({} threads)", rayon::current_num_threads());
         }
+        cpu @ Chosen::Cpu { .. } => eprintln!("backend: {}", cpu.describe()),
     }
-    eprintln!("backend: CPU reference renderer ({} threads)", rayon::current_num_threads());
     cpu()
 }
 
-fn gpu_renderer(volume: &Volume) -> Result<Renderer, RenderError> {
-    let ctx = GpuContext::headless(AdapterPreference::HighPerformance)?;
-    eprintln!("backend: GPU, {}", ctx.describe());
+fn gpu_renderer(ctx: GpuContext, volume: &Volume) -> Result<Renderer, RenderError> {
     let mut renderer = Renderer::new(ctx);
     for w in renderer.set_volume(volume)? {
         eprintln!("warning: {w}");
@@ -225,7 +225,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let (image, elapsed) = gpu_or_cpu(
-        &args.out.backend,
+        args.out.backend,
         &volume,
         |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());

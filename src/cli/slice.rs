@@ -151,7 +151,7 @@ pub fn run(args: SliceArgs) -> Result<()> {
         clipping: args.clipping.apply(Default::default(), volume.dims())?,
     };
     let values = super::render::gpu_or_cpu(
-        &args.out.backend,
+        args.out.backend,
         &volume,
         |renderer| renderer.reslice(&request),
         || reslice(&volume, &request),

@@ -28,6 +28,32 @@ impl PixelRect {
     pub fn height(&self) -> u32 {
         self.y1.saturating_sub(self.y0)
     }
+
+    /// Grown by `margin` on every side (saturating at 0).
+    pub fn grown(&self, margin: u32) -> PixelRect {
+        PixelRect {
+            x0: self.x0.saturating_sub(margin),
+            y0: self.y0.saturating_sub(margin),
+            x1: self.x1.saturating_add(margin),
+            y1: self.y1.saturating_add(margin),
+        }
+    }
+
+    /// The pixels in both (empty when they do not overlap).
+    pub fn intersection(&self, other: &PixelRect) -> PixelRect {
+        let (x0, y0) = (self.x0.max(other.x0), self.y0.max(other.y0));
+        PixelRect { x0, y0, x1: self.x1.min(other.x1).max(x0), y1: self.y1.min(other.y1).max(y0) }
+    }
+
+    /// The smallest rectangle holding both.
+    pub fn union(&self, other: &PixelRect) -> PixelRect {
+        PixelRect {
+            x0: self.x0.min(other.x0),
+            y0: self.y0.min(other.y0),
+            x1: self.x1.max(other.x1),
+            y1: self.y1.max(other.y1),
+        }
+    }
 }
 
 /// Stored texel value → physical value → lookup-table coordinate.

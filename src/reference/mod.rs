@@ -4,16 +4,49 @@
 //! against, and the renderer on machines without a GPU adapter.
 //!
 //! Keep in sync with `shaders/`: each step names the WGSL function it mirrors.
+//!
+//! What the GPU computes for every footprint pixel of every slice, the CPU
+//! computes only where it can matter, with the same result: samples in
+//! bricks the transfer function makes transparent are skipped
+//! ([`occupancy`]), each row's samples are taken only where its ray is
+//! inside the volume, the occlusion buffer is blurred only where it can be
+//! non-zero (the region it has reached, grown by the kernel's reach each
+//! slice), and pixels whose colour is saturated take no more samples where
+//! nothing else reads them (every mode but mdos and dos).
 
+mod occupancy;
 mod sampler;
 
-use crate::frame::{FramePlan, Mode};
+pub use occupancy::{BRICK, Occupancy, ValueBricks};
+pub use sampler::EARLY_TERMINATION_ALPHA;
+
+use crate::frame::{FramePlan, Mode, PixelRect};
 use crate::shading::SurfaceField;
 use crate::transfer::{LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 use sampler::Sampler;
+use std::sync::OnceLock;
+
+/// What the CPU renderer derives from a volume once, for every frame: the
+/// value range of each brick, and (when gradient specular first asks for
+/// it) the surface field.
+pub struct Prepared {
+    bricks: ValueBricks,
+    surface: OnceLock<SurfaceField>,
+}
+
+impl Prepared {
+    pub fn of(volume: &Volume) -> Prepared {
+        let bricks = crate::with_voxels!(volume.voxels(), |values| ValueBricks::of(values, volume.dims()));
+        Prepared { bricks, surface: OnceLock::new() }
+    }
+
+    fn surface(&self, volume: &Volume) -> &SurfaceField {
+        self.surface.get_or_init(|| SurfaceField::of(volume))
+    }
+}
 
 /// A rendered frame in linear premultiplied RGBA, before the background.
 pub struct Accumulation {
@@ -24,19 +57,31 @@ pub struct Accumulation {
 
 /// Renders `plan` of `volume` with `tf`; returns the straight-alpha RGBA8 image.
 pub fn render(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> image::RgbaImage {
+    render_prepared(volume, &Prepared::of(volume), tf, plan)
+}
+
+/// [`render`] with what was derived from the volume kept from frame to frame.
+pub fn render_prepared(
+    volume: &Volume,
+    prepared: &Prepared,
+    tf: &TransferFunction,
+    plan: &FramePlan,
+) -> image::RgbaImage {
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
-    let surface = SurfaceField::of(volume);
-    let acc = crate::with_voxels!(volume.voxels(), |values| accumulate(values, &lut, &surface, plan));
+    let occupancy = prepared.bricks.classify(&lut, &plan.value_map, volume.dims());
+    let surface = plan.params.gradient_specular.then(|| prepared.surface(volume));
+    let acc = crate::with_voxels!(volume.voxels(), |values| {
+        accumulate(&Sampler::new(values, &lut, surface, &occupancy, plan), plan)
+    });
     resolve(&acc, plan.params.background)
 }
 
-fn accumulate<T: Voxel>(values: &[T], lut: &[[f32; 4]], surface: &SurfaceField, plan: &FramePlan) -> Accumulation {
-    let sampler = Sampler::new(values, lut, surface, plan);
+fn accumulate<T: Voxel>(sampler: &Sampler<T>, plan: &FramePlan) -> Accumulation {
     match plan.params.mode {
-        Mode::Mdos | Mode::Dos => slices(&sampler, plan, true),
-        Mode::Slicing | Mode::Phong => slices(&sampler, plan, false),
-        Mode::Raycast => per_ray(&sampler, plan, |s, pixel| s.raycast(pixel)),
-        Mode::Mip => per_ray(&sampler, plan, |s, pixel| s.mip(pixel)),
+        Mode::Mdos | Mode::Dos => slices(sampler, plan, true),
+        Mode::Slicing | Mode::Phong => slices(sampler, plan, false),
+        Mode::Raycast => per_ray(sampler, plan, |s, pixel| s.raycast(pixel)),
+        Mode::Mip => per_ray(sampler, plan, |s, pixel| s.mip(pixel)),
     }
 }
 
@@ -55,26 +100,88 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     let mut rgba = vec![Vec4::ZERO; w * h];
     let mut occ = vec![0f32; w * h];
     let mut next = vec![0f32; w * h];
+    // Where the occlusion buffer may be non-zero. It only grows, so every
+    // value left in `next` from two slices ago lies inside it.
+    let mut reached: Option<PixelRect> = None;
     for i in 0..plan.slice_count {
-        let taps = &plan.kernel(i).taps;
+        let kernel = plan.kernel(i);
+        let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
-        rows.skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, (rgba_row, next_row))| {
-            for x in rect.x0 as usize..rect.x1 as usize {
-                let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-                let blurred = if occlusion { blur(&occ, w, h, x, y, taps) } else { 0.0 };
-                let (colour, alpha) = s.slice_sample(pixel, i);
-                if occlusion {
-                    next_row[x] = blurred + alpha; // eq. 14
+        let lit = rows
+            .skip(rect.y0 as usize)
+            .take(rect.height() as usize)
+            .map(|(y, (rgba_row, next_row))| {
+                let row = s.row(y as u32, i);
+                let samples = s.row_span(&row, &rect);
+                let blurred_xs = match blurred_rect {
+                    Some(r) if occlusion && (r.y0..r.y1).contains(&(y as u32)) => r.x0..r.x1,
+                    _ => 0..0,
+                };
+                let xs = union(&samples, &blurred_xs);
+                let mut lit = Lit::default();
+                for x in xs.start as usize..xs.end as usize {
+                    let blurred =
+                        if blurred_xs.contains(&(x as u32)) { blur(&occ, w, h, x, y, &kernel.taps) } else { 0.0 };
+                    // Nothing reads a saturated pixel's later samples but the occlusion.
+                    let wanted = occlusion || rgba_row[x].w < SATURATED;
+                    let (colour, alpha) = if wanted && samples.contains(&(x as u32)) {
+                        s.row_sample(&row, x as u32)
+                    } else {
+                        (Vec3::ZERO, 0.0)
+                    };
+                    if occlusion {
+                        next_row[x] = blurred + alpha; // eq. 14
+                    }
+                    if alpha > 0.0 {
+                        let lambda = crate::shading::visibility(blurred); // eq. 13
+                        rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+                        lit.add(x as u32, y as u32);
+                    }
                 }
-                let lambda = crate::shading::visibility(blurred); // eq. 13
-                rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
-            }
-        });
+                lit
+            })
+            .reduce(Lit::default, Lit::union);
         if occlusion {
+            reached = [blurred_rect, lit.rect()].into_iter().flatten().reduce(|a, b| a.union(&b));
             std::mem::swap(&mut occ, &mut next);
         }
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
+}
+
+/// A pixel whose accumulated opacity is this close to 1 shows no later
+/// sample: they add at most half an 8-bit level.
+const SATURATED: f32 = 1.0 - 0.5 / 255.0;
+
+/// The smallest range holding both (contiguous, so it may hold more).
+fn union(a: &std::ops::Range<u32>, b: &std::ops::Range<u32>) -> std::ops::Range<u32> {
+    match (a.is_empty(), b.is_empty()) {
+        (true, _) => b.clone(),
+        (_, true) => a.clone(),
+        _ => a.start.min(b.start)..a.end.max(b.end),
+    }
+}
+
+/// The bounding rectangle of the pixels a slice gave opacity.
+#[derive(Clone, Copy, Default)]
+struct Lit(Option<PixelRect>);
+
+impl Lit {
+    fn add(&mut self, x: u32, y: u32) {
+        let one = PixelRect { x0: x, y0: y, x1: x + 1, y1: y + 1 };
+        self.0 = Some(self.0.map_or(one, |r| r.union(&one)));
+    }
+
+    fn union(self, other: Lit) -> Lit {
+        match (self.0, other.0) {
+            (Some(a), Some(b)) => Lit(Some(a.union(&b))),
+            (a, b) => Lit(a.or(b)),
+        }
+    }
+
+    fn rect(self) -> Option<PixelRect> {
+        self.0
+    }
 }
 
 /// G_ε ∗ O at pixel (x, y): taps outside the viewport read 0. Mirrors `blur_occlusion`.
@@ -114,4 +221,91 @@ pub fn resolve(acc: &Accumulation, background: [f32; 4]) -> image::RgbaImage {
         *px = image::Rgba([q(straight.x), q(straight.y), q(straight.z), q(out.w)]);
     }
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::FrameParams;
+    use crate::geometry::{Camera, ClipPlane, Projection};
+    use crate::phantom::PhantomKind;
+
+    /// The algorithm as the GPU runs it: every footprint pixel of every
+    /// slice sampled and blurred, no brick skipped, no pixel saturated (ray
+    /// casting as slices composited without early termination).
+    fn unoptimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> Vec<Vec4> {
+        let lut = tf.bake(volume.value_range(), LUT_SIZE);
+        let occupancy = Occupancy::everything(volume.dims());
+        let surface = SurfaceField::of(volume);
+        crate::with_voxels!(volume.voxels(), |values| {
+            let s = Sampler::new(values, &lut, Some(&surface), &occupancy, plan);
+            if plan.params.mode == Mode::Mip {
+                return per_ray(&s, plan, |s, pixel| s.mip(pixel)).rgba; // without leaping: no value bound
+            }
+            let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+            let rect = plan.footprint;
+            let occlusion = plan.params.mode.occlusion();
+            let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);
+            for i in 0..plan.slice_count {
+                for y in rect.y0 as usize..rect.y1 as usize {
+                    for x in rect.x0 as usize..rect.x1 as usize {
+                        let blurred = if occlusion { blur(&occ, w, h, x, y, &plan.kernel(i).taps) } else { 0.0 };
+                        let (colour, alpha) = s.slice_sample(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
+                        next[y * w + x] = blurred + alpha;
+                        let lambda = crate::shading::visibility(blurred);
+                        rgba[y * w + x] = under(rgba[y * w + x], (colour * lambda * alpha).extend(alpha));
+                    }
+                }
+                std::mem::swap(&mut occ, &mut next);
+            }
+            rgba
+        })
+    }
+
+    fn optimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> Vec<Vec4> {
+        let lut = tf.bake(volume.value_range(), LUT_SIZE);
+        let prepared = Prepared::of(volume);
+        let occupancy = prepared.bricks.classify(&lut, &plan.value_map, volume.dims());
+        let surface = prepared.surface(volume);
+        crate::with_voxels!(volume.voxels(), |values| {
+            accumulate(&Sampler::new(values, &lut, Some(surface), &occupancy, plan), plan).rgba
+        })
+    }
+
+    /// Skipping transparent bricks, rows outside the volume and the blur
+    /// where the occlusion buffer is still zero changes nothing; the row's
+    /// index points (start + step · x, not a transform per pixel) round
+    /// differently by ~1e-4 of a level's worth; saturated pixels in modes
+    /// without occlusion take no more samples, which adds < 0.5/255.
+    #[test]
+    fn skipping_changes_nothing_but_saturated_pixels() {
+        let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
+        let tf = TransferFunction::default_for(v.modality(), v.value_range());
+        let perspective = Camera { projection: Projection::Perspective { fov_y_rad: 0.7 }, ..Camera::default() };
+        let centre = v.world_from_index().transform_point3(glam::DVec3::new(20.0, 18.0, 22.0));
+        let mut clipped = FrameParams { width: 72, height: 60, ..Default::default() };
+        clipped.clipping.push(ClipPlane::new(centre, glam::DVec3::new(0.3, 1.0, 0.2)));
+        for mode in Mode::ALL {
+            for params in [
+                FrameParams { mode, width: 80, height: 64, ..Default::default() },
+                FrameParams {
+                    mode,
+                    width: 64,
+                    height: 64,
+                    camera: perspective,
+                    gradient_specular: true,
+                    ..Default::default()
+                },
+                FrameParams { mode, ..clipped },
+            ] {
+                let plan = FramePlan::for_volume(&v, &params);
+                let (a, b) = (unoptimised(&v, &tf, &plan), optimised(&v, &tf, &plan));
+                let worst = a.iter().zip(&b).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f32::max);
+                let rounding = 0.25 / 255.0;
+                let bound = if mode.occlusion() { rounding } else { rounding + 0.5 / 255.0 };
+                assert!(worst <= bound, "{mode}: differs by {worst}");
+                assert!(a.iter().filter(|p| p.w > 0.5).count() > 50, "{mode}: the test image is nearly empty");
+            }
+        }
+    }
 }

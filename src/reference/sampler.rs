@@ -2,7 +2,8 @@
 //! slice, trilinear interpolation, classification, gradient shading.
 //! Keep in sync with `shaders/common/*.wgsl` (names match).
 
-use crate::frame::FramePlan;
+use super::Occupancy;
+use crate::frame::{FramePlan, PixelRect};
 use crate::shading::SurfaceField;
 use crate::volume::{Trilinear, Voxel};
 use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
@@ -10,16 +11,81 @@ use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 pub struct Sampler<'a, T> {
     grid: Trilinear<'a, T>,
     lut: &'a [[f32; 4]],
-    surface: &'a SurfaceField,
+    /// Only with gradient specular.
+    surface: Option<&'a SurfaceField>,
+    occupancy: &'a Occupancy,
     plan: &'a FramePlan,
 }
 
-/// Ray casting stops once the accumulated opacity reaches this.
-pub const EARLY_TERMINATION_ALPHA: f32 = 0.99;
+/// Ray casting stops once the accumulated opacity reaches this: later
+/// samples could add at most half an 8-bit level. Same in `raycast.wgsl`.
+pub const EARLY_TERMINATION_ALPHA: f32 = 1.0 - 0.5 / 255.0;
+
+/// One row of pixels on one slice: index point = start + step · x.
+pub struct Row {
+    y: u32,
+    slice: u32,
+    start: Vec3,
+    step: Vec3,
+}
 
 impl<'a, T: Voxel> Sampler<'a, T> {
-    pub fn new(values: &'a [T], lut: &'a [[f32; 4]], surface: &'a SurfaceField, plan: &'a FramePlan) -> Self {
-        Sampler { grid: Trilinear::new(values, plan.dims.map(|d| d as usize)), lut, surface, plan }
+    pub fn new(
+        values: &'a [T],
+        lut: &'a [[f32; 4]],
+        surface: Option<&'a SurfaceField>,
+        occupancy: &'a Occupancy,
+        plan: &'a FramePlan,
+    ) -> Self {
+        Sampler { grid: Trilinear::new(values, plan.dims.map(|d| d as usize)), lut, surface, occupancy, plan }
+    }
+
+    /// Where row `y`'s samples on slice `i` lie in index space. A sample's
+    /// index point is affine in x along a row (in perspective too: a slice
+    /// is one depth), so a row costs one transform, not one per pixel.
+    pub fn row(&self, y: u32, i: u32) -> Row {
+        let depth = self.plan.slice_depth(i);
+        let at = |x: f32| self.index_point(self.view_point(Vec2::new(x, y as f32 + 0.5), depth));
+        let start = at(0.5);
+        Row { y, slice: i, start, step: at(1.5) - start }
+    }
+
+    /// The pixels of `row` within `rect` whose sample may lie inside the
+    /// volume, as a range of x: where the row's line crosses the box,
+    /// widened by a pixel each side (each sample is still tested exactly).
+    pub fn row_span(&self, row: &Row, rect: &PixelRect) -> std::ops::Range<u32> {
+        let (p, q) = (row.start, row.step);
+        let (lo, hi) = (Vec3::splat(-0.5), self.grid.max_index + 0.5);
+        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+        for k in 0..3 {
+            if q[k].abs() < 1e-12 {
+                if p[k] < lo[k] || p[k] > hi[k] {
+                    return 0..0;
+                }
+            } else {
+                let (a, b) = ((lo[k] - p[k]) / q[k], (hi[k] - p[k]) / q[k]);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+        }
+        if t0 > t1 {
+            return 0..0;
+        }
+        let x0 = (t0.floor() - 1.0).max(rect.x0 as f32) as u32;
+        let x1 = (t1.ceil() + 2.0).min(rect.x1 as f32).max(x0 as f32) as u32;
+        x0..x1
+    }
+
+    /// `slice_sample` of pixel x of `row`, with the index point from the
+    /// row's line: the same sample, found without a transform per pixel.
+    #[inline]
+    pub fn row_sample(&self, row: &Row, x: u32) -> (Vec3, f32) {
+        let idx = row.start + row.step * x as f32;
+        if !self.inside(idx) || !self.occupancy.visible(idx) || self.clipped(idx) {
+            return (Vec3::ZERO, 0.0);
+        }
+        let pixel = Vec2::new(x as f32 + 0.5, row.y as f32 + 0.5);
+        self.classified_sample(idx, pixel, row.slice)
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
@@ -101,7 +167,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// `specular_weight`: WGSL's smoothstep of the surface field.
     fn specular_weight(&self, idx: Vec3) -> f32 {
-        crate::shading::specular_weight(self.surface.sample(idx))
+        self.surface.map_or(0.0, |s| crate::shading::specular_weight(s.sample(idx)))
     }
 
     /// `specular_term`
@@ -139,17 +205,24 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn slice_sample(&self, pixel: Vec2, i: u32) -> (Vec3, f32) {
         let view = self.view_point(pixel, self.plan.slice_depth(i));
         let idx = self.index_point(view);
-        if !self.inside(idx) || self.clipped(idx) {
+        // Transparent bricks first: the cheapest test that skips the most.
+        if !self.inside(idx) || !self.occupancy.visible(idx) || self.clipped(idx) {
             return (Vec3::ZERO, 0.0);
         }
+        self.classified_sample(idx, pixel, i)
+    }
+
+    /// The part of `slice_sample` after the sample was found inside, kept
+    /// and visible.
+    fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> (Vec3, f32) {
         let c = self.classify(self.physical(idx));
         let alpha = crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm);
         let colour = if alpha <= 0.0 {
             c.xyz()
         } else if self.plan.params.mode.gradient_lit() {
-            self.blinn_phong(c.xyz(), idx, view)
+            self.blinn_phong(c.xyz(), idx, self.view_point(pixel, self.plan.slice_depth(i)))
         } else if self.plan.params.gradient_specular {
-            c.xyz() + Vec3::splat(self.gradient_specular(idx, view))
+            c.xyz() + Vec3::splat(self.gradient_specular(idx, self.view_point(pixel, self.plan.slice_depth(i))))
         } else {
             c.xyz()
         };
@@ -175,7 +248,14 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let mut best = f32::NEG_INFINITY;
         for i in 0..self.plan.slice_count {
             let idx = self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
-            if self.inside(idx) && !self.clipped(idx) {
+            // Space leaping: a brick whose largest value cannot beat the
+            // best so far is not sampled (physical values rise with stored
+            // ones for a positive slope).
+            let beaten = self.plan.value_map.slope > 0.0 && {
+                let m = &self.plan.value_map;
+                self.occupancy.max_stored(idx) * m.slope + m.intercept <= best
+            };
+            if !beaten && self.inside(idx) && !self.clipped(idx) {
                 best = best.max(self.physical(idx));
             }
         }

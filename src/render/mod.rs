@@ -1,6 +1,8 @@
 //! The GPU renderer (wgpu): device creation, volume upload, the slice,
-//! ray and resolve passes, read-back. Never imports egui.
+//! ray and resolve passes, read-back; and the choice between it and the
+//! CPU renderer. Never imports egui.
 
+mod backend;
 mod context;
 mod passes;
 mod pipelines;
@@ -11,6 +13,7 @@ mod targets;
 mod uniforms;
 mod upload;
 
+pub use backend::{BackendChoice, Chosen, choose};
 pub use context::{AdapterPreference, GpuContext};
 pub use renderer::{RenderedFrame, Renderer};
 pub use shaders::{Program, SampleKind, source};
