@@ -17,7 +17,7 @@
 mod occupancy;
 mod sampler;
 
-pub use occupancy::{BRICK, Occupancy, ValueBricks};
+pub use occupancy::{BRICK, Occupancy, ValueBricks, brick_size};
 pub use sampler::EARLY_TERMINATION_ALPHA;
 
 use crate::frame::{FramePlan, Mode, PixelRect};
@@ -39,7 +39,8 @@ pub struct Prepared {
 
 impl Prepared {
     pub fn of(volume: &Volume) -> Prepared {
-        let bricks = crate::with_voxels!(volume.voxels(), |values| ValueBricks::of(values, volume.dims()));
+        let size = occupancy::brick_size(volume.spacing_mm().to_array());
+        let bricks = crate::with_voxels!(volume.voxels(), |values| ValueBricks::of(values, volume.dims(), size));
         Prepared { bricks, surface: OnceLock::new() }
     }
 
@@ -103,40 +104,62 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     // Where the occlusion buffer may be non-zero. It only grows, so every
     // value left in `next` from two slices ago lies inside it.
     let mut reached: Option<PixelRect> = None;
+    let visible = visible_rects(plan, s.occupancy());
     for i in 0..plan.slice_count {
+        let visible = visible[i as usize];
         let kernel = plan.kernel(i);
         let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
         let lit = rows
             .skip(rect.y0 as usize)
             .take(rect.height() as usize)
-            .map(|(y, (rgba_row, next_row))| {
+            .map_init(Vec::new, |runs, (y, (rgba_row, next_row))| {
                 let row = s.row(y as u32, i);
-                let samples = s.row_span(&row, &rect);
+                match visible {
+                    Some(v) if (v.y0..v.y1).contains(&(y as u32)) => s.visible_runs(&row, s.row_span(&row, &v), runs),
+                    _ => runs.clear(),
+                }
+                let mut lit = Lit::default();
+                let mut sample = |x: usize, blurred: f32, lit: &mut Lit| {
+                    // Nothing reads a saturated pixel's later samples but the occlusion.
+                    if !occlusion && rgba_row[x].w >= SATURATED {
+                        return 0.0;
+                    }
+                    let (colour, alpha) = s.row_sample(&row, x as u32);
+                    if alpha > 0.0 {
+                        let lambda = crate::shading::visibility(blurred); // eq. 13
+                        rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+                        if occlusion {
+                            lit.add(x as u32, y as u32);
+                        }
+                    }
+                    alpha
+                };
                 let blurred_xs = match blurred_rect {
                     Some(r) if occlusion && (r.y0..r.y1).contains(&(y as u32)) => r.x0..r.x1,
                     _ => 0..0,
                 };
-                let xs = union(&samples, &blurred_xs);
-                let mut lit = Lit::default();
+                if blurred_xs.is_empty() {
+                    // No occlusion reaches this row: the visible runs are all there is.
+                    for run in runs.iter() {
+                        for x in run.start as usize..run.end as usize {
+                            let alpha = sample(x, 0.0, &mut lit);
+                            if occlusion {
+                                next_row[x] = alpha; // eq. 14 with G∗O = 0
+                            }
+                        }
+                    }
+                    return lit;
+                }
+                let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
+                let mut run = runs.iter().peekable();
                 for x in xs.start as usize..xs.end as usize {
+                    while run.next_if(|r| r.end as usize <= x).is_some() {}
                     let blurred =
                         if blurred_xs.contains(&(x as u32)) { blur(&occ, w, h, x, y, &kernel.taps) } else { 0.0 };
-                    // Nothing reads a saturated pixel's later samples but the occlusion.
-                    let wanted = occlusion || rgba_row[x].w < SATURATED;
-                    let (colour, alpha) = if wanted && samples.contains(&(x as u32)) {
-                        s.row_sample(&row, x as u32)
-                    } else {
-                        (Vec3::ZERO, 0.0)
-                    };
-                    if occlusion {
-                        next_row[x] = blurred + alpha; // eq. 14
-                    }
-                    if alpha > 0.0 {
-                        let lambda = crate::shading::visibility(blurred); // eq. 13
-                        rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
-                        lit.add(x as u32, y as u32);
-                    }
+                    let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
+                    let alpha = if in_run { sample(x, blurred, &mut lit) } else { 0.0 };
+                    next_row[x] = blurred + alpha; // eq. 14
                 }
                 lit
             })
@@ -147,6 +170,56 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
         }
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
+}
+
+/// For each slice, the pixels whose samples on it may lie in a visible
+/// brick (`None`: none do): each visible brick's box projected to the
+/// screen, added to the slices its depth range crosses. Rows and slices
+/// outside them take no sample at all.
+fn visible_rects(plan: &FramePlan, occupancy: &Occupancy) -> Vec<Option<PixelRect>> {
+    let mut rects: Vec<Option<PixelRect>> = vec![None; plan.slice_count as usize];
+    let view_from_index = plan.index_from_view.inverse();
+    let full = plan.footprint;
+    for (lo, hi) in occupancy.visible_boxes() {
+        let corners = (0..8).map(|c| {
+            let pick = |bit: u32, a: f32, b: f32| if c & bit == 0 { a } else { b };
+            let idx = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+            view_from_index.transform_point3(idx).as_dvec3()
+        });
+        let (mut near, mut far) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut p0, mut p1) = (glam::DVec2::splat(f64::INFINITY), glam::DVec2::splat(f64::NEG_INFINITY));
+        let mut behind_eye = false;
+        for v in corners {
+            near = near.min(-v.z);
+            far = far.max(-v.z);
+            behind_eye |= plan.perspective() && -v.z <= 1e-6;
+            let p = plan.view.pixel_of(v);
+            p0 = p0.min(p);
+            p1 = p1.max(p);
+        }
+        let rect = if behind_eye {
+            full
+        } else {
+            let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
+            PixelRect {
+                x0: clamp(p0.x - 2.0, full.x1),
+                y0: clamp(p0.y - 2.0, full.y1),
+                x1: clamp(p1.x + 3.0, full.x1),
+                y1: clamp(p1.y + 3.0, full.y1),
+            }
+            .intersection(&full)
+        };
+        if rect.is_empty() {
+            continue;
+        }
+        let (first, step) = (plan.first_depth_mm as f64, plan.slice_spacing_mm as f64);
+        let i0 = ((near - first) / step - 1.0).ceil().max(0.0) as usize;
+        let i1 = (((far - first) / step + 1.0).floor().max(-1.0) + 1.0) as usize;
+        for r in &mut rects[i0.min(plan.slice_count as usize)..i1.min(plan.slice_count as usize)] {
+            *r = Some(r.map_or(rect, |r| r.union(&rect)));
+        }
+    }
+    rects
 }
 
 /// A pixel whose accumulated opacity is this close to 1 shows no later

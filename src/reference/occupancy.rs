@@ -1,6 +1,7 @@
 //! Empty-space skipping for the CPU renderer: the volume in bricks of
-//! [`BRICK`]³ cells, each with the range of stored values any trilinear
-//! sample inside it can take; classified against a transfer function, a
+//! about [`BRICK`]³ cells (fewer along coarsely sampled axes, so a brick is
+//! about as deep as it is wide in mm), each with the range of stored values
+//! any trilinear sample inside it can take; classified against a transfer function, a
 //! brick whose whole range maps to zero opacity holds nothing to draw.
 //!
 //! Exact, not an approximation: a sample in a transparent brick has
@@ -12,18 +13,29 @@ use crate::volume::Voxel;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Cells per brick edge.
+/// Cells per brick edge along the finest axis.
 pub const BRICK: usize = 8;
+
+/// Cells per brick edge along each axis: [`BRICK`] along the finest, fewer
+/// (at least 2) where voxels are longer, so that a brick of a CT with
+/// 0.25 × 0.25 × 0.8 mm voxels is 2 × 2 × 2.4 mm rather than 6.4 mm deep
+/// (every slice through a visible brick samples all of its pixels).
+pub fn brick_size(spacing_mm: [f64; 3]) -> [usize; 3] {
+    let finest = spacing_mm.iter().copied().fold(f64::INFINITY, f64::min).max(1e-12);
+    spacing_mm.map(|s| ((BRICK as f64 * finest / s.max(1e-12)).round() as usize).clamp(2, BRICK))
+}
 
 /// Per brick, the least and greatest stored value of the voxels its cells
 /// interpolate between (its own and the next voxel along each axis).
 pub struct ValueBricks {
+    size: [usize; 3],
     bricks: [usize; 3],
     ranges: Vec<(f32, f32)>,
 }
 
 /// Which bricks can hold a visible sample under one transfer function.
 pub struct Occupancy {
+    size: [usize; 3],
     bricks: [usize; 3],
     visible: Vec<bool>,
     /// The largest stored value in each brick, for MIP's leaping.
@@ -32,19 +44,19 @@ pub struct Occupancy {
 }
 
 impl ValueBricks {
-    pub fn of<T: Voxel>(values: &[T], dims: [usize; 3]) -> ValueBricks {
-        let bricks = dims.map(|d| d.max(1).div_ceil(BRICK));
-        let load = |i: usize, j: usize, k: usize| values[i + dims[0] * (j + dims[1] * k)].to_f64() as f32;
+    pub fn of<T: Voxel>(values: &[T], dims: [usize; 3], size: [usize; 3]) -> ValueBricks {
+        let bricks = [0, 1, 2].map(|k| dims[k].max(1).div_ceil(size[k]));
+        let load = |i: usize, j: usize, k: usize| values[i + dims[0] * (j + dims[1] * k)].to_f32();
         let ranges = (0..bricks[0] * bricks[1] * bricks[2])
             .into_par_iter()
             .map(|b| {
                 let (bi, bj, bk) = (b % bricks[0], (b / bricks[0]) % bricks[1], b / (bricks[0] * bricks[1]));
-                // Cells 8b…8b+7 read voxels 8b…8b+8 (the last one clamped).
-                let span = |b: usize, d: usize| b * BRICK..=((b + 1) * BRICK).min(d - 1);
+                // Cells nb…nb+n−1 read voxels nb…nb+n (the last one clamped).
+                let span = |b: usize, axis: usize| b * size[axis]..=((b + 1) * size[axis]).min(dims[axis] - 1);
                 let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for k in span(bk, dims[2]) {
-                    for j in span(bj, dims[1]) {
-                        for i in span(bi, dims[0]) {
+                for k in span(bk, 2) {
+                    for j in span(bj, 1) {
+                        for i in span(bi, 0) {
                             let v = load(i, j, k);
                             lo = lo.min(v);
                             hi = hi.max(v);
@@ -54,7 +66,7 @@ impl ValueBricks {
                 (lo, hi)
             })
             .collect();
-        ValueBricks { bricks, ranges }
+        ValueBricks { size, bricks, ranges }
     }
 
     /// Classifies every brick: visible when some lookup-table entry that a
@@ -79,6 +91,7 @@ impl ValueBricks {
             .collect();
         let max = self.ranges.iter().map(|r| r.1).collect();
         Occupancy {
+            size: self.size,
             bricks: self.bricks,
             visible,
             max,
@@ -93,9 +106,89 @@ impl Occupancy {
     #[inline]
     fn brick(&self, idx: Vec3) -> usize {
         let p = idx.clamp(Vec3::ZERO, self.max_index);
-        let b = |v: f32, n: usize| ((v as usize) / BRICK).min(n - 1);
-        let [nx, ny, nz] = self.bricks;
-        b(p.x, nx) + nx * (b(p.y, ny) + ny * b(p.z, nz))
+        let b = |v: f32, k: usize| ((v as usize) / self.size[k]).min(self.bricks[k] - 1);
+        let [nx, ny, _] = self.bricks;
+        b(p.x, 0) + nx * (b(p.y, 1) + ny * b(p.z, 2))
+    }
+
+    /// The visible parts of the line start + step · x for x in `span`, as
+    /// ranges of x: a walk from brick to brick (Amanatides–Woo), so that a
+    /// stretch of transparent bricks costs one step each, not a test per
+    /// pixel. Each visible brick's run is widened by a pixel at both ends,
+    /// so rounding at a boundary can only add a pixel (whose sample is
+    /// tested again), never lose one.
+    pub fn visible_runs(
+        &self,
+        start: Vec3,
+        step: Vec3,
+        span: std::ops::Range<u32>,
+        runs: &mut Vec<std::ops::Range<u32>>,
+    ) {
+        runs.clear();
+        if span.is_empty() {
+            return;
+        }
+        let x0 = span.start as f32;
+        let idx = start + step * x0;
+        let p = idx.clamp(Vec3::ZERO, self.max_index);
+        let [nx, ny, _] = self.bricks;
+        let stride = [1isize, nx as isize, (nx * ny) as isize];
+        let mut cell = [0usize; 3];
+        let (mut t_next, mut t_delta, mut dir) = ([f32::INFINITY; 3], [f32::INFINITY; 3], [0isize; 3]);
+        for k in 0..3 {
+            let n = self.size[k];
+            cell[k] = ((p[k] as usize) / n).min(self.bricks[k] - 1);
+            let first = (cell[k] * n) as f32;
+            if step[k] > 0.0 {
+                t_next[k] = x0 + (first + n as f32 - idx[k]) / step[k];
+                t_delta[k] = n as f32 / step[k];
+                dir[k] = 1;
+            } else if step[k] < 0.0 {
+                t_next[k] = x0 + (idx[k] - first) / -step[k];
+                t_delta[k] = n as f32 / -step[k];
+                dir[k] = -1;
+            }
+        }
+        let mut brick = (cell[0] + nx * (cell[1] + ny * cell[2])) as isize;
+        let mut t = x0;
+        let end = span.end as f32;
+        while t < end {
+            let k = (0..3).min_by(|&a, &b| t_next[a].total_cmp(&t_next[b])).unwrap_or(0);
+            let exit = t_next[k].min(end);
+            if self.visible[brick as usize] {
+                let a = ((t - 1.0).max(x0) as u32).max(span.start);
+                let b = ((exit + 2.0).min(end) as u32).min(span.end);
+                match runs.last_mut() {
+                    Some(last) if last.end >= a => last.end = last.end.max(b),
+                    _ => runs.push(a..b),
+                }
+            }
+            if exit >= end {
+                break;
+            }
+            // Into the next brick along axis k; past the grid's last brick
+            // the clamped samples stay in it.
+            let next = cell[k] as isize + dir[k];
+            if next < 0 || next >= self.bricks[k] as isize {
+                t_next[k] = f32::INFINITY;
+            } else {
+                cell[k] = next as usize;
+                brick += dir[k] * stride[k];
+                t_next[k] += t_delta[k];
+            }
+            t = exit;
+        }
+    }
+
+    /// The index-space boxes of the visible bricks: every sample that reads
+    /// a brick's cells lies in its box (its cells, a voxel of margin).
+    pub fn visible_boxes(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+        let [nx, ny, _] = self.bricks;
+        self.visible.iter().enumerate().filter(|(_, v)| **v).map(move |(b, _)| {
+            let size = Vec3::new(self.size[0] as f32, self.size[1] as f32, self.size[2] as f32);
+            let c = Vec3::new((b % nx) as f32, ((b / nx) % ny) as f32, (b / (nx * ny)) as f32) * size;
+            (c - 1.0, c + size + 1.0)
+        })
     }
 
     /// Whether a sample at `idx` can have opacity > 0.
@@ -117,6 +210,7 @@ impl Occupancy {
         let bricks = dims.map(|d| d.max(1).div_ceil(BRICK));
         let n = bricks[0] * bricks[1] * bricks[2];
         Occupancy {
+            size: [BRICK; 3],
             bricks,
             visible: vec![true; n],
             max: vec![f32::INFINITY; n],
@@ -144,7 +238,7 @@ mod tests {
         let dims = [16, 16, 16];
         let mut values = vec![0u8; 16 * 16 * 16];
         values[12 + 16 * (3 + 16 * 3)] = 100;
-        let bricks = ValueBricks::of(&values, dims);
+        let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
         let mut lut = vec![[1.0, 1.0, 1.0, 0.0]; 256];
         lut[100][3] = 0.5;
         let occ = bricks.classify(&lut, &map(), dims);
@@ -160,12 +254,59 @@ mod tests {
     }
 
     #[test]
+    fn runs_are_the_visible_pixels_along_a_line() {
+        // 64 voxels along x, visible only where x ≥ 40 (bricks 5…7).
+        let dims = [64, 4, 4];
+        let values: Vec<u8> = (0..64 * 16).map(|n| if n % 64 >= 41 { 200 } else { 0 }).collect();
+        let mut lut = vec![[0.0; 4]; 256];
+        lut[200][3] = 1.0;
+        let occ = ValueBricks::of(&values, dims, [BRICK; 3]).classify(&lut, &map(), dims);
+        for (start, step) in [
+            (Vec3::new(-0.5, 1.0, 1.0), Vec3::new(0.37, 0.0, 0.01)),
+            (Vec3::new(63.4, 2.0, 0.5), Vec3::new(-0.61, 0.02, 0.0)),
+            (Vec3::new(3.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0)),
+        ] {
+            let mut runs = Vec::new();
+            occ.visible_runs(start, step, 0..200, &mut runs);
+            let in_runs = |x: u32| runs.iter().any(|r| r.contains(&x));
+            // Every visible pixel is in a run; runs hold at most a pixel or
+            // two beside a brick boundary more.
+            for x in 0..200 {
+                let visible = |x: u32| occ.visible(start + step * x as f32);
+                assert!(!visible(x) || in_runs(x), "{start} + {step}·x: pixel {x} missing from {runs:?}");
+                let near_visible = (x.saturating_sub(2)..=(x + 2).min(199)).any(visible);
+                assert!(
+                    !in_runs(x) || near_visible,
+                    "{start} + {step}·x: pixel {x} in {runs:?} far from any visible one"
+                );
+            }
+            assert!(runs.windows(2).all(|w| w[0].end < w[1].start), "merged: {runs:?}");
+        }
+    }
+
+    #[test]
+    fn bricks_are_about_as_deep_as_they_are_wide() {
+        assert_eq!(brick_size([0.25, 0.25, 0.8]), [8, 8, 3]);
+        assert_eq!(brick_size([1.0, 1.0, 1.0]), [8, 8, 8]);
+        assert_eq!(brick_size([0.5, 5.0, 1.0]), [8, 2, 4]);
+        // Anisotropic bricks: a bright voxel at z = 4 is read by brick 1 of size 3 (cells 3…5), not brick 0.
+        let dims = [8, 8, 12];
+        let mut values = vec![0u8; 8 * 8 * 12];
+        values[8 * 8 * 4] = 9;
+        let mut lut = vec![[0.0; 4]; 256];
+        lut[9][3] = 1.0;
+        let occ = ValueBricks::of(&values, dims, [8, 8, 3]).classify(&lut, &map(), dims);
+        assert!(occ.visible(Vec3::new(0.0, 0.0, 3.5)) && occ.visible(Vec3::new(0.0, 0.0, 4.5)));
+        assert!(!occ.visible(Vec3::new(0.0, 0.0, 1.0)) && !occ.visible(Vec3::new(0.0, 0.0, 7.0)));
+    }
+
+    #[test]
     fn the_apron_covers_the_next_voxel() {
         // A bright voxel at x = 8 is read by the cells at x = 7 (brick 0).
         let dims = [16, 1, 1];
         let mut values = vec![0u16; 16];
         values[8] = 1000;
-        let bricks = ValueBricks::of(&values, dims);
+        let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
         let mut lut = vec![[0.0; 4]; 1001];
         lut[1000][3] = 1.0;
         let occ = bricks.classify(&lut, &map(), dims);
@@ -176,7 +317,7 @@ mod tests {
     fn a_negative_slope_swaps_the_range() {
         let dims = [8, 8, 8];
         let values = vec![10i16; 512];
-        let bricks = ValueBricks::of(&values, dims);
+        let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
         let mut lut = vec![[0.0; 4]; 256];
         lut[245][3] = 1.0; // physical 255 − 10
         let m = ValueMap { slope: -1.0, intercept: 255.0, lut_min: 0.0, lut_scale: 1.0 };

@@ -11,6 +11,11 @@ use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 pub struct Sampler<'a, T> {
     grid: Trilinear<'a, T>,
     lut: &'a [[f32; 4]],
+    /// In orthographic views every step has the same length: the table's
+    /// opacities corrected for it once per frame, instead of a `powf` per
+    /// sample (interpolating corrected entries differs from correcting the
+    /// interpolated opacity by < 1e-5 at the table's resolution).
+    corrected: Option<Vec<[f32; 4]>>,
     /// Only with gradient specular.
     surface: Option<&'a SurfaceField>,
     occupancy: &'a Occupancy,
@@ -37,7 +42,18 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         occupancy: &'a Occupancy,
         plan: &'a FramePlan,
     ) -> Self {
-        Sampler { grid: Trilinear::new(values, plan.dims.map(|d| d as usize)), lut, surface, occupancy, plan }
+        let corrected = (!plan.perspective()).then(|| {
+            let (step, reference) = (plan.slice_spacing_mm, plan.opacity_reference_mm);
+            lut.iter().map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, reference)]).collect()
+        });
+        Sampler {
+            grid: Trilinear::new(values, plan.dims.map(|d| d as usize)),
+            lut,
+            corrected,
+            surface,
+            occupancy,
+            plan,
+        }
     }
 
     /// Where row `y`'s samples on slice `i` lie in index space. A sample's
@@ -74,6 +90,15 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let x0 = (t0.floor() - 1.0).max(rect.x0 as f32) as u32;
         let x1 = (t1.ceil() + 2.0).min(rect.x1 as f32).max(x0 as f32) as u32;
         x0..x1
+    }
+
+    pub fn occupancy(&self) -> &Occupancy {
+        self.occupancy
+    }
+
+    /// The ranges of x in `span` whose samples on `row` lie in visible bricks.
+    pub fn visible_runs(&self, row: &Row, span: std::ops::Range<u32>, runs: &mut Vec<std::ops::Range<u32>>) {
+        self.occupancy.visible_runs(row.start, row.step, span, runs);
     }
 
     /// `slice_sample` of pixel x of `row`, with the index point from the
@@ -116,14 +141,18 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// `classify`: linear RGB and reference opacity from the lookup table.
     fn classify(&self, value: f32) -> Vec4 {
-        let m = &self.plan.value_map;
-        let last = (self.lut.len() - 1) as f32;
+        Self::classify_in(self.lut, &self.plan.value_map, value)
+    }
+
+    #[inline]
+    fn classify_in(lut: &[[f32; 4]], m: &crate::frame::ValueMap, value: f32) -> Vec4 {
+        let last = (lut.len() - 1) as f32;
         let u = ((value - m.lut_min) * m.lut_scale).clamp(0.0, last);
-        let i0 = u.floor();
+        let i0 = u as u32 as f32; // u ≥ 0: floor without a libm call
         let f = u - i0;
         let i1 = (i0 + 1.0).min(last);
-        let a = Vec4::from_array(self.lut[i0 as usize]);
-        let b = Vec4::from_array(self.lut[i1 as usize]);
+        let a = Vec4::from_array(lut[i0 as usize]);
+        let b = Vec4::from_array(lut[i1 as usize]);
         a * (1.0 - f) + b * f
     }
 
@@ -215,8 +244,16 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// The part of `slice_sample` after the sample was found inside, kept
     /// and visible.
     fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> (Vec3, f32) {
-        let c = self.classify(self.physical(idx));
-        let alpha = crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm);
+        let (c, alpha) = match &self.corrected {
+            Some(lut) => {
+                let c = Self::classify_in(lut, &self.plan.value_map, self.physical(idx));
+                (c, c.w)
+            }
+            None => {
+                let c = self.classify(self.physical(idx));
+                (c, crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm))
+            }
+        };
         let colour = if alpha <= 0.0 {
             c.xyz()
         } else if self.plan.params.mode.gradient_lit() {

@@ -29,22 +29,26 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
         idx.cmpge(Vec3::splat(-0.5)).all() && idx.cmple(self.max_index + 0.5).all()
     }
 
-    fn load(&self, i: usize, j: usize, k: usize) -> f32 {
-        self.values[i + self.dims[0] * (j + self.dims[1] * k)].to_f64() as f32
-    }
-
     /// `sample_texel` of `sample_exact.wgsl`: trilinear, clamped at the edges.
+    #[inline]
     pub fn stored(&self, idx: Vec3) -> f32 {
         let p = idx.clamp(Vec3::ZERO, self.max_index);
-        let i0 = p.floor();
-        let f = p - i0;
-        let i1 = (i0 + 1.0).min(self.max_index);
-        let (x0, y0, z0) = (i0.x as usize, i0.y as usize, i0.z as usize);
-        let (x1, y1, z1) = (i1.x as usize, i1.y as usize, i1.z as usize);
-        let c00 = mix(self.load(x0, y0, z0), self.load(x1, y0, z0), f.x);
-        let c10 = mix(self.load(x0, y1, z0), self.load(x1, y1, z0), f.x);
-        let c01 = mix(self.load(x0, y0, z1), self.load(x1, y0, z1), f.x);
-        let c11 = mix(self.load(x0, y1, z1), self.load(x1, y1, z1), f.x);
+        // p ≥ 0, so truncation is floor: without SSE4.1 (the x86-64
+        // baseline) `floor` is a call into libm, in the hottest loop.
+        let (x0, y0, z0) = (p.x as usize, p.y as usize, p.z as usize);
+        let f = p - Vec3::new(x0 as f32, y0 as f32, z0 as f32);
+        let [nx, ny, nz] = self.dims;
+        // The next voxel along each axis, or the same one at the last (as
+        // the clamped texture coordinate reads it).
+        let dx = (x0 + 1 < nx) as usize;
+        let dy = if y0 + 1 < ny { nx } else { 0 };
+        let dz = if z0 + 1 < nz { nx * ny } else { 0 };
+        let base = x0 + nx * (y0 + ny * z0);
+        let load = |offset: usize| self.values[base + offset].to_f32();
+        let c00 = mix(load(0), load(dx), f.x);
+        let c10 = mix(load(dy), load(dy + dx), f.x);
+        let c01 = mix(load(dz), load(dz + dx), f.x);
+        let c11 = mix(load(dz + dy), load(dz + dy + dx), f.x);
         mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z)
     }
 }

@@ -87,6 +87,8 @@ impl FromStr for VoxelType {
 pub trait Voxel: bytemuck::Pod + Send + Sync + PartialOrd + 'static {
     const TYPE: VoxelType;
     fn to_f64(self) -> f64;
+    /// The nearest f32 (exact for every type but large 32-bit integers).
+    fn to_f32(self) -> f32;
     /// Rounds toward zero and saturates at the type's limits (Rust `as` semantics).
     fn from_f64(v: f64) -> Self;
     /// Reverse the byte order (for big-endian files on little-endian hosts).
@@ -101,6 +103,10 @@ macro_rules! impl_voxel {
             #[inline]
             fn to_f64(self) -> f64 {
                 self as f64
+            }
+            #[inline]
+            fn to_f32(self) -> f32 {
+                self as f32
             }
             #[inline]
             fn from_f64(v: f64) -> Self {
