@@ -106,62 +106,20 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     let mut reached: Option<PixelRect> = None;
     let visible = visible_rects(plan, s.occupancy());
     for i in 0..plan.slice_count {
-        let visible = visible[i as usize];
         let kernel = plan.kernel(i);
         let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
+        let pass = Pass { occ: &occ, width: w, height: h, taps: &kernel.taps, blurred: blurred_rect, occlusion };
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
         let lit = rows
             .skip(rect.y0 as usize)
             .take(rect.height() as usize)
             .map_init(Vec::new, |runs, (y, (rgba_row, next_row))| {
                 let row = s.row(y as u32, i);
-                match visible {
+                match visible[i as usize] {
                     Some(v) if (v.y0..v.y1).contains(&(y as u32)) => s.visible_runs(&row, s.row_span(&row, &v), runs),
                     _ => runs.clear(),
                 }
-                let mut lit = Lit::default();
-                let mut sample = |x: usize, blurred: f32, lit: &mut Lit| {
-                    // Nothing reads a saturated pixel's later samples but the occlusion.
-                    if !occlusion && rgba_row[x].w >= SATURATED {
-                        return 0.0;
-                    }
-                    let (colour, alpha) = s.row_sample(&row, x as u32);
-                    if alpha > 0.0 {
-                        let lambda = crate::shading::visibility(blurred); // eq. 13
-                        rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
-                        if occlusion {
-                            lit.add(x as u32, y as u32);
-                        }
-                    }
-                    alpha
-                };
-                let blurred_xs = match blurred_rect {
-                    Some(r) if occlusion && (r.y0..r.y1).contains(&(y as u32)) => r.x0..r.x1,
-                    _ => 0..0,
-                };
-                if blurred_xs.is_empty() {
-                    // No occlusion reaches this row: the visible runs are all there is.
-                    for run in runs.iter() {
-                        for x in run.start as usize..run.end as usize {
-                            let alpha = sample(x, 0.0, &mut lit);
-                            if occlusion {
-                                next_row[x] = alpha; // eq. 14 with G∗O = 0
-                            }
-                        }
-                    }
-                    return lit;
-                }
-                let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
-                let mut run = runs.iter().peekable();
-                for x in xs.start as usize..xs.end as usize {
-                    while run.next_if(|r| r.end as usize <= x).is_some() {}
-                    let blurred =
-                        if blurred_xs.contains(&(x as u32)) { blur(&occ, w, h, x, y, &kernel.taps) } else { 0.0 };
-                    let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
-                    let alpha = if in_run { sample(x, blurred, &mut lit) } else { 0.0 };
-                    next_row[x] = blurred + alpha; // eq. 14
-                }
-                lit
+                pass.row(s, &row, runs, rgba_row, next_row)
             })
             .reduce(Lit::default, Lit::union);
         if occlusion {
@@ -220,6 +178,78 @@ fn visible_rects(plan: &FramePlan, occupancy: &Occupancy) -> Vec<Option<PixelRec
         }
     }
     rects
+}
+
+/// What every row of one slice's pass reads.
+struct Pass<'a> {
+    /// The occlusion buffer after the previous slice.
+    occ: &'a [f32],
+    width: usize,
+    height: usize,
+    taps: &'a [crate::shading::Tap],
+    /// Where the blurred occlusion can be non-zero.
+    blurred: Option<PixelRect>,
+    occlusion: bool,
+}
+
+impl Pass<'_> {
+    /// Samples `row`'s visible runs, composites them and, with occlusion,
+    /// writes the next buffer's row: blurred + α wherever either can be
+    /// non-zero. Returns the pixels that got opacity.
+    fn row<T: Voxel>(
+        &self,
+        s: &Sampler<T>,
+        row: &sampler::Row,
+        runs: &[std::ops::Range<u32>],
+        rgba_row: &mut [Vec4],
+        next_row: &mut [f32],
+    ) -> Lit {
+        let y = row.y();
+        let mut lit = Lit::default();
+        let mut sample = |x: usize, blurred: f32| {
+            // Nothing reads a saturated pixel's later samples but the occlusion.
+            if !self.occlusion && rgba_row[x].w >= SATURATED {
+                return 0.0;
+            }
+            let (colour, alpha) = s.row_sample(row, x as u32);
+            if alpha > 0.0 {
+                let lambda = crate::shading::visibility(blurred); // eq. 13
+                rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+                if self.occlusion {
+                    lit.add(x as u32, y);
+                }
+            }
+            alpha
+        };
+        let blurred_xs = match self.blurred {
+            Some(r) if self.occlusion && (r.y0..r.y1).contains(&y) => r.x0..r.x1,
+            _ => 0..0,
+        };
+        if blurred_xs.is_empty() {
+            // No occlusion reaches this row: the visible runs are all there is.
+            for x in runs.iter().flat_map(|r| r.start as usize..r.end as usize) {
+                let alpha = sample(x, 0.0);
+                if self.occlusion {
+                    next_row[x] = alpha; // eq. 14 with G∗O = 0
+                }
+            }
+            return lit;
+        }
+        let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
+        let mut run = runs.iter().peekable();
+        for (x, next) in next_row.iter_mut().enumerate().take(xs.end as usize).skip(xs.start as usize) {
+            while run.next_if(|r| r.end as usize <= x).is_some() {}
+            let blurred = if blurred_xs.contains(&(x as u32)) {
+                blur(self.occ, self.width, self.height, x, y as usize, self.taps)
+            } else {
+                0.0
+            };
+            let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
+            let alpha = if in_run { sample(x, blurred) } else { 0.0 };
+            *next = blurred + alpha; // eq. 14
+        }
+        lit
+    }
 }
 
 /// A pixel whose accumulated opacity is this close to 1 shows no later

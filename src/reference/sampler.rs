@@ -34,6 +34,12 @@ pub struct Row {
     step: Vec3,
 }
 
+impl Row {
+    pub fn y(&self) -> u32 {
+        self.y
+    }
+}
+
 impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn new(
         values: &'a [T],
