@@ -112,6 +112,8 @@ fn make_codec_fixtures() {
     for (source, name, encoder, decoder, options) in CASES {
         encode_and_decode(&dir, source, name, encoder, decoder, options);
     }
+    // A seed for the fuzzers (scripts/fuzz): RLE at 32 bits, placed by the grid vector.
+    RtDose::write(&dir.join("rtdose-rle.dcm"), Encoding::Rle, &offsets(0.0, 5.0));
 }
 
 /// `encoder` writes `{name}.dcm` from `source`, `decoder` decodes it into
