@@ -108,7 +108,8 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     for i in 0..plan.slice_count {
         let kernel = plan.kernel(i);
         let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
-        let pass = Pass { occ: &occ, width: w, height: h, taps: &kernel.taps, blurred: blurred_rect, occlusion };
+        let blur = Blur::new(kernel, w, h);
+        let pass = Pass { occ: &occ, blur: &blur, blurred: blurred_rect, occlusion };
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
         let lit = rows
             .skip(rect.y0 as usize)
@@ -184,9 +185,7 @@ fn visible_rects(plan: &FramePlan, occupancy: &Occupancy) -> Vec<Option<PixelRec
 struct Pass<'a> {
     /// The occlusion buffer after the previous slice.
     occ: &'a [f32],
-    width: usize,
-    height: usize,
-    taps: &'a [crate::shading::Tap],
+    blur: &'a Blur<'a>,
     /// Where the blurred occlusion can be non-zero.
     blurred: Option<PixelRect>,
     occlusion: bool,
@@ -205,7 +204,8 @@ impl Pass<'_> {
         next_row: &mut [f32],
     ) -> Lit {
         let y = row.y();
-        let mut lit = Lit::default();
+        // The lit pixels' extent along the row.
+        let (mut lo, mut hi) = (u32::MAX, 0u32);
         let mut sample = |x: usize, blurred: f32| {
             // Nothing reads a saturated pixel's later samples but the occlusion.
             if !self.occlusion && rgba_row[x].w >= SATURATED {
@@ -215,9 +215,8 @@ impl Pass<'_> {
             if alpha > 0.0 {
                 let lambda = crate::shading::visibility(blurred); // eq. 13
                 rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
-                if self.occlusion {
-                    lit.add(x as u32, y);
-                }
+                lo = lo.min(x as u32);
+                hi = hi.max(x as u32 + 1);
             }
             alpha
         };
@@ -233,22 +232,18 @@ impl Pass<'_> {
                     next_row[x] = alpha; // eq. 14 with G∗O = 0
                 }
             }
-            return lit;
+            return Lit::row(lo..hi, y);
         }
         let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
         let mut run = runs.iter().peekable();
         for (x, next) in next_row.iter_mut().enumerate().take(xs.end as usize).skip(xs.start as usize) {
             while run.next_if(|r| r.end as usize <= x).is_some() {}
-            let blurred = if blurred_xs.contains(&(x as u32)) {
-                blur(self.occ, self.width, self.height, x, y as usize, self.taps)
-            } else {
-                0.0
-            };
+            let blurred = if blurred_xs.contains(&(x as u32)) { self.blur.at(self.occ, x, y as usize) } else { 0.0 };
             let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
             let alpha = if in_run { sample(x, blurred) } else { 0.0 };
             *next = blurred + alpha; // eq. 14
         }
-        lit
+        Lit::row(lo..hi, y)
     }
 }
 
@@ -270,9 +265,9 @@ fn union(a: &std::ops::Range<u32>, b: &std::ops::Range<u32>) -> std::ops::Range<
 struct Lit(Option<PixelRect>);
 
 impl Lit {
-    fn add(&mut self, x: u32, y: u32) {
-        let one = PixelRect { x0: x, y0: y, x1: x + 1, y1: y + 1 };
-        self.0 = Some(self.0.map_or(one, |r| r.union(&one)));
+    /// Pixels `xs` of row `y` (none when `xs` is empty).
+    fn row(xs: std::ops::Range<u32>, y: u32) -> Lit {
+        Lit((!xs.is_empty()).then_some(PixelRect { x0: xs.start, y0: y, x1: xs.end, y1: y + 1 }))
     }
 
     fn union(self, other: Lit) -> Lit {
@@ -284,6 +279,40 @@ impl Lit {
 
     fn rect(self) -> Option<PixelRect> {
         self.0
+    }
+}
+
+/// One slice's kernel over a `width` × `height` buffer: each tap also as
+/// an offset into the row-major buffer, for pixels at least `reach` from
+/// every edge, where no tap can fall outside.
+struct Blur<'a> {
+    taps: &'a [crate::shading::Tap],
+    offsets: Vec<(isize, f32)>,
+    reach: usize,
+    width: usize,
+    height: usize,
+}
+
+impl<'a> Blur<'a> {
+    fn new(kernel: &'a crate::shading::Kernel, width: usize, height: usize) -> Blur<'a> {
+        let offsets = kernel.taps.iter().map(|t| (t.dy as isize * width as isize + t.dx as isize, t.weight)).collect();
+        Blur { taps: &kernel.taps, offsets, reach: kernel.reach_px() as usize, width, height }
+    }
+
+    /// [`blur`] at (x, y), the same sum in the same order.
+    #[inline]
+    fn at(&self, occ: &[f32], x: usize, y: usize) -> f32 {
+        let r = self.reach;
+        if x >= r && y >= r && x + r < self.width && y + r < self.height {
+            let centre = (y * self.width + x) as isize;
+            let mut sum = 0.0f32;
+            for &(offset, weight) in &self.offsets {
+                sum += weight * occ[(centre + offset) as usize];
+            }
+            sum
+        } else {
+            blur(occ, self.width, self.height, x, y, self.taps)
+        }
     }
 }
 
