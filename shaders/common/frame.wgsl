@@ -45,10 +45,27 @@ struct Frame {
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 
+// Pipeline-overridable constants: each kind of frame gets a pipeline that
+// holds only the code it runs (`Variant`, src/render/pipelines.rs) —
+// software rasterisers pay for code a frame never takes. The defaults are
+// the general pipeline, which decides per frame from the uniforms.
+// SHADING: 0 none, 1 Blinn–Phong, 2 Blinn–Phong with gradient-weighted
+// specular, 3 gradient-weighted specular alone, 4 from frame.mode.
+override SHADING: u32 = 4u;
+// PERSPECTIVE: 0 orthographic, 1 perspective, 2 from frame.view_scale.z.
+override PERSPECTIVE: u32 = 2u;
+
+fn perspective() -> bool {
+    if (PERSPECTIVE == 2u) {
+        return frame.view_scale.z > 0.5;
+    }
+    return PERSPECTIVE == 1u;
+}
+
 // The view-space point seen through `pixel` on the plane at `depth` mm.
 fn view_point(pixel: vec2<f32>, depth: f32) -> vec3<f32> {
     let ndc = vec2<f32>(pixel.x * frame.viewport.z * 2.0 - 1.0, 1.0 - pixel.y * frame.viewport.w * 2.0);
-    let scale = select(1.0, depth, frame.view_scale.z > 0.5);
+    let scale = select(1.0, depth, perspective());
     return vec3<f32>(ndc.x * frame.view_scale.x * scale, ndc.y * frame.view_scale.y * scale, -depth);
 }
 

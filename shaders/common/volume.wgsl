@@ -46,7 +46,7 @@ fn correct_opacity(alpha_ref: f32, step: f32) -> f32 {
 
 // The distance between slices along this pixel's ray.
 fn step_length(pixel: vec2<f32>) -> f32 {
-    if (frame.view_scale.z > 0.5) {
+    if (perspective()) {
         let v = view_point(pixel, 1.0);
         return frame.slices.y * length(v) / abs(v.z);
     }
@@ -66,7 +66,7 @@ fn gradient_in_view(idx: vec3<f32>) -> vec3<f32> {
 }
 
 fn to_eye(view: vec3<f32>) -> vec3<f32> {
-    if (frame.view_scale.z > 0.5) {
+    if (perspective()) {
         return -normalize(view);
     }
     return vec3<f32>(0.0, 0.0, 1.0);
@@ -122,7 +122,7 @@ fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> 
     let normal = facing_normal(gradient_in_view(idx), eye);
     let diffuse = max(dot(normal, frame.light.xyz), 0.0);
     var specular = specular_term(normal, eye);
-    if (frame.mode.y == 1u) {
+    if (SHADING == 2u || (SHADING == 4u && frame.mode.y == 1u)) {
         specular = specular * specular_weight(idx);
     }
     return colour * (frame.shading.x + frame.shading.y * diffuse) + vec3<f32>(specular);
@@ -151,9 +151,9 @@ fn slice_sample(pixel: vec2<f32>, slice: u32) -> vec4<f32> {
     let alpha = correct_opacity(c.a, step_length(pixel));
     var colour = c.rgb;
     if (alpha > 0.0) {
-        if (frame.mode.x == 1u) {
+        if (SHADING == 1u || SHADING == 2u || (SHADING == 4u && frame.mode.x == 1u)) {
             colour = blinn_phong(c.rgb, idx, view);
-        } else if (frame.mode.y == 1u) {
+        } else if (SHADING == 3u || (SHADING == 4u && frame.mode.y == 1u)) {
             colour = c.rgb + vec3<f32>(gradient_specular(idx, view));
         }
     }

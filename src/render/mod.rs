@@ -15,6 +15,7 @@ mod upload;
 
 pub use backend::{BackendChoice, Chosen, choose};
 pub use context::{AdapterPreference, GpuContext};
+pub use pipelines::Variant;
 pub use renderer::{RenderedFrame, Renderer};
 pub use shaders::{Program, SampleKind, source};
 pub use uniforms::{FrameUniforms, kernel_arrays};

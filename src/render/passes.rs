@@ -1,13 +1,13 @@
 //! Recording a frame: the mode's passes into a colour buffer, then the
 //! resolve over the background into the output texture.
 
-use super::pipelines::VolumePipelines;
+use super::pipelines::VariantPipelines;
 use super::targets::Targets;
 use crate::frame::{FramePlan, Mode};
 
 /// What the passes draw with, besides the targets.
 pub struct PassInputs<'a> {
-    pub pipelines: &'a VolumePipelines,
+    pub pipelines: &'a VariantPipelines,
     pub frame: &'a wgpu::BindGroup,
     pub pass_info: &'a wgpu::BindGroup,
     /// Bytes between consecutive slices' entries in the pass-info buffer.

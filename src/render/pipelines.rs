@@ -6,6 +6,8 @@
 //! (`pass_info`): the slice of an occlusion dispatch, by dynamic offset.
 
 use super::shaders::{Program, SampleKind, source};
+use crate::frame::FramePlan;
+use std::collections::HashMap;
 
 /// Front-to-back compositing in the blend unit: dst + src × (1 − dst.a).
 const UNDER: wgpu::BlendState = wgpu::BlendState {
@@ -172,6 +174,7 @@ fn render_pipeline(
     module: &wgpu::ShaderModule,
     entry: (&str, &str),
     target: wgpu::ColorTargetState,
+    options: wgpu::PipelineCompilationOptions,
 ) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(entry.1),
@@ -188,7 +191,7 @@ fn render_pipeline(
         fragment: Some(wgpu::FragmentState {
             module,
             entry_point: Some(entry.1),
-            compilation_options: Default::default(),
+            compilation_options: options,
             targets: &[Some(target)],
         }),
         multiview_mask: None,
@@ -200,13 +203,74 @@ fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> wgpu:
     wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL }
 }
 
-/// Pipelines that read a volume of one sample kind.
-pub struct VolumePipelines {
-    pub frame_layout: wgpu::BindGroupLayout,
+/// A kind of frame, for pipelines specialised to it by the shaders'
+/// override constants (SHADING, PERSPECTIVE, CLIPPING): only the code such
+/// frames run is in them. [`Variant::GENERAL`] decides per frame instead.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Variant {
+    /// The shaders' SHADING: 0 none, 1 Blinn–Phong, 2 Blinn–Phong with
+    /// gradient-weighted specular, 3 that specular alone, 4 per frame.
+    pub shading: u8,
+    /// The shaders' PERSPECTIVE: 0 orthographic, 1 perspective, 2 per frame.
+    pub perspective: u8,
+    pub clipping: bool,
+}
+
+impl Variant {
+    /// Every branch present, chosen from the uniforms per frame.
+    pub const GENERAL: Variant = Variant { shading: 4, perspective: 2, clipping: true };
+
+    /// The variant that draws `plan`.
+    pub fn of(plan: &FramePlan) -> Variant {
+        let p = &plan.params;
+        let shading = match (p.mode.gradient_lit(), p.gradient_specular) {
+            (true, false) => 1,
+            (true, true) => 2,
+            (false, true) => 3,
+            (false, false) => 0,
+        };
+        Variant { shading, perspective: plan.perspective() as u8, clipping: !plan.clip_half_spaces.is_empty() }
+    }
+
+    /// Every variant (for validation).
+    #[cfg(test)]
+    pub fn all() -> impl Iterator<Item = Variant> {
+        (0..5).flat_map(|shading| {
+            (0..3).flat_map(move |perspective| {
+                [false, true].into_iter().map(move |clipping| Variant { shading, perspective, clipping })
+            })
+        })
+    }
+
+    /// The values of the override constants, by name.
+    pub fn constants(&self) -> [(&'static str, f64); 3] {
+        [
+            ("SHADING", self.shading as f64),
+            ("PERSPECTIVE", self.perspective as f64),
+            ("CLIPPING", self.clipping as u8 as f64),
+        ]
+    }
+}
+
+/// The pipelines of one variant.
+pub struct VariantPipelines {
     pub slice: wgpu::RenderPipeline,
     pub occlusion: wgpu::ComputePipeline,
     pub raycast: wgpu::RenderPipeline,
     pub mip: wgpu::RenderPipeline,
+}
+
+/// Pipelines that read a volume of one sample kind: the shader modules
+/// once, and a pipeline set per variant, made when a frame first needs it.
+pub struct VolumePipelines {
+    pub frame_layout: wgpu::BindGroupLayout,
+    slice_module: wgpu::ShaderModule,
+    ray_module: wgpu::ShaderModule,
+    occlusion_module: wgpu::ShaderModule,
+    frame_only: wgpu::PipelineLayout,
+    with_occlusion: wgpu::PipelineLayout,
+    accum: wgpu::TextureFormat,
+    variants: HashMap<Variant, VariantPipelines>,
 }
 
 impl VolumePipelines {
@@ -230,37 +294,67 @@ impl VolumePipelines {
             entries.push(sampler_entry(5, read));
         }
         let frame_layout = layout(device, "frame", &entries);
-        let slice_module = module(device, Program::Slice, kind);
-        let ray_module = module(device, Program::Raycast, kind);
-        let occlusion_module = module(device, Program::Occlusion, kind);
         let frame_only = pipeline_layout(device, "frame", &[Some(&frame_layout)]);
         let with_occlusion =
             pipeline_layout(device, "occlusion", &[Some(&frame_layout), Some(occlusion), Some(pass_info)]);
         VolumePipelines {
+            slice_module: module(device, Program::Slice, kind),
+            ray_module: module(device, Program::Raycast, kind),
+            occlusion_module: module(device, Program::Occlusion, kind),
+            frame_layout,
+            frame_only,
+            with_occlusion,
+            accum,
+            variants: HashMap::new(),
+        }
+    }
+
+    /// The pipelines of `variant`, made the first time it is asked for.
+    pub fn variant(&mut self, device: &wgpu::Device, variant: Variant) -> &VariantPipelines {
+        if !self.variants.contains_key(&variant) {
+            let made = self.make(device, variant);
+            self.variants.insert(variant, made);
+        }
+        &self.variants[&variant]
+    }
+
+    fn make(&self, device: &wgpu::Device, variant: Variant) -> VariantPipelines {
+        let constants = variant.constants();
+        let options = || wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() };
+        let accum = self.accum;
+        VariantPipelines {
             slice: render_pipeline(
                 device,
-                &frame_only,
-                &slice_module,
+                &self.frame_only,
+                &self.slice_module,
                 ("vs_footprint", "fs_slice"),
                 target(accum, Some(UNDER)),
+                options(),
             ),
             occlusion: device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("cs_occlusion"),
-                layout: Some(&with_occlusion),
-                module: &occlusion_module,
+                layout: Some(&self.with_occlusion),
+                module: &self.occlusion_module,
                 entry_point: Some("cs_occlusion"),
-                compilation_options: Default::default(),
+                compilation_options: options(),
                 cache: None,
             }),
             raycast: render_pipeline(
                 device,
-                &frame_only,
-                &ray_module,
+                &self.frame_only,
+                &self.ray_module,
                 ("vs_footprint", "fs_raycast"),
                 target(accum, None),
+                options(),
             ),
-            mip: render_pipeline(device, &frame_only, &ray_module, ("vs_footprint", "fs_mip"), target(accum, None)),
-            frame_layout,
+            mip: render_pipeline(
+                device,
+                &self.frame_only,
+                &self.ray_module,
+                ("vs_footprint", "fs_mip"),
+                target(accum, None),
+                options(),
+            ),
         }
     }
 }
@@ -274,7 +368,21 @@ pub fn resolve_pipelines(
     let m = module(device, Program::Resolve, SampleKind::Float);
     let l = pipeline_layout(device, "resolve", &[Some(layout)]);
     (
-        render_pipeline(device, &l, &m, ("vs_fullscreen", "fs_resolve"), target(OUTPUT_FORMAT, None)),
-        render_pipeline(device, &l, &m, ("vs_fullscreen", "fs_resolve_buffer"), target(OUTPUT_FORMAT, None)),
+        render_pipeline(
+            device,
+            &l,
+            &m,
+            ("vs_fullscreen", "fs_resolve"),
+            target(OUTPUT_FORMAT, None),
+            Default::default(),
+        ),
+        render_pipeline(
+            device,
+            &l,
+            &m,
+            ("vs_fullscreen", "fs_resolve_buffer"),
+            target(OUTPUT_FORMAT, None),
+            Default::default(),
+        ),
     )
 }

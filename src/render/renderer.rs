@@ -2,7 +2,7 @@
 //! drawn from a plain [`FrameParams`] value.
 
 use super::passes::{PassInputs, encode};
-use super::pipelines::{self, VolumePipelines};
+use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
 use super::targets::{TargetLayouts, Targets};
 use super::upload::{GpuVolume, upload};
@@ -45,6 +45,8 @@ pub struct Renderer {
     targets: Option<Targets>,
     transfer: Option<TransferFunction>,
     reslicer: Reslicer,
+    /// Pipelines specialised per kind of frame (else the general ones).
+    specialised: bool,
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -117,6 +119,7 @@ impl Renderer {
             targets: None,
             transfer: None,
             reslicer: Reslicer::default(),
+            specialised: true,
             ctx,
         }
     }
@@ -189,6 +192,13 @@ impl Renderer {
         Ok(FramePlan::new(&volume.geometry, params))
     }
 
+    /// Whether frames are drawn with pipelines specialised to their kind
+    /// (the default) or with the general ones, which carry every branch:
+    /// the same images, for tests and benchmarks to compare.
+    pub fn set_specialised(&mut self, specialised: bool) {
+        self.specialised = specialised;
+    }
+
     /// Renders one frame and reads it back.
     pub fn render(&mut self, params: &FrameParams) -> Result<RenderedFrame, RenderError> {
         let plan = self.plan(params)?;
@@ -218,8 +228,10 @@ impl Renderer {
             self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let t = self.targets.as_ref().expect("prepared");
         let kind = self.volume.as_ref().expect("a volume is set").kind;
+        let variant = if self.specialised { Variant::of(plan) } else { Variant::GENERAL };
+        let pipelines = self.pipelines.get_mut(&kind).expect("made at upload").variant(&self.ctx.device, variant);
         let inputs = PassInputs {
-            pipelines: &self.pipelines[&kind],
+            pipelines,
             frame: self.frame_bind_group.as_ref().expect("prepared"),
             pass_info: &self.pass_info,
             pass_info_stride: self.pass_info_stride,

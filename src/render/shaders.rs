@@ -104,10 +104,29 @@ mod tests {
                 let src = source(program, kind);
                 let module = naga::front::wgsl::parse_str(&src)
                     .unwrap_or_else(|e| panic!("{program:?}/{kind:?}: {}", e.emit_to_string(&src)));
-                naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+                let info = validator()
                     .validate(&module)
                     .unwrap_or_else(|e| panic!("{program:?}/{kind:?}: {}", e.emit_to_string(&src)));
+                if !matches!(program, Program::Slice | Program::Occlusion | Program::Raycast) {
+                    continue;
+                }
+                // Every specialisation too, as wgpu makes it at pipeline creation.
+                for variant in super::super::pipelines::Variant::all() {
+                    let constants: naga::back::PipelineConstants =
+                        variant.constants().iter().map(|(name, v)| (name.to_string(), *v)).collect();
+                    let (specialised, _) =
+                        naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
+                            .unwrap_or_else(|e| panic!("{program:?}/{kind:?}/{variant:?}: {e}"));
+                    validator()
+                        .validate(&specialised)
+                        .unwrap_or_else(|e| panic!("{program:?}/{kind:?}/{variant:?}: {}", e.emit_to_string(&src)));
+                }
             }
         }
+    }
+
+    fn validator() -> wgpu::naga::valid::Validator {
+        use wgpu::naga::valid::{Capabilities, ValidationFlags, Validator};
+        Validator::new(ValidationFlags::all(), Capabilities::all())
     }
 }

@@ -1,0 +1,62 @@
+//! Pipelines specialised per kind of frame (the shaders' override
+//! constants SHADING, PERSPECTIVE, CLIPPING) draw what the general pipeline
+//! draws, for every mode with and without gradient specular, clipping and
+//! perspective. Every variant's WGSL is validated with naga in the unit
+//! tests (src/render/shaders.rs); this checks them on a real driver.
+
+mod common;
+
+use common::render::{difference, renderer, top_view, write_diff};
+use penumbra::frame::{FrameParams, Mode};
+use penumbra::geometry::{ClipPlane, Projection};
+use penumbra::phantom::PhantomKind;
+use penumbra::render::Variant;
+use penumbra::transfer::TransferFunction;
+
+#[test]
+fn every_specialised_pipeline_draws_what_the_general_one_draws() {
+    let test = "every_specialised_pipeline_draws_what_the_general_one_draws";
+    let Some(mut r) = renderer(test) else { return };
+    let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    r.set_volume(&v).expect("upload");
+    r.set_transfer_function(&tf, v.value_range());
+    let mut variants = std::collections::HashSet::new();
+    for mode in Mode::ALL {
+        for (specular, clipped, perspective) in [
+            (false, false, false),
+            (true, false, false),
+            (false, true, false),
+            (true, true, true),
+            (false, false, true),
+        ] {
+            let mut params: FrameParams = top_view(mode, (120, 80));
+            params.camera.elevation_rad = 1.0;
+            params.gradient_specular = specular;
+            params.shading.specular = 0.6;
+            if clipped {
+                params
+                    .clipping
+                    .push(ClipPlane::new(glam::DVec3::new(0.0, 0.0, 10.0), glam::DVec3::new(0.2, 0.1, -1.0)));
+            }
+            if perspective {
+                params.camera.projection = Projection::Perspective { fov_y_rad: 0.6 };
+            }
+            variants.insert(Variant::of(&r.plan(&params).unwrap()));
+            r.set_specialised(true);
+            let special = r.render(&params).expect("specialised").image;
+            r.set_specialised(false);
+            let general = r.render(&params).expect("general").image;
+            let d = difference(&special, &general);
+            let name = format!("variant-{mode}-specular{specular}-clip{clipped}-perspective{perspective}");
+            let lit = general.pixels().filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8)).count();
+            assert!(lit > 100, "{name}: nearly empty ({lit} lit pixels)");
+            if d.max > 1 {
+                let path = write_diff(&name, &special, &general);
+                panic!("{name}: specialised vs general max {} levels; see {}", d.max, path.display());
+            }
+        }
+    }
+    r.set_specialised(true);
+    assert!(variants.len() >= 10, "only {} variants exercised", variants.len());
+}
