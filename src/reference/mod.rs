@@ -24,7 +24,7 @@ use crate::frame::{FramePlan, Mode, PixelRect};
 use crate::shading::SurfaceField;
 use crate::transfer::{LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 use sampler::Sampler;
 use std::sync::OnceLock;
@@ -81,8 +81,11 @@ fn accumulate<T: Voxel>(sampler: &Sampler<T>, plan: &FramePlan) -> Accumulation 
     match plan.params.mode {
         Mode::Mdos | Mode::Dos => slices(sampler, plan, true),
         Mode::Slicing | Mode::Phong => slices(sampler, plan, false),
-        Mode::Raycast => per_ray(sampler, plan, |s, pixel| s.raycast(pixel)),
-        Mode::Mip => per_ray(sampler, plan, |s, pixel| s.mip(pixel)),
+        // A ray that stops once opaque takes exactly the samples that
+        // slicing takes before its pixel saturates (the same threshold),
+        // so the ray caster's image is Phong slicing's.
+        Mode::Raycast => slices(sampler, plan, false),
+        Mode::Mip => mip(sampler, plan),
     }
 }
 
@@ -248,8 +251,9 @@ impl Pass<'_> {
 }
 
 /// A pixel whose accumulated opacity is this close to 1 shows no later
-/// sample: they add at most half an 8-bit level.
-const SATURATED: f32 = 1.0 - 0.5 / 255.0;
+/// sample: they add at most half an 8-bit level. The ray caster's
+/// threshold, so that its rays and the slices take the same samples.
+const SATURATED: f32 = EARLY_TERMINATION_ALPHA;
 
 /// The smallest range holding both (contiguous, so it may hold more).
 fn union(a: &std::ops::Range<u32>, b: &std::ops::Range<u32>) -> std::ops::Range<u32> {
@@ -328,16 +332,24 @@ fn blur(occ: &[f32], w: usize, h: usize, x: usize, y: usize, taps: &[crate::shad
     sum
 }
 
-/// One independent computation per footprint pixel (ray casting, MIP).
-fn per_ray<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, f: impl Fn(&Sampler<T>, Vec2) -> Vec4 + Sync) -> Accumulation {
+/// Maximum intensity projection slice by slice: per pixel the largest
+/// physical value along its ray, classified at the end (`fs_mip`). Each
+/// row is sampled only where its ray is in the volume, and a sample only
+/// where its brick could beat the pixel's maximum so far.
+fn mip<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Accumulation {
     let (w, h) = (plan.view.width as usize, plan.view.height as usize);
     let rect = plan.footprint;
-    let mut rgba = vec![Vec4::ZERO; w * h];
-    rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
-        for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
-            *out = f(s, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
-        }
-    });
+    let mut best = vec![f32::NEG_INFINITY; w * h];
+    for i in 0..plan.slice_count {
+        best.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
+            let line = s.row(y as u32, i);
+            for x in s.row_span(&line, &rect) {
+                s.mip_sample(&line, x, &mut row[x as usize]);
+            }
+        });
+    }
+    let rgba =
+        best.into_par_iter().map(|b| if b == f32::NEG_INFINITY { Vec4::ZERO } else { s.mip_colour(b) }).collect();
     Accumulation { width: w as u32, height: h as u32, rgba }
 }
 
@@ -361,6 +373,24 @@ mod tests {
     use crate::frame::FrameParams;
     use crate::geometry::{Camera, ClipPlane, Projection};
     use crate::phantom::PhantomKind;
+    use glam::Vec2;
+
+    /// One independent computation per footprint pixel (the tests' MIP by ray).
+    fn per_ray<T: Voxel>(
+        s: &Sampler<T>,
+        plan: &FramePlan,
+        f: impl Fn(&Sampler<T>, Vec2) -> Vec4 + Sync,
+    ) -> Accumulation {
+        let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+        let rect = plan.footprint;
+        let mut rgba = vec![Vec4::ZERO; w * h];
+        rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
+            for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
+                *out = f(s, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+            }
+        });
+        Accumulation { width: w as u32, height: h as u32, rgba }
+    }
 
     /// The algorithm as the GPU runs it: every footprint pixel of every
     /// slice sampled and blurred, no brick skipped, no pixel saturated (ray

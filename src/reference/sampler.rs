@@ -23,7 +23,9 @@ pub struct Sampler<'a, T> {
 }
 
 /// Ray casting stops once the accumulated opacity reaches this: later
-/// samples could add at most half an 8-bit level. Same in `raycast.wgsl`.
+/// samples could add at most half an 8-bit level. Same in `raycast.wgsl`;
+/// the CPU's slices stop sampling a pixel there in every mode without
+/// occlusion.
 pub const EARLY_TERMINATION_ALPHA: f32 = 1.0 - 0.5 / 255.0;
 
 /// One row of pixels on one slice: index point = start + step · x.
@@ -237,6 +239,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// `slice_sample`: colour (before occlusion) and corrected opacity of
     /// `pixel`'s sample on slice `i`; zero opacity outside the volume.
+    #[cfg(test)]
     pub fn slice_sample(&self, pixel: Vec2, i: u32) -> (Vec3, f32) {
         let view = self.view_point(pixel, self.plan.slice_depth(i));
         let idx = self.index_point(view);
@@ -272,21 +275,31 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         (colour, alpha)
     }
 
-    /// `raycast`: the same samples as Phong slicing, one ray per pixel, with
-    /// early termination.
-    pub fn raycast(&self, pixel: Vec2) -> Vec4 {
-        let mut acc = Vec4::ZERO;
-        for i in 0..self.plan.slice_count {
-            let (colour, alpha) = self.slice_sample(pixel, i);
-            acc = super::under(acc, (colour * alpha).extend(alpha));
-            if acc.w >= EARLY_TERMINATION_ALPHA {
-                break;
-            }
+    /// Raises `best` to the physical value of pixel x of `row` if it is
+    /// inside and kept. Space leaping: a brick whose largest value cannot
+    /// beat `best` is not sampled (for a positive slope, where physical
+    /// values rise with stored ones).
+    #[inline]
+    pub fn mip_sample(&self, row: &Row, x: u32, best: &mut f32) {
+        let idx = row.start + row.step * x as f32;
+        let m = &self.plan.value_map;
+        if m.slope > 0.0 && self.occupancy.max_stored(idx) * m.slope + m.intercept <= *best {
+            return;
         }
-        acc
+        if self.inside(idx) && !self.clipped(idx) {
+            *best = best.max(self.physical(idx));
+        }
     }
 
-    /// `mip`: the transfer function's colour and opacity at the ray's maximum.
+    /// `fs_mip`'s colour: the transfer function's at the maximum, premultiplied.
+    pub fn mip_colour(&self, best: f32) -> Vec4 {
+        let c = self.classify(best);
+        (c.xyz() * c.w).extend(c.w)
+    }
+
+    /// `mip`: the transfer function's colour and opacity at the ray's
+    /// maximum, one ray at a time as `fs_mip` walks it (the tests' reference).
+    #[cfg(test)]
     pub fn mip(&self, pixel: Vec2) -> Vec4 {
         let mut best = f32::NEG_INFINITY;
         for i in 0..self.plan.slice_count {
