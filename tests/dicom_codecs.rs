@@ -57,33 +57,29 @@ fn noise(n: usize, amplitude: f64) -> f64 {
     ((h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * amplitude
 }
 
-/// A CT-like 12-bit source: the Shepp–Logan head in HU + 1024 with noise.
-fn ct12_values() -> Vec<u32> {
-    let head = penumbra::phantom::PhantomKind::SheppLogan.generate([SIZE as usize, SIZE as usize, 8]);
+/// Stored values of slices 3 and 4 of a phantom, `value(voxel, n)` for the
+/// n-th value written.
+fn phantom_slices(kind: penumbra::phantom::PhantomKind, value: impl Fn(f64, usize) -> f64, max: f64) -> Vec<u32> {
+    let v = kind.generate([SIZE as usize, SIZE as usize, 8]);
     let mut values = Vec::new();
     for k in [3, 4] {
         for j in 0..SIZE as usize {
             for i in 0..SIZE as usize {
-                let hu = head.value(i, j, k) + noise(values.len(), 15.0);
-                values.push((hu + 1024.0).round().clamp(0.0, 4095.0) as u32);
+                values.push(value(v.value(i, j, k), values.len()).round().clamp(0.0, max) as u32);
             }
         }
     }
     values
 }
 
+/// A CT-like 12-bit source: the Shepp–Logan head in HU + 1024 with noise.
+fn ct12_values() -> Vec<u32> {
+    phantom_slices(penumbra::phantom::PhantomKind::SheppLogan, |hu, n| hu + noise(n, 15.0) + 1024.0, 4095.0)
+}
+
 /// An 8-bit ultrasound-like source.
 fn us8_values() -> Vec<u32> {
-    let us = penumbra::phantom::PhantomKind::Ultrasound.generate([SIZE as usize, SIZE as usize, 8]);
-    let mut values = Vec::new();
-    for k in [3, 4] {
-        for j in 0..SIZE as usize {
-            for i in 0..SIZE as usize {
-                values.push(us.stored(i, j, k).round().clamp(0.0, 255.0) as u32);
-            }
-        }
-    }
-    values
+    phantom_slices(penumbra::phantom::PhantomKind::Ultrasound, |v, _| v, 255.0)
 }
 
 fn write_source(path: &Path, values: &[u32], bits: u16) {
