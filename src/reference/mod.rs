@@ -332,24 +332,21 @@ fn blur(occ: &[f32], w: usize, h: usize, x: usize, y: usize, taps: &[crate::shad
     sum
 }
 
-/// Maximum intensity projection slice by slice: per pixel the largest
-/// physical value along its ray, classified at the end (`fs_mip`). Each
-/// row is sampled only where its ray is in the volume, and a sample only
-/// where its brick could beat the pixel's maximum so far.
+/// Maximum intensity projection, one ray per pixel (`fs_mip`): the
+/// largest physical value along it, classified at the end. The ray walks
+/// from brick to brick and samples only the bricks whose largest value can
+/// beat its maximum so far (space leaping; for a positive slope, where
+/// physical values rise with stored ones) — the same maximum as every sample.
 fn mip<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Accumulation {
     let (w, h) = (plan.view.width as usize, plan.view.height as usize);
     let rect = plan.footprint;
-    let mut best = vec![f32::NEG_INFINITY; w * h];
-    for i in 0..plan.slice_count {
-        best.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
-            let line = s.row(y as u32, i);
-            for x in s.row_span(&line, &rect) {
-                s.mip_sample(&line, x, &mut row[x as usize]);
-            }
-        });
-    }
-    let rgba =
-        best.into_par_iter().map(|b| if b == f32::NEG_INFINITY { Vec4::ZERO } else { s.mip_colour(b) }).collect();
+    let mut rgba = vec![Vec4::ZERO; w * h];
+    rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
+            let best = s.ray_maximum(x as u32, y as u32);
+            *out = if best == f32::NEG_INFINITY { Vec4::ZERO } else { s.mip_colour(best) };
+        }
+    });
     Accumulation { width: w as u32, height: h as u32, rgba }
 }
 

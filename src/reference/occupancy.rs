@@ -112,11 +112,9 @@ impl Occupancy {
     }
 
     /// The visible parts of the line start + step · x for x in `span`, as
-    /// ranges of x: a walk from brick to brick (Amanatides–Woo), so that a
-    /// stretch of transparent bricks costs one step each, not a test per
-    /// pixel. Each visible brick's run is widened by a pixel at both ends,
-    /// so rounding at a boundary can only add a pixel (whose sample is
-    /// tested again), never lose one.
+    /// ranges of x (see [`Occupancy::walk`]: a transparent stretch costs a
+    /// step a brick, a visible brick's run may hold a pixel more at each
+    /// end, whose sample is tested again).
     pub fn visible_runs(
         &self,
         start: Vec3,
@@ -125,6 +123,34 @@ impl Occupancy {
         runs: &mut Vec<std::ops::Range<u32>>,
     ) {
         runs.clear();
+        self.walk(start, step, span, |brick, run| {
+            if self.visible[brick] {
+                match runs.last_mut() {
+                    Some(last) if last.end >= run.start => last.end = last.end.max(run.end),
+                    _ => runs.push(run),
+                }
+            }
+            true
+        });
+    }
+
+    /// The largest stored value of `brick` (see [`Occupancy::walk`]).
+    pub fn brick_max(&self, brick: usize) -> f32 {
+        self.max[brick]
+    }
+
+    /// Walks the line start + step · t for t in `span` from brick to brick
+    /// (Amanatides–Woo), calling `visit(brick, run)` with the whole t of
+    /// each brick it crosses, in order, until `visit` says stop. Each run is
+    /// widened by one at both ends, so rounding at a boundary can only give
+    /// a t to two bricks, never to none.
+    pub fn walk(
+        &self,
+        start: Vec3,
+        step: Vec3,
+        span: std::ops::Range<u32>,
+        mut visit: impl FnMut(usize, std::ops::Range<u32>) -> bool,
+    ) {
         if span.is_empty() {
             return;
         }
@@ -155,16 +181,10 @@ impl Occupancy {
         while t < end {
             let k = (0..3).min_by(|&a, &b| t_next[a].total_cmp(&t_next[b])).unwrap_or(0);
             let exit = t_next[k].min(end);
-            if self.visible[brick as usize] {
-                let a = ((t - 1.0).max(x0) as u32).max(span.start);
-                let b = ((exit + 2.0).min(end) as u32).min(span.end);
-                match runs.last_mut() {
-                    Some(last) if last.end >= a => last.end = last.end.max(b),
-                    _ => runs.push(a..b),
-                }
-            }
-            if exit >= end {
-                break;
+            let a = ((t - 1.0).max(x0) as u32).max(span.start);
+            let b = ((exit + 2.0).min(end) as u32).min(span.end);
+            if !visit(brick as usize, a..b) || exit >= end {
+                return;
             }
             // Into the next brick along axis k; past the grid's last brick
             // the clamped samples stay in it.

@@ -275,20 +275,35 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         (colour, alpha)
     }
 
-    /// Raises `best` to the physical value of pixel x of `row` if it is
-    /// inside and kept. Space leaping: a brick whose largest value cannot
-    /// beat `best` is not sampled (for a positive slope, where physical
-    /// values rise with stored ones).
-    #[inline]
-    pub fn mip_sample(&self, row: &Row, x: u32, best: &mut f32) {
-        let idx = row.start + row.step * x as f32;
+    /// The largest physical value of the samples of pixel (x, y) that are
+    /// inside and kept, over all slices (−∞ for none): a walk through the
+    /// bricks along the ray, sampling only those that could raise it.
+    pub fn ray_maximum(&self, x: u32, y: u32) -> f32 {
+        let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+        let at = |i: f32| {
+            self.index_point(self.view_point(pixel, self.plan.first_depth_mm + i * self.plan.slice_spacing_mm))
+        };
+        // The index point is affine in the slice number (a ray is a line).
+        let start = at(0.0);
+        let step = at(1.0) - start;
+        let row = Row { y, slice: 0, start, step };
+        let slices = self.row_span(&row, &PixelRect { x0: 0, y0: 0, x1: self.plan.slice_count, y1: 1 });
         let m = &self.plan.value_map;
-        if m.slope > 0.0 && self.occupancy.max_stored(idx) * m.slope + m.intercept <= *best {
-            return;
-        }
-        if self.inside(idx) && !self.clipped(idx) {
-            *best = best.max(self.physical(idx));
-        }
+        let leaping = m.slope > 0.0;
+        let mut best = f32::NEG_INFINITY;
+        self.occupancy.walk(start, step, slices, |brick, run| {
+            if leaping && self.occupancy.brick_max(brick) * m.slope + m.intercept <= best {
+                return true;
+            }
+            for i in run {
+                let idx = start + step * i as f32;
+                if self.inside(idx) && !self.clipped(idx) {
+                    best = best.max(self.physical(idx));
+                }
+            }
+            true
+        });
+        best
     }
 
     /// `fs_mip`'s colour: the transfer function's at the maximum, premultiplied.
