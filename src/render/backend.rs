@@ -72,7 +72,7 @@ pub fn choose(choice: BackendChoice) -> Chosen {
     }
     match GpuContext::headless(AdapterPreference::HighPerformance) {
         Ok(ctx) if choice == BackendChoice::Auto && ctx.is_software() => Chosen::Cpu {
-            why: format!("the only adapter, {}, is a software rasteriser; --backend gpu uses it", ctx.info.name),
+            why: format!("the only adapter, {}, is a software rasteriser, slower than the CPU renderer", ctx.info.name),
         },
         Ok(ctx) => Chosen::Gpu(Box::new(ctx)),
         Err(e) => Chosen::Cpu { why: e.to_string() },
