@@ -111,19 +111,21 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     for i in 0..plan.slice_count {
         let kernel = plan.kernel(i);
         let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
-        let blur = Blur::new(kernel, w, h);
+        let blur = Blur { taps: &kernel.taps, width: w, height: h };
         let pass = Pass { occ: &occ, blur: &blur, blurred: blurred_rect, occlusion };
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
         let lit = rows
             .skip(rect.y0 as usize)
             .take(rect.height() as usize)
-            .map_init(Vec::new, |runs, (y, (rgba_row, next_row))| {
+            .map_init(Scratch::default, |scratch, (y, (rgba_row, next_row))| {
                 let row = s.row(y as u32, i);
                 match visible[i as usize] {
-                    Some(v) if (v.y0..v.y1).contains(&(y as u32)) => s.visible_runs(&row, s.row_span(&row, &v), runs),
-                    _ => runs.clear(),
+                    Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
+                        s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs)
+                    }
+                    _ => scratch.runs.clear(),
                 }
-                pass.row(s, &row, runs, rgba_row, next_row)
+                pass.row(s, &row, scratch, rgba_row, next_row)
             })
             .reduce(Lit::default, Lit::union);
         if occlusion {
@@ -184,6 +186,15 @@ fn visible_rects(plan: &FramePlan, occupancy: &Occupancy) -> Vec<Option<PixelRec
     rects
 }
 
+/// A worker's buffers, reused from row to row.
+#[derive(Default)]
+struct Scratch {
+    /// The row's visible runs.
+    runs: Vec<std::ops::Range<u32>>,
+    /// The row's blurred occlusion.
+    blurred: Vec<f32>,
+}
+
 /// What every row of one slice's pass reads.
 struct Pass<'a> {
     /// The occlusion buffer after the previous slice.
@@ -202,10 +213,11 @@ impl Pass<'_> {
         &self,
         s: &Sampler<T>,
         row: &sampler::Row,
-        runs: &[std::ops::Range<u32>],
+        scratch: &mut Scratch,
         rgba_row: &mut [Vec4],
         next_row: &mut [f32],
     ) -> Lit {
+        let runs = &scratch.runs;
         let y = row.y();
         // The lit pixels' extent along the row.
         let (mut lo, mut hi) = (u32::MAX, 0u32);
@@ -238,10 +250,13 @@ impl Pass<'_> {
             return Lit::row(lo..hi, y);
         }
         let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
+        let blurred_row = &mut scratch.blurred;
+        self.blur.row(self.occ, y as usize, blurred_xs.start as usize..blurred_xs.end as usize, blurred_row);
         let mut run = runs.iter().peekable();
         for (x, next) in next_row.iter_mut().enumerate().take(xs.end as usize).skip(xs.start as usize) {
             while run.next_if(|r| r.end as usize <= x).is_some() {}
-            let blurred = if blurred_xs.contains(&(x as u32)) { self.blur.at(self.occ, x, y as usize) } else { 0.0 };
+            let blurred =
+                if blurred_xs.contains(&(x as u32)) { blurred_row[x - blurred_xs.start as usize] } else { 0.0 };
             let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
             let alpha = if in_run { sample(x, blurred) } else { 0.0 };
             *next = blurred + alpha; // eq. 14
@@ -286,50 +301,37 @@ impl Lit {
     }
 }
 
-/// One slice's kernel over a `width` × `height` buffer: each tap also as
-/// an offset into the row-major buffer, for pixels at least `reach` from
-/// every edge, where no tap can fall outside.
+/// One slice's kernel over the `width` × `height` opacity buffer.
 struct Blur<'a> {
     taps: &'a [crate::shading::Tap],
-    offsets: Vec<(isize, f32)>,
-    reach: usize,
     width: usize,
     height: usize,
 }
 
-impl<'a> Blur<'a> {
-    fn new(kernel: &'a crate::shading::Kernel, width: usize, height: usize) -> Blur<'a> {
-        let offsets = kernel.taps.iter().map(|t| (t.dy as isize * width as isize + t.dx as isize, t.weight)).collect();
-        Blur { taps: &kernel.taps, offsets, reach: kernel.reach_px() as usize, width, height }
-    }
-
-    /// [`blur`] at (x, y), the same sum in the same order.
-    #[inline]
-    fn at(&self, occ: &[f32], x: usize, y: usize) -> f32 {
-        let r = self.reach;
-        if x >= r && y >= r && x + r < self.width && y + r < self.height {
-            let centre = (y * self.width + x) as isize;
-            let mut sum = 0.0f32;
-            for &(offset, weight) in &self.offsets {
-                sum += weight * occ[(centre + offset) as usize];
+impl Blur<'_> {
+    /// G_ε ∗ O for pixels `xs` of row `y` into `out` (`out[i]` is pixel
+    /// `xs.start + i`), taps outside the viewport reading 0 (`blur_occlusion`).
+    /// Tap by tap over the whole row: each pixel's sum takes the same terms
+    /// in the same order as one pixel at a time, and the inner loop over
+    /// contiguous pixels vectorises.
+    fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
+        out.clear();
+        out.resize(xs.len(), 0.0);
+        let (w, h) = (self.width as i64, self.height as i64);
+        for t in self.taps {
+            let (dx, ty) = (t.dx as i64, y as i64 + t.dy as i64);
+            // The pixels whose tap lands inside the buffer.
+            let (lo, hi) = ((xs.start as i64).max(-dx), (xs.end as i64).min(w - dx));
+            if ty < 0 || ty >= h || lo >= hi {
+                continue;
             }
-            sum
-        } else {
-            blur(occ, self.width, self.height, x, y, self.taps)
+            let source = (ty * w + lo + dx) as usize..(ty * w + hi + dx) as usize;
+            let target = (lo - xs.start as i64) as usize..(hi - xs.start as i64) as usize;
+            for (sum, o) in out[target].iter_mut().zip(&occ[source]) {
+                *sum += t.weight * *o;
+            }
         }
     }
-}
-
-/// G_ε ∗ O at pixel (x, y): taps outside the viewport read 0. Mirrors `blur_occlusion`.
-fn blur(occ: &[f32], w: usize, h: usize, x: usize, y: usize, taps: &[crate::shading::Tap]) -> f32 {
-    let mut sum = 0.0f32;
-    for t in taps {
-        let (tx, ty) = (x as i32 + t.dx, y as i32 + t.dy);
-        if tx >= 0 && ty >= 0 && (tx as usize) < w && (ty as usize) < h {
-            sum += t.weight * occ[ty as usize * w + tx as usize];
-        }
-    }
-    sum
 }
 
 /// Maximum intensity projection, one ray per pixel (`fs_mip`): the
@@ -387,6 +389,41 @@ mod tests {
             }
         });
         Accumulation { width: w as u32, height: h as u32, rgba }
+    }
+
+    /// G_ε ∗ O at pixel (x, y): taps outside the viewport read 0. Mirrors `blur_occlusion`.
+    fn blur(occ: &[f32], w: usize, h: usize, x: usize, y: usize, taps: &[crate::shading::Tap]) -> f32 {
+        let mut sum = 0.0f32;
+        for t in taps {
+            let (tx, ty) = (x as i32 + t.dx, y as i32 + t.dy);
+            if tx >= 0 && ty >= 0 && (tx as usize) < w && (ty as usize) < h {
+                sum += t.weight * occ[ty as usize * w + tx as usize];
+            }
+        }
+        sum
+    }
+
+    #[test]
+    fn a_row_of_blur_is_the_per_pixel_blur_to_the_bit() {
+        use crate::shading::Tap;
+        let (w, h) = (23, 9);
+        let occ: Vec<f32> = (0..w * h).map(|n| ((n * 7919) % 101) as f32 / 37.0).collect();
+        let taps = [
+            Tap { dx: 0, dy: 0, weight: 0.31 },
+            Tap { dx: -3, dy: 1, weight: 0.27 },
+            Tap { dx: 4, dy: -2, weight: 0.22 },
+            Tap { dx: 1, dy: 5, weight: 0.2 },
+        ];
+        let b = Blur { taps: &taps, width: w, height: h };
+        let mut out = Vec::new();
+        for y in 0..h {
+            for xs in [0..w, 2..19, 20..23, 5..5] {
+                b.row(&occ, y, xs.clone(), &mut out);
+                for (i, x) in xs.enumerate() {
+                    assert_eq!(out[i].to_bits(), blur(&occ, w, h, x, y, &taps).to_bits(), "({x}, {y})");
+                }
+            }
+        }
     }
 
     /// The algorithm as the GPU runs it: every footprint pixel of every
