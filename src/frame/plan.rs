@@ -174,7 +174,12 @@ impl FramePlan {
         let slice_count = count as u32;
         let first_depth = nearest + 0.5 * spacing;
 
-        let light = params.light.resolve(view.view_from_world);
+        let mut light = params.light.resolve(view.view_from_world);
+        if params.mode == Mode::Dos {
+            // DOS is the headlight case (Schott 2009): its kernel and its
+            // specular both take the light at the eye, whatever is set.
+            light = ResolvedLight { direction_in_view: glam::DVec3::Z, tilt_rad: 0.0, clamped: None, ..light };
+        }
         warnings.extend(light.clamped.clone());
         let (kernels, kernel_of_slice) = kernels(params.mode, &view, &light, spacing, first_depth, slice_count, params);
         let reach = kernels.iter().map(Kernel::reach_px).max().unwrap_or(0);
@@ -243,10 +248,7 @@ fn kernels(
     if !mode.occlusion() {
         return (vec![Kernel::identity()], vec![0; count as usize]);
     }
-    let (aperture, tilt) = match mode {
-        Mode::Dos => (light.aperture_rad, 0.0),
-        _ => (light.aperture_rad, light.tilt_rad),
-    };
+    let (aperture, tilt) = (light.aperture_rad, light.tilt_rad);
     let (a, b) = shading::axes_closed_form(spacing, aperture, tilt);
     let (_, _, oc) = shading::axes_by_chain(spacing, aperture, tilt);
     let offset = shading::axis_offset(spacing, tilt);
@@ -344,6 +346,21 @@ mod tests {
         let first = p.kernel(0).centroid().length();
         let last = p.kernel(p.slice_count - 1).centroid().length();
         assert!(first > last, "nearer slices have larger kernels: {first} vs {last}");
+    }
+
+    #[test]
+    fn dos_is_lit_from_the_eye_whatever_the_light() {
+        let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
+        let mut params = FrameParams { mode: Mode::Dos, ..Default::default() };
+        params.light.tilt_rad = 1.2; // beyond the limit: no clamping warning either
+        params.light.rotation_rad = 2.0;
+        let p = FramePlan::for_volume(&v, &params);
+        assert_eq!((p.light.direction_in_view, p.light.tilt_rad), (glam::DVec3::Z, 0.0));
+        assert!(p.warnings.is_empty(), "{:?}", p.warnings);
+        // A headlight's kernel does not shift: its centroid stays on the pixel.
+        assert!(p.kernel(1).centroid().length() < 0.05, "{}", p.kernel(1).centroid());
+        let mdos = FramePlan::for_volume(&v, &FrameParams { mode: Mode::Mdos, ..params });
+        assert!(mdos.light.tilt_rad > 0.0 && mdos.light.direction_in_view != glam::DVec3::Z);
     }
 
     #[test]
