@@ -17,8 +17,8 @@
 mod occupancy;
 mod sampler;
 
-pub use occupancy::{BRICK, Occupancy, ValueBricks, brick_size};
-pub use sampler::EARLY_TERMINATION_ALPHA;
+use occupancy::{Occupancy, ValueBricks};
+use sampler::EARLY_TERMINATION_ALPHA;
 
 use crate::frame::{FramePlan, Mode, PixelRect};
 use crate::shading::SurfaceField;
@@ -69,7 +69,7 @@ pub fn render_prepared(
     plan: &FramePlan,
 ) -> image::RgbaImage {
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
-    let occupancy = prepared.bricks.classify(&lut, &plan.value_map, volume.dims());
+    let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
     let surface = plan.params.gradient_specular.then(|| prepared.surface(volume));
     let acc = crate::with_voxels!(volume.voxels(), |values| {
         accumulate(&Sampler::new(values, &lut, surface, &occupancy, plan), plan)
@@ -80,11 +80,10 @@ pub fn render_prepared(
 fn accumulate<T: Voxel>(sampler: &Sampler<T>, plan: &FramePlan) -> Accumulation {
     match plan.params.mode {
         Mode::Mdos | Mode::Dos => slices(sampler, plan, true),
-        Mode::Slicing | Mode::Phong => slices(sampler, plan, false),
         // A ray that stops once opaque takes exactly the samples that
         // slicing takes before its pixel saturates (the same threshold),
         // so the ray caster's image is Phong slicing's.
-        Mode::Raycast => slices(sampler, plan, false),
+        Mode::Slicing | Mode::Phong | Mode::Raycast => slices(sampler, plan, false),
         Mode::Mip => mip(sampler, plan),
     }
 }
@@ -140,7 +139,7 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
 /// brick (`None`: none do): each visible brick's box projected to the
 /// screen, added to the slices its depth range crosses. Rows and slices
 /// outside them take no sample at all.
-fn visible_rects(plan: &FramePlan, occupancy: &Occupancy) -> Vec<Option<PixelRect>> {
+fn visible_rects(plan: &FramePlan, occupancy: &Occupancy<'_>) -> Vec<Option<PixelRect>> {
     let mut rects: Vec<Option<PixelRect>> = vec![None; plan.slice_count as usize];
     let view_from_index = plan.index_from_view.inverse();
     let full = plan.footprint;
@@ -431,7 +430,8 @@ mod tests {
     /// casting as slices composited without early termination).
     fn unoptimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> Vec<Vec4> {
         let lut = tf.bake(volume.value_range(), LUT_SIZE);
-        let occupancy = Occupancy::everything(volume.dims());
+        let unbounded = ValueBricks::unbounded(volume.dims());
+        let occupancy = unbounded.classify(&lut, &plan.value_map);
         let surface = SurfaceField::of(volume);
         crate::with_voxels!(volume.voxels(), |values| {
             let s = Sampler::new(values, &lut, Some(&surface), &occupancy, plan);
@@ -461,7 +461,7 @@ mod tests {
     fn optimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> Vec<Vec4> {
         let lut = tf.bake(volume.value_range(), LUT_SIZE);
         let prepared = Prepared::of(volume);
-        let occupancy = prepared.bricks.classify(&lut, &plan.value_map, volume.dims());
+        let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
         let surface = prepared.surface(volume);
         crate::with_voxels!(volume.voxels(), |values| {
             accumulate(&Sampler::new(values, &lut, Some(surface), &occupancy, plan), plan).rgba

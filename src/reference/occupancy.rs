@@ -28,19 +28,20 @@ pub fn brick_size(spacing_mm: [f64; 3]) -> [usize; 3] {
 /// Per brick, the least and greatest stored value of the voxels its cells
 /// interpolate between (its own and the next voxel along each axis).
 pub struct ValueBricks {
+    /// Cells per brick edge along each axis.
     size: [usize; 3],
+    /// Bricks along each axis.
     bricks: [usize; 3],
+    /// The largest voxel index along each axis (samples are clamped to it).
+    max_index: Vec3,
     ranges: Vec<(f32, f32)>,
 }
 
-/// Which bricks can hold a visible sample under one transfer function.
-pub struct Occupancy {
-    size: [usize; 3],
-    bricks: [usize; 3],
+/// Which bricks of `values` can hold a visible sample under one transfer
+/// function.
+pub struct Occupancy<'a> {
+    values: &'a ValueBricks,
     visible: Vec<bool>,
-    /// The largest stored value in each brick, for MIP's leaping.
-    max: Vec<f32>,
-    max_index: Vec3,
 }
 
 impl ValueBricks {
@@ -66,12 +67,23 @@ impl ValueBricks {
                 (lo, hi)
             })
             .collect();
-        ValueBricks { size, bricks, ranges }
+        let max_index = Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0);
+        ValueBricks { size, bricks, max_index, ranges }
+    }
+
+    /// Bricks of `dims` that may hold any value: nothing is ever skipped
+    /// (the tests' unoptimised path).
+    #[cfg(test)]
+    pub fn unbounded(dims: [usize; 3]) -> ValueBricks {
+        let bricks = dims.map(|d| d.max(1).div_ceil(BRICK));
+        let max_index = Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0);
+        let ranges = vec![(f32::NEG_INFINITY, f32::INFINITY); bricks[0] * bricks[1] * bricks[2]];
+        ValueBricks { size: [BRICK; 3], bricks, max_index, ranges }
     }
 
     /// Classifies every brick: visible when some lookup-table entry that a
     /// value in its range can reach (interpolation included) has opacity > 0.
-    pub fn classify(&self, lut: &[[f32; 4]], map: &ValueMap, dims: [usize; 3]) -> Occupancy {
+    pub fn classify(&self, lut: &[[f32; 4]], map: &ValueMap) -> Occupancy<'_> {
         // opaque_before[n]: how many of the first n entries have opacity > 0.
         let mut opaque_before = Vec::with_capacity(lut.len() + 1);
         opaque_before.push(0u32);
@@ -89,25 +101,19 @@ impl ValueBricks {
                 opaque_before[end] > opaque_before[first]
             })
             .collect();
-        let max = self.ranges.iter().map(|r| r.1).collect();
-        Occupancy {
-            size: self.size,
-            bricks: self.bricks,
-            visible,
-            max,
-            max_index: Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0),
-        }
+        Occupancy { values: self, visible }
     }
 }
 
-impl Occupancy {
+impl Occupancy<'_> {
     /// The brick of the cell a trilinear sample at `idx` reads (clamped as
     /// `Trilinear::stored` clamps).
     #[inline]
     fn brick(&self, idx: Vec3) -> usize {
-        let p = idx.clamp(Vec3::ZERO, self.max_index);
-        let b = |v: f32, k: usize| ((v as usize) / self.size[k]).min(self.bricks[k] - 1);
-        let [nx, ny, _] = self.bricks;
+        let ValueBricks { size, bricks, max_index, .. } = self.values;
+        let p = idx.clamp(Vec3::ZERO, *max_index);
+        let b = |v: f32, k: usize| ((v as usize) / size[k]).min(bricks[k] - 1);
+        let [nx, ny, _] = *bricks;
         b(p.x, 0) + nx * (b(p.y, 1) + ny * b(p.z, 2))
     }
 
@@ -136,7 +142,7 @@ impl Occupancy {
 
     /// The largest stored value of `brick` (see [`Occupancy::walk`]).
     pub fn brick_max(&self, brick: usize) -> f32 {
-        self.max[brick]
+        self.values.ranges[brick].1
     }
 
     /// Walks the line start + step · t for t in `span` from brick to brick
@@ -154,16 +160,17 @@ impl Occupancy {
         if span.is_empty() {
             return;
         }
+        let ValueBricks { size, bricks, max_index, .. } = self.values;
         let x0 = span.start as f32;
         let idx = start + step * x0;
-        let p = idx.clamp(Vec3::ZERO, self.max_index);
-        let [nx, ny, _] = self.bricks;
+        let p = idx.clamp(Vec3::ZERO, *max_index);
+        let [nx, ny, _] = *bricks;
         let stride = [1isize, nx as isize, (nx * ny) as isize];
         let mut cell = [0usize; 3];
         let (mut t_next, mut t_delta, mut dir) = ([f32::INFINITY; 3], [f32::INFINITY; 3], [0isize; 3]);
         for k in 0..3 {
-            let n = self.size[k];
-            cell[k] = ((p[k] as usize) / n).min(self.bricks[k] - 1);
+            let n = size[k];
+            cell[k] = ((p[k] as usize) / n).min(bricks[k] - 1);
             let first = (cell[k] * n) as f32;
             if step[k] > 0.0 {
                 t_next[k] = x0 + (first + n as f32 - idx[k]) / step[k];
@@ -189,7 +196,7 @@ impl Occupancy {
             // Into the next brick along axis k; past the grid's last brick
             // the clamped samples stay in it.
             let next = cell[k] as isize + dir[k];
-            if next < 0 || next >= self.bricks[k] as isize {
+            if next < 0 || next >= bricks[k] as isize {
                 t_next[k] = f32::INFINITY;
             } else {
                 cell[k] = next as usize;
@@ -203,9 +210,10 @@ impl Occupancy {
     /// The index-space boxes of the visible bricks: every sample that reads
     /// a brick's cells lies in its box (its cells, a voxel of margin).
     pub fn visible_boxes(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
-        let [nx, ny, _] = self.bricks;
+        let ValueBricks { size, bricks, .. } = self.values;
+        let [nx, ny, _] = *bricks;
+        let size = Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32);
         self.visible.iter().enumerate().filter(|(_, v)| **v).map(move |(b, _)| {
-            let size = Vec3::new(self.size[0] as f32, self.size[1] as f32, self.size[2] as f32);
             let c = Vec3::new((b % nx) as f32, ((b / nx) % ny) as f32, (b / (nx * ny)) as f32) * size;
             (c - 1.0, c + size + 1.0)
         })
@@ -215,32 +223,6 @@ impl Occupancy {
     #[inline]
     pub fn visible(&self, idx: Vec3) -> bool {
         self.visible[self.brick(idx)]
-    }
-
-    /// An upper bound on the stored value of a sample at `idx`.
-    #[inline]
-    pub fn max_stored(&self, idx: Vec3) -> f32 {
-        self.max[self.brick(idx)]
-    }
-
-    /// Every brick visible, no value bound: no skipping at all (the tests'
-    /// unoptimised path).
-    #[cfg(test)]
-    pub fn everything(dims: [usize; 3]) -> Occupancy {
-        let bricks = dims.map(|d| d.max(1).div_ceil(BRICK));
-        let n = bricks[0] * bricks[1] * bricks[2];
-        Occupancy {
-            size: [BRICK; 3],
-            bricks,
-            visible: vec![true; n],
-            max: vec![f32::INFINITY; n],
-            max_index: Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0),
-        }
-    }
-
-    /// The share of bricks that can hold a visible sample.
-    pub fn visible_share(&self) -> f64 {
-        self.visible.iter().filter(|v| **v).count() as f64 / self.visible.len().max(1) as f64
     }
 }
 
@@ -261,16 +243,16 @@ mod tests {
         let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
         let mut lut = vec![[1.0, 1.0, 1.0, 0.0]; 256];
         lut[100][3] = 0.5;
-        let occ = bricks.classify(&lut, &map(), dims);
+        let occ = bricks.classify(&lut, &map());
         assert!(occ.visible(Vec3::new(12.0, 3.0, 3.0)));
         assert!(!occ.visible(Vec3::new(3.0, 3.0, 3.0)), "brick 0 never reads voxel 12");
         assert!(!occ.visible(Vec3::new(12.0, 12.0, 12.0)));
-        assert_eq!(occ.max_stored(Vec3::new(9.0, 1.0, 7.5)), 100.0);
+        assert_eq!(occ.brick_max(occ.brick(Vec3::new(9.0, 1.0, 7.5))), 100.0);
         // Interpolation reaches values between entries: 99.5 reads entries 99 and 100.
         let mut lut = vec![[1.0, 1.0, 1.0, 0.0]; 256];
         lut[50][3] = 1.0;
-        assert!(bricks.classify(&lut, &map(), dims).visible(Vec3::new(12.0, 3.0, 3.0)), "0…100 spans entry 50");
-        assert!(!bricks.classify(&lut, &map(), dims).visible(Vec3::new(1.0, 1.0, 1.0)));
+        assert!(bricks.classify(&lut, &map()).visible(Vec3::new(12.0, 3.0, 3.0)), "0…100 spans entry 50");
+        assert!(!bricks.classify(&lut, &map()).visible(Vec3::new(1.0, 1.0, 1.0)));
     }
 
     #[test]
@@ -280,7 +262,8 @@ mod tests {
         let values: Vec<u8> = (0..64 * 16).map(|n| if n % 64 >= 41 { 200 } else { 0 }).collect();
         let mut lut = vec![[0.0; 4]; 256];
         lut[200][3] = 1.0;
-        let occ = ValueBricks::of(&values, dims, [BRICK; 3]).classify(&lut, &map(), dims);
+        let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
+        let occ = bricks.classify(&lut, &map());
         for (start, step) in [
             (Vec3::new(-0.5, 1.0, 1.0), Vec3::new(0.37, 0.0, 0.01)),
             (Vec3::new(63.4, 2.0, 0.5), Vec3::new(-0.61, 0.02, 0.0)),
@@ -315,7 +298,8 @@ mod tests {
         values[8 * 8 * 4] = 9;
         let mut lut = vec![[0.0; 4]; 256];
         lut[9][3] = 1.0;
-        let occ = ValueBricks::of(&values, dims, [8, 8, 3]).classify(&lut, &map(), dims);
+        let bricks = ValueBricks::of(&values, dims, [8, 8, 3]);
+        let occ = bricks.classify(&lut, &map());
         assert!(occ.visible(Vec3::new(0.0, 0.0, 3.5)) && occ.visible(Vec3::new(0.0, 0.0, 4.5)));
         assert!(!occ.visible(Vec3::new(0.0, 0.0, 1.0)) && !occ.visible(Vec3::new(0.0, 0.0, 7.0)));
     }
@@ -329,7 +313,7 @@ mod tests {
         let bricks = ValueBricks::of(&values, dims, [BRICK; 3]);
         let mut lut = vec![[0.0; 4]; 1001];
         lut[1000][3] = 1.0;
-        let occ = bricks.classify(&lut, &map(), dims);
+        let occ = bricks.classify(&lut, &map());
         assert!(occ.visible(Vec3::new(7.5, 0.0, 0.0)) && occ.visible(Vec3::new(8.5, 0.0, 0.0)));
     }
 
@@ -341,6 +325,6 @@ mod tests {
         let mut lut = vec![[0.0; 4]; 256];
         lut[245][3] = 1.0; // physical 255 − 10
         let m = ValueMap { slope: -1.0, intercept: 255.0, lut_min: 0.0, lut_scale: 1.0 };
-        assert!(bricks.classify(&lut, &m, dims).visible(Vec3::splat(3.0)));
+        assert!(bricks.classify(&lut, &m).visible(Vec3::splat(3.0)));
     }
 }

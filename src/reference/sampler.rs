@@ -18,7 +18,7 @@ pub struct Sampler<'a, T> {
     corrected: Option<Vec<[f32; 4]>>,
     /// Only with gradient specular.
     surface: Option<&'a SurfaceField>,
-    occupancy: &'a Occupancy,
+    occupancy: &'a Occupancy<'a>,
     plan: &'a FramePlan,
 }
 
@@ -47,7 +47,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         values: &'a [T],
         lut: &'a [[f32; 4]],
         surface: Option<&'a SurfaceField>,
-        occupancy: &'a Occupancy,
+        occupancy: &'a Occupancy<'a>,
         plan: &'a FramePlan,
     ) -> Self {
         let corrected = (!plan.perspective()).then(|| {
@@ -75,19 +75,24 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// The pixels of `row` within `rect` whose sample may lie inside the
-    /// volume, as a range of x: where the row's line crosses the box,
-    /// widened by a pixel each side (each sample is still tested exactly).
+    /// volume, as a range of x (see [`Sampler::line_span`]).
     pub fn row_span(&self, row: &Row, rect: &PixelRect) -> std::ops::Range<u32> {
-        let (p, q) = (row.start, row.step);
+        self.line_span(row.start, row.step, rect.x0..rect.x1)
+    }
+
+    /// The t in `range` for which start + step · t may lie inside the
+    /// volume: where the line crosses the box, widened by one each side
+    /// (each sample is still tested exactly).
+    fn line_span(&self, start: Vec3, step: Vec3, range: std::ops::Range<u32>) -> std::ops::Range<u32> {
         let (lo, hi) = (Vec3::splat(-0.5), self.grid.max_index + 0.5);
         let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
         for k in 0..3 {
-            if q[k].abs() < 1e-12 {
-                if p[k] < lo[k] || p[k] > hi[k] {
+            if step[k].abs() < 1e-12 {
+                if start[k] < lo[k] || start[k] > hi[k] {
                     return 0..0;
                 }
             } else {
-                let (a, b) = ((lo[k] - p[k]) / q[k], (hi[k] - p[k]) / q[k]);
+                let (a, b) = ((lo[k] - start[k]) / step[k], (hi[k] - start[k]) / step[k]);
                 t0 = t0.max(a.min(b));
                 t1 = t1.min(a.max(b));
             }
@@ -95,12 +100,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         if t0 > t1 {
             return 0..0;
         }
-        let x0 = (t0.floor() - 1.0).max(rect.x0 as f32) as u32;
-        let x1 = (t1.ceil() + 2.0).min(rect.x1 as f32).max(x0 as f32) as u32;
-        x0..x1
+        let first = (t0.floor() - 1.0).max(range.start as f32) as u32;
+        let end = (t1.ceil() + 2.0).min(range.end as f32).max(first as f32) as u32;
+        first..end
     }
 
-    pub fn occupancy(&self) -> &Occupancy {
+    pub fn occupancy(&self) -> &Occupancy<'a> {
         self.occupancy
     }
 
@@ -280,14 +285,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// bricks along the ray, sampling only those that could raise it.
     pub fn ray_maximum(&self, x: u32, y: u32) -> f32 {
         let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-        let at = |i: f32| {
-            self.index_point(self.view_point(pixel, self.plan.first_depth_mm + i * self.plan.slice_spacing_mm))
-        };
+        let at = |i: u32| self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
         // The index point is affine in the slice number (a ray is a line).
-        let start = at(0.0);
-        let step = at(1.0) - start;
-        let row = Row { y, slice: 0, start, step };
-        let slices = self.row_span(&row, &PixelRect { x0: 0, y0: 0, x1: self.plan.slice_count, y1: 1 });
+        let start = at(0);
+        let step = at(1) - start;
+        let slices = self.line_span(start, step, 0..self.plan.slice_count);
         let m = &self.plan.value_map;
         let leaping = m.slope > 0.0;
         let mut best = f32::NEG_INFINITY;
@@ -319,14 +321,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let mut best = f32::NEG_INFINITY;
         for i in 0..self.plan.slice_count {
             let idx = self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
-            // Space leaping: a brick whose largest value cannot beat the
-            // best so far is not sampled (physical values rise with stored
-            // ones for a positive slope).
-            let beaten = self.plan.value_map.slope > 0.0 && {
-                let m = &self.plan.value_map;
-                self.occupancy.max_stored(idx) * m.slope + m.intercept <= best
-            };
-            if !beaten && self.inside(idx) && !self.clipped(idx) {
+            if self.inside(idx) && !self.clipped(idx) {
                 best = best.max(self.physical(idx));
             }
         }
