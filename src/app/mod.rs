@@ -198,12 +198,11 @@ pub struct Viewer {
 impl Viewer {
     pub fn new(cc: &eframe::CreationContext<'_>, options: ViewerOptions) -> Viewer {
         cc.egui_ctx.set_visuals(egui::Visuals::dark());
-        let settings: Settings = cc
+        let mut settings: Settings = cc
             .storage
             .and_then(|s| s.get_string(STORAGE_KEY))
             .and_then(|json| serde_json::from_str(&json).ok())
             .unwrap_or_default();
-        let mut settings = settings;
         if let Some(b) = options.backend {
             settings.backend = b;
         }

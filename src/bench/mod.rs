@@ -212,10 +212,15 @@ pub fn run(
         FrameParams { width: config.width, height: config.height, camera: config.camera, ..FrameParams::default() };
     let plan = FramePlan::for_volume(volume, &base);
     let (default_spacing, slices) = (plan.slice_spacing_mm as f64, plan.slice_count);
+    // What the CPU renderer derives from the volume, once: for its series
+    // and, without a GPU, for the coverage image.
+    let start = Instant::now();
+    let prepared = (cpu || gpu.is_none()).then(|| Prepared::of(volume));
+    let cpu_prepare_ms = prepared.as_ref().map(|_| start.elapsed().as_secs_f64() * 1000.0);
     let mut timings = Vec::new();
     let mut gpu_bytes = 0;
-    let image = match gpu.as_deref_mut() {
-        Some(renderer) => {
+    let image = match (gpu.as_deref_mut(), &prepared) {
+        (Some(renderer), _) => {
             renderer.set_volume(volume)?;
             renderer.set_transfer_function(&tf, volume.value_range());
             let series = wanted(series(base, default_spacing), opts, "");
@@ -223,19 +228,16 @@ pub fn run(
             gpu_bytes = renderer.gpu_bytes();
             renderer.render(&base)?.image
         }
-        None => crate::reference::render(volume, &tf, &plan),
+        (None, Some(prepared)) => crate::reference::render_prepared(volume, prepared, &tf, &plan),
+        (None, None) => unreachable!("prepared whenever there is no GPU"),
     };
     let coverage =
         image.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
-    let mut cpu_prepare_ms = None;
-    if cpu {
-        let start = Instant::now();
-        let prepared = Prepared::of(volume);
-        cpu_prepare_ms = Some(start.elapsed().as_secs_f64() * 1000.0);
+    if let (true, Some(prepared)) = (cpu, &prepared) {
         let series = wanted(series(base, default_spacing), opts, "cpu_");
         let draw = |p: &FrameParams| {
             let start = Instant::now();
-            crate::reference::render_prepared(volume, &prepared, &tf, &FramePlan::for_volume(volume, p));
+            crate::reference::render_prepared(volume, prepared, &tf, &FramePlan::for_volume(volume, p));
             Ok(start.elapsed())
         };
         timings.extend(time_rounds(&series, opts, progress, "CPU", draw)?);

@@ -179,9 +179,11 @@ pub fn gpu_or_cpu<T>(
             eprintln!("backend: GPU, {}", ctx.describe());
             match penumbra::render::contained(|| gpu_renderer(*ctx, volume).and_then(|mut r| gpu(&mut r))) {
                 Ok(done) => return done,
-                Err(e) => eprintln!("warning: the GPU failed ({e}); finishing on the CPU"),
+                Err(e) => {
+                    eprintln!("warning: the GPU failed ({e}); finishing on the CPU");
+                    eprintln!("backend: {}", Chosen::Cpu { why: format!("the GPU failed: {e}") }.describe());
+                }
             }
-            eprintln!("backend: CPU renderer ({} threads)", rayon::current_num_threads());
         }
         cpu @ Chosen::Cpu { .. } => eprintln!("backend: {}", cpu.describe()),
     }

@@ -57,14 +57,11 @@ fn decode_into<T: Voxel>(
         };
         targets.into_par_iter().try_for_each(|t| {
             let frame = if t.slice.frames_in_file > 1 { Some(t.slice.frame) } else { None };
-            let samples = decode_frame(&obj, path, t.slice, frame)?;
-            let layout = SampleLayout {
-                format: t.slice.pixel,
-                planar: samples.planar,
-                luminance_only: t.slice.photometric.starts_with("YBR"),
-            };
-            let bytes = &samples.bytes;
-            fill(path, frame, bytes, layout, convert.rescale(t.slice), t.out)?;
+            with_frame(&obj, path, t.slice, frame, |bytes, planar| {
+                let luminance_only = t.slice.photometric.starts_with("YBR");
+                let layout = SampleLayout { format: t.slice.pixel, planar, luminance_only };
+                fill(path, frame, bytes, layout, convert.rescale(t.slice), t.out)
+            })?;
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             options.report("decoding slices", n, total);
             Ok(())
@@ -76,21 +73,18 @@ fn decode_into<T: Voxel>(
     Ok(())
 }
 
-/// One frame's samples, `bits_allocated` bits each in native byte order.
-struct Samples {
-    bytes: Vec<u8>,
-    /// Colour planes one after the other (Planar Configuration 1).
-    planar: bool,
-}
-
 /// Decodes one frame with penumbra's own codecs where they apply
-/// ([`codec::decodes_frame`]), with dicom-pixeldata's otherwise.
-fn decode_frame(
+/// ([`codec::decodes_frame`]), with dicom-pixeldata's otherwise, and hands
+/// `use_samples` its samples (`bits_allocated` bits each, native byte
+/// order) and whether colour planes follow one another (Planar
+/// Configuration 1), where the decoder left them.
+fn with_frame(
     obj: &dicom_object::DefaultDicomObject,
     path: &Path,
     slice: &SliceHeader,
     frame: Option<u32>,
-) -> Result<Samples, LoadError> {
+    use_samples: impl FnOnce(&[u8], bool) -> Result<(), LoadError>,
+) -> Result<(), LoadError> {
     let failed = |what: String| LoadError::invalid(path, format!("{}: {what}", frame_name(frame)));
     if let Some(stream) = encapsulated_frame(obj, slice).map_err(failed)?
         && codec::decodes_frame(&slice.transfer_syntax, &stream)
@@ -100,7 +94,7 @@ fn decode_frame(
         let decoded = crate::panics::quietly(|| codec::decode_frame(&slice.transfer_syntax, &stream, shape))
             .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
             .map_err(|e| failed(format!("cannot decode pixel data: {e}")))?;
-        return Ok(Samples { bytes: decoded.bytes, planar: decoded.planar });
+        return use_samples(&decoded.bytes, decoded.planar);
     }
     // The codecs (dicom-rs's own and the C library behind it) are not all
     // hardened: an RLE stream cut short made one index past its buffer
@@ -113,16 +107,15 @@ fn decode_frame(
     let decoded = crate::panics::quietly(decode)
         .map_err(|what| failed(format!("the pixel data is corrupt (the decoder failed: {what})")))?
         .map_err(|e| failed(format!("cannot decode pixel data: {}", error_chain(&e))))?;
-    let bytes = decoded.frame_data(0).map_err(|e| failed(error_chain(&e)))?.to_vec();
-    let planar = decoded.planar_configuration() == dicom_pixeldata::PlanarConfiguration::PixelFirst;
-    Ok(Samples { bytes, planar })
+    let bytes = decoded.frame_data(0).map_err(|e| failed(error_chain(&e)))?;
+    use_samples(bytes, decoded.planar_configuration() == dicom_pixeldata::PlanarConfiguration::PixelFirst)
 }
 
 /// The compressed bytes of the slice's frame, for encapsulated transfer
 /// syntaxes penumbra may decode itself; `None` for the others.
 fn encapsulated_frame(obj: &dicom_object::DefaultDicomObject, slice: &SliceHeader) -> Result<Option<Vec<u8>>, String> {
     use dicom_core::value::Value;
-    if !codec::decodes(&slice.transfer_syntax) && slice.transfer_syntax != codec::JPEG_EXTENDED {
+    if !codec::may_decode(&slice.transfer_syntax) {
         return Ok(None);
     }
     let element = obj.element(dicom_dictionary_std::tags::PIXEL_DATA).map_err(|_| "no Pixel Data".to_string())?;

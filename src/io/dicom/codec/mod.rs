@@ -53,6 +53,12 @@ pub fn decodes(transfer_syntax: &str) -> bool {
     matches!(transfer_syntax, JPEG_LS_LOSSLESS | JPEG_LS_NEAR_LOSSLESS | RLE_LOSSLESS)
 }
 
+/// Whether this module decodes some frames of `transfer_syntax` (which
+/// ones, [`decodes_frame`] tells from the frame's bytes).
+pub fn may_decode(transfer_syntax: &str) -> bool {
+    decodes(transfer_syntax) || transfer_syntax == JPEG_EXTENDED
+}
+
 /// Whether this module decodes `frame` of `transfer_syntax`: every JPEG-LS
 /// and RLE frame, and JPEG Extended frames above 8 bits (dicom-pixeldata
 /// decodes 8-bit ones).
