@@ -4,16 +4,41 @@
 // colour is composited here, so no blending is needed.
 //
 // Per pixel of the footprint, slice by slice (eq. 13–14):
-//   blurred = G_ε ∗ O_{i−1};  O_i = blurred + α_i;
-//   colour += (1 − A) · c_i · α_i / (1 + blurred);  A += (1 − A) · α_i.
+//   blurred = G ∗ O_{i−1};  O_i = blurred + τ_i (τ: the optical depth the
+//   light meets crossing the sample's slab, −ln(1 − α) × its path per depth);
+//   colour += (1 − A) · c_i · α_i · slab_visibility(blurred, τ_i);
+//   A += (1 − A) · α_i.
 //
 // Bindings: @group(1) @binding(1) accum (premultiplied RGBA per pixel,
 // row-major over the viewport), @group(2) @binding(0) pass_info (x: the
-// slice, by dynamic offset). Uses blur_occlusion / store_occlusion
+// slice, by dynamic offset). A slice whose blur is separable is preceded
+// by a cs_blur_rows dispatch over the footprint. Uses blur_occlusion /
+// store_occlusion
 // (common/occlusion.wgsl) and slice_sample (common/volume.wgsl).
 
 @group(1) @binding(1) var<storage, read_write> accum: array<vec4<f32>>;
 @group(2) @binding(0) var<uniform> pass_info: vec4<u32>;
+
+// eq. 13 over a sample's slab, behind `blurred`, the slab adding `own`
+// (`slab_visibility`, src/shading/mod.rs: 4 parts, each lit at its own
+// emission centroid).
+fn slab_visibility(blurred: f32, own: f32) -> f32 {
+    let path = max(frame.light.w, 1e-6);
+    let tau = own / path;
+    if (tau < 1e-3) {
+        return 1.0 / (1.0 + blurred + 0.5 * own);
+    }
+    let t = tau / 4.0;
+    let decay = exp(-t);
+    var share = (1.0 - decay) / (1.0 - exp(-tau));
+    let centroid = 1.0 / t - 1.0 / (exp(t) - 1.0);
+    var sum = 0.0;
+    for (var j = 0u; j < 4u; j = j + 1u) {
+        sum = sum + share / (1.0 + blurred + own * (f32(j) + centroid) / 4.0);
+        share = share * decay;
+    }
+    return sum;
+}
 
 @compute @workgroup_size(8, 8, 1)
 fn cs_occlusion(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -24,8 +49,19 @@ fn cs_occlusion(@builtin(global_invocation_id) id: vec3<u32>) {
     let slice = pass_info.x;
     let blurred = blur_occlusion(pixel, slice);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
-    store_occlusion(pixel, slice, blurred + s.a); // eq. 14
-    let lambda = 1.0 / (1.0 + blurred); // eq. 13
+    let own = optical_depth(s.a) * frame.light.w;
+    store_occlusion(pixel, slice, blurred + own); // eq. 14
+    let lambda = slab_visibility(blurred, own); // eq. 13
     let i = u32(pixel.y) * u32(frame.viewport.x) + u32(pixel.x);
     accum[i] = under(accum[i], vec4<f32>(s.rgb * lambda * s.a, s.a));
+}
+
+// The row pass of a separable blur, for the slice that follows.
+@compute @workgroup_size(8, 8, 1)
+fn cs_blur_rows(@builtin(global_invocation_id) id: vec3<u32>) {
+    let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
+    if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
+        return;
+    }
+    store_rows(pixel, blur_rows(pixel, pass_info.x));
 }

@@ -27,7 +27,8 @@ struct Frame {
     value_map: vec4<f32>,
     // Largest voxel index per axis; last table entry.
     volume_max: vec4<f32>,
-    // Unit vector towards the light, view space.
+    // Unit vector towards the light, view space; w: the light's mean path
+    // per unit of view depth (`light_path_per_depth`).
     light: vec4<f32>,
     // Blinn–Phong: ambient, diffuse, specular, specular power.
     shading: vec4<f32>,

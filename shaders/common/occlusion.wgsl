@@ -1,27 +1,31 @@
-// The elliptical blur of the opacity buffer (G_ε ∗ O, eq. 13–14).
+// The blur of the opacity buffer between slices (G ∗ O, eq. 13–14).
 //
 // Bindings: @group(0) @binding(3) taps (x, y: integer pixel offset; z:
-// weight), @binding(4) kernel_ranges (per slice: first tap, tap count),
-// @group(1) @binding(0) occlusion: two viewport-sized opacity buffers one
-// after the other (row-major, pixels); slice i reads buffer i % 2 and writes
-// the other. Storage, not render targets: one colour target per pass, as in
-// plain slicing. Mirrors `blur` in `src/reference/mod.rs`.
+// weight), @binding(4) kernel_ranges (per slice: first tap, tap count,
+// first row tap, row tap count), @group(1) @binding(0) occlusion: three
+// viewport-sized buffers one after the other (row-major, pixels) — slice i
+// reads buffer i % 2 and writes the other; buffer 2 holds the row pass of a
+// separable blur (`cs_blur_rows`), which the slice's taps then read
+// instead. Storage, not render targets: one colour target per pass, as in
+// plain slicing. Mirrors `Blur` and `blur_row` in `src/reference/mod.rs`.
 
 @group(0) @binding(3) var<storage, read> taps: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> kernel_ranges: array<vec2<u32>>;
+@group(0) @binding(4) var<storage, read> kernel_ranges: array<vec4<u32>>;
 @group(1) @binding(0) var<storage, read_write> occlusion: array<f32>;
+
+const ROWS_BUFFER: u32 = 2u;
 
 fn occlusion_index(pixel: vec2<i32>, buffer: u32) -> u32 {
     let size = vec2<u32>(frame.viewport.xy);
     return buffer * size.x * size.y + u32(pixel.y) * size.x + u32(pixel.x);
 }
 
-fn blur_occlusion(pixel: vec2<i32>, slice: u32) -> f32 {
-    let range = kernel_ranges[slice];
+// The sum of `count` taps from `first` over `buffer`, taps outside the
+// viewport reading 0.
+fn sum_taps(pixel: vec2<i32>, first: u32, count: u32, buffer: u32) -> f32 {
     let size = vec2<i32>(frame.viewport.xy);
-    let buffer = slice % 2u;
     var sum = 0.0;
-    for (var t = range.x; t < range.x + range.y; t = t + 1u) {
+    for (var t = first; t < first + count; t = t + 1u) {
         let tap = taps[t];
         let q = pixel + vec2<i32>(tap.xy);
         if (all(q >= vec2<i32>(0)) && all(q < size)) {
@@ -31,6 +35,25 @@ fn blur_occlusion(pixel: vec2<i32>, slice: u32) -> f32 {
     return sum;
 }
 
+// The row pass of slice `slice`'s blur at `pixel` (none: 0 taps).
+fn blur_rows(pixel: vec2<i32>, slice: u32) -> f32 {
+    let range = kernel_ranges[slice];
+    return sum_taps(pixel, range.z, range.w, slice % 2u);
+}
+
+fn blur_occlusion(pixel: vec2<i32>, slice: u32) -> f32 {
+    let range = kernel_ranges[slice];
+    var buffer = slice % 2u;
+    if (range.w > 0u) {
+        buffer = ROWS_BUFFER;
+    }
+    return sum_taps(pixel, range.x, range.y, buffer);
+}
+
 fn store_occlusion(pixel: vec2<i32>, slice: u32, value: f32) {
     occlusion[occlusion_index(pixel, (slice + 1u) % 2u)] = value;
+}
+
+fn store_rows(pixel: vec2<i32>, value: f32) {
+    occlusion[occlusion_index(pixel, ROWS_BUFFER)] = value;
 }

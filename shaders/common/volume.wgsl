@@ -44,6 +44,16 @@ fn correct_opacity(alpha_ref: f32, step: f32) -> f32 {
     return 1.0 - pow(1.0 - alpha_ref, step / frame.slices.w);
 }
 
+// What a sample adds to the opacity buffer: its optical depth −ln(1 − α),
+// opaque samples ln 255 per reference distance (`optical_depth`,
+// src/shading/mod.rs).
+fn optical_depth(alpha: f32) -> f32 {
+    if (alpha <= 0.0) {
+        return 0.0;
+    }
+    return min(-log(max(1.0 - alpha, 1e-30)), 5.541264 * frame.slices.y / frame.slices.w);
+}
+
 // The distance between slices along this pixel's ray.
 fn step_length(pixel: vec2<f32>) -> f32 {
     if (perspective()) {

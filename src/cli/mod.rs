@@ -1,5 +1,5 @@
 //! Command-line interface: the viewer (no arguments, or `view`), `info`,
-//! `phantom`, `convert`, `render`, `slice`, `bench`, `presets`.
+//! `phantom`, `convert`, `render`, `slice`, `bench`, `presets`, `validate`.
 
 mod bench;
 mod clipping;
@@ -10,6 +10,7 @@ mod presets;
 mod progress;
 mod render;
 mod slice;
+mod validate;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -48,6 +49,8 @@ enum Command {
     Presets(presets::PresetsArgs),
     /// One MPR slice or slab (axial, coronal, sagittal, oblique) to PNG.
     Slice(Box<slice::SliceArgs>),
+    /// MDOS's shadows against an independent reference of its optical model.
+    Validate(validate::ValidateArgs),
 }
 
 #[derive(Args)]
@@ -91,6 +94,7 @@ pub fn main() -> ExitCode {
         Command::Bench(args) => bench::run(args),
         Command::Presets(args) => presets::run(args),
         Command::Slice(args) => slice::run(*args),
+        Command::Validate(args) => validate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

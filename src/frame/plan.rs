@@ -2,10 +2,10 @@
 
 use super::{FrameParams, Mode};
 use crate::geometry::{self, Projection, View, light::ResolvedLight};
-use crate::shading::{self, Kernel, KernelShape};
+use crate::shading::{self, Kernel};
 use crate::transfer::LUT_SIZE;
 use crate::volume::Volume;
-use glam::{DMat3, DVec2, Mat3, Mat4};
+use glam::{DMat2, DMat3, DVec2, IVec2, Mat3, Mat4};
 
 /// A rectangle of whole pixels, `x0..x1` × `y0..y1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -128,6 +128,8 @@ pub struct FramePlan {
     /// The distance the transfer function's opacities refer to (the
     /// smallest voxel spacing, as 3D Slicer sets VTK's unit distance).
     pub opacity_reference_mm: f32,
+    /// The light's mean path per unit of view depth (`shading::Occlusion`).
+    pub light_path_per_depth: f32,
     pub value_map: ValueMap,
     /// The kept region: n · idx + d ≥ 0 for every entry (index space).
     pub clip_half_spaces: Vec<[f32; 4]>,
@@ -181,7 +183,13 @@ impl FramePlan {
             light = ResolvedLight { direction_in_view: glam::DVec3::Z, tilt_rad: 0.0, clamped: None, ..light };
         }
         warnings.extend(light.clamped.clone());
-        let (kernels, kernel_of_slice) = kernels(params.mode, &view, &light, spacing, first_depth, slice_count, params);
+        let penumbra_distance = PENUMBRA_DISTANCE_OF_RADIUS * radius;
+        let cone = shading::ConeSection::of(light.direction_in_view, light.aperture_rad, params.falloff);
+        let (kernels, kernel_of_slice) = if params.mode.occlusion() {
+            kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance)
+        } else {
+            (vec![Kernel::identity()], vec![0; slice_count as usize])
+        };
         let reach = kernels.iter().map(Kernel::reach_px).max().unwrap_or(0);
         let footprint = footprint(&view, &corners, reach + 1);
 
@@ -201,6 +209,7 @@ impl FramePlan {
             kernels,
             kernel_of_slice,
             opacity_reference_mm: min_spacing as f32,
+            light_path_per_depth: cone.path_per_depth as f32,
             value_map: volume.value_map,
             clip_half_spaces: params
                 .clipping
@@ -215,6 +224,13 @@ impl FramePlan {
     /// View depth of slice `i`.
     pub fn slice_depth(&self, i: u32) -> f32 {
         self.first_depth_mm + i as f32 * self.slice_spacing_mm
+    }
+
+    pub fn occlusion_model(&self) -> shading::Occlusion {
+        shading::Occlusion {
+            depth_per_slice: self.slice_spacing_mm / self.opacity_reference_mm,
+            path_per_depth: self.light_path_per_depth,
+        }
     }
 
     pub fn kernel(&self, slice: u32) -> &Kernel {
@@ -233,60 +249,75 @@ impl FramePlan {
     }
 }
 
-/// Kernels per slice: one for orthographic views; for perspective views the
-/// pixel size of the slice spacing changes with depth, so slices at
-/// different depths may need their own (shared when within 1 % in scale).
+/// The occluder distance, as a share of the volume's bounding radius, at
+/// which a shadow's penumbra is as wide as the cone's. The blur carried
+/// from slice to slice widens a shadow with the square root of the
+/// distance to its occluder, where the cone widens it in proportion: nearer
+/// occluders' shadows come out softer than the cone's, farther ones
+/// sharper. Chosen by `penumbra validate`'s error table (docs/shadows.md).
+pub const PENUMBRA_DISTANCE_OF_RADIUS: f64 = 0.4;
+
+/// The spread the blur may gather before it is applied, in pixels²
+/// (largest axis): between blurs the buffer only moves by whole pixels.
+const BLUR_AT_VARIANCE_PX2: f64 = 1.0;
+
+/// At most this share of the penumbra distance passes between blurs: the
+/// occlusion from the slices since the last blur has not spread yet.
+const BLUR_EVERY_OF_DISTANCE: f64 = 0.125;
+
+/// Kernels per slice (module `shading::kernel`): slice i's moves the buffer
+/// by the change of the rounded total shift towards the light and, every
+/// few slices, blurs it by the spread gathered since the last blur — so
+/// the buffer's content has, after any run of slices, the cone's mean
+/// shift (to within half a pixel) and a spread ∝ the distance. In
+/// perspective views the pixel size of a slice step changes with depth;
+/// each slice's step is measured at its own depth. Identical kernels are
+/// shared.
 fn kernels(
-    mode: Mode,
     view: &View,
-    light: &ResolvedLight,
+    cone: &shading::ConeSection,
     spacing: f64,
     first_depth: f64,
     count: u32,
-    params: &FrameParams,
+    penumbra_distance: f64,
 ) -> (Vec<Kernel>, Vec<u32>) {
-    if !mode.occlusion() {
-        return (vec![Kernel::identity()], vec![0; count as usize]);
-    }
-    let (aperture, tilt) = (light.aperture_rad, light.tilt_rad);
-    let (a, b) = shading::axes_closed_form(spacing, aperture, tilt);
-    let (_, _, oc) = shading::axes_by_chain(spacing, aperture, tilt);
-    let offset = shading::axis_offset(spacing, tilt);
-    let towards_light = View::screen_direction(light.direction_in_view).truncate_or_x();
-    let mut kernels: Vec<(f64, Kernel)> = Vec::new();
+    // View x right, y up → pixels x right, y down.
+    let mean_px = DVec2::new(cone.mean.x, -cone.mean.y);
+    let c = cone.covariance;
+    let cov_px = DMat2::from_cols(DVec2::new(c.x_axis.x, -c.x_axis.y), DVec2::new(-c.y_axis.x, c.y_axis.y));
+    let blur_every = ((BLUR_EVERY_OF_DISTANCE * penumbra_distance / spacing).floor() as u32).max(1);
+    let mut kernels: Vec<Kernel> = vec![Kernel::identity()];
     let mut of_slice = Vec::with_capacity(count as usize);
+    let (mut total, mut carried) = (DVec2::ZERO, IVec2::ZERO);
+    let (mut pending, mut since) = (DMat2::ZERO, 0u32);
     for i in 0..count {
-        // The ellipse lies on the previous slice, one spacing nearer.
+        if i == 0 {
+            of_slice.push(0); // nothing lies nearer than the first slice
+            continue;
+        }
+        // The step ends on the previous slice, one spacing nearer.
         let depth = first_depth + (i as f64 - 1.0) * spacing;
         let scale = view.pixels_per_mm(depth.max(1e-6));
-        let index = match kernels.iter().position(|(s, _)| (s / scale - 1.0).abs() < 0.01) {
-            Some(n) => n,
-            None => {
-                let shape = KernelShape {
-                    a_px: a * scale,
-                    b_px: b * scale,
-                    oc_px: oc * scale,
-                    offset_px: offset * scale,
-                    towards_light,
-                };
-                kernels.push((scale, Kernel::build(shape, params.falloff)));
-                kernels.len() - 1
-            }
+        total += mean_px * (spacing * scale);
+        let rounded = total.round().as_ivec2();
+        let by = rounded - carried;
+        carried = rounded;
+        pending += cov_px * (spacing * penumbra_distance * scale * scale);
+        since += 1;
+        let largest = pending.x_axis.x.max(pending.y_axis.y);
+        let kernel = if largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6) {
+            since = 0;
+            Kernel::gaussian(std::mem::replace(&mut pending, DMat2::ZERO), by)
+        } else {
+            Kernel::shift(by)
         };
+        let index = kernels.iter().position(|k| *k == kernel).unwrap_or_else(|| {
+            kernels.push(kernel);
+            kernels.len() - 1
+        });
         of_slice.push(index as u32);
     }
-    (kernels.into_iter().map(|(_, k)| k).collect(), of_slice)
-}
-
-trait UnitOrX {
-    fn truncate_or_x(self) -> DVec2;
-}
-
-impl UnitOrX for DVec2 {
-    /// The unit vector, or +x for a (near) zero vector (a headlight has no direction on screen).
-    fn truncate_or_x(self) -> DVec2 {
-        self.try_normalize().unwrap_or(DVec2::X)
-    }
+    (kernels, of_slice)
 }
 
 /// The bounding rectangle of the box's projection, grown by `margin` pixels
@@ -328,12 +359,62 @@ mod tests {
         // The box is 128 mm deep seen from the front: 64 slices.
         assert_eq!(p.slice_count, 64);
         assert!(!p.footprint.is_empty());
-        assert_eq!(p.kernels.len(), 1);
+        assert!(p.kernels.len() <= 8, "whole-pixel moves and one blur: {} kernels", p.kernels.len());
         assert!(p.warnings.is_empty());
     }
 
+    /// The sum of every slice's move and the sum of their spreads.
+    fn totals(p: &FramePlan) -> (DVec2, DMat2) {
+        (0..p.slice_count).map(|i| (p.kernel(i).centroid(), p.kernel(i).covariance())).fold(
+            (DVec2::ZERO, DMat2::ZERO),
+            |(m, c), (dm, dc)| (m + dm, c + dc),
+        )
+    }
+
+    fn mdos(tilt_deg: f64, rotation_deg: f64, spacing_mm: f64) -> FramePlan {
+        let v = PhantomKind::ShadowScene.generate([32, 32, 32]);
+        let mut params = FrameParams { width: 128, height: 128, slice_spacing_mm: Some(spacing_mm), ..Default::default() };
+        params.light.tilt_rad = tilt_deg.to_radians();
+        params.light.rotation_rad = rotation_deg.to_radians();
+        params.light.aperture_rad = 20f64.to_radians();
+        FramePlan::for_volume(&v, &params)
+    }
+
     #[test]
-    fn perspective_kernels_grow_towards_the_eye() {
+    fn the_kernels_move_by_the_cones_mean_in_whole_pixels() {
+        for tilt in [0.0, 15.0, 30.0, 45.0] {
+            let p = mdos(tilt, 135.0, 1.0);
+            for k in &p.kernels {
+                assert!(k.centroid().distance(k.centroid().round()) < 1e-5, "a whole-pixel move: {}", k.centroid());
+            }
+            let cone = crate::shading::ConeSection::of(p.light.direction_in_view, p.light.aperture_rad, p.params.falloff);
+            let depth = (p.slice_count - 1) as f64 * p.slice_spacing_mm as f64;
+            let wanted = DVec2::new(cone.mean.x, -cone.mean.y) * depth * p.view.pixels_per_mm(1.0);
+            let (moved, _) = totals(&p);
+            assert!(moved.distance(wanted) <= 0.5 + 1e-6, "tilt {tilt}°: moved {moved}, the cone's mean {wanted}");
+        }
+    }
+
+    #[test]
+    fn spread_grows_with_depth_not_with_slices_nor_the_lights_rotation() {
+        let spread = |p: &FramePlan| {
+            let (_, c) = totals(p);
+            let (tr, det) = (c.x_axis.x + c.y_axis.y, c.determinant());
+            let root = (tr * tr / 4.0 - det).max(0.0).sqrt();
+            (tr / 2.0 + root, tr / 2.0 - root) // the covariance's axes
+        };
+        let base = spread(&mdos(30.0, 135.0, 1.0));
+        for other in [mdos(30.0, 135.0, 0.5), mdos(30.0, 0.0, 1.0), mdos(30.0, 180.0, 0.5), mdos(30.0, 250.0, 2.0)] {
+            let s = spread(&other);
+            // The last blur may gather a few slices less, and each step adds a slice's share.
+            let close = |a: f64, b: f64| (a / b - 1.0).abs() < 0.06;
+            assert!(close(s.0, base.0) && close(s.1, base.1), "axes {s:?} vs {base:?}");
+        }
+        assert!(base.0 > base.1, "longer along the tilted light");
+    }
+
+    #[test]
+    fn perspective_steps_are_larger_towards_the_eye() {
         let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
         let params = FrameParams {
             width: 200,
@@ -342,10 +423,10 @@ mod tests {
             ..Default::default()
         };
         let p = FramePlan::for_volume(&v, &params);
-        assert!(p.kernels.len() > 1);
-        let first = p.kernel(0).centroid().length();
-        let last = p.kernel(p.slice_count - 1).centroid().length();
-        assert!(first > last, "nearer slices have larger kernels: {first} vs {last}");
+        let half = p.slice_count / 2;
+        let moved = |r: std::ops::Range<u32>| r.map(|i| p.kernel(i).centroid()).sum::<DVec2>().length();
+        let (near, far) = (moved(0..half), moved(half..2 * half));
+        assert!(near > far, "nearer slices move farther in pixels: {near} vs {far}");
     }
 
     #[test]

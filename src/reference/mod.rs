@@ -103,6 +103,9 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     let mut rgba = vec![Vec4::ZERO; w * h];
     let mut occ = vec![0f32; w * h];
     let mut next = vec![0f32; w * h];
+    // The row pass of a separable blur (`cs_blur_rows`).
+    let mut rows_blurred = if occlusion { vec![0f32; w * h] } else { Vec::new() };
+    let model = plan.occlusion_model();
     // Where the occlusion buffer may be non-zero. It only grows, so every
     // value left in `next` from two slices ago lies inside it.
     let mut reached: Option<PixelRect> = None;
@@ -110,8 +113,21 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     for i in 0..plan.slice_count {
         let kernel = plan.kernel(i);
         let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
+        let source: &[f32] = match blurred_rect {
+            Some(b) if !kernel.row_taps.is_empty() => {
+                // Every pixel the column taps read from the rows pass.
+                let column_reach = kernel.taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max();
+                let read = b.grown(column_reach.unwrap_or(0)).intersection(&rect);
+                let xs = read.x0 as usize..read.x1 as usize;
+                rows_blurred.par_chunks_mut(w).enumerate().skip(read.y0 as usize).take(read.height() as usize).for_each(
+                    |(y, out)| blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs.clone(), out),
+                );
+                &rows_blurred
+            }
+            _ => &occ,
+        };
         let blur = Blur { taps: &kernel.taps, width: w, height: h };
-        let pass = Pass { occ: &occ, blur: &blur, blurred: blurred_rect, occlusion };
+        let pass = Pass { occ: source, blur: &blur, blurred: blurred_rect, occlusion, model };
         let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
         let lit = rows
             .skip(rect.y0 as usize)
@@ -202,6 +218,7 @@ struct Pass<'a> {
     /// Where the blurred occlusion can be non-zero.
     blurred: Option<PixelRect>,
     occlusion: bool,
+    model: crate::shading::Occlusion,
 }
 
 impl Pass<'_> {
@@ -220,19 +237,26 @@ impl Pass<'_> {
         let y = row.y();
         // The lit pixels' extent along the row.
         let (mut lo, mut hi) = (u32::MAX, 0u32);
+        // Composites pixel x's sample; returns what it adds to the occlusion.
         let mut sample = |x: usize, blurred: f32| {
             // Nothing reads a saturated pixel's later samples but the occlusion.
             if !self.occlusion && rgba_row[x].w >= SATURATED {
                 return 0.0;
             }
             let (colour, alpha) = s.row_sample(row, x as u32);
-            if alpha > 0.0 {
-                let lambda = crate::shading::visibility(blurred); // eq. 13
-                rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
-                lo = lo.min(x as u32);
-                hi = hi.max(x as u32 + 1);
+            if alpha <= 0.0 {
+                return 0.0;
             }
-            alpha
+            let (own, lambda) = if self.occlusion {
+                let own = self.model.own_occlusion(alpha);
+                (own, self.model.visibility(blurred, own)) // eq. 13
+            } else {
+                (0.0, 1.0)
+            };
+            rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+            lo = lo.min(x as u32);
+            hi = hi.max(x as u32 + 1);
+            own
         };
         let blurred_xs = match self.blurred {
             Some(r) if self.occlusion && (r.y0..r.y1).contains(&y) => r.x0..r.x1,
@@ -241,9 +265,9 @@ impl Pass<'_> {
         if blurred_xs.is_empty() {
             // No occlusion reaches this row: the visible runs are all there is.
             for x in runs.iter().flat_map(|r| r.start as usize..r.end as usize) {
-                let alpha = sample(x, 0.0);
+                let own = sample(x, 0.0);
                 if self.occlusion {
-                    next_row[x] = alpha; // eq. 14 with G∗O = 0
+                    next_row[x] = own; // eq. 14 with G∗O = 0
                 }
             }
             return Lit::row(lo..hi, y);
@@ -257,8 +281,8 @@ impl Pass<'_> {
             let blurred =
                 if blurred_xs.contains(&(x as u32)) { blurred_row[x - blurred_xs.start as usize] } else { 0.0 };
             let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
-            let alpha = if in_run { sample(x, blurred) } else { 0.0 };
-            *next = blurred + alpha; // eq. 14
+            let own = if in_run { sample(x, blurred) } else { 0.0 };
+            *next = blurred + own; // eq. 14
         }
         Lit::row(lo..hi, y)
     }
@@ -297,6 +321,25 @@ impl Lit {
 
     fn rect(self) -> Option<PixelRect> {
         self.0
+    }
+}
+
+/// The row pass of a separable blur for pixels `xs` of one buffer row:
+/// `taps` over offsets −n..=n, reads outside the row giving 0. Tap by tap
+/// over the row, as [`Blur::row`]. Mirrors `cs_blur_rows`.
+fn blur_row(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f32]) {
+    let (w, half) = (row.len() as i64, (taps.len() / 2) as i64);
+    out[xs.clone()].fill(0.0);
+    for (j, weight) in taps.iter().enumerate() {
+        let dx = j as i64 - half;
+        let (lo, hi) = ((xs.start as i64).max(-dx), (xs.end as i64).min(w - dx));
+        if lo >= hi {
+            continue;
+        }
+        let source = &row[(lo + dx) as usize..(hi + dx) as usize];
+        for (sum, o) in out[lo as usize..hi as usize].iter_mut().zip(source) {
+            *sum += weight * *o;
+        }
     }
 }
 
@@ -442,13 +485,24 @@ mod tests {
             let rect = plan.footprint;
             let occlusion = plan.params.mode.occlusion();
             let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);
+            let mut rows_blurred = vec![0f32; w * h];
+            let model = plan.occlusion_model();
             for i in 0..plan.slice_count {
+                let kernel = plan.kernel(i);
+                if !kernel.row_taps.is_empty() {
+                    for y in rect.y0 as usize..rect.y1 as usize {
+                        let xs = rect.x0 as usize..rect.x1 as usize;
+                        blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs, &mut rows_blurred[y * w..(y + 1) * w]);
+                    }
+                }
+                let source = if kernel.row_taps.is_empty() { &occ } else { &rows_blurred };
                 for y in rect.y0 as usize..rect.y1 as usize {
                     for x in rect.x0 as usize..rect.x1 as usize {
-                        let blurred = if occlusion { blur(&occ, w, h, x, y, &plan.kernel(i).taps) } else { 0.0 };
+                        let blurred = if occlusion { blur(source, w, h, x, y, &kernel.taps) } else { 0.0 };
                         let (colour, alpha) = s.slice_sample(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
-                        next[y * w + x] = blurred + alpha;
-                        let lambda = crate::shading::visibility(blurred);
+                        let own = if occlusion && alpha > 0.0 { model.own_occlusion(alpha) } else { 0.0 };
+                        next[y * w + x] = blurred + own;
+                        let lambda = if occlusion { model.visibility(blurred, own) } else { 1.0 };
                         rgba[y * w + x] = under(rgba[y * w + x], (colour * lambda * alpha).extend(alpha));
                     }
                 }

@@ -42,20 +42,26 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
     let rect = plan.footprint;
     let drawable = !rect.is_empty();
     let resolve = if plan.params.mode.occlusion() {
-        // Both opacity buffers and the colour start at zero; outside the
+        // The opacity buffers and the colour start at zero; outside the
         // footprint they stay so.
         encoder.clear_buffer(&t.occlusion, 0, None);
         encoder.clear_buffer(&t.accum_buffer, 0, None);
         if drawable {
             let mut cp = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("occlusion"), timestamp_writes: None });
-            cp.set_pipeline(&p.occlusion);
             cp.set_bind_group(0, inputs.frame, &[]);
             cp.set_bind_group(1, &t.occlusion_bind_group, &[]);
-            // One dispatch per slice: each reads the opacity the previous one wrote.
+            let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
+            // One dispatch per slice: each reads the opacity the previous
+            // one wrote; a separable blur's row pass goes first.
             for i in 0..plan.slice_count {
                 cp.set_bind_group(2, inputs.pass_info, &[i * inputs.pass_info_stride]);
-                cp.dispatch_workgroups(rect.width().div_ceil(8), rect.height().div_ceil(8), 1);
+                if !plan.kernel(i).row_taps.is_empty() {
+                    cp.set_pipeline(&p.blur_rows);
+                    cp.dispatch_workgroups(groups.0, groups.1, 1);
+                }
+                cp.set_pipeline(&p.occlusion);
+                cp.dispatch_workgroups(groups.0, groups.1, 1);
             }
         }
         inputs.resolve_buffer

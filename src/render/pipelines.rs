@@ -256,6 +256,8 @@ impl Variant {
 pub struct VariantPipelines {
     pub slice: wgpu::RenderPipeline,
     pub occlusion: wgpu::ComputePipeline,
+    /// The row pass of a separable occlusion blur.
+    pub blur_rows: wgpu::ComputePipeline,
     pub raycast: wgpu::RenderPipeline,
     pub mip: wgpu::RenderPipeline,
 }
@@ -336,6 +338,14 @@ impl VolumePipelines {
                 layout: Some(&self.with_occlusion),
                 module: &self.occlusion_module,
                 entry_point: Some("cs_occlusion"),
+                compilation_options: options(),
+                cache: None,
+            }),
+            blur_rows: device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("cs_blur_rows"),
+                layout: Some(&self.with_occlusion),
+                module: &self.occlusion_module,
+                entry_point: Some("cs_blur_rows"),
                 compilation_options: options(),
                 cache: None,
             }),

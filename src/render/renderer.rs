@@ -272,7 +272,7 @@ impl Renderer {
         let texel_scale = self.volume.as_ref().map_or(1.0, |v| v.texel_scale);
         queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&FrameUniforms::new(plan, texel_scale)));
         let (taps, ranges) = kernel_arrays(plan);
-        let (tap_bytes, range_bytes) = ((taps.len() * 16) as u64, (ranges.len() * 8) as u64);
+        let (tap_bytes, range_bytes) = ((taps.len() * 16) as u64, (ranges.len() * 16) as u64);
         if tap_bytes > self.taps.size() || range_bytes > self.ranges.size() || self.frame_bind_group.is_none() {
             let storage = wgpu::BufferUsages::STORAGE;
             if tap_bytes > self.taps.size() {

@@ -58,7 +58,8 @@ impl Targets {
         )
         .create_view(&wgpu::TextureViewDescriptor::default());
         let accum_buffer = storage_buffer(device, "accum", 16 * pixels);
-        let occlusion = storage_buffer(device, "occlusion", 2 * 4 * pixels);
+        // Two opacity buffers ping-ponged, and one for a separable blur's row pass.
+        let occlusion = storage_buffer(device, "occlusion", 3 * 4 * pixels);
         let occlusion_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("occlusion"),
             layout: layouts.occlusion,

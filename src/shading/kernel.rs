@@ -1,93 +1,32 @@
-//! The elliptical blur kernel G_ε in screen pixels, as integer-offset taps.
+//! The blur that carries occlusion from slice to slice, as integer-offset taps.
 //!
-//! The continuous kernel (eq. 10–11 over the ellipse ε) is sampled on a fine
-//! grid and each sample is spread onto its four neighbouring pixels with
-//! bilinear weights. Convolving with these taps equals sampling the opacity
-//! buffer bilinearly at every fine sample, but needs only one exact texel
-//! load per tap — so the GPU and the CPU reference compute the same sum, and
-//! sub-pixel kernels (the usual case at half-voxel slice spacing) keep their
-//! sub-pixel shift towards the light.
+//! The light reaching a point arrives through a cone about the light
+//! direction (aperture θ). Seen from one slice, the cone's directions cross
+//! the previous slice (d nearer the eye) spread about a mean — the shift
+//! towards the light, d·tan α at small apertures — with a covariance that
+//! grows with θ ([`ConeSection`]). One slice's step of the recursion
+//! `O_i = G ∗ O_{i−1} + τ_i` is that shift and that spread, and a chain of
+//! steps adds their means and their covariances. So the kernels keep both
+//! exactly, and nothing else:
+//!
+//! - the shift is carried in whole pixels: each step moves by the change of
+//!   the rounded total shift, so no step resamples the buffer (a bilinear
+//!   re-sample every slice adds its own blur, which depends on the light's
+//!   rotation and swamps a small aperture's);
+//! - the spread is a Gaussian of the accumulated covariance, applied every
+//!   few slices rather than every slice, as a row pass and a sheared column
+//!   pass (separable, so its cost grows with its width, not its area), each
+//!   discrete kernel with exactly the wanted variance.
 
-use glam::DVec2;
-use std::collections::BTreeMap;
+use glam::{DMat2, DVec2, DVec3, IVec2};
 
-/// Fall-off of the weights from O to the ellipse's border (paper fig. 7).
+/// Fall-off of the weights from the cone's axis to its border (paper fig. 7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Falloff {
-    /// W = 1 − k (eq. 10).
+    /// W = 1 − k (eq. 10), k the angle from the axis over the aperture.
     Linear,
     /// W = exp(−k² / 2σ²) with σ = ½, zero beyond the border.
     Gaussian,
-}
-
-/// The kernel's shape in pixels for one slice: semi-axes, centre offset and
-/// the projected light direction.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KernelShape {
-    /// Semi-major axis A (along the light).
-    pub a_px: f64,
-    /// Semi-minor axis B.
-    pub b_px: f64,
-    /// |OC|: from the axis point O to the ellipse centre C, towards the light.
-    pub oc_px: f64,
-    /// From the pixel to O: d·tan α, towards the light.
-    pub offset_px: f64,
-    /// Unit direction towards the light on screen (pixels, y down).
-    pub towards_light: DVec2,
-}
-
-/// One term of the convolution: weight × O_prev at (pixel + (dx, dy)).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tap {
-    pub dx: i32,
-    pub dy: i32,
-    pub weight: f32,
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub struct Kernel {
-    pub taps: Vec<Tap>,
-}
-
-/// Adds a sample at pixel offset `p` to its four neighbouring taps, bilinearly.
-fn spread(weights: &mut BTreeMap<(i32, i32), f64>, p: DVec2, w: f64) {
-    let base = p.floor();
-    let f = p - base;
-    let (i, j) = (base.x as i32, base.y as i32);
-    for (di, dj, wb) in
-        [(0, 0, (1.0 - f.x) * (1.0 - f.y)), (1, 0, f.x * (1.0 - f.y)), (0, 1, (1.0 - f.x) * f.y), (1, 1, f.x * f.y)]
-    {
-        if wb > 0.0 {
-            *weights.entry((i + di, j + dj)).or_insert(0.0) += w * wb;
-        }
-    }
-}
-
-/// Fine samples per pixel along each axis, and the cap on samples per axis.
-const SAMPLES_PER_PIXEL: f64 = 4.0;
-const MAX_SAMPLES_PER_AXIS: usize = 96;
-/// Taps lighter than this share of the total are dropped (and the rest
-/// renormalised): a sub-pixel kernel spreads thin tails onto up to a dozen
-/// pixels, and every tap is a load per pixel per slice.
-const MIN_TAP_WEIGHT: f64 = 0.005;
-
-/// The larger real root k of eq. 11, (x − (1−k)|OC|)²/A² + y²/B² = k², in the
-/// frame centred at C with x from C towards O; `None` outside ε (k > 1).
-pub fn weight_root(x: f64, y: f64, a: f64, b: f64, oc: f64) -> Option<f64> {
-    // Expanding: k²(|OC|²/A² − 1) + k·2(x − |OC|)|OC|/A² + ((x − |OC|)²/A² + y²/B²) = 0.
-    let u = x - oc;
-    let qa = oc * oc / (a * a) - 1.0;
-    let qb = 2.0 * u * oc / (a * a);
-    let qc = u * u / (a * a) + y * y / (b * b);
-    let k = if qa.abs() < 1e-12 {
-        -qc / qb
-    } else {
-        let disc = (qb * qb - 4.0 * qa * qc).max(0.0).sqrt();
-        let r1 = (-qb + disc) / (2.0 * qa);
-        let r2 = (-qb - disc) / (2.0 * qa);
-        r1.max(r2)
-    };
-    (k.is_finite() && k <= 1.0).then_some(k.max(0.0))
 }
 
 impl Falloff {
@@ -100,52 +39,192 @@ impl Falloff {
     }
 }
 
+/// Where the light cone's directions cross a plane one unit of depth nearer
+/// the eye, weighted by the fall-off and solid angle: their mean and
+/// covariance, in view-space units (x right, y up) per unit of depth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConeSection {
+    pub mean: DVec2,
+    pub covariance: DMat2,
+    /// The mean path length of the directions per unit of depth (secant).
+    pub path_per_depth: f64,
+}
+
+/// Directions closer than this to the slice planes (85° from the view axis)
+/// count as if they were at it: a grazing direction's crossing point runs
+/// off to infinity, and with it the moments.
+const MIN_DEPTH_COSINE: f64 = 0.087_155_742_747_658_17;
+
+impl ConeSection {
+    /// By quadrature over the cone about `towards_light` (view space, z
+    /// towards the eye) with half-angle `aperture_rad`.
+    pub fn of(towards_light: DVec3, aperture_rad: f64, falloff: Falloff) -> ConeSection {
+        let axis = towards_light.normalize();
+        let cross = |w: DVec3| w.truncate() / w.z.max(MIN_DEPTH_COSINE);
+        if aperture_rad < 1e-9 {
+            return ConeSection { mean: cross(axis), covariance: DMat2::ZERO, path_per_depth: secant(axis) };
+        }
+        let u = axis.any_orthonormal_vector();
+        let v = axis.cross(u);
+        const RINGS: usize = 32;
+        const SPOKES: usize = 64;
+        let (mut total, mut first, mut second, mut path) = (0.0, DVec2::ZERO, DMat2::ZERO, 0.0);
+        for r in 0..RINGS {
+            let k = (r as f64 + 0.5) / RINGS as f64;
+            let psi = k * aperture_rad;
+            let weight = falloff.weight(k) * psi.sin();
+            for s in 0..SPOKES {
+                let phi = std::f64::consts::TAU * (s as f64 + 0.5) / SPOKES as f64;
+                let w = axis * psi.cos() + (u * phi.cos() + v * phi.sin()) * psi.sin();
+                let p = cross(w);
+                total += weight;
+                first += p * weight;
+                second += outer(p, p) * weight;
+                path += secant(w) * weight;
+            }
+        }
+        let mean = first / total;
+        ConeSection { mean, covariance: second * (1.0 / total) - outer(mean, mean), path_per_depth: path / total }
+    }
+}
+
+/// Path length per unit of depth along unit `w`.
+fn secant(w: DVec3) -> f64 {
+    1.0 / w.z.max(MIN_DEPTH_COSINE)
+}
+
+fn outer(a: DVec2, b: DVec2) -> DMat2 {
+    DMat2::from_cols(a * b.x, a * b.y)
+}
+
+/// One term of the convolution: weight × buffer at (pixel + (dx, dy)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tap {
+    pub dx: i32,
+    pub dy: i32,
+    pub weight: f32,
+}
+
+/// One slice's blur: `taps` over the opacity buffer, or, when `row_taps`
+/// is not empty, `taps` over the buffer's rows convolved with `row_taps`
+/// first (the separable Gaussian's two passes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Kernel {
+    pub taps: Vec<Tap>,
+    /// Offsets −n..=n along x, weights in that order (empty: no row pass).
+    pub row_taps: Vec<f32>,
+}
+
+/// Taps lighter than this share of a 1D kernel's largest are dropped
+/// before its variance is fitted.
+const MIN_TAP_SHARE: f64 = 1e-3;
+
+/// Normalised weights on −n..=n with mean 0 and variance exactly
+/// `variance`: a sampled Gaussian whose width is fitted so that the
+/// discrete weights have it. A sub-pixel variance gives three taps.
+pub fn discrete_gaussian(variance: f64) -> Vec<f64> {
+    if variance <= 1e-9 {
+        return vec![1.0];
+    }
+    // On −n..=n with n = 4σ, then without the tails that carry nothing,
+    // fitted again on what is left.
+    let wide = fit_gaussian(variance, (4.0 * variance.sqrt()).ceil().max(1.0) as i32);
+    let max = wide.iter().copied().fold(0.0, f64::max);
+    let cut = wide.iter().position(|x| *x >= MIN_TAP_SHARE * max).unwrap_or(0);
+    fit_gaussian(variance, (wide.len() / 2 - cut) as i32)
+}
+
+/// Normalised exp(−t²/2s²) on −n..=n with s chosen for variance `variance`
+/// (as near as the support allows).
+fn fit_gaussian(variance: f64, n: i32) -> Vec<f64> {
+    let weights = |sigma: f64| -> Vec<f64> {
+        let w: Vec<f64> = (-n..=n).map(|t| (-(t * t) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+        let sum: f64 = w.iter().sum();
+        w.into_iter().map(|x| x / sum).collect()
+    };
+    let var_of = |w: &[f64]| w.iter().enumerate().map(|(i, x)| x * ((i as i32 - n) as f64).powi(2)).sum::<f64>();
+    // The discrete variance rises with sigma from 0: bisect.
+    let (mut lo, mut hi) = (1e-3, variance.sqrt() + 1.0);
+    while var_of(&weights(hi)) < variance && hi < 1e6 {
+        hi *= 2.0;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if var_of(&weights(mid)) < variance {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    weights(0.5 * (lo + hi))
+}
+
 impl Kernel {
     /// No blur: O passes through unchanged (plain slicing has no kernel).
     pub fn identity() -> Kernel {
-        Kernel { taps: vec![Tap { dx: 0, dy: 0, weight: 1.0 }] }
+        Kernel::shift(IVec2::ZERO)
     }
 
-    pub fn build(shape: KernelShape, falloff: Falloff) -> Kernel {
-        let KernelShape { a_px: a, b_px: b, oc_px: oc, offset_px, towards_light } = shape;
-        let along = towards_light.normalize_or(DVec2::X);
-        let across = along.perp();
-        let centre = along * (offset_px + oc);
-        let mut weights: BTreeMap<(i32, i32), f64> = BTreeMap::new();
-        if a < 1e-6 || b < 1e-6 {
-            // A point kernel: a pure shift to O.
-            spread(&mut weights, along * offset_px, 1.0);
-        } else {
-            let n_a = ((2.0 * a * SAMPLES_PER_PIXEL).ceil() as usize).clamp(4, MAX_SAMPLES_PER_AXIS);
-            let n_b = ((2.0 * b * SAMPLES_PER_PIXEL).ceil() as usize).clamp(4, MAX_SAMPLES_PER_AXIS);
-            for s in 0..n_a {
-                // x runs from C towards O, i.e. against `along`.
-                let x = -a + (s as f64 + 0.5) * 2.0 * a / n_a as f64;
-                for t in 0..n_b {
-                    let y = -b + (t as f64 + 0.5) * 2.0 * b / n_b as f64;
-                    if let Some(k) = weight_root(x, y, a, b, oc) {
-                        spread(&mut weights, centre - along * x + across * y, falloff.weight(k));
-                    }
+    /// A move by whole pixels: the buffer read at pixel + `by`.
+    pub fn shift(by: IVec2) -> Kernel {
+        Kernel { taps: vec![Tap { dx: by.x, dy: by.y, weight: 1.0 }], row_taps: Vec::new() }
+    }
+
+    /// A move by `by` and a Gaussian of `covariance` (pixels², y down):
+    /// a row pass of variance Σxx − Σxy²/Σyy, then a column pass of
+    /// variance Σyy sheared by Σxy/Σyy per row, which adds the rest
+    /// (the shear's sub-pixel x is split linearly between two taps, and
+    /// the variance that adds is taken from the row pass).
+    pub fn gaussian(covariance: DMat2, by: IVec2) -> Kernel {
+        let (sxx, sxy, syy) = (covariance.x_axis.x, covariance.y_axis.x, covariance.y_axis.y);
+        let column = discrete_gaussian(syy);
+        let shear = if syy > 1e-9 { sxy / syy } else { 0.0 };
+        let half = (column.len() / 2) as i32;
+        let mut taps = Vec::new();
+        let mut added = 0.0;
+        for (i, w) in column.iter().enumerate() {
+            let t = i as i32 - half;
+            let x = shear * t as f64;
+            let (x0, f) = (x.floor(), x - x.floor());
+            added += w * f * (1.0 - f);
+            for (dx, share) in [(x0 as i32, 1.0 - f), (x0 as i32 + 1, f)] {
+                if share * w > 0.0 {
+                    taps.push(Tap { dx: dx + by.x, dy: t + by.y, weight: (w * share) as f32 });
                 }
             }
-            if weights.is_empty() {
-                spread(&mut weights, along * offset_px, 1.0);
-            }
         }
-        let total: f64 = weights.values().sum();
-        let kept: Vec<((i32, i32), f64)> = weights.into_iter().filter(|(_, w)| *w >= MIN_TAP_WEIGHT * total).collect();
-        let kept_total: f64 = kept.iter().map(|(_, w)| w).sum();
-        Kernel { taps: kept.into_iter().map(|((dx, dy), w)| Tap { dx, dy, weight: (w / kept_total) as f32 }).collect() }
+        let row_variance = (sxx - sxy * shear - added).max(0.0);
+        let rows = discrete_gaussian(row_variance);
+        let row_taps = if rows.len() > 1 { rows.iter().map(|w| *w as f32).collect() } else { Vec::new() };
+        Kernel { taps, row_taps }
     }
 
-    /// The farthest any tap reaches, in whole pixels (Chebyshev distance).
+    /// The farthest any tap reaches, in whole pixels (Chebyshev distance,
+    /// the row pass included).
     pub fn reach_px(&self) -> u32 {
-        self.taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max().unwrap_or(0)
+        let row = (self.row_taps.len() / 2) as u32;
+        self.taps.iter().map(|t| (t.dx.unsigned_abs() + row).max(t.dy.unsigned_abs())).max().unwrap_or(0)
     }
 
-    /// Weighted mean offset of the taps, in pixels.
+    /// Weighted mean offset of the whole kernel, in pixels.
     pub fn centroid(&self) -> DVec2 {
         self.taps.iter().map(|t| DVec2::new(t.dx as f64, t.dy as f64) * t.weight as f64).sum()
+    }
+
+    /// The whole kernel's covariance, in pixels² (y down).
+    pub fn covariance(&self) -> DMat2 {
+        let c = self.centroid();
+        let taps: DMat2 = self
+            .taps
+            .iter()
+            .map(|t| {
+                let p = DVec2::new(t.dx as f64, t.dy as f64) - c;
+                outer(p, p) * t.weight as f64
+            })
+            .fold(DMat2::ZERO, |a, b| a + b);
+        let half = (self.row_taps.len() / 2) as i32;
+        let rows: f64 = self.row_taps.iter().enumerate().map(|(i, w)| *w as f64 * ((i as i32 - half) as f64).powi(2)).sum();
+        taps + DMat2::from_cols(DVec2::new(rows, 0.0), DVec2::ZERO)
     }
 }
 
@@ -154,45 +233,56 @@ mod tests {
     use super::*;
 
     #[test]
-    fn roots_are_zero_at_o_and_one_on_the_border() {
-        let (a, b, oc) = (3.0, 2.0, 1.0);
-        assert!(weight_root(oc, 0.0, a, b, oc).unwrap().abs() < 1e-12, "O is k = 0");
-        for (x, y) in [(a, 0.0), (-a, 0.0), (0.0, b), (0.0, -b)] {
-            assert!((weight_root(x, y, a, b, oc).unwrap() - 1.0).abs() < 1e-9, "({x}, {y}) on ε");
+    fn discrete_gaussians_have_the_asked_variance() {
+        for v in [0.0, 0.01, 0.1, 0.3, 0.9, 2.5, 10.0, 40.0] {
+            let w = discrete_gaussian(v);
+            let n = (w.len() / 2) as i32;
+            let sum: f64 = w.iter().sum();
+            let mean: f64 = w.iter().enumerate().map(|(i, x)| x * (i as i32 - n) as f64).sum();
+            let var: f64 = w.iter().enumerate().map(|(i, x)| x * ((i as i32 - n) as f64).powi(2)).sum();
+            assert!((sum - 1.0).abs() < 1e-12 && mean.abs() < 1e-12, "{v}");
+            assert!((var - v).abs() < 1e-3 * v.max(0.01), "variance {var} for {v}");
+            assert!(w.iter().all(|x| *x >= 0.0));
         }
-        assert_eq!(weight_root(a + 0.1, 0.0, a, b, oc), None);
-        // A circle centred on O: k is the radius fraction.
-        assert!((weight_root(1.0, 0.0, 2.0, 2.0, 0.0).unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(discrete_gaussian(0.05).len(), 3, "a sub-pixel spread is three taps");
     }
 
     #[test]
-    fn weights_are_normalised_and_point_to_the_light() {
-        let shape =
-            KernelShape { a_px: 3.0, b_px: 2.0, oc_px: 1.0, offset_px: 2.0, towards_light: DVec2::new(-1.0, -1.0) };
-        for falloff in [Falloff::Linear, Falloff::Gaussian] {
-            let k = Kernel::build(shape, falloff);
-            let sum: f32 = k.taps.iter().map(|t| t.weight).sum();
-            assert!((sum - 1.0).abs() < 1e-5);
-            let c = k.centroid();
-            assert!(c.x < -1.5 && c.y < -1.5, "centroid {c} lies towards the top-left light");
-            assert!(k.reach_px() <= 8);
+    fn gaussian_kernels_keep_mean_and_covariance() {
+        for (cov, by) in [
+            (DMat2::from_cols_array(&[0.02, 0.0, 0.0, 0.02]), IVec2::ZERO),
+            (DMat2::from_cols_array(&[0.3, 0.12, 0.12, 0.1]), IVec2::new(1, 0)),
+            (DMat2::from_cols_array(&[4.0, -2.5, -2.5, 3.0]), IVec2::new(-2, 3)),
+            (DMat2::from_cols_array(&[9.0, 0.0, 0.0, 1.0]), IVec2::new(0, -1)),
+        ] {
+            let k = Kernel::gaussian(cov, by);
+            let total: f32 = k.taps.iter().map(|t| t.weight).sum::<f32>() * k.row_taps.iter().sum::<f32>().max(1.0);
+            assert!((total - 1.0).abs() < 1e-5, "weights sum to {total}");
+            assert!((k.centroid() - by.as_dvec2()).length() < 1e-5, "{} for {by}", k.centroid());
+            let got = k.covariance();
+            let err = (got - cov).to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
+            assert!(err < 2e-3 * cov.x_axis.x.max(cov.y_axis.y).max(0.1), "{got} for {cov}");
         }
     }
 
     #[test]
-    fn sub_pixel_kernels_keep_their_shift() {
-        let shape = KernelShape { a_px: 0.3, b_px: 0.2, oc_px: 0.1, offset_px: 0.25, towards_light: DVec2::X };
-        let k = Kernel::build(shape, Falloff::Linear);
-        assert!(k.taps.len() <= 6, "{:?}", k.taps);
-        let c = k.centroid();
-        // The weights peak at O (0.25 px) and spread towards C (0.35 px).
-        assert!(c.x > 0.2 && c.x < 0.4 && c.y.abs() < 1e-6, "{c}");
+    fn a_headlight_cone_is_centred_and_round() {
+        let c = ConeSection::of(DVec3::Z, 0.3, Falloff::Linear);
+        assert!(c.mean.length() < 1e-9);
+        let (xx, yy, xy) = (c.covariance.x_axis.x, c.covariance.y_axis.y, c.covariance.y_axis.x);
+        assert!((xx - yy).abs() < 1e-9 && xy.abs() < 1e-9 && xx > 0.0);
+        // Linear fall-off over small angles: E[ψ²] = 0.3 θ², half per axis.
+        assert!((xx / (0.15 * 0.3f64.powi(2)) - 1.0).abs() < 0.05, "{xx}");
     }
 
     #[test]
-    fn headlight_kernel_is_symmetric() {
-        let shape = KernelShape { a_px: 2.0, b_px: 2.0, oc_px: 0.0, offset_px: 0.0, towards_light: DVec2::X };
-        let k = Kernel::build(shape, Falloff::Linear);
-        assert!(k.centroid().length() < 1e-6);
+    fn a_tilted_cone_shifts_by_tan_tilt_and_stretches_towards_the_light() {
+        let tilt = 0.5f64;
+        let light = DVec3::new(tilt.sin(), 0.0, tilt.cos());
+        let narrow = ConeSection::of(light, 1e-4, Falloff::Linear);
+        assert!((narrow.mean.x - tilt.tan()).abs() < 1e-6 && narrow.mean.y.abs() < 1e-12);
+        let wide = ConeSection::of(light, 0.4, Falloff::Linear);
+        assert!(wide.mean.x > tilt.tan(), "the far side of a tilted cone reaches farther");
+        assert!(wide.covariance.x_axis.x > wide.covariance.y_axis.y, "longer along the light");
     }
 }

@@ -5,7 +5,7 @@
 mod kernel;
 mod surface;
 
-pub use kernel::{Falloff, Kernel, KernelShape, Tap};
+pub use kernel::{ConeSection, Falloff, Kernel, Tap, discrete_gaussian};
 pub use surface::{SPECULAR_RAMP, SurfaceField, specular_weight};
 
 /// Semi-axes of the cone's section with the previous slice, by the paper's
@@ -50,9 +50,81 @@ pub fn correct_opacity(alpha_ref: f32, step: f32, reference: f32) -> f32 {
     }
 }
 
-/// eq. 13: the visibility of a sample behind blurred occlusion `blurred`.
-pub fn visibility(blurred: f32) -> f32 {
-    1.0 / (1.0 + blurred)
+/// Optical depth per reference distance above which a sample counts as
+/// opaque: ln 255 (a transmittance of 1/255), where α reaches 1.
+pub const MAX_OPTICAL_DEPTH: f32 = 5.541_264;
+
+/// What a sample adds to the opacity buffer: its optical depth
+/// −ln(1 − α), which is proportional to the step (α was corrected for it),
+/// so the buffer — and the shadows — do not change with the slice spacing.
+/// An opaque sample counts `MAX_OPTICAL_DEPTH` per reference distance:
+/// `step_over_reference` is the slice spacing over that distance.
+/// Mirrors `optical_depth` in `shaders/common/volume.wgsl`.
+pub fn optical_depth(alpha: f32, step_over_reference: f32) -> f32 {
+    if alpha <= 0.0 {
+        return 0.0;
+    }
+    (-(1.0 - alpha).max(1e-30).ln()).min(MAX_OPTICAL_DEPTH * step_over_reference)
+}
+
+/// How a frame's samples feed the opacity buffer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Occlusion {
+    /// The slice spacing over the opacity reference distance.
+    pub depth_per_slice: f32,
+    /// The light's path per unit of view depth, averaged over the cone
+    /// (its mean secant to the view axis): light crossing the slab between
+    /// two slices at tilt α travels d / cos α through it.
+    pub path_per_depth: f32,
+}
+
+impl Occlusion {
+    /// What a sample adds to the opacity buffer: the optical depth the
+    /// light meets crossing its slab.
+    pub fn own_occlusion(&self, alpha: f32) -> f32 {
+        optical_depth(alpha, self.depth_per_slice) * self.path_per_depth
+    }
+
+    /// [`slab_visibility`] of a sample that adds `own`.
+    pub fn visibility(&self, blurred: f32, own: f32) -> f32 {
+        slab_visibility(blurred, own, self.path_per_depth)
+    }
+}
+
+/// Sub-slabs [`slab_visibility`] lights a slab's emission in.
+pub const SLAB_PARTS: u32 = 4;
+
+/// eq. 13 over a sample's slab: the visibility 1 / (1 + depth) averaged
+/// over where the slab's light comes from, behind blurred occlusion
+/// `blurred` (everything nearer the light) plus the way into the slab
+/// itself. `own` is the slab's optical depth along the light
+/// ([`Occlusion::own_occlusion`]), `path_per_depth` its ratio to the depth
+/// along the view. Treated as a uniform slab, its emission falls off as
+/// e^(−τx) over its depth x ∈ [0, 1] and the light at x has crossed
+/// `own`·x of it: a thin slab is lit at its middle, an opaque one near its
+/// front. Averaging 1 / (1 + depth) — not taking it at the mean depth —
+/// over `SLAB_PARTS` parts, each lit at its own emission centroid, keeps an
+/// opaque surface as bright at 1 voxel spacing as at ¼ (the integral
+/// starts at the sample, not at the previous slice).
+/// Mirrors `slab_visibility` in `shaders/occlusion.wgsl`.
+pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32) -> f32 {
+    let tau = own / path_per_depth.max(1e-6);
+    if tau < 1e-3 {
+        return 1.0 / (1.0 + blurred + 0.5 * own);
+    }
+    let n = SLAB_PARTS as f32;
+    let t = tau / n;
+    // A part's share of the slab's emission, the first's; each next is e^(−t) of it.
+    let decay = (-t).exp();
+    let mut share = -(-t).exp_m1() / -(-tau).exp_m1();
+    // Where in its part a part's emission lies on average (0 front, 1 back).
+    let centroid = 1.0 / t - 1.0 / t.exp_m1();
+    let mut sum = 0.0;
+    for j in 0..SLAB_PARTS {
+        sum += share / (1.0 + blurred + own * (j as f32 + centroid) / n);
+        share *= decay;
+    }
+    sum
 }
 
 #[cfg(test)]
@@ -90,13 +162,40 @@ mod tests {
     }
 
     #[test]
+    fn optical_depth_adds_up_over_half_steps() {
+        // Two half steps of a corrected opacity carry the full step's depth.
+        let (full, half) = (correct_opacity(0.6, 1.0, 1.0), correct_opacity(0.6, 0.5, 1.0));
+        assert!((2.0 * optical_depth(half, 0.5) - optical_depth(full, 1.0)).abs() < 1e-5);
+        // Opaque samples count ln 255 per reference distance, whatever the step.
+        assert!((2.0 * optical_depth(1.0, 0.5) - optical_depth(1.0, 1.0)).abs() < 1e-6);
+        assert_eq!(optical_depth(0.0, 0.5), 0.0);
+    }
+
+    /// An opaque half-space lit from the eye: ∫ e^(−u) / (1 + u) du = e·E1(1).
+    #[test]
+    fn slab_visibility_integrates_an_opaque_surface() {
+        let exact = std::f32::consts::E * 0.219_383_93;
+        for slabs_per_unit in [0.5f32, 1.0, 2.0, 4.0] {
+            let tau = 1.0 / slabs_per_unit;
+            let (mut seen, mut keep, mut depth) = (0.0, 1.0, 0.0);
+            for _ in 0..200 {
+                let alpha = -(-tau).exp_m1();
+                seen += keep * alpha * slab_visibility(depth, tau, 1.0);
+                keep *= 1.0 - alpha;
+                depth += tau;
+            }
+            assert!((seen - exact).abs() < 0.03 * exact, "{slabs_per_unit} slabs per unit depth: {seen} vs {exact}");
+        }
+    }
+
+    #[test]
     fn opacity_correction_composes() {
         // Two half steps give the opacity of one full step.
         let half = correct_opacity(0.5, 0.5, 1.0);
         assert!(((1.0 - (1.0 - half) * (1.0 - half)) - 0.5).abs() < 1e-6);
         assert_eq!(correct_opacity(1.0, 0.1, 1.0), 1.0);
         assert_eq!(correct_opacity(0.0, 3.0, 1.0), 0.0);
-        assert_eq!(visibility(0.0), 1.0);
-        assert_eq!(visibility(1.0), 0.5);
+        assert_eq!(slab_visibility(0.0, 0.0, 1.0), 1.0);
+        assert_eq!(slab_visibility(1.0, 0.0, 1.0), 0.5);
     }
 }
