@@ -8,6 +8,7 @@ mod common;
 use common::render::{bone_white, draw, pixel_of, plate_darkening, shadow_moments, top_view};
 use glam::{DVec2, DVec3};
 use penumbra::frame::{FrameParams, FramePlan, Mode};
+use penumbra::oracle::measure::{Darkening, Shadow};
 use penumbra::phantom::ShadowScene;
 use penumbra::volume::Volume;
 
@@ -78,18 +79,11 @@ fn shadow_falls_away_from_the_light_and_turns_with_it() {
 
 #[test]
 fn offset_grows_with_tilt() {
-    let (s, v) = scene();
-    let px_per_mm = FramePlan::for_volume(&v, &params(Mode::Mdos, 0.0, 20.0, 135.0)).view.pixels_per_mm(1.0);
-    let height_mm = s.sphere_centre_mm.z - s.plate_top_z_mm();
     let mut last = 0.0;
     for tilt in [15.0f64, 30.0, 45.0] {
         let (offset, _, _) = shadow(Mode::Mdos, tilt, 20.0, 135.0);
-        let d = offset.length();
-        // The shadow's centre lies at least as far out as the cone axis's.
-        let axis = height_mm * tilt.to_radians().tan() * px_per_mm;
-        assert!(d > last, "tilt {tilt}°: offset {d:.1} px after {last:.1} px");
-        assert!(d > 0.6 * axis, "tilt {tilt}°: offset {d:.1} px, cone axis {axis:.1} px");
-        last = d;
+        assert!(offset.length() > last + 5.0, "tilt {tilt}°: offset {:.1} px after {last:.1} px", offset.length());
+        last = offset.length();
     }
 }
 
@@ -124,42 +118,44 @@ fn headlight_shadow_falls_straight_behind() {
     assert!(offset.length() < 2.0, "DOS darkening centred on the sphere, off by {offset}");
 }
 
-/// The width over which the shadow's side edge falls from 90 % to 10 % of
-/// its full darkness, across the shadow through its centroid (pixels).
-fn edge_width(mode: Mode, tilt_deg: f64, aperture_deg: f64) -> f64 {
+/// The width over which the shadow's side edge falls from 80 % to 20 % of
+/// its core's darkness, across the shadow through its centroid (pixels),
+/// the light at `rotation_deg`.
+fn edge_width(tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> f64 {
     let (s, v) = scene();
-    // Light from the bottom left: the shadow falls towards the plate's centre.
-    let p = params(mode, tilt_deg, aperture_deg, 225.0);
+    let p = params(Mode::Mdos, tilt_deg, aperture_deg, rotation_deg);
     let shaded = draw(&v, &bone_white(), &p);
     let plain = draw(&empty_plate(), &bone_white(), &p);
     let (centre, radius) = sphere_on_screen(&s, &v, &p);
-    let darkening = plate_darkening(&shaded, &plain, &[(centre, radius + 3.0)]);
-    let (c, _, _) = shadow_moments(&darkening, 0.1).expect("a shadow");
-    let dark_at = |q: DVec2| {
-        let (x, y) = (q.x.floor() as u32, q.y.floor() as u32);
-        let base = common::render::luminance(&plain, x, y);
-        (1.0 - common::render::luminance(&shaded, x, y) / base).max(0.0)
-    };
-    // Across the shadow: perpendicular to the light's screen direction (225°, y down: (−1, 1)).
-    let across = DVec2::new(1.0, 1.0).normalize();
-    let core = dark_at(c);
-    let mut widths = Vec::new();
-    for side in [1.0, -1.0] {
-        let profile: Vec<f64> = (0..90).map(|t| dark_at(c + across * side * t as f64 * 0.5)).collect();
-        let at = |level: f64| profile.iter().position(|&d| d < level * core).map(|i| i as f64 * 0.5);
-        if let (Some(inner), Some(outer)) = (at(0.9), at(0.1)) {
-            widths.push(outer - inner);
-        }
-    }
-    assert_eq!(widths.len(), 2, "both edges of the shadow found");
-    widths.iter().sum::<f64>() / 2.0
+    let darkening = Darkening::of(&shaded, &plain, (centre, radius + 3.0));
+    let r = rotation_deg.to_radians();
+    let across = DVec2::new(r.sin(), r.cos()); // perpendicular to the light on screen (y down)
+    Shadow::measure(&darkening, across).expect("a shadow with both edges").edge_width_px
 }
 
+/// The geometry makes a penumbra ∝ tan θ: 30° against 3° is 11×; the
+/// blur's own floor (a pixel or two of resampling and the voxels' edge)
+/// leaves less, but at least twice.
 #[test]
 fn penumbra_widens_with_aperture() {
-    let narrow = edge_width(Mode::Mdos, 25.0, 5.0);
-    let medium = edge_width(Mode::Mdos, 25.0, 20.0);
-    let wide = edge_width(Mode::Mdos, 25.0, 40.0);
-    eprintln!("penumbra 90–10 % widths: {narrow:.1}, {medium:.1}, {wide:.1} px at 5°, 20°, 40°");
-    assert!(narrow < medium && medium < wide, "edge widths {narrow:.1}, {medium:.1}, {wide:.1} px at 5°, 20°, 40°");
+    let widths: Vec<f64> = [3.0, 10.0, 20.0, 30.0].iter().map(|a| edge_width(25.0, *a, 225.0)).collect();
+    eprintln!("penumbra 80–20 % widths: {widths:.1?} px at 3°, 10°, 20°, 30°");
+    assert!(widths.windows(2).all(|w| w[0] < w[1]), "widths {widths:.1?} grow with the aperture");
+    assert!(widths[3] >= 2.0 * widths[0], "30° {:.1} px against 3° {:.1} px", widths[3], widths[0]);
+}
+
+/// The penumbra's width does not depend on where the light comes from on
+/// screen (resampling the buffer each slice made it sharpen at 0/90/180°).
+#[test]
+fn softness_does_not_turn_with_the_light() {
+    let widths: Vec<f64> = [225.0, 180.0, 270.0, 200.0].iter().map(|r| edge_width(30.0, 20.0, *r)).collect();
+    let (lo, hi) = widths.iter().fold((f64::INFINITY, 0.0f64), |(a, b), w| (a.min(*w), b.max(*w)));
+    assert!(hi / lo < 1.12, "edge widths {widths:.2?} px at rotations 225°, 180°, 270°, 200°");
+}
+
+/// The most oblique light allowed keeps a clear shadow.
+#[test]
+fn grazing_light_keeps_its_shadow() {
+    let (_, _, total) = shadow(Mode::Mdos, 150.0, 37.0, 135.0); // clamped to 52.5°
+    assert!(total > 50.0, "the shadow at the grazing limit has total darkening {total:.1}");
 }

@@ -32,10 +32,8 @@ pub struct ValidateArgs {
 }
 
 fn parse_case(s: &str) -> Result<Case, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
-        .collect::<Result<_, _>>()?;
+    let v: Vec<f64> =
+        s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))).collect::<Result<_, _>>()?;
     match v[..] {
         [aperture_deg, tilt_deg, rotation_deg] => Ok(Case { aperture_deg, tilt_deg, rotation_deg }),
         _ => Err(format!("{s:?}: expected aperture,tilt,rotation in degrees")),
@@ -43,14 +41,19 @@ fn parse_case(s: &str) -> Result<Case, String> {
 }
 
 pub fn run(args: ValidateArgs) -> Result<()> {
-    if !(8..=512).contains(&args.voxels) || !(16..=2048).contains(&args.pixels) || !(args.spacing > 0.0) {
+    if !(8..=512).contains(&args.voxels)
+        || !(16..=2048).contains(&args.pixels)
+        || args.spacing.is_nan()
+        || args.spacing <= 0.0
+    {
         anyhow::bail!("validate: --voxels must be 8–512, --pixels 16–2048 and --spacing positive");
     }
-    if !(args.oracle_step > 0.0 && args.oracle_step <= 1.0) {
+    if args.oracle_step.is_nan() || args.oracle_step <= 0.0 || args.oracle_step > 1.0 {
         anyhow::bail!("validate: --oracle-step must be in (0, 1] voxels");
     }
     let quality = penumbra::oracle::Quality { ray_step: args.oracle_step, ..Default::default() };
-    let setup = |height| Setup { height, voxels: args.voxels, pixels: args.pixels, spacing_of_voxel: args.spacing, quality };
+    let setup =
+        |height| Setup { height, voxels: args.voxels, pixels: args.pixels, spacing_of_voxel: args.spacing, quality };
     // Each case renders on all cores already; one at a time keeps memory low.
     let cases = if args.case.is_empty() { validate::sweep() } else { args.case.clone() };
     if let Some(dir) = &args.images {

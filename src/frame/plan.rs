@@ -255,7 +255,7 @@ impl FramePlan {
 /// distance to its occluder, where the cone widens it in proportion: nearer
 /// occluders' shadows come out softer than the cone's, farther ones
 /// sharper. Chosen by `penumbra validate`'s error table (docs/shadows.md).
-pub const PENUMBRA_DISTANCE_OF_RADIUS: f64 = 0.4;
+pub const PENUMBRA_DISTANCE_OF_RADIUS: f64 = 0.25;
 
 /// The spread the blur may gather before it is applied, in pixels²
 /// (largest axis): between blurs the buffer only moves by whole pixels.
@@ -365,15 +365,15 @@ mod tests {
 
     /// The sum of every slice's move and the sum of their spreads.
     fn totals(p: &FramePlan) -> (DVec2, DMat2) {
-        (0..p.slice_count).map(|i| (p.kernel(i).centroid(), p.kernel(i).covariance())).fold(
-            (DVec2::ZERO, DMat2::ZERO),
-            |(m, c), (dm, dc)| (m + dm, c + dc),
-        )
+        (0..p.slice_count)
+            .map(|i| (p.kernel(i).centroid(), p.kernel(i).covariance()))
+            .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc))
     }
 
     fn mdos(tilt_deg: f64, rotation_deg: f64, spacing_mm: f64) -> FramePlan {
         let v = PhantomKind::ShadowScene.generate([32, 32, 32]);
-        let mut params = FrameParams { width: 128, height: 128, slice_spacing_mm: Some(spacing_mm), ..Default::default() };
+        let mut params =
+            FrameParams { width: 128, height: 128, slice_spacing_mm: Some(spacing_mm), ..Default::default() };
         params.light.tilt_rad = tilt_deg.to_radians();
         params.light.rotation_rad = rotation_deg.to_radians();
         params.light.aperture_rad = 20f64.to_radians();
@@ -387,7 +387,8 @@ mod tests {
             for k in &p.kernels {
                 assert!(k.centroid().distance(k.centroid().round()) < 1e-5, "a whole-pixel move: {}", k.centroid());
             }
-            let cone = crate::shading::ConeSection::of(p.light.direction_in_view, p.light.aperture_rad, p.params.falloff);
+            let cone =
+                crate::shading::ConeSection::of(p.light.direction_in_view, p.light.aperture_rad, p.params.falloff);
             let depth = (p.slice_count - 1) as f64 * p.slice_spacing_mm as f64;
             let wanted = DVec2::new(cone.mean.x, -cone.mean.y) * depth * p.view.pixels_per_mm(1.0);
             let (moved, _) = totals(&p);

@@ -6,7 +6,7 @@ use glam::DVec2;
 
 /// How much darker `shaded` is than `plain` (the same view without the
 /// occluder), per pixel: 1 − shaded/plain where `plain` shows a lit surface
-/// (luminance ≥ 0.5) outside the `exclude` disc (the occluder itself);
+/// (luminance ≥ 0.2: a grazing light dims it) outside the `exclude` disc (the occluder itself);
 /// `None` elsewhere.
 pub struct Darkening {
     width: u32,
@@ -27,7 +27,7 @@ impl Darkening {
             .map(|(x, y)| {
                 let p = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
                 let base = luminance(plain, x, y);
-                ((p - exclude.0).length() >= exclude.1 && base >= 0.5)
+                ((p - exclude.0).length() >= exclude.1 && base >= 0.2)
                     .then(|| (1.0 - luminance(shaded, x, y) / base).max(0.0))
             })
             .collect();
@@ -53,8 +53,12 @@ impl Darkening {
 
     /// Mean |Δ| over the pixels both measure (0 for none).
     pub fn mean_abs_difference(&self, other: &Darkening) -> f64 {
-        let d: Vec<f64> =
-            self.values.iter().zip(&other.values).filter_map(|(a, b)| Some((a.as_ref()? - b.as_ref()?).abs())).collect();
+        let d: Vec<f64> = self
+            .values
+            .iter()
+            .zip(&other.values)
+            .filter_map(|(a, b)| Some((a.as_ref()? - b.as_ref()?).abs()))
+            .collect();
         if d.is_empty() { 0.0 } else { d.iter().sum::<f64>() / d.len() as f64 }
     }
 

@@ -94,7 +94,8 @@ impl<'a> Field<'a> {
     fn new(volume: &Volume, tf: &'a TransferFunction) -> Field<'a> {
         let dims = volume.dims();
         let rescale = volume.rescale();
-        let values: Vec<f32> = (0..volume.voxel_count()).map(|n| rescale.apply(volume.voxels().get_f64(n)) as f32).collect();
+        let values: Vec<f32> =
+            (0..volume.voxel_count()).map(|n| rescale.apply(volume.voxels().get_f64(n)) as f32).collect();
         let brick_dims = dims.map(|d| d.div_ceil(BRICK));
         // A brick is dense when a voxel that samples in it interpolate from
         // (its own and the next one up each axis, so one voxel beyond) can
@@ -210,7 +211,8 @@ fn cone_directions(light: &ConeLight, q: &Quality) -> Vec<(DVec3, f64)> {
     let u = axis.any_orthonormal_vector();
     let v = axis.cross(u);
     let mut dirs = Vec::new();
-    let rings = ((light.aperture_rad.to_degrees() / q.direction_spacing_deg).ceil() as usize).clamp(3, q.max_rings.max(3));
+    let rings =
+        ((light.aperture_rad.to_degrees() / q.direction_spacing_deg).ceil() as usize).clamp(3, q.max_rings.max(3));
     for r in 0..rings {
         let k = (r as f64 + 0.5) / rings as f64;
         let psi = k * light.aperture_rad;
@@ -350,7 +352,11 @@ mod tests {
 
     #[test]
     fn cone_weights_sum_to_one_about_the_axis() {
-        let light = ConeLight { towards_light: DVec3::new(0.3, 0.1, 1.0).normalize(), aperture_rad: 0.4, falloff: Falloff::Linear };
+        let light = ConeLight {
+            towards_light: DVec3::new(0.3, 0.1, 1.0).normalize(),
+            aperture_rad: 0.4,
+            falloff: Falloff::Linear,
+        };
         let dirs = cone_directions(&light, &Quality::default());
         let total: f64 = dirs.iter().map(|d| d.1).sum();
         let mean: DVec3 = dirs.iter().map(|(d, w)| *d * *w).sum();

@@ -119,9 +119,12 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
                 let column_reach = kernel.taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max();
                 let read = b.grown(column_reach.unwrap_or(0)).intersection(&rect);
                 let xs = read.x0 as usize..read.x1 as usize;
-                rows_blurred.par_chunks_mut(w).enumerate().skip(read.y0 as usize).take(read.height() as usize).for_each(
-                    |(y, out)| blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs.clone(), out),
-                );
+                rows_blurred
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .skip(read.y0 as usize)
+                    .take(read.height() as usize)
+                    .for_each(|(y, out)| blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs.clone(), out));
                 &rows_blurred
             }
             _ => &occ,

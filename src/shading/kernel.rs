@@ -223,7 +223,8 @@ impl Kernel {
             })
             .fold(DMat2::ZERO, |a, b| a + b);
         let half = (self.row_taps.len() / 2) as i32;
-        let rows: f64 = self.row_taps.iter().enumerate().map(|(i, w)| *w as f64 * ((i as i32 - half) as f64).powi(2)).sum();
+        let rows: f64 =
+            self.row_taps.iter().enumerate().map(|(i, w)| *w as f64 * ((i as i32 - half) as f64).powi(2)).sum();
         taps + DMat2::from_cols(DVec2::new(rows, 0.0), DVec2::ZERO)
     }
 }

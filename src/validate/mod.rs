@@ -56,11 +56,9 @@ impl Height {
         let s = ShadowScene { rod_radius_mm: 0.0, ..Default::default() };
         match self {
             Height::High => s,
-            Height::Low => ShadowScene {
-                sphere_centre_mm: glam::DVec3::new(-8.0, -8.0, -8.0),
-                sphere_radius_mm: 12.0,
-                ..s
-            },
+            Height::Low => {
+                ShadowScene { sphere_centre_mm: glam::DVec3::new(-8.0, -8.0, -8.0), sphere_radius_mm: 12.0, ..s }
+            }
         }
     }
 }

@@ -183,8 +183,8 @@ pub fn plate_darkening(
                 continue;
             }
             let base = luminance(unshaded, x, y);
-            if base < 0.5 {
-                continue; // not the plate
+            if base < 0.2 {
+                continue; // not the plate (a lit surface, even at grazing light)
             }
             let dark = (1.0 - luminance(shaded, x, y) / base).max(0.0);
             if dark > 0.0 {
