@@ -259,7 +259,10 @@ pub const PENUMBRA_DISTANCE_OF_RADIUS: f64 = 0.25;
 
 /// The spread the blur may gather before it is applied, in pixels²
 /// (largest axis): between blurs the buffer only moves by whole pixels.
-const BLUR_AT_VARIANCE_PX2: f64 = 1.0;
+/// A separable blur's cost grows with its width, so fewer, wider blurs
+/// cost less (on the gecko view: every slice at 1 px², 42 taps per slice;
+/// every 4th at 16 px², 23).
+const BLUR_AT_VARIANCE_PX2: f64 = 16.0;
 
 /// At most this share of the penumbra distance passes between blurs: the
 /// occlusion from the slices since the last blur has not spread yet.
