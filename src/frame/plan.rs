@@ -184,11 +184,13 @@ impl FramePlan {
         }
         warnings.extend(light.clamped.clone());
         let penumbra_distance = PENUMBRA_DISTANCE_OF_RADIUS * radius;
-        let cone = shading::ConeSection::of(light.direction_in_view, light.aperture_rad, params.falloff);
-        let (kernels, kernel_of_slice) = if params.mode.occlusion() {
-            kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance)
+        // Only the occlusion modes carry light from slice to slice.
+        let (kernels, kernel_of_slice, light_path_per_depth) = if params.mode.occlusion() {
+            let cone = shading::ConeSection::of(light.direction_in_view, light.aperture_rad, params.falloff);
+            let (k, of_slice) = kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance);
+            (k, of_slice, cone.path_per_depth)
         } else {
-            (vec![Kernel::identity()], vec![0; slice_count as usize])
+            (vec![Kernel::identity()], vec![0; slice_count as usize], 1.0)
         };
         let reach = kernels.iter().map(Kernel::reach_px).max().unwrap_or(0);
         let footprint = footprint(&view, &corners, reach + 1);
@@ -209,7 +211,7 @@ impl FramePlan {
             kernels,
             kernel_of_slice,
             opacity_reference_mm: min_spacing as f32,
-            light_path_per_depth: cone.path_per_depth as f32,
+            light_path_per_depth: light_path_per_depth as f32,
             value_map: volume.value_map,
             clip_half_spaces: params
                 .clipping

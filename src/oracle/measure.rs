@@ -14,6 +14,7 @@ pub struct Darkening {
     values: Vec<Option<f64>>,
 }
 
+/// Mean of R, G, B in [0, 1].
 pub fn luminance(img: &image::RgbaImage, x: u32, y: u32) -> f64 {
     let p = img.get_pixel(x, y);
     (p[0] as f64 + p[1] as f64 + p[2] as f64) / (3.0 * 255.0)

@@ -156,11 +156,8 @@ pub fn write_diff(name: &str, actual: &image::RgbaImage, expected: &image::RgbaI
     path
 }
 
-/// Mean of R, G, B in [0, 1].
-pub fn luminance(img: &image::RgbaImage, x: u32, y: u32) -> f64 {
-    let p = img.get_pixel(x, y);
-    (p[0] as f64 + p[1] as f64 + p[2] as f64) / (3.0 * 255.0)
-}
+/// Mean of R, G, B in [0, 1]: the library's, which the shadow figures use.
+pub use penumbra::oracle::measure::luminance;
 
 /// Pixel position of a world point in a frame.
 pub fn pixel_of(plan: &FramePlan, world: DVec3) -> DVec2 {
