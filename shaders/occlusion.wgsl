@@ -10,7 +10,7 @@
 //   A += (1 − A) · α_i.
 //
 // Bindings: @group(1) @binding(1) accum (premultiplied RGBA per pixel,
-// row-major over the viewport), @group(2) @binding(0) pass_info (x: the
+// row-major over the canvas), @group(2) @binding(0) pass_info (x: the
 // slice, by dynamic offset). A slice whose blur is separable is preceded
 // by a cs_blur_rows dispatch over the footprint. Uses blur_occlusion /
 // store_occlusion
@@ -52,7 +52,7 @@ fn cs_occlusion(@builtin(global_invocation_id) id: vec3<u32>) {
     let own = optical_depth(s.a) * frame.light.w;
     store_occlusion(pixel, slice, blurred + own); // eq. 14
     let lambda = slab_visibility(blurred, own); // eq. 13
-    let i = u32(pixel.y) * u32(frame.viewport.x) + u32(pixel.x);
+    let i = u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
     accum[i] = under(accum[i], vec4<f32>(s.rgb * lambda * s.a, s.a));
 }
 

@@ -1,5 +1,5 @@
 // The accumulated premultiplied colour over the background, to straight
-// alpha for an 8-bit target.
+// alpha for an 8-bit target: the canvas's pixels `frame.shown`.
 //
 // Bindings: @group(0) @binding(0) frame, @binding(1) accum_texture (the
 // colour target of the render passes), @binding(2) accum_buffer (the colour
@@ -11,13 +11,18 @@
 
 @fragment
 fn fs_resolve(in: VertexOut) -> @location(0) vec4<f32> {
-    return over_background(textureLoad(accum_texture, vec2<i32>(floor(in.position.xy)), 0));
+    return over_background(textureLoad(accum_texture, shown_pixel(in), 0));
 }
 
 @fragment
 fn fs_resolve_buffer(in: VertexOut) -> @location(0) vec4<f32> {
-    let p = vec2<u32>(floor(in.position.xy));
-    return over_background(accum_buffer[p.y * u32(frame.viewport.x) + p.x]);
+    let p = vec2<u32>(shown_pixel(in));
+    return over_background(accum_buffer[p.y * u32(frame.canvas.x) + p.x]);
+}
+
+// The canvas pixel behind an output pixel.
+fn shown_pixel(in: VertexOut) -> vec2<i32> {
+    return vec2<i32>(floor(in.position.xy)) + vec2<i32>(frame.shown.xy);
 }
 
 fn over_background(c: vec4<f32>) -> vec4<f32> {

@@ -52,6 +52,22 @@ fn opaque_bone_with_tilted_light_and_gaussian_falloff() {
     agree("bone-gaussian", &v, &bone_white(), &params);
 }
 
+/// Zoomed and panned so that the volume runs past the view's edges: the
+/// occlusion modes draw over a canvas with margins, the image is its middle.
+#[test]
+fn views_into_a_larger_canvas() {
+    let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
+    for mode in [Mode::Mdos, Mode::Dos] {
+        let mut params = top_view(mode, (96, 64));
+        params.camera.zoom = 3.0;
+        params.camera.pan = glam::DVec2::new(0.4, -0.3);
+        params.light.tilt_rad = 40f64.to_radians();
+        let plan = penumbra::frame::FramePlan::for_volume(&v, &params);
+        assert!(plan.shown.x0 > 0 && plan.shown.y0 > 0, "{mode}: no margin ({:?})", plan.shown);
+        agree(&format!("canvas-{mode}"), &v, &bone_white(), &params);
+    }
+}
+
 #[test]
 fn perspective_views() {
     let v = PhantomKind::ShadowScene.generate([48, 48, 48]);

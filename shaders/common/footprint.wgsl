@@ -1,7 +1,7 @@
 // Vertex stages: a quad over the volume's footprint (one instance per
-// slice), or a triangle over the whole viewport.
+// slice), or a triangle over the whole target.
 //
-// Inputs: frame.footprint, frame.viewport. Output: clip position, and the
+// Inputs: frame.footprint, frame.canvas. Output: clip position, and the
 // slice index as a flat varying.
 
 struct VertexOut {
@@ -10,7 +10,7 @@ struct VertexOut {
 }
 
 fn pixel_to_clip(pixel: vec2<f32>) -> vec4<f32> {
-    return vec4<f32>(pixel.x * frame.viewport.z * 2.0 - 1.0, 1.0 - pixel.y * frame.viewport.w * 2.0, 0.0, 1.0);
+    return vec4<f32>(pixel.x * frame.canvas.z * 2.0 - 1.0, 1.0 - pixel.y * frame.canvas.w * 2.0, 0.0, 1.0);
 }
 
 @vertex

@@ -14,8 +14,9 @@ struct Frame {
     index_from_view: mat4x4<f32>,
     // Index-space gradient → view-space gradient.
     normal_from_index: mat3x3<f32>,
-    // width, height, 1 / width, 1 / height (pixels).
-    viewport: vec4<f32>,
+    // The canvas the passes draw (`FramePlan::canvas`, the view and its
+    // margins): width, height, 1 / width, 1 / height (pixels).
+    canvas: vec4<f32>,
     // Half-extents of the view in x and y: mm (orthographic) or per mm of
     // depth (perspective); z is 1 for perspective.
     view_scale: vec4<f32>,
@@ -40,6 +41,8 @@ struct Frame {
     // Surface strengths where the specular weight starts and reaches 1
     // (`SPECULAR_RAMP`, src/shading/surface.rs).
     specular_ramp: vec4<f32>,
+    // The part of the canvas shown: first pixel x, y; width, height.
+    shown: vec4<u32>,
     // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
     clip: array<vec4<f32>, 16>,
 }
@@ -65,7 +68,7 @@ fn perspective() -> bool {
 
 // The view-space point seen through `pixel` on the plane at `depth` mm.
 fn view_point(pixel: vec2<f32>, depth: f32) -> vec3<f32> {
-    let ndc = vec2<f32>(pixel.x * frame.viewport.z * 2.0 - 1.0, 1.0 - pixel.y * frame.viewport.w * 2.0);
+    let ndc = vec2<f32>(pixel.x * frame.canvas.z * 2.0 - 1.0, 1.0 - pixel.y * frame.canvas.w * 2.0);
     let scale = select(1.0, depth, perspective());
     return vec3<f32>(ndc.x * frame.view_scale.x * scale, ndc.y * frame.view_scale.y * scale, -depth);
 }

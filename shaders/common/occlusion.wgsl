@@ -3,7 +3,7 @@
 // Bindings: @group(0) @binding(3) taps (x, y: integer pixel offset; z:
 // weight), @binding(4) kernel_ranges (per slice: first tap, tap count,
 // first row tap, row tap count), @group(1) @binding(0) occlusion: three
-// viewport-sized buffers one after the other (row-major, pixels) — slice i
+// canvas-sized buffers one after the other (row-major, pixels) — slice i
 // reads buffer i % 2 and writes the other; buffer 2 holds the row pass of a
 // separable blur (`cs_blur_rows`), which the slice's taps then read
 // instead. Storage, not render targets: one colour target per pass, as in
@@ -16,14 +16,14 @@
 const ROWS_BUFFER: u32 = 2u;
 
 fn occlusion_index(pixel: vec2<i32>, buffer: u32) -> u32 {
-    let size = vec2<u32>(frame.viewport.xy);
+    let size = vec2<u32>(frame.canvas.xy);
     return buffer * size.x * size.y + u32(pixel.y) * size.x + u32(pixel.x);
 }
 
 // The sum of `count` taps from `first` over `buffer`, taps outside the
-// viewport reading 0.
+// canvas reading 0.
 fn sum_taps(pixel: vec2<i32>, first: u32, count: u32, buffer: u32) -> f32 {
-    let size = vec2<i32>(frame.viewport.xy);
+    let size = vec2<i32>(frame.canvas.xy);
     var sum = 0.0;
     for (var t = first; t < first + count; t = t + 1u) {
         let tap = taps[t];

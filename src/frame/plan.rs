@@ -5,7 +5,7 @@ use crate::geometry::{self, Projection, View, light::ResolvedLight};
 use crate::shading::{self, Kernel};
 use crate::transfer::LUT_SIZE;
 use crate::volume::Volume;
-use glam::{DMat2, DMat3, DVec2, IVec2, Mat3, Mat4};
+use glam::{DMat2, DMat3, DVec2, IVec2, Mat3, Mat4, UVec2};
 
 /// A rectangle of whole pixels, `x0..x1` × `y0..y1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -119,7 +119,14 @@ pub struct FramePlan {
     /// View depth of slice 0, the nearest; slice i is at first + i·spacing.
     pub first_depth_mm: f32,
     pub slice_count: u32,
-    /// Pixels the volume (and its blurred occlusion) can touch.
+    /// What the renderers draw: the view, widened in the occlusion modes by
+    /// a margin on every side where occluders off screen can shadow what is
+    /// on it (same pixel size, same centre). The image shown is the
+    /// canvas's pixels `shown`.
+    pub canvas: View,
+    /// Where the view lies on the canvas (canvas pixels).
+    pub shown: PixelRect,
+    /// Canvas pixels the volume (and its blurred occlusion) can touch.
     pub footprint: PixelRect,
     pub light: ResolvedLight,
     /// Distinct kernels, and for each slice which one it uses.
@@ -193,7 +200,14 @@ impl FramePlan {
             (vec![Kernel::identity()], vec![0; slice_count as usize], 1.0)
         };
         let reach = kernels.iter().map(Kernel::reach_px).max().unwrap_or(0);
-        let footprint = footprint(&view, &corners, reach + 1);
+        let margin = if params.mode.occlusion() {
+            canvas_margin(&view, &corners, &kernels, &kernel_of_slice, reach)
+        } else {
+            UVec2::ZERO
+        };
+        let canvas = widened(&view, margin);
+        let shown = PixelRect { x0: margin.x, y0: margin.y, x1: margin.x + view.width, y1: margin.y + view.height };
+        let footprint = footprint(&canvas, &corners, reach + 1);
 
         FramePlan {
             params: *params,
@@ -206,6 +220,8 @@ impl FramePlan {
             slice_spacing_mm: spacing as f32,
             first_depth_mm: first_depth as f32,
             slice_count,
+            canvas,
+            shown,
             footprint,
             light,
             kernels,
@@ -239,11 +255,12 @@ impl FramePlan {
         &self.kernels[self.kernel_of_slice[slice as usize] as usize]
     }
 
-    /// Half-extents of the view at unit depth (perspective) or in mm
-    /// (orthographic), x then y: a view point is (ndc · scale, −depth).
+    /// Half-extents of the canvas at unit depth (perspective) or in mm
+    /// (orthographic), x then y: a view point is (ndc · scale, −depth),
+    /// ndc over the canvas.
     pub fn view_scale(&self) -> [f32; 2] {
-        let h = self.view.half_height as f32;
-        [h * self.view.aspect() as f32, h]
+        let h = self.canvas.half_height as f32;
+        [h * self.canvas.aspect() as f32, h]
     }
 
     pub fn perspective(&self) -> bool {
@@ -325,13 +342,70 @@ fn kernels(
     (kernels, of_slice)
 }
 
-/// The bounding rectangle of the box's projection, grown by `margin` pixels
-/// (the blur's reach), clipped to the viewport. A box reaching behind a
-/// perspective eye covers the whole viewport.
-fn footprint(view: &View, corners_in_view: &[glam::DVec3; 8], margin: u32) -> PixelRect {
-    let full = PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height };
+/// The canvas may hold this many times the view's pixels, or
+/// `MIN_CANVAS_PIXELS` where that is more (small views), but no more than
+/// `MAX_CANVAS_PIXELS` (unless the view itself has more): beyond, occluders
+/// farther off screen cast nothing. The occlusion passes' cost and memory
+/// grow with the canvas.
+const MAX_CANVAS_OF_VIEW: f64 = 4.0;
+const MIN_CANVAS_PIXELS: f64 = 1024.0 * 1024.0;
+const MAX_CANVAS_PIXELS: f64 = 8.0 * 1024.0 * 1024.0;
+
+/// The margin (x, y) the canvas adds on each side of the view: as far as
+/// the volume's projection (and the blur's reach) runs past the view's
+/// edges, but no farther than the light carries a shadow across the whole
+/// stack — its total shift, three standard deviations of its total spread
+/// and one kernel's reach — and within the canvas's pixel budget.
+fn canvas_margin(
+    view: &View,
+    corners_in_view: &[glam::DVec3; 8],
+    kernels: &[Kernel],
+    kernel_of_slice: &[u32],
+    reach: u32,
+) -> UVec2 {
+    let size = DVec2::new(view.width as f64, view.height as f64);
+    let grown = (reach + 1) as f64;
+    let overhang = match projected_bounds(view, corners_in_view) {
+        Some((lo, hi)) => (DVec2::splat(grown) - lo).max(hi + grown - size).max(DVec2::ZERO),
+        None => DVec2::splat(f64::INFINITY),
+    };
+    let moments: Vec<(DVec2, DMat2)> = kernels.iter().map(|k| (k.centroid(), k.covariance())).collect();
+    let (shift, spread) = kernel_of_slice
+        .iter()
+        .map(|&k| moments[k as usize])
+        .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc));
+    let sigma = DVec2::new(spread.x_axis.x, spread.y_axis.y).max(DVec2::ZERO);
+    let carried = shift.abs() + 3.0 * DVec2::new(sigma.x.sqrt(), sigma.y.sqrt()) + grown;
+    let wanted = overhang.min(carried).ceil();
+    if wanted == DVec2::ZERO {
+        return UVec2::ZERO;
+    }
+    // The largest s ≤ 1 with (w + 2 s mx)(h + 2 s my) within the budget.
+    let pixels = size.x * size.y;
+    let budget = (MAX_CANVAS_OF_VIEW * pixels).clamp(MIN_CANVAS_PIXELS, MAX_CANVAS_PIXELS).max(pixels);
+    let (a, b, c) =
+        (4.0 * wanted.x * wanted.y, 2.0 * (size.x * wanted.y + size.y * wanted.x), size.x * size.y - budget);
+    let s = if a + b + c <= 0.0 {
+        1.0
+    } else if a > 0.0 {
+        (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a)
+    } else {
+        -c / b
+    };
+    (wanted * s.clamp(0.0, 1.0)).floor().as_uvec2()
+}
+
+/// The view grown by `margin` pixels on every side: the same pixels, more of them.
+fn widened(view: &View, margin: UVec2) -> View {
+    let (width, height) = (view.width + 2 * margin.x, view.height + 2 * margin.y);
+    View { width, height, half_height: view.half_height * height as f64 / view.height.max(1) as f64, ..*view }
+}
+
+/// The box's projection's bounding rectangle (continuous pixels), or
+/// `None` when it reaches behind a perspective eye.
+fn projected_bounds(view: &View, corners_in_view: &[glam::DVec3; 8]) -> Option<(DVec2, DVec2)> {
     if matches!(view.projection, Projection::Perspective { .. }) && corners_in_view.iter().any(|c| -c.z <= 1e-9) {
-        return full;
+        return None;
     }
     let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
     for c in corners_in_view {
@@ -339,6 +413,17 @@ fn footprint(view: &View, corners_in_view: &[glam::DVec3; 8], margin: u32) -> Pi
         lo = lo.min(p);
         hi = hi.max(p);
     }
+    Some((lo, hi))
+}
+
+/// The bounding rectangle of the box's projection, grown by `margin` pixels
+/// (the blur's reach), clipped to the viewport. A box reaching behind a
+/// perspective eye covers the whole viewport.
+fn footprint(view: &View, corners_in_view: &[glam::DVec3; 8], margin: u32) -> PixelRect {
+    let full = PixelRect { x0: 0, y0: 0, x1: view.width, y1: view.height };
+    let Some((lo, hi)) = projected_bounds(view, corners_in_view) else {
+        return full;
+    };
     let m = margin as f64;
     let clamp_x = |v: f64| v.clamp(0.0, view.width as f64) as u32;
     let clamp_y = |v: f64| v.clamp(0.0, view.height as f64) as u32;
@@ -448,6 +533,34 @@ mod tests {
         assert!(p.kernel(1).centroid().length() < 0.05, "{}", p.kernel(1).centroid());
         let mdos = FramePlan::for_volume(&v, &FrameParams { mode: Mode::Mdos, ..params });
         assert!(mdos.light.tilt_rad > 0.0 && mdos.light.direction_in_view != glam::DVec3::Z);
+    }
+
+    #[test]
+    fn the_canvas_widens_the_view_only_where_off_screen_occluders_can_shadow_it() {
+        let v = PhantomKind::ShadowScene.generate([32, 32, 32]);
+        let params = |mode, zoom| {
+            let mut p = FrameParams { mode, width: 120, height: 80, ..Default::default() };
+            p.camera.zoom = zoom;
+            p.light.tilt_rad = 40f64.to_radians();
+            p
+        };
+        let fits = FramePlan::for_volume(&v, &params(Mode::Mdos, 0.8));
+        assert_eq!((fits.canvas, fits.shown), (fits.view, PixelRect { x0: 0, y0: 0, x1: 120, y1: 80 }));
+        let zoomed = FramePlan::for_volume(&v, &params(Mode::Mdos, 4.0));
+        let (c, s) = (zoomed.canvas, zoomed.shown);
+        assert!(s.x0 > 0 && s.y0 > 0, "margins {s:?}");
+        assert_eq!((c.width, c.height), (120 + 2 * s.x0, 80 + 2 * s.y0), "symmetric margins");
+        assert!((c.pixels_per_mm(1.0) - zoomed.view.pixels_per_mm(1.0)).abs() < 1e-9, "the same pixel size");
+        // A canvas pixel and the view's pixel it shows see the same point.
+        let p = DVec2::new(17.5, 33.5);
+        let q = p + DVec2::new(s.x0 as f64, s.y0 as f64);
+        assert!(zoomed.view.view_point(p, 50.0).distance(c.view_point(q, 50.0)) < 1e-9);
+        assert!((c.width * c.height) as f64 <= MIN_CANVAS_PIXELS.max(MAX_CANVAS_OF_VIEW * 120.0 * 80.0));
+        // Close up, the light carries shadows farther than the budget allows.
+        let near = FramePlan::for_volume(&v, &params(Mode::Mdos, 40.0)).canvas;
+        assert!((near.width * near.height) as f64 <= MIN_CANVAS_PIXELS, "{}×{}", near.width, near.height);
+        let plain = FramePlan::for_volume(&v, &params(Mode::Slicing, 4.0));
+        assert_eq!(plain.canvas, plain.view, "plain modes draw the view alone");
     }
 
     #[test]

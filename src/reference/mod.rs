@@ -56,6 +56,20 @@ pub struct Accumulation {
     pub rgba: Vec<Vec4>,
 }
 
+impl Accumulation {
+    /// The pixels of `rect` (the canvas's part shown, `FramePlan::shown`).
+    pub fn cropped(self, rect: &PixelRect) -> Accumulation {
+        if (rect.x0, rect.y0, rect.width(), rect.height()) == (0, 0, self.width, self.height) {
+            return self;
+        }
+        let w = self.width as usize;
+        let rgba = (rect.y0 as usize..rect.y1 as usize)
+            .flat_map(|y| self.rgba[y * w + rect.x0 as usize..y * w + rect.x1 as usize].iter().copied())
+            .collect();
+        Accumulation { width: rect.width(), height: rect.height(), rgba }
+    }
+}
+
 /// Renders `plan` of `volume` with `tf`; returns the straight-alpha RGBA8 image.
 pub fn render(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> image::RgbaImage {
     render_prepared(volume, &Prepared::of(volume), tf, plan)
@@ -74,7 +88,7 @@ pub fn render_prepared(
     let acc = crate::with_voxels!(volume.voxels(), |values| {
         accumulate(&Sampler::new(values, &lut, surface, &occupancy, plan), plan)
     });
-    resolve(&acc, plan.params.background)
+    resolve(&acc.cropped(&plan.shown), plan.params.background)
 }
 
 fn accumulate<T: Voxel>(sampler: &Sampler<T>, plan: &FramePlan) -> Accumulation {
@@ -98,7 +112,7 @@ pub fn under(dst: Vec4, src: Vec4) -> Vec4 {
 /// Slice by slice over the footprint; with `occlusion`, the opacity buffer
 /// is blurred and carried (eq. 13, 14). Mirrors `slice.wgsl`.
 fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumulation {
-    let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+    let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
     let mut occ = vec![0f32; w * h];
@@ -175,7 +189,7 @@ fn visible_rects(plan: &FramePlan, occupancy: &Occupancy<'_>) -> Vec<Option<Pixe
             near = near.min(-v.z);
             far = far.max(-v.z);
             behind_eye |= plan.perspective() && -v.z <= 1e-6;
-            let p = plan.view.pixel_of(v);
+            let p = plan.canvas.pixel_of(v);
             p0 = p0.min(p);
             p1 = p1.max(p);
         }
@@ -385,7 +399,7 @@ impl Blur<'_> {
 /// beat its maximum so far (space leaping; for a positive slope, where
 /// physical values rise with stored ones) — the same maximum as every sample.
 fn mip<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Accumulation {
-    let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+    let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
     rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
@@ -425,7 +439,7 @@ mod tests {
         plan: &FramePlan,
         f: impl Fn(&Sampler<T>, Vec2) -> Vec4 + Sync,
     ) -> Accumulation {
-        let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+        let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
         let rect = plan.footprint;
         let mut rgba = vec![Vec4::ZERO; w * h];
         rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
@@ -484,7 +498,7 @@ mod tests {
             if plan.params.mode == Mode::Mip {
                 return per_ray(&s, plan, |s, pixel| s.mip(pixel)).rgba; // without leaping: no value bound
             }
-            let (w, h) = (plan.view.width as usize, plan.view.height as usize);
+            let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
             let rect = plan.footprint;
             let occlusion = plan.params.mode.occlusion();
             let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);

@@ -128,7 +128,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
     fn view_point(&self, pixel: Vec2, depth: f32) -> Vec3 {
-        let v = &self.plan.view;
+        let v = &self.plan.canvas;
         let ndc =
             Vec2::new(pixel.x * (1.0 / v.width as f32) * 2.0 - 1.0, 1.0 - pixel.y * (1.0 / v.height as f32) * 2.0);
         let [sx, sy] = self.plan.view_scale();

@@ -258,15 +258,16 @@ impl Renderer {
 
     /// Writes the plan's uniforms and kernels; sizes the targets.
     fn prepare(&mut self, plan: &FramePlan) {
-        let (w, h) = (plan.view.width, plan.view.height);
-        if self.targets.as_ref().is_none_or(|t| (t.width, t.height) != (w, h)) {
+        let size = (plan.view.width, plan.view.height);
+        let canvas = (plan.canvas.width, plan.canvas.height);
+        if self.targets.as_ref().is_none_or(|t| ((t.width, t.height), t.canvas) != (size, canvas)) {
             let layouts = TargetLayouts {
                 accum_format: self.accum_format,
                 occlusion: &self.occlusion_layout,
                 resolve: &self.resolve_layout,
                 uniforms: &self.uniforms,
             };
-            self.targets = Some(Targets::new(&self.ctx.device, w, h, &layouts));
+            self.targets = Some(Targets::new(&self.ctx.device, size, canvas, &layouts));
         }
         let queue = &self.ctx.queue;
         let texel_scale = self.volume.as_ref().map_or(1.0, |v| v.texel_scale);

@@ -1,15 +1,18 @@
-//! Viewport-sized textures and buffers, recreated when the size changes.
+//! Canvas- and output-sized textures and buffers, recreated when a size changes.
 
 use super::pipelines::OUTPUT_FORMAT;
 
 pub struct Targets {
+    /// The output image's size (the view's).
     pub width: u32,
     pub height: u32,
+    /// The canvas's (`FramePlan::canvas`): the colour and opacity buffers'.
+    pub canvas: (u32, u32),
     /// The render passes' colour (slicing, phong, raycast, mip).
     pub accum: wgpu::TextureView,
     /// The compute passes' colour (mdos, dos): premultiplied RGBA per pixel.
     pub accum_buffer: wgpu::Buffer,
-    /// Two opacity buffers of width × height f32, one after the other.
+    /// Three opacity buffers of the canvas's size in f32, one after the other.
     pub occlusion: wgpu::Buffer,
     pub occlusion_bind_group: wgpu::BindGroup,
     pub output: wgpu::Texture,
@@ -37,8 +40,13 @@ fn storage_buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer
 }
 
 impl Targets {
-    pub fn new(device: &wgpu::Device, width: u32, height: u32, layouts: &TargetLayouts) -> Targets {
-        let texture = |label: &str, format: wgpu::TextureFormat, usage: wgpu::TextureUsages| {
+    pub fn new(
+        device: &wgpu::Device,
+        (width, height): (u32, u32),
+        canvas: (u32, u32),
+        layouts: &TargetLayouts,
+    ) -> Targets {
+        let texture = |label: &str, (width, height): (u32, u32), format, usage| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
@@ -50,9 +58,10 @@ impl Targets {
                 view_formats: &[],
             })
         };
-        let pixels = width as u64 * height as u64;
+        let pixels = canvas.0 as u64 * canvas.1 as u64;
         let accum = texture(
             "accum",
+            canvas,
             layouts.accum_format,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         )
@@ -68,8 +77,12 @@ impl Targets {
                 wgpu::BindGroupEntry { binding: 1, resource: accum_buffer.as_entire_binding() },
             ],
         });
-        let output =
-            texture("output", OUTPUT_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let output = texture(
+            "output",
+            (width, height),
+            OUTPUT_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
         let output_view = output.create_view(&wgpu::TextureViewDescriptor::default());
         let resolve = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("resolve"),
@@ -90,6 +103,7 @@ impl Targets {
         Targets {
             width,
             height,
+            canvas,
             accum,
             accum_buffer,
             occlusion,
@@ -104,9 +118,9 @@ impl Targets {
 
     /// GPU memory held, in bytes.
     pub fn bytes(&self, accum_format: wgpu::TextureFormat) -> u64 {
-        let pixels = self.width as u64 * self.height as u64;
-        let accum = pixels * accum_format.block_copy_size(None).unwrap_or(16) as u64;
-        let output = pixels * 4;
+        let canvas = self.canvas.0 as u64 * self.canvas.1 as u64;
+        let accum = canvas * accum_format.block_copy_size(None).unwrap_or(16) as u64;
+        let output = self.width as u64 * self.height as u64 * 4;
         accum + output + self.accum_buffer.size() + self.occlusion.size() + self.readback.size()
     }
 }

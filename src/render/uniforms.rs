@@ -10,7 +10,7 @@ pub struct FrameUniforms {
     pub index_from_view: [[f32; 4]; 4],
     /// mat3x3 columns, each padded to 16 bytes.
     pub normal_from_index: [[f32; 4]; 3],
-    pub viewport: [f32; 4],
+    pub canvas: [f32; 4],
     pub view_scale: [f32; 4],
     pub slices: [f32; 4],
     pub footprint: [f32; 4],
@@ -21,18 +21,19 @@ pub struct FrameUniforms {
     pub background: [f32; 4],
     pub mode: [u32; 4],
     pub specular_ramp: [f32; 4],
+    pub shown: [u32; 4],
     pub clip: [[f32; 4]; MAX_HALF_SPACES],
 }
 
 /// User planes and the crop box's six.
 pub const MAX_HALF_SPACES: usize = 16;
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 288 + 16 * MAX_HALF_SPACES);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 304 + 16 * MAX_HALF_SPACES);
 
 impl FrameUniforms {
     /// `texel_scale`: stored value per texel unit of the volume texture.
     pub fn new(plan: &FramePlan, texel_scale: f32) -> FrameUniforms {
-        let (w, h) = (plan.view.width as f32, plan.view.height as f32);
+        let (w, h) = (plan.canvas.width as f32, plan.canvas.height as f32);
         let n = plan.normal_from_index;
         let r = plan.footprint;
         let l = plan.light.direction_in_view.as_vec3();
@@ -42,7 +43,7 @@ impl FrameUniforms {
         FrameUniforms {
             index_from_view: plan.index_from_view.to_cols_array_2d(),
             normal_from_index: [n.x_axis.extend(0.0).into(), n.y_axis.extend(0.0).into(), n.z_axis.extend(0.0).into()],
-            viewport: [w, h, 1.0 / w, 1.0 / h],
+            canvas: [w, h, 1.0 / w, 1.0 / h],
             view_scale: [sx, sy, if plan.perspective() { 1.0 } else { 0.0 }, 0.0],
             slices: [plan.first_depth_mm, plan.slice_spacing_mm, plan.slice_count as f32, plan.opacity_reference_mm],
             footprint: [r.x0 as f32, r.y0 as f32, r.x1 as f32, r.y1 as f32],
@@ -63,6 +64,7 @@ impl FrameUniforms {
                 plan.clip_half_spaces.len().min(MAX_HALF_SPACES) as u32,
             ],
             specular_ramp: [crate::shading::SPECULAR_RAMP[0], crate::shading::SPECULAR_RAMP[1], 0.0, 0.0],
+            shown: [plan.shown.x0, plan.shown.y0, plan.shown.width(), plan.shown.height()],
             clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
         }
     }
