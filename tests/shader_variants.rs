@@ -1,7 +1,7 @@
 //! Pipelines specialised per kind of frame (the shaders' override
-//! constants SHADING, PERSPECTIVE, CLIPPING) draw what the general pipeline
-//! draws, for every mode with and without gradient specular, clipping and
-//! perspective. Every variant's WGSL is validated with naga in the unit
+//! constants SHADING, PERSPECTIVE, CLIPPING, GRADIENT_OPACITY) draw what
+//! the general pipeline draws, for every mode with and without gradient
+//! specular, clipping, perspective and gradient opacity. Every variant's WGSL is validated with naga in the unit
 //! tests (src/render/shaders.rs); this checks them on a real driver.
 
 mod common;
@@ -11,7 +11,7 @@ use penumbra::frame::{FrameParams, Mode};
 use penumbra::geometry::{ClipPlane, Projection};
 use penumbra::phantom::PhantomKind;
 use penumbra::render::Variant;
-use penumbra::transfer::TransferFunction;
+use penumbra::transfer::{OpacityPoint, TransferFunction};
 
 #[test]
 fn every_specialised_pipeline_draws_what_the_general_one_draws() {
@@ -19,17 +19,21 @@ fn every_specialised_pipeline_draws_what_the_general_one_draws() {
     let Some(mut r) = renderer(test) else { return };
     let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
     let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    // Homogeneous regions fade, surfaces stay.
+    let edges = tf.clone().with_gradient_opacity(vec![OpacityPoint::new(20.0, 0.1), OpacityPoint::new(200.0, 1.0)]);
     r.set_volume(&v).expect("upload");
-    r.set_transfer_function(&tf, v.value_range());
     let mut variants = std::collections::HashSet::new();
     for mode in Mode::ALL {
-        for (specular, clipped, perspective) in [
-            (false, false, false),
-            (true, false, false),
-            (false, true, false),
-            (true, true, true),
-            (false, false, true),
+        for (specular, clipped, perspective, gradient_opacity) in [
+            (false, false, false, false),
+            (true, false, false, false),
+            (false, true, false, false),
+            (true, true, true, false),
+            (false, false, true, false),
+            (false, false, false, true),
+            (true, true, true, true),
         ] {
+            r.set_transfer_function(if gradient_opacity { &edges } else { &tf }, v.value_range());
             let mut params: FrameParams = top_view(mode, (120, 80));
             params.camera.elevation_rad = 1.0;
             params.gradient_specular = specular;
@@ -42,13 +46,15 @@ fn every_specialised_pipeline_draws_what_the_general_one_draws() {
             if perspective {
                 params.camera.projection = Projection::Perspective { fov_y_rad: 0.6 };
             }
-            variants.insert(Variant::of(&r.plan(&params).unwrap()));
+            variants.insert(Variant::of(&r.plan(&params).unwrap(), gradient_opacity));
             r.set_specialised(true);
             let special = r.render(&params).expect("specialised").image;
             r.set_specialised(false);
             let general = r.render(&params).expect("general").image;
             let d = difference(&special, &general);
-            let name = format!("variant-{mode}-specular{specular}-clip{clipped}-perspective{perspective}");
+            let name = format!(
+                "variant-{mode}-specular{specular}-clip{clipped}-perspective{perspective}-gradient{gradient_opacity}"
+            );
             let lit = general.pixels().filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8)).count();
             assert!(lit > 100, "{name}: nearly empty ({lit} lit pixels)");
             if d.max > 1 {
@@ -58,5 +64,5 @@ fn every_specialised_pipeline_draws_what_the_general_one_draws() {
         }
     }
     r.set_specialised(true);
-    assert!(variants.len() >= 10, "only {} variants exercised", variants.len());
+    assert!(variants.len() >= 12, "only {} variants exercised", variants.len());
 }

@@ -43,6 +43,10 @@ struct Frame {
     specular_ramp: vec4<f32>,
     // The part of the canvas shown: first pixel x, y; width, height.
     shown: vec4<u32>,
+    // Gradient opacity: table entries per unit of |∇| (physical units per
+    // mm), last entry, 1 when applied (the table follows the colour table
+    // in `lut`).
+    gradient_opacity: vec4<f32>,
     // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
     clip: array<vec4<f32>, 16>,
 }
@@ -58,6 +62,8 @@ struct Frame {
 override SHADING: u32 = 4u;
 // PERSPECTIVE: 0 orthographic, 1 perspective, 2 from frame.view_scale.z.
 override PERSPECTIVE: u32 = 2u;
+// GRADIENT_OPACITY: 0 none, 1 applied, 2 from frame.gradient_opacity.z.
+override GRADIENT_OPACITY: u32 = 2u;
 
 fn perspective() -> bool {
     if (PERSPECTIVE == 2u) {

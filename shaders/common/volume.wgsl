@@ -4,7 +4,7 @@
 // Mirrors `src/reference/sampler.rs` function by function (names match).
 // Needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl).
 // Bindings: @group(0) @binding(2) lut (RGBA, linear RGB and opacity per
-// reference distance); @binding(6) surface (R8Unorm, one texel per 2×2×2
+// reference distance; then the gradient-opacity table, factors in x); @binding(6) surface (R8Unorm, one texel per 2×2×2
 // voxels: `SurfaceField`).
 
 @group(0) @binding(2) var<storage, read> lut: array<vec4<f32>>;
@@ -31,6 +31,26 @@ fn classify(value: f32) -> vec4<f32> {
     let i0 = floor(u);
     let i1 = min(i0 + 1.0, last);
     return mix(lut[u32(i0)], lut[u32(i1)], u - i0);
+}
+
+fn gradient_opacity_applies() -> bool {
+    if (GRADIENT_OPACITY == 2u) {
+        return frame.gradient_opacity.z > 0.5;
+    }
+    return GRADIENT_OPACITY == 1u;
+}
+
+// The gradient-opacity factor at |∇| = `g`, linear between table entries
+// (`GradientTable::factor`, src/transfer/mod.rs).
+fn gradient_factor(g: f32) -> f32 {
+    let last = frame.gradient_opacity.y;
+    let u = clamp(g * frame.gradient_opacity.x, 0.0, last);
+    let i0 = floor(u);
+    let i1 = min(i0 + 1.0, last);
+    let first = u32(frame.volume_max.w) + 1u;
+    let a = lut[first + u32(i0)].x;
+    let b = lut[first + u32(i1)].x;
+    return a + (b - a) * (u - i0);
 }
 
 // α = 1 − (1 − α_ref)^(step / reference).
@@ -158,7 +178,11 @@ fn slice_sample(pixel: vec2<f32>, slice: u32) -> vec4<f32> {
         return vec4<f32>(0.0);
     }
     let c = classify(physical_value(idx));
-    let alpha = correct_opacity(c.a, step_length(pixel));
+    var reference = c.a;
+    if (gradient_opacity_applies()) {
+        reference = reference * gradient_factor(length(gradient_in_view(idx)));
+    }
+    let alpha = correct_opacity(reference, step_length(pixel));
     var colour = c.rgb;
     if (alpha > 0.0) {
         if (SHADING == 1u || SHADING == 2u || (SHADING == 4u && frame.mode.x == 1u)) {

@@ -22,7 +22,7 @@ use sampler::EARLY_TERMINATION_ALPHA;
 
 use crate::frame::{FramePlan, Mode, PixelRect};
 use crate::shading::SurfaceField;
-use crate::transfer::{LUT_SIZE, TransferFunction};
+use crate::transfer::{GRADIENT_TABLE_SIZE, LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
@@ -83,10 +83,11 @@ pub fn render_prepared(
     plan: &FramePlan,
 ) -> image::RgbaImage {
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
+    let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
     let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
     let surface = plan.params.gradient_specular.then(|| prepared.surface(volume));
     let acc = crate::with_voxels!(volume.voxels(), |values| {
-        accumulate(&Sampler::new(values, &lut, surface, &occupancy, plan), plan)
+        accumulate(&Sampler::new(values, &lut, gradient_opacity.as_ref(), surface, &occupancy, plan), plan)
     });
     resolve(&acc.cropped(&plan.shown), plan.params.background)
 }
@@ -494,7 +495,8 @@ mod tests {
         let occupancy = unbounded.classify(&lut, &plan.value_map);
         let surface = SurfaceField::of(volume);
         crate::with_voxels!(volume.voxels(), |values| {
-            let s = Sampler::new(values, &lut, Some(&surface), &occupancy, plan);
+            let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
+            let s = Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(&surface), &occupancy, plan);
             if plan.params.mode == Mode::Mip {
                 return per_ray(&s, plan, |s, pixel| s.mip(pixel)).rgba; // without leaping: no value bound
             }
@@ -535,7 +537,9 @@ mod tests {
         let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
         let surface = prepared.surface(volume);
         crate::with_voxels!(volume.voxels(), |values| {
-            accumulate(&Sampler::new(values, &lut, Some(surface), &occupancy, plan), plan).rgba
+            let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
+            accumulate(&Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(surface), &occupancy, plan), plan)
+                .rgba
         })
     }
 

@@ -5,6 +5,7 @@
 use super::Occupancy;
 use crate::frame::{FramePlan, PixelRect};
 use crate::shading::SurfaceField;
+use crate::transfer::GradientTable;
 use crate::volume::{Trilinear, Voxel};
 use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 
@@ -16,6 +17,8 @@ pub struct Sampler<'a, T> {
     /// sample (interpolating corrected entries differs from correcting the
     /// interpolated opacity by < 1e-5 at the table's resolution).
     corrected: Option<Vec<[f32; 4]>>,
+    /// The transfer function's opacity factor by gradient magnitude.
+    gradient_opacity: Option<&'a GradientTable>,
     /// Only with gradient specular.
     surface: Option<&'a SurfaceField>,
     occupancy: &'a Occupancy<'a>,
@@ -46,11 +49,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn new(
         values: &'a [T],
         lut: &'a [[f32; 4]],
+        gradient_opacity: Option<&'a GradientTable>,
         surface: Option<&'a SurfaceField>,
         occupancy: &'a Occupancy<'a>,
         plan: &'a FramePlan,
     ) -> Self {
-        let corrected = (!plan.perspective()).then(|| {
+        // With gradient opacity the factor comes before the correction.
+        let corrected = (!plan.perspective() && gradient_opacity.is_none()).then(|| {
             let (step, reference) = (plan.slice_spacing_mm, plan.opacity_reference_mm);
             lut.iter().map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, reference)]).collect()
         });
@@ -58,6 +63,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             grid: Trilinear::new(values, plan.dims.map(|d| d as usize)),
             lut,
             corrected,
+            gradient_opacity,
             surface,
             occupancy,
             plan,
@@ -265,7 +271,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             }
             None => {
                 let c = self.classify(self.physical(idx));
-                (c, crate::shading::correct_opacity(c.w, self.step_length(pixel), self.plan.opacity_reference_mm))
+                let reference = match self.gradient_opacity {
+                    Some(table) => c.w * table.factor(self.gradient(idx).length()), // `gradient_factor`
+                    None => c.w,
+                };
+                (c, crate::shading::correct_opacity(reference, self.step_length(pixel), self.plan.opacity_reference_mm))
             }
         };
         let colour = if alpha <= 0.0 {

@@ -204,7 +204,8 @@ fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> wgpu:
 }
 
 /// A kind of frame, for pipelines specialised to it by the shaders'
-/// override constants (SHADING, PERSPECTIVE, CLIPPING): only the code such
+/// override constants (SHADING, PERSPECTIVE, CLIPPING, GRADIENT_OPACITY):
+/// only the code such
 /// frames run is in them. [`Variant::GENERAL`] decides per frame instead.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Variant {
@@ -214,14 +215,16 @@ pub struct Variant {
     /// The shaders' PERSPECTIVE: 0 orthographic, 1 perspective, 2 per frame.
     pub perspective: u8,
     pub clipping: bool,
+    /// The shaders' GRADIENT_OPACITY: 0 none, 1 applied, 2 per frame.
+    pub gradient_opacity: u8,
 }
 
 impl Variant {
     /// Every branch present, chosen from the uniforms per frame.
-    pub const GENERAL: Variant = Variant { shading: 4, perspective: 2, clipping: true };
+    pub const GENERAL: Variant = Variant { shading: 4, perspective: 2, clipping: true, gradient_opacity: 2 };
 
-    /// The variant that draws `plan`.
-    pub fn of(plan: &FramePlan) -> Variant {
+    /// The variant that draws `plan`, with or without gradient opacity.
+    pub fn of(plan: &FramePlan, gradient_opacity: bool) -> Variant {
         let p = &plan.params;
         let shading = match (p.mode.gradient_lit(), p.gradient_specular) {
             (true, false) => 1,
@@ -229,7 +232,12 @@ impl Variant {
             (false, true) => 3,
             (false, false) => 0,
         };
-        Variant { shading, perspective: plan.perspective() as u8, clipping: !plan.clip_half_spaces.is_empty() }
+        Variant {
+            shading,
+            perspective: plan.perspective() as u8,
+            clipping: !plan.clip_half_spaces.is_empty(),
+            gradient_opacity: gradient_opacity as u8,
+        }
     }
 
     /// Every variant (for validation).
@@ -237,17 +245,20 @@ impl Variant {
     pub fn all() -> impl Iterator<Item = Variant> {
         (0..5).flat_map(|shading| {
             (0..3).flat_map(move |perspective| {
-                [false, true].into_iter().map(move |clipping| Variant { shading, perspective, clipping })
+                [false, true].into_iter().flat_map(move |clipping| {
+                    (0..3).map(move |gradient_opacity| Variant { shading, perspective, clipping, gradient_opacity })
+                })
             })
         })
     }
 
     /// The values of the override constants, by name.
-    pub fn constants(&self) -> [(&'static str, f64); 3] {
+    pub fn constants(&self) -> [(&'static str, f64); 4] {
         [
             ("SHADING", self.shading as f64),
             ("PERSPECTIVE", self.perspective as f64),
             ("CLIPPING", self.clipping as u8 as f64),
+            ("GRADIENT_OPACITY", self.gradient_opacity as f64),
         ]
     }
 }

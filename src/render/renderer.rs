@@ -9,7 +9,7 @@ use super::upload::{GpuVolume, upload};
 use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
 use crate::frame::{FrameParams, FramePlan, MAX_SLICES};
 use crate::mpr::{ResliceRequest, SliceValues};
-use crate::transfer::{LUT_SIZE, TransferFunction};
+use crate::transfer::{GRADIENT_TABLE_SIZE, GradientTable, LUT_SIZE, TransferFunction};
 use crate::volume::{ValueRange, Volume};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -44,6 +44,9 @@ pub struct Renderer {
     frame_bind_group: Option<wgpu::BindGroup>,
     targets: Option<Targets>,
     transfer: Option<TransferFunction>,
+    /// The transfer function's gradient-opacity table, when it has one
+    /// (stored after the colour table in `lut`).
+    gradient_opacity: Option<GradientTable>,
     reslicer: Reslicer,
     /// Pipelines specialised per kind of frame (else the general ones).
     specialised: bool,
@@ -103,7 +106,7 @@ impl Renderer {
                 min_filter: wgpu::FilterMode::Linear,
                 ..Default::default()
             }),
-            lut: buffer(device, "lut", (LUT_SIZE * 16) as u64, storage),
+            lut: buffer(device, "lut", ((LUT_SIZE + GRADIENT_TABLE_SIZE) * 16) as u64, storage),
             taps: buffer(device, "taps", 1024 * 16, storage),
             ranges: buffer(device, "kernel ranges", 1024 * 8, storage),
             pass_info,
@@ -118,6 +121,7 @@ impl Renderer {
             frame_bind_group: None,
             targets: None,
             transfer: None,
+            gradient_opacity: None,
             reslicer: Reslicer::default(),
             specialised: true,
             ctx,
@@ -174,6 +178,11 @@ impl Renderer {
     pub fn set_transfer_function(&mut self, tf: &TransferFunction, range: ValueRange) {
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
+        self.gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
+        if let Some(table) = &self.gradient_opacity {
+            let entries: Vec<[f32; 4]> = table.factors.iter().map(|&f| [f, 0.0, 0.0, 0.0]).collect();
+            self.ctx.queue.write_buffer(&self.lut, (LUT_SIZE * 16) as u64, bytemuck::cast_slice(&entries));
+        }
         self.transfer = Some(tf.clone());
     }
 
@@ -228,7 +237,8 @@ impl Renderer {
             self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let t = self.targets.as_ref().expect("prepared");
         let kind = self.volume.as_ref().expect("a volume is set").kind;
-        let variant = if self.specialised { Variant::of(plan) } else { Variant::GENERAL };
+        let variant =
+            if self.specialised { Variant::of(plan, self.gradient_opacity.is_some()) } else { Variant::GENERAL };
         let pipelines = self.pipelines.get_mut(&kind).expect("made at upload").variant(&self.ctx.device, variant);
         let inputs = PassInputs {
             pipelines,
@@ -271,7 +281,11 @@ impl Renderer {
         }
         let queue = &self.ctx.queue;
         let texel_scale = self.volume.as_ref().map_or(1.0, |v| v.texel_scale);
-        queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&FrameUniforms::new(plan, texel_scale)));
+        queue.write_buffer(
+            &self.uniforms,
+            0,
+            bytemuck::bytes_of(&FrameUniforms::new(plan, texel_scale, self.gradient_opacity.as_ref())),
+        );
         let (taps, ranges) = kernel_arrays(plan);
         let (tap_bytes, range_bytes) = ((taps.len() * 16) as u64, (ranges.len() * 16) as u64);
         if tap_bytes > self.taps.size() || range_bytes > self.ranges.size() || self.frame_bind_group.is_none() {

@@ -1,7 +1,7 @@
 //! GPU mirrors of the per-frame data.
 
 use crate::frame::FramePlan;
-use crate::transfer::LUT_SIZE;
+use crate::transfer::{GradientTable, LUT_SIZE};
 
 /// Keep in sync with `shaders/common/frame.wgsl` (struct Frame).
 #[repr(C)]
@@ -22,17 +22,19 @@ pub struct FrameUniforms {
     pub mode: [u32; 4],
     pub specular_ramp: [f32; 4],
     pub shown: [u32; 4],
+    pub gradient_opacity: [f32; 4],
     pub clip: [[f32; 4]; MAX_HALF_SPACES],
 }
 
 /// User planes and the crop box's six.
 pub const MAX_HALF_SPACES: usize = 16;
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 304 + 16 * MAX_HALF_SPACES);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 320 + 16 * MAX_HALF_SPACES);
 
 impl FrameUniforms {
-    /// `texel_scale`: stored value per texel unit of the volume texture.
-    pub fn new(plan: &FramePlan, texel_scale: f32) -> FrameUniforms {
+    /// `texel_scale`: stored value per texel unit of the volume texture;
+    /// `gradient_opacity`: the transfer function's table, if any.
+    pub fn new(plan: &FramePlan, texel_scale: f32, gradient_opacity: Option<&GradientTable>) -> FrameUniforms {
         let (w, h) = (plan.canvas.width as f32, plan.canvas.height as f32);
         let n = plan.normal_from_index;
         let r = plan.footprint;
@@ -65,6 +67,8 @@ impl FrameUniforms {
             ],
             specular_ramp: [crate::shading::SPECULAR_RAMP[0], crate::shading::SPECULAR_RAMP[1], 0.0, 0.0],
             shown: [plan.shown.x0, plan.shown.y0, plan.shown.width(), plan.shown.height()],
+            gradient_opacity: gradient_opacity
+                .map_or([0.0; 4], |t| [t.entries_per_unit, (t.factors.len() - 1) as f32, 1.0, 0.0]),
             clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
         }
     }

@@ -44,6 +44,30 @@ impl OpacityPoint {
     }
 }
 
+/// Entries in the gradient-opacity table (`TransferFunction::bake_gradient_opacity`).
+pub const GRADIENT_TABLE_SIZE: usize = 256;
+
+/// Opacity factors at evenly spaced gradient magnitudes from 0: entry i is
+/// the factor at |∇| = i / `entries_per_unit` (physical units per mm).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GradientTable {
+    pub factors: Vec<f32>,
+    pub entries_per_unit: f32,
+}
+
+impl GradientTable {
+    /// The factor at gradient magnitude `g`, linear between entries (the
+    /// shaders' `gradient_factor`).
+    pub fn factor(&self, g: f32) -> f32 {
+        let last = (self.factors.len() - 1) as f32;
+        let u = (g * self.entries_per_unit).clamp(0.0, last);
+        let i0 = u as u32 as f32;
+        let i1 = (i0 + 1.0).min(last);
+        let (a, b) = (self.factors[i0 as usize], self.factors[i1 as usize]);
+        a + (b - a) * (u - i0)
+    }
+}
+
 /// A 1D transfer function. Points are kept sorted by value; outside the
 /// first and last point the end values hold.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,6 +132,19 @@ impl TransferFunction {
                 self.evaluate(value).map(|c| c as f32)
             })
             .collect()
+    }
+
+    /// The gradient opacity as a table of `n` factors over |∇| from 0 to
+    /// its last point (the factor beyond holds), `None` when it changes
+    /// nothing: what the renderers multiply a sample's opacity by.
+    pub fn bake_gradient_opacity(&self, n: usize) -> Option<GradientTable> {
+        if !self.has_gradient_opacity() {
+            return None;
+        }
+        let n = n.max(2);
+        let last = self.gradient_opacity.last().map_or(0.0, |p| p.value).max(1e-9);
+        let factors = (0..n).map(|i| self.gradient_factor(last * i as f64 / (n - 1) as f64) as f32).collect();
+        Some(GradientTable { factors, entries_per_unit: ((n - 1) as f64 / last) as f32 })
     }
 
     /// 3D Slicer's "CT-Bone" preset exactly as published (presets.xml): the
@@ -197,6 +234,18 @@ mod tests {
         let tf = TransferFunction::default_for(Modality::Ct, ValueRange { min: -1000.0, max: 2000.0 });
         assert_eq!(tf.evaluate(40.0)[3], 0.0);
         assert!(tf.evaluate(900.0)[3] > 0.7);
+    }
+
+    #[test]
+    fn the_gradient_table_follows_the_points_and_holds_the_last() {
+        let tf = ramp().with_gradient_opacity(vec![OpacityPoint::new(10.0, 0.0), OpacityPoint::new(50.0, 1.0)]);
+        let t = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE).expect("a table");
+        for g in [0.0, 10.0, 20.0, 30.0, 45.0, 50.0, 80.0] {
+            let wanted = tf.gradient_factor(g) as f32;
+            assert!((t.factor(g as f32) - wanted).abs() < 2e-3, "at {g}: {} vs {wanted}", t.factor(g as f32));
+        }
+        assert_eq!(t.factor(1e6), 1.0);
+        assert!(ramp().bake_gradient_opacity(16).is_none(), "no points: nothing to apply");
     }
 
     #[test]
