@@ -5,7 +5,7 @@
 //! change with the slice spacing.
 
 use penumbra::frame::{FrameParams, FramePlan, Mode};
-use penumbra::geometry::Camera;
+use penumbra::geometry::{Camera, Projection};
 use penumbra::phantom::PhantomKind;
 use penumbra::transfer::TransferFunction;
 use penumbra::validate::{self, Case, Height, Setup};
@@ -53,6 +53,31 @@ fn shadow_offset_follows_the_oracle_within_15_percent() {
         let (ours, theirs) = (r.offset_px.expect("MDOS's shadow"), r.reference_offset_px.expect("the oracle's"));
         assert!((ours / theirs - 1.0).abs() <= 0.15, "tilt {tilt_deg}°: offset {ours:.1} px, oracle {theirs:.1} px");
     }
+}
+
+/// In perspective a light ray crosses deeper slices farther from the
+/// view's centre: near the edge of a wide view (60°, the scene panned to
+/// the side) the shadow still falls where the oracle's does.
+#[test]
+fn perspective_shadows_at_the_views_edge_follow_the_oracle() {
+    let camera = Camera {
+        projection: Projection::Perspective { fov_y_rad: 60f64.to_radians() },
+        pan: glam::DVec2::new(0.45, 0.0),
+        ..validate::top_camera()
+    };
+    let setup = Setup { height: Height::High, camera, ..setup() };
+    let case = Case { aperture_deg: 5.0, tilt_deg: 30.0, rotation_deg: 225.0 };
+    let images = validate::images(&setup, &case);
+    let from_centre = (images.sphere_px.0 - glam::DVec2::splat(setup.pixels as f64 / 2.0)).length();
+    assert!(from_centre > 0.25 * setup.pixels as f64, "the sphere is {from_centre:.0} px from the view's centre");
+    let r = validate::compare(&setup, &case, &images);
+    eprintln!("{r:?}");
+    let (ours, theirs) = (r.offset_px.expect("MDOS's shadow"), r.reference_offset_px.expect("the oracle's"));
+    let apart = r.offset_error_px.unwrap();
+    assert!(
+        (ours / theirs - 1.0).abs() <= 0.15 && apart <= 0.15 * theirs,
+        "offset {ours:.1} px, oracle {theirs:.1} px, centroids {apart:.1} px apart"
+    );
 }
 
 /// The measurement: the shadow scene from above at 0.5 and 1 mm

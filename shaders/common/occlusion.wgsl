@@ -1,7 +1,7 @@
 // The blur of the opacity buffer between slices (G ∗ O, eq. 13–14).
 //
 // Bindings: @group(0) @binding(3) taps (x, y: integer pixel offset; z:
-// weight), @binding(4) kernel_ranges (per slice: first tap, tap count,
+// weight; w: a row tap's magnification, 1 for none), @binding(4) kernel_ranges (per slice: first tap, tap count,
 // first row tap, row tap count), @group(1) @binding(0) occlusion: three
 // canvas-sized buffers one after the other (row-major, pixels) — slice i
 // reads buffer i % 2 and writes the other; buffer 2 holds the row pass of a
@@ -35,10 +35,40 @@ fn sum_taps(pixel: vec2<i32>, first: u32, count: u32, buffer: u32) -> f32 {
     return sum;
 }
 
-// The row pass of slice `slice`'s blur at `pixel` (none: 0 taps).
+fn occlusion_or_zero(q: vec2<i32>, buffer: u32) -> f32 {
+    let size = vec2<i32>(frame.canvas.xy);
+    if (all(q >= vec2<i32>(0)) && all(q < size)) {
+        return occlusion[occlusion_index(q, buffer)];
+    }
+    return 0.0;
+}
+
+// The row pass of slice `slice`'s blur at `pixel` (none: 0 taps). In
+// perspective its row taps' w may magnify the read about the canvas's
+// centre (`Kernel::magnify`; `blur_rows` in src/reference/mod.rs).
 fn blur_rows(pixel: vec2<i32>, slice: u32) -> f32 {
     let range = kernel_ranges[slice];
-    return sum_taps(pixel, range.z, range.w, slice % 2u);
+    let buffer = slice % 2u;
+    if (!perspective() || range.w == 0u || taps[range.z].w == 1.0) {
+        return sum_taps(pixel, range.z, range.w, buffer);
+    }
+    let m = taps[range.z].w;
+    let centre = frame.canvas.xy * 0.5;
+    let q = centre + (vec2<f32>(pixel) + vec2<f32>(0.5) - centre) * m - vec2<f32>(0.5);
+    let base = floor(q);
+    let f = q - base;
+    let b = vec2<i32>(base);
+    let half = i32(range.w / 2u);
+    var sum = 0.0;
+    for (var j = 0u; j < range.w; j = j + 1u) {
+        let x = b.x + i32(j) - half;
+        let top = occlusion_or_zero(vec2<i32>(x, b.y), buffer) * (1.0 - f.x)
+            + occlusion_or_zero(vec2<i32>(x + 1, b.y), buffer) * f.x;
+        let bottom = occlusion_or_zero(vec2<i32>(x, b.y + 1), buffer) * (1.0 - f.x)
+            + occlusion_or_zero(vec2<i32>(x + 1, b.y + 1), buffer) * f.x;
+        sum = sum + taps[range.z + j].z * (top * (1.0 - f.y) + bottom * f.y);
+    }
+    return sum;
 }
 
 fn blur_occlusion(pixel: vec2<i32>, slice: u32) -> f32 {

@@ -52,8 +52,14 @@ pub fn run(args: ValidateArgs) -> Result<()> {
         anyhow::bail!("validate: --oracle-step must be in (0, 1] voxels");
     }
     let quality = penumbra::oracle::Quality { ray_step: args.oracle_step, ..Default::default() };
-    let setup =
-        |height| Setup { height, voxels: args.voxels, pixels: args.pixels, spacing_of_voxel: args.spacing, quality };
+    let setup = |height| Setup {
+        height,
+        voxels: args.voxels,
+        pixels: args.pixels,
+        spacing_of_voxel: args.spacing,
+        quality,
+        camera: penumbra::validate::top_camera(),
+    };
     // Each case renders on all cores already; one at a time keeps memory low.
     let cases = if args.case.is_empty() { validate::sweep() } else { args.case.clone() };
     if let Some(dir) = &args.images {

@@ -194,7 +194,9 @@ impl FramePlan {
         // Only the occlusion modes carry light from slice to slice.
         let (kernels, kernel_of_slice, light_path_per_depth) = if params.mode.occlusion() {
             let cone = shading::ConeSection::of(light.direction_in_view, light.aperture_rad, params.falloff);
-            let (k, of_slice) = kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance);
+            let spread_from_centre = perspective_reach(&view, &corners);
+            let (k, of_slice) =
+                kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance, spread_from_centre);
             (k, of_slice, cone.path_per_depth)
         } else {
             (vec![Kernel::identity()], vec![0; slice_count as usize], 1.0)
@@ -287,14 +289,42 @@ const BLUR_AT_VARIANCE_PX2: f64 = 16.0;
 /// occlusion from the slices since the last blur has not spread yet.
 const BLUR_EVERY_OF_DISTANCE: f64 = 0.125;
 
+/// The light rays' spread from the view's centre (perspective) is applied
+/// once it moves the volume's projection's farthest pixel this far: each
+/// magnified read resamples the buffer bilinearly, which blurs it by up to
+/// ¼ px², so fewer, larger ones blur less; until then a pixel's shadow may
+/// lie up to this far off (less nearer the centre). On the shadow scene
+/// in a 60° view, 2 px put the shadow 0.6 px from the oracle's where a
+/// single offset for every pixel put it 7 px off, and widened a 5°
+/// penumbra to 2.5 px (1.5 px the oracle's, 2.0 px without magnifying;
+/// 0.5 px at every px: 2.7 px).
+const MAGNIFY_AT_PX: f64 = 2.0;
+
+/// In perspective, the farthest pixel of the volume's projection from the
+/// view's centre (twice the view's half-diagonal where the eye is inside
+/// the box); `None` in orthographic views.
+fn perspective_reach(view: &View, corners_in_view: &[glam::DVec3; 8]) -> Option<f64> {
+    if !matches!(view.projection, Projection::Perspective { .. }) {
+        return None;
+    }
+    let centre = DVec2::new(view.width as f64, view.height as f64) / 2.0;
+    Some(match projected_bounds(view, corners_in_view) {
+        Some((lo, hi)) => (lo - centre).abs().max((hi - centre).abs()).length(),
+        None => 2.0 * centre.length(),
+    })
+}
+
 /// Kernels per slice (module `shading::kernel`): slice i's moves the buffer
 /// by the change of the rounded total shift towards the light and, every
 /// few slices, blurs it by the spread gathered since the last blur — so
 /// the buffer's content has, after any run of slices, the cone's mean
 /// shift (to within half a pixel) and a spread ∝ the distance. In
-/// perspective views the pixel size of a slice step changes with depth;
-/// each slice's step is measured at its own depth. Identical kernels are
-/// shared.
+/// perspective views the pixel size of a slice step changes with depth
+/// (each slice's step is measured at its own depth), and a light ray
+/// crosses deeper slices farther from the view's centre, by the ratio of
+/// the depths: the buffer is read magnified by it, once it would move a
+/// pixel of the volume's projection by `MAGNIFY_AT_PX`. Identical kernels
+/// are shared.
 fn kernels(
     view: &View,
     cone: &shading::ConeSection,
@@ -302,6 +332,7 @@ fn kernels(
     first_depth: f64,
     count: u32,
     penumbra_distance: f64,
+    spread_from_centre: Option<f64>,
 ) -> (Vec<Kernel>, Vec<u32>) {
     // View x right, y up → pixels x right, y down.
     let mean_px = DVec2::new(cone.mean.x, -cone.mean.y);
@@ -312,6 +343,7 @@ fn kernels(
     let mut of_slice = Vec::with_capacity(count as usize);
     let (mut total, mut carried) = (DVec2::ZERO, IVec2::ZERO);
     let (mut pending, mut since) = (DMat2::ZERO, 0u32);
+    let mut magnify = 1.0f64;
     for i in 0..count {
         if i == 0 {
             of_slice.push(0); // nothing lies nearer than the first slice
@@ -326,13 +358,21 @@ fn kernels(
         carried = rounded;
         pending += cov_px * (spacing * penumbra_distance * scale * scale);
         since += 1;
+        if spread_from_centre.is_some() {
+            magnify *= (depth + spacing) / depth.max(1e-6);
+        }
         let largest = pending.x_axis.x.max(pending.y_axis.y);
-        let kernel = if largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6) {
+        let blur = largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6);
+        let magnify_due = spread_from_centre.is_some_and(|r| (magnify - 1.0) * r >= MAGNIFY_AT_PX);
+        let mut kernel = if blur {
             since = 0;
             Kernel::gaussian(std::mem::replace(&mut pending, DMat2::ZERO), by)
         } else {
             Kernel::shift(by)
         };
+        if magnify_due {
+            kernel = kernel.magnified(std::mem::replace(&mut magnify, 1.0) as f32);
+        }
         let index = kernels.iter().position(|k| *k == kernel).unwrap_or_else(|| {
             kernels.push(kernel);
             kernels.len() - 1
@@ -518,6 +558,21 @@ mod tests {
         let moved = |r: std::ops::Range<u32>| r.map(|i| p.kernel(i).centroid()).sum::<DVec2>().length();
         let (near, far) = (moved(0..half), moved(half..2 * half));
         assert!(near > far, "nearer slices move farther in pixels: {near} vs {far}");
+    }
+
+    #[test]
+    fn perspective_reads_magnify_by_the_ratio_of_depths() {
+        let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
+        let camera = Camera { projection: Projection::Perspective { fov_y_rad: 1.0 }, ..Default::default() };
+        let p = FramePlan::for_volume(&v, &FrameParams { width: 200, height: 200, camera, ..Default::default() });
+        let total: f64 = (0..p.slice_count).map(|i| p.kernel(i).magnify as f64).product();
+        let whole = p.slice_depth(p.slice_count - 1) as f64 / p.slice_depth(0) as f64;
+        assert!(total > 1.0 && total <= whole * 1.0001, "magnified {total} of the depths' ratio {whole}");
+        // What is left unapplied moves the farthest pixel less than MAGNIFY_AT_PX.
+        let reach = perspective_reach(&p.view, &[glam::DVec3::ZERO; 8]).unwrap();
+        assert!((whole / total - 1.0) * reach < MAGNIFY_AT_PX * 2.0, "left {}", whole / total);
+        let ortho = FramePlan::for_volume(&v, &FrameParams { width: 200, height: 200, ..Default::default() });
+        assert!(ortho.kernels.iter().all(|k| k.magnify == 1.0));
     }
 
     #[test]

@@ -21,10 +21,10 @@ use occupancy::{Occupancy, ValueBricks};
 use sampler::EARLY_TERMINATION_ALPHA;
 
 use crate::frame::{FramePlan, Mode, PixelRect};
-use crate::shading::SurfaceField;
+use crate::shading::{Kernel, SurfaceField};
 use crate::transfer::{GRADIENT_TABLE_SIZE, LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
-use glam::{Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 use sampler::Sampler;
 use std::sync::OnceLock;
@@ -139,7 +139,7 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
                     .enumerate()
                     .skip(read.y0 as usize)
                     .take(read.height() as usize)
-                    .for_each(|(y, out)| blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs.clone(), out));
+                    .for_each(|(y, out)| blur_rows(&occ, w, y, kernel, xs.clone(), out));
                 &rows_blurred
             }
             _ => &occ,
@@ -342,6 +342,34 @@ impl Lit {
     }
 }
 
+/// The row pass of a separable blur (`cs_blur_rows`) for pixels `xs` of
+/// row `y` of the `w`-wide buffer `occ`: the kernel's row taps along the
+/// row, read magnified about the canvas's centre where `kernel.magnify` is
+/// not 1 (bilinear, reads outside the buffer giving 0).
+fn blur_rows(occ: &[f32], w: usize, y: usize, kernel: &Kernel, xs: std::ops::Range<usize>, out: &mut [f32]) {
+    if kernel.magnify == 1.0 {
+        return blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs, out);
+    }
+    let (wi, hi) = (w as i64, (occ.len() / w) as i64);
+    let at = |x: i64, y: i64| if x >= 0 && y >= 0 && x < wi && y < hi { occ[(y * wi + x) as usize] } else { 0.0 };
+    let (m, centre) = (kernel.magnify, Vec2::new(w as f32, hi as f32) * 0.5);
+    let qy = centre.y + (y as f32 + 0.5 - centre.y) * m - 0.5;
+    let (y0, fy) = (qy.floor() as i64, qy - qy.floor());
+    let half = (kernel.row_taps.len() / 2) as i64;
+    for x in xs {
+        let qx = centre.x + (x as f32 + 0.5 - centre.x) * m - 0.5;
+        let (x0, fx) = (qx.floor() as i64, qx - qx.floor());
+        let mut sum = 0.0f32;
+        for (j, weight) in kernel.row_taps.iter().enumerate() {
+            let tx = x0 + j as i64 - half;
+            let top = at(tx, y0) * (1.0 - fx) + at(tx + 1, y0) * fx;
+            let bottom = at(tx, y0 + 1) * (1.0 - fx) + at(tx + 1, y0 + 1) * fx;
+            sum += weight * (top * (1.0 - fy) + bottom * fy);
+        }
+        out[x] = sum;
+    }
+}
+
 /// The row pass of a separable blur for pixels `xs` of one buffer row:
 /// `taps` over offsets −n..=n, reads outside the row giving 0. Tap by tap
 /// over the row, as [`Blur::row`]. Mirrors `cs_blur_rows`.
@@ -432,7 +460,6 @@ mod tests {
     use crate::frame::FrameParams;
     use crate::geometry::{Camera, ClipPlane, Projection};
     use crate::phantom::PhantomKind;
-    use glam::Vec2;
 
     /// One independent computation per footprint pixel (the tests' MIP by ray).
     fn per_ray<T: Voxel>(
@@ -511,7 +538,7 @@ mod tests {
                 if !kernel.row_taps.is_empty() {
                     for y in rect.y0 as usize..rect.y1 as usize {
                         let xs = rect.x0 as usize..rect.x1 as usize;
-                        blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs, &mut rows_blurred[y * w..(y + 1) * w]);
+                        blur_rows(&occ, w, y, kernel, xs, &mut rows_blurred[y * w..(y + 1) * w]);
                     }
                 }
                 let source = if kernel.row_taps.is_empty() { &occ } else { &rows_blurred };

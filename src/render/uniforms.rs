@@ -76,7 +76,7 @@ impl FrameUniforms {
 
 /// The kernels of a plan as GPU arrays: taps (dx, dy, weight, 0) and, per
 /// slice, (first tap, tap count, first row tap, row tap count); row taps
-/// are taps (dx, 0, weight, 0) in the same array.
+/// are taps (dx, 0, weight, magnification) in the same array.
 pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 4]>) {
     let mut taps = Vec::new();
     let mut starts = Vec::with_capacity(plan.kernels.len());
@@ -85,7 +85,7 @@ pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 4]>) {
         taps.extend(k.taps.iter().map(|t| [t.dx as f32, t.dy as f32, t.weight, 0.0]));
         let half = (k.row_taps.len() / 2) as i32;
         let first_row = taps.len() as u32;
-        taps.extend(k.row_taps.iter().enumerate().map(|(j, w)| [(j as i32 - half) as f32, 0.0, *w, 0.0]));
+        taps.extend(k.row_taps.iter().enumerate().map(|(j, w)| [(j as i32 - half) as f32, 0.0, *w, k.magnify]));
         starts.push([first, k.taps.len() as u32, first_row, k.row_taps.len() as u32]);
     }
     let ranges = plan.kernel_of_slice.iter().map(|&k| starts[k as usize]).collect();

@@ -113,6 +113,10 @@ pub struct Kernel {
     pub taps: Vec<Tap>,
     /// Offsets −n..=n along x, weights in that order (empty: no row pass).
     pub row_taps: Vec<f32>,
+    /// The row pass reads the buffer at c + (p − c) · `magnify` (bilinear;
+    /// p the pixel's centre, c the canvas's): in perspective, light rays
+    /// seen from the eye spread from the view's centre with depth. 1: none.
+    pub magnify: f32,
 }
 
 /// Taps lighter than this share of a 1D kernel's largest are dropped
@@ -167,7 +171,15 @@ impl Kernel {
 
     /// A move by whole pixels: the buffer read at pixel + `by`.
     pub fn shift(by: IVec2) -> Kernel {
-        Kernel { taps: vec![Tap { dx: by.x, dy: by.y, weight: 1.0 }], row_taps: Vec::new() }
+        Kernel { taps: vec![Tap { dx: by.x, dy: by.y, weight: 1.0 }], row_taps: Vec::new(), magnify: 1.0 }
+    }
+
+    /// This kernel with its row pass reading the buffer magnified by
+    /// `magnify` about the canvas's centre (a row pass of one tap where it
+    /// had none).
+    pub fn magnified(self, magnify: f32) -> Kernel {
+        let row_taps = if self.row_taps.is_empty() { vec![1.0] } else { self.row_taps };
+        Kernel { row_taps, magnify, ..self }
     }
 
     /// A move by `by` and a Gaussian of `covariance` (pixels², y down):
@@ -196,14 +208,16 @@ impl Kernel {
         let row_variance = (sxx - sxy * shear - added).max(0.0);
         let rows = discrete_gaussian(row_variance);
         let row_taps = if rows.len() > 1 { rows.iter().map(|w| *w as f32).collect() } else { Vec::new() };
-        Kernel { taps, row_taps }
+        Kernel { taps, row_taps, magnify: 1.0 }
     }
 
     /// The farthest any tap reaches, in whole pixels (Chebyshev distance,
-    /// the row pass included).
+    /// the row pass included; a magnified read one pixel more, which the
+    /// plan keeps it within over the volume's projection).
     pub fn reach_px(&self) -> u32 {
         let row = (self.row_taps.len() / 2) as u32;
-        self.taps.iter().map(|t| (t.dx.unsigned_abs() + row).max(t.dy.unsigned_abs())).max().unwrap_or(0)
+        let taps = self.taps.iter().map(|t| (t.dx.unsigned_abs() + row).max(t.dy.unsigned_abs())).max();
+        taps.unwrap_or(0) + (self.magnify != 1.0) as u32
     }
 
     /// Weighted mean offset of the whole kernel, in pixels.

@@ -10,7 +10,8 @@
 //! spread shrinks by √8 while a wall's step stays whole.
 //!
 //! Values are in units of a full-range step as that difference sees it
-//! (value range / 4 voxels of the finest spacing), quantised to 8 bits: the
+//! (the volume's contrast range / 4 voxels of the finest spacing),
+//! quantised to 8 bits: the
 //! GPU holds it as an `R8Unorm` texture of an eighth of the voxels and both
 //! renderers interpolate the same bytes.
 
@@ -41,7 +42,7 @@ impl SurfaceField {
         let linear = volume.world_from_index().matrix3;
         // Gradients transform by the inverse transpose of the index → world map.
         let normal_from_index = linear.inverse().transpose();
-        let full_step = volume.value_range().width() / (4.0 * volume.spacing_mm().min_element());
+        let full_step = contrast_range(volume) / (4.0 * volume.spacing_mm().min_element());
         let scale = if full_step > 0.0 { 1.0 / full_step } else { 0.0 };
         let [nx, ny, nz] = dims;
         let at = |i: usize, j: usize, k: usize| means[i + nx * (j + ny * k)] as f64;
@@ -80,6 +81,28 @@ impl SurfaceField {
     pub fn sample(&self, idx: Vec3) -> f32 {
         Trilinear::new(&self.strength, self.dims).stored(idx * 0.5 - Vec3::splat(0.25)) / 255.0
     }
+}
+
+/// A CT's contrast range, HU: from air (−1000) to dense bone. The range
+/// of the pancreas CT the ramp was measured on (−1000…1365 HU).
+const CT_CONTRAST_HU: f64 = 2365.0;
+
+/// The share of voxels at either end of the value range that
+/// [`contrast_range`] leaves out in other modalities.
+const CONTRAST_TAIL: f64 = 1e-4;
+
+/// What a surface's step is measured against: for CT a fixed range in HU
+/// (physical units), otherwise the width of the volume's values from its
+/// 0.01th to its 99.99th percentile. Not the min–max range, so that a few
+/// outliers (a metal implant's voxels, a padding value) do not change
+/// which surfaces shine.
+fn contrast_range(volume: &Volume) -> f64 {
+    if volume.modality() == crate::volume::Modality::Ct {
+        return CT_CONTRAST_HU;
+    }
+    let h = volume.histogram(4096);
+    let width = h.quantile(1.0 - CONTRAST_TAIL) - h.quantile(CONTRAST_TAIL);
+    if width > 0.0 { width } else { volume.value_range().width() }
 }
 
 /// Mean physical value of each 2×2×2 block (blocks at an odd edge hold
@@ -153,6 +176,27 @@ mod tests {
             assert_eq!(f.strength[1], 0);
             assert!((f.sample(Vec3::new(7.5, 4.0, 4.0)) - 1.0).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn a_few_outlying_voxels_change_no_surface() {
+        let step = |i: usize| if i < 8 { 0.0 } else { 1000.0 };
+        let plain = SurfaceField::of(&volume([32, 32, 32], 1.0, |i, _, _| step(i)));
+        // One metal voxel, 30 times brighter than the bone, far from the step.
+        let metal_at = |i, j, k| if (i, j, k) == (30, 30, 30) { 30000.0 } else { step(i) };
+        let metal = SurfaceField::of(&volume([32, 32, 32], 1.0, metal_at));
+        let at_step = |f: &SurfaceField| f.sample(Vec3::new(7.5, 4.0, 4.0));
+        assert!((at_step(&plain) - at_step(&metal)).abs() < 0.02, "{} vs {}", at_step(&plain), at_step(&metal));
+    }
+
+    #[test]
+    fn a_ct_step_is_measured_in_hounsfield_units() {
+        let ct = |top: f32| {
+            let v = volume([16, 8, 8], 1.0, move |i, _, _| if i < 8 { -1000.0 } else { top });
+            SurfaceField::of(&v.with_modality(crate::volume::Modality::Ct)).sample(Vec3::new(7.5, 4.0, 4.0))
+        };
+        // Air to soft tissue: 1040 HU of 2365, whatever else the volume holds.
+        assert!((ct(40.0) - 1040.0 / CT_CONTRAST_HU as f32).abs() < 1.0 / 255.0, "{}", ct(40.0));
     }
 
     #[test]

@@ -98,11 +98,25 @@ pub struct Setup {
     /// Slice spacing as a share of the voxel spacing (the renderer's default: 0.5).
     pub spacing_of_voxel: f64,
     pub quality: Quality,
+    /// Where the scene is seen from: by default from superior, zoomed 1.6.
+    pub camera: Camera,
+}
+
+/// Looking down on the plate from superior, the scene filling the view.
+pub fn top_camera() -> Camera {
+    Camera { elevation_rad: std::f64::consts::FRAC_PI_2, zoom: 1.6, ..Default::default() }
 }
 
 impl Default for Setup {
     fn default() -> Self {
-        Setup { height: Height::High, voxels: 64, pixels: 160, spacing_of_voxel: 0.5, quality: Quality::default() }
+        Setup {
+            height: Height::High,
+            voxels: 64,
+            pixels: 160,
+            spacing_of_voxel: 0.5,
+            quality: Quality::default(),
+            camera: top_camera(),
+        }
     }
 }
 
@@ -121,12 +135,12 @@ pub fn scenes(height: Height, voxels: usize) -> (ShadowScene, Volume, Volume) {
     (s, s.generate([voxels; 3]), plain.generate([voxels; 3]))
 }
 
-/// The frame of a case: seen from superior, MDOS.
+/// The frame of a case: seen from the setup's camera, MDOS.
 pub fn params(setup: &Setup, case: &Case, volume: &Volume) -> FrameParams {
     let mut p = FrameParams {
         width: setup.pixels,
         height: setup.pixels,
-        camera: Camera { elevation_rad: std::f64::consts::FRAC_PI_2, zoom: 1.6, ..Default::default() },
+        camera: setup.camera,
         mode: Mode::Mdos,
         slice_spacing_mm: Some(setup.spacing_of_voxel * volume.spacing_mm().min_element()),
         ..Default::default()
@@ -162,8 +176,9 @@ pub fn images(setup: &Setup, case: &Case) -> Images {
         p.falloff,
     );
     let draw_oracle = |v: &Volume| oracle::render(v, &tf, &plan.view, &light, p.background, &setup.quality);
-    let centre = plan.view.pixel_of(plan.view.view_from_world.transform_point3(scene.sphere_centre_mm));
-    let radius = scene.sphere_radius_mm * plan.view.pixels_per_mm(1.0);
+    let sphere = plan.view.view_from_world.transform_point3(scene.sphere_centre_mm);
+    let centre = plan.view.pixel_of(sphere);
+    let radius = scene.sphere_radius_mm * plan.view.pixels_per_mm(-sphere.z);
     let r = case.rotation_deg.to_radians();
     Images {
         mdos: crate::reference::render(&volume, &tf, &plan),
