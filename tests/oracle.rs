@@ -43,6 +43,16 @@ fn penumbra_offset_and_darkness_follow_the_oracle() {
     assert!((ours / theirs - 1.0).abs() <= 0.25, "20° over 5°: MDOS {ours:.2}×, oracle {theirs:.2}×");
 }
 
+/// A wide cone's penumbra too (40°, on the low scene, where both edges of
+/// the shadow stay on the plate): within 25 % of the oracle's.
+#[test]
+fn a_wide_cones_penumbra_follows_the_oracle() {
+    let r = validate::run_case(&setup(), &Case { aperture_deg: 40.0, tilt_deg: 30.0, rotation_deg: 225.0 });
+    eprintln!("{r:?}");
+    let (ours, theirs) = (r.edge_width_px.expect("MDOS's shadow"), r.reference_edge_width_px.expect("the oracle's"));
+    assert!((ours / theirs - 1.0).abs() <= 0.25, "aperture 40°: penumbra {ours:.2} px, oracle {theirs:.2} px");
+}
+
 /// Where the shadow falls: within 15 % of the oracle's offset from the
 /// sphere, for three tilts (a narrow cone, so the oracle is quick).
 #[test]

@@ -88,17 +88,21 @@ impl SurfaceField {
 const CT_CONTRAST_HU: f64 = 2365.0;
 
 /// The share of voxels at either end of the value range that
-/// [`contrast_range`] leaves out in other modalities.
+/// [`contrast_range`] leaves out where it takes percentiles.
 const CONTRAST_TAIL: f64 = 1e-4;
 
-/// What a surface's step is measured against: for CT a fixed range in HU
-/// (physical units), otherwise the width of the volume's values from its
-/// 0.01th to its 99.99th percentile. Not the min–max range, so that a few
-/// outliers (a metal implant's voxels, a padding value) do not change
-/// which surfaces shine.
+/// What a surface's step is measured against: for CT a fixed range in HU;
+/// for 8-bit voxels (ultrasound's echo amplitudes) the type's full scale;
+/// otherwise the width of the values from their 0.01th to their 99.99th
+/// percentile. Not the min–max range, so that a few outliers (a metal
+/// implant's voxels, a padding value) do not change which surfaces shine.
 fn contrast_range(volume: &Volume) -> f64 {
-    if volume.modality() == crate::volume::Modality::Ct {
+    use crate::volume::{Modality, VoxelData};
+    if volume.modality() == Modality::Ct {
         return CT_CONTRAST_HU;
+    }
+    if matches!(volume.voxels(), VoxelData::U8(_) | VoxelData::I8(_)) {
+        return 255.0 * volume.rescale().slope.abs();
     }
     let h = volume.histogram(4096);
     let width = h.quantile(1.0 - CONTRAST_TAIL) - h.quantile(CONTRAST_TAIL);
@@ -197,6 +201,14 @@ mod tests {
         };
         // Air to soft tissue: 1040 HU of 2365, whatever else the volume holds.
         assert!((ct(40.0) - 1040.0 / CT_CONTRAST_HU as f32).abs() < 1.0 / 255.0, "{}", ct(40.0));
+    }
+
+    #[test]
+    fn an_eight_bit_step_is_measured_against_the_full_scale() {
+        let values: Vec<u8> = (0..16 * 8 * 8).map(|n| if n % 16 < 8 { 0 } else { 51 }).collect();
+        let v = Volume::new([16, 8, 8], VoxelData::U8(values), glam::DAffine3::IDENTITY).unwrap();
+        // 51 of 255 is a fifth of a full step, whatever the volume's own range.
+        assert!((SurfaceField::of(&v).sample(Vec3::new(7.5, 4.0, 4.0)) - 0.2).abs() < 1.0 / 255.0);
     }
 
     #[test]
