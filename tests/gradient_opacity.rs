@@ -19,6 +19,11 @@ fn tissue_and_bone() -> TransferFunction {
     )
 }
 
+/// Factor 0 inside homogeneous regions, 1 across boundaries.
+fn edges() -> TransferFunction {
+    tissue_and_bone().with_gradient_opacity(vec![OpacityPoint::new(5.0, 0.0), OpacityPoint::new(50.0, 1.0)])
+}
+
 fn scene() -> Volume {
     PhantomKind::ShadowScene.generate([48, 48, 48])
 }
@@ -53,9 +58,7 @@ fn a_gradient_opacity_of_zero_hides_everything_in_every_compositing_mode() {
 #[test]
 fn homogeneous_regions_fade_and_surfaces_stay() {
     let v = scene();
-    // Factor 0 inside homogeneous regions, 1 across boundaries.
-    let edges =
-        tissue_and_bone().with_gradient_opacity(vec![OpacityPoint::new(5.0, 0.0), OpacityPoint::new(50.0, 1.0)]);
+    let edges = edges();
     for mode in COMPOSITING {
         let (all, surfaces) = (draw(&v, &tissue_and_bone(), &params(mode)), draw(&v, &edges, &params(mode)));
         let (a, s) = (mean_alpha(&all), mean_alpha(&surfaces));
@@ -71,8 +74,7 @@ fn homogeneous_regions_fade_and_surfaces_stay() {
 #[test]
 fn gpu_and_cpu_apply_it_alike() {
     let v = scene();
-    let edges =
-        tissue_and_bone().with_gradient_opacity(vec![OpacityPoint::new(5.0, 0.0), OpacityPoint::new(50.0, 1.0)]);
+    let edges = edges();
     for mode in COMPOSITING {
         let name = format!("gradient-opacity-{mode}");
         let mut p = params(mode);

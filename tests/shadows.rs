@@ -5,7 +5,9 @@
 
 mod common;
 
-use common::render::{bone_white, draw, pixel_of, plate_darkening, shadow_moments, top_view};
+use common::render::{
+    bone_white, draw, empty_plate, pixel_of, plate_darkening, shadow_moments, sphere_over_plate, top_view,
+};
 use glam::{DVec2, DVec3};
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::oracle::measure::{Darkening, Shadow};
@@ -13,19 +15,6 @@ use penumbra::phantom::ShadowScene;
 use penumbra::volume::Volume;
 
 const SIZE: (u32, u32) = (160, 160);
-
-/// The scene without its rod, so the sphere's is the only shadow.
-fn scene() -> (ShadowScene, Volume) {
-    let s = ShadowScene { rod_radius_mm: 0.0, ..Default::default() };
-    let v = s.generate([64, 64, 64]);
-    (s, v)
-}
-
-/// The same scene without the sphere: the plate as it looks unshadowed
-/// (the model darkens an opaque surface's own interior too).
-fn empty_plate() -> Volume {
-    ShadowScene { rod_radius_mm: 0.0, sphere_radius_mm: 0.0, ..Default::default() }.generate([64, 64, 64])
-}
 
 fn params(mode: Mode, tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> FrameParams {
     let mut p = top_view(mode, SIZE);
@@ -46,7 +35,7 @@ fn sphere_on_screen(s: &ShadowScene, v: &Volume, p: &FrameParams) -> (DVec2, f64
 /// The shadow's centroid relative to the sphere (screen, y up), its RMS
 /// radius and total darkening, against the same render without the sphere.
 fn shadow(mode: Mode, tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> (DVec2, f64, f64) {
-    let (s, v) = scene();
+    let (s, v) = sphere_over_plate();
     let p = params(mode, tilt_deg, aperture_deg, rotation_deg);
     let shaded = draw(&v, &bone_white(), &p);
     let plain = draw(&empty_plate(), &bone_white(), &p);
@@ -89,7 +78,7 @@ fn offset_grows_with_tilt() {
 
 #[test]
 fn plain_slicing_casts_no_shadow() {
-    let (s, v) = scene();
+    let (s, v) = sphere_over_plate();
     let p = params(Mode::Slicing, 37.0, 20.0, 135.0);
     let img = draw(&v, &bone_white(), &p);
     let plan = FramePlan::for_volume(&v, &p);
@@ -122,7 +111,7 @@ fn headlight_shadow_falls_straight_behind() {
 /// its core's darkness, across the shadow through its centroid (pixels),
 /// the light at `rotation_deg`.
 fn edge_width(tilt_deg: f64, aperture_deg: f64, rotation_deg: f64) -> f64 {
-    let (s, v) = scene();
+    let (s, v) = sphere_over_plate();
     let p = params(Mode::Mdos, tilt_deg, aperture_deg, rotation_deg);
     let shaded = draw(&v, &bone_white(), &p);
     let plain = draw(&empty_plate(), &bone_white(), &p);

@@ -6,7 +6,10 @@
 
 mod common;
 
-use common::render::{bone_white, difference, draw, pixel_of, plate_darkening, shadow_moments, top_view, write_diff};
+use common::render::{
+    bone_white, difference, draw, empty_plate, pixel_of, plate_darkening, shadow_moments, sphere_over_plate, top_view,
+    write_diff,
+};
 use glam::DVec2;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::Camera;
@@ -14,16 +17,6 @@ use penumbra::phantom::ShadowScene;
 use penumbra::volume::Volume;
 
 const WHOLE: (u32, u32) = (160, 160);
-
-fn scene() -> (ShadowScene, Volume) {
-    let s = ShadowScene { rod_radius_mm: 0.0, ..Default::default() };
-    let v = s.generate([64, 64, 64]);
-    (s, v)
-}
-
-fn empty_plate() -> Volume {
-    ShadowScene { rod_radius_mm: 0.0, sphere_radius_mm: 0.0, ..Default::default() }.generate([64, 64, 64])
-}
 
 /// The whole view: the plate from above, the light tilted 45°.
 fn whole(mode: Mode, rotation_deg: f64) -> FrameParams {
@@ -87,7 +80,7 @@ fn assert_same(name: &str, part: &image::RgbaImage, expected: &image::RgbaImage)
 /// Zoomed in on the shadow, the sphere that casts it off screen.
 #[test]
 fn a_zoomed_view_keeps_the_shadow_of_an_occluder_off_screen() {
-    let (s, v) = scene();
+    let (s, v) = sphere_over_plate();
     let tf = bone_white();
     let params = whole(Mode::Mdos, 180.0);
     let image = draw(&v, &tf, &params);
@@ -110,7 +103,7 @@ fn a_zoomed_view_keeps_the_shadow_of_an_occluder_off_screen() {
 /// other, make up the whole view across their common edge.
 #[test]
 fn back_to_back_views_make_up_the_whole() {
-    let (s, v) = scene();
+    let (s, v) = sphere_over_plate();
     let tf = bone_white();
     for mode in [Mode::Mdos, Mode::Dos] {
         let params = whole(mode, 180.0);

@@ -107,6 +107,20 @@ pub fn bone_of(g: f64) -> TransferFunction {
     )
 }
 
+/// The shadow scene without its rod, so the sphere's is the only shadow (64³).
+pub fn sphere_over_plate() -> (penumbra::phantom::ShadowScene, Volume) {
+    let s = penumbra::phantom::ShadowScene { rod_radius_mm: 0.0, ..Default::default() };
+    let v = s.generate([64, 64, 64]);
+    (s, v)
+}
+
+/// The same scene without the sphere: the plate as it looks unshadowed
+/// (the model darkens an opaque surface's own interior too).
+pub fn empty_plate() -> Volume {
+    penumbra::phantom::ShadowScene { rod_radius_mm: 0.0, sphere_radius_mm: 0.0, ..Default::default() }
+        .generate([64, 64, 64])
+}
+
 /// Looking down on the shadow scene's plate from superior.
 pub fn top_view(mode: Mode, size: (u32, u32)) -> FrameParams {
     FrameParams {
