@@ -30,8 +30,8 @@ fn slab_visibility(blurred: f32, own: f32) -> f32 {
     }
     let t = tau / 4.0;
     let decay = exp(-t);
-    var share = (1.0 - decay) / (1.0 - exp(-tau));
-    let centroid = 1.0 / t - 1.0 / (exp(t) - 1.0);
+    var share = 1.0 / (1.0 + decay * (1.0 + decay * (1.0 + decay)));
+    let centroid = 1.0 / t - decay / (1.0 - decay);
     var sum = 0.0;
     for (var j = 0u; j < 4u; j = j + 1u) {
         sum = sum + share / (1.0 + blurred + own * (f32(j) + centroid) / 4.0);

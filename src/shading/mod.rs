@@ -114,11 +114,19 @@ pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32) -> f32 {
     }
     let n = SLAB_PARTS as f32;
     let t = tau / n;
-    // A part's share of the slab's emission, the first's; each next is e^(−t) of it.
+    // A part's share of the slab's emission, the first's; each next is
+    // e^(−t) of it, so the first's is 1 / Σ e^(−jt): one exponential per
+    // sample, not four.
     let decay = (-t).exp();
-    let mut share = -(-t).exp_m1() / -(-tau).exp_m1();
-    // Where in its part a part's emission lies on average (0 front, 1 back).
-    let centroid = 1.0 / t - 1.0 / t.exp_m1();
+    let (mut sum_of_decays, mut power) = (0.0f32, 1.0f32);
+    for _ in 0..SLAB_PARTS {
+        sum_of_decays += power;
+        power *= decay;
+    }
+    let mut share = 1.0 / sum_of_decays;
+    // Where in its part a part's emission lies on average (0 front, 1
+    // back): 1/t − 1/(e^t − 1), with e^t − 1 = (1 − e^(−t)) / e^(−t).
+    let centroid = 1.0 / t - decay / (1.0 - decay);
     let mut sum = 0.0;
     for j in 0..SLAB_PARTS {
         sum += share / (1.0 + blurred + own * (j as f32 + centroid) / n);
