@@ -26,11 +26,23 @@ fn physical_value(idx: vec3<f32>) -> f32 {
 
 // Linear RGB and reference opacity, interpolated between table entries.
 fn classify(value: f32) -> vec4<f32> {
-    let last = frame.volume_max.w;
-    let u = clamp((value - frame.value_map.z) * frame.value_map.w, 0.0, last);
-    let i0 = floor(u);
-    let i1 = min(i0 + 1.0, last);
-    return mix(lut[u32(i0)], lut[u32(i1)], u - i0);
+    let p = table_position((value - frame.value_map.z) * frame.value_map.w, frame.volume_max.w);
+    return mix(lut[p.i0], lut[p.i1], p.f);
+}
+
+// Where `u` falls in a table whose last entry is `last`, clamped to it:
+// the entries either side and the second's share (`table_position`,
+// src/transfer/mod.rs).
+struct TablePosition {
+    i0: u32,
+    i1: u32,
+    f: f32,
+}
+
+fn table_position(u: f32, last: f32) -> TablePosition {
+    let v = clamp(u, 0.0, last);
+    let i0 = floor(v);
+    return TablePosition(u32(i0), u32(min(i0 + 1.0, last)), v - i0);
 }
 
 fn gradient_opacity_applies() -> bool {
@@ -43,14 +55,11 @@ fn gradient_opacity_applies() -> bool {
 // The gradient-opacity factor at |∇| = `g`, linear between table entries
 // (`GradientTable::factor`, src/transfer/mod.rs).
 fn gradient_factor(g: f32) -> f32 {
-    let last = frame.gradient_opacity.y;
-    let u = clamp(g * frame.gradient_opacity.x, 0.0, last);
-    let i0 = floor(u);
-    let i1 = min(i0 + 1.0, last);
+    let p = table_position(g * frame.gradient_opacity.x, frame.gradient_opacity.y);
     let first = u32(frame.volume_max.w) + 1u;
-    let a = lut[first + u32(i0)].x;
-    let b = lut[first + u32(i1)].x;
-    return a + (b - a) * (u - i0);
+    let a = lut[first + p.i0].x;
+    let b = lut[first + p.i1].x;
+    return a + (b - a) * p.f;
 }
 
 // α = 1 − (1 − α_ref)^(step / reference).

@@ -423,8 +423,7 @@ fn canvas_margin(
     // The largest s ≤ 1 with (w + 2 s mx)(h + 2 s my) within the budget.
     let pixels = size.x * size.y;
     let budget = (MAX_CANVAS_OF_VIEW * pixels).clamp(MIN_CANVAS_PIXELS, MAX_CANVAS_PIXELS).max(pixels);
-    let (a, b, c) =
-        (4.0 * wanted.x * wanted.y, 2.0 * (size.x * wanted.y + size.y * wanted.x), size.x * size.y - budget);
+    let (a, b, c) = (4.0 * wanted.x * wanted.y, 2.0 * (size.x * wanted.y + size.y * wanted.x), pixels - budget);
     let s = if a + b + c <= 0.0 {
         1.0
     } else if a > 0.0 {

@@ -165,13 +165,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     #[inline]
     fn classify_in(lut: &[[f32; 4]], m: &crate::frame::ValueMap, value: f32) -> Vec4 {
-        let last = (lut.len() - 1) as f32;
-        let u = ((value - m.lut_min) * m.lut_scale).clamp(0.0, last);
-        let i0 = u as u32 as f32; // u ≥ 0: floor without a libm call
-        let f = u - i0;
-        let i1 = (i0 + 1.0).min(last);
-        let a = Vec4::from_array(lut[i0 as usize]);
-        let b = Vec4::from_array(lut[i1 as usize]);
+        let (i0, i1, f) = crate::transfer::table_position((value - m.lut_min) * m.lut_scale, lut.len());
+        let a = Vec4::from_array(lut[i0]);
+        let b = Vec4::from_array(lut[i1]);
         a * (1.0 - f) + b * f
     }
 

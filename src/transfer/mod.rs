@@ -59,13 +59,21 @@ impl GradientTable {
     /// The factor at gradient magnitude `g`, linear between entries (the
     /// shaders' `gradient_factor`).
     pub fn factor(&self, g: f32) -> f32 {
-        let last = (self.factors.len() - 1) as f32;
-        let u = (g * self.entries_per_unit).clamp(0.0, last);
-        let i0 = u as u32 as f32;
-        let i1 = (i0 + 1.0).min(last);
-        let (a, b) = (self.factors[i0 as usize], self.factors[i1 as usize]);
-        a + (b - a) * (u - i0)
+        let (i0, i1, f) = table_position(g * self.entries_per_unit, self.factors.len());
+        let (a, b) = (self.factors[i0], self.factors[i1]);
+        a + (b - a) * f
     }
+}
+
+/// Where the continuous coordinate `u` falls in a table of `len` entries,
+/// clamped to it: the entries either side and the second's share (the
+/// shaders' `table_position`). Every table lookup of the renderers.
+#[inline]
+pub fn table_position(u: f32, len: usize) -> (usize, usize, f32) {
+    let last = (len - 1) as f32;
+    let u = u.clamp(0.0, last);
+    let i0 = u as u32 as f32; // u ≥ 0: floor without a libm call
+    (i0 as usize, (i0 + 1.0).min(last) as usize, u - i0)
 }
 
 /// A 1D transfer function. Points are kept sorted by value; outside the
