@@ -45,6 +45,11 @@ impl PixelRect {
         PixelRect { x0, y0, x1: self.x1.min(other.x1).max(x0), y1: self.y1.min(other.y1).max(y0) }
     }
 
+    /// Moved by `by` pixels.
+    pub fn offset(&self, by: UVec2) -> PixelRect {
+        PixelRect { x0: self.x0 + by.x, y0: self.y0 + by.y, x1: self.x1 + by.x, y1: self.y1 + by.y }
+    }
+
     /// The smallest rectangle holding both.
     pub fn union(&self, other: &PixelRect) -> PixelRect {
         PixelRect {

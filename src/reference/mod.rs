@@ -24,7 +24,7 @@ use crate::frame::{FramePlan, Mode, PixelRect};
 use crate::shading::{Kernel, SurfaceField};
 use crate::transfer::{GRADIENT_TABLE_SIZE, LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
-use glam::{Vec2, Vec3, Vec4};
+use glam::{UVec2, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 use sampler::Sampler;
 use std::sync::OnceLock;
@@ -116,57 +116,201 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
     let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
-    let mut occ = vec![0f32; w * h];
-    let mut next = vec![0f32; w * h];
-    // The row pass of a separable blur (`cs_blur_rows`).
-    let mut rows_blurred = if occlusion { vec![0f32; w * h] } else { Vec::new() };
     let model = plan.occlusion_model();
-    // Where the occlusion buffer may be non-zero. It only grows, so every
-    // value left in `next` from two slices ago lies inside it.
-    let mut reached: Option<PixelRect> = None;
     let visible = visible_rects(plan, s.occupancy());
+    let mut buffer = occlusion.then(|| LightFrame::new(plan));
     for i in 0..plan.slice_count {
-        let kernel = plan.kernel(i);
-        let blurred_rect = reached.map(|r| r.grown(kernel.reach_px()).intersection(&rect));
-        let source: &[f32] = match blurred_rect {
-            Some(b) if !kernel.row_taps.is_empty() => {
-                // Every pixel the column taps read from the rows pass.
-                let column_reach = kernel.taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max();
-                let read = b.grown(column_reach.unwrap_or(0)).intersection(&rect);
-                let xs = read.x0 as usize..read.x1 as usize;
-                rows_blurred
-                    .par_chunks_mut(w)
-                    .enumerate()
-                    .skip(read.y0 as usize)
-                    .take(read.height() as usize)
-                    .for_each(|(y, out)| blur_rows(&occ, w, y, kernel, xs.clone(), out));
-                &rows_blurred
-            }
-            _ => &occ,
-        };
-        let blur = Blur { taps: &kernel.taps, width: w, height: h };
-        let pass = Pass { occ: source, blur: &blur, blurred: blurred_rect, occlusion, model };
-        let rows = rgba.par_chunks_mut(w).zip(next.par_chunks_mut(w)).enumerate();
-        let lit = rows
-            .skip(rect.y0 as usize)
-            .take(rect.height() as usize)
-            .map_init(Scratch::default, |scratch, (y, (rgba_row, next_row))| {
-                let row = s.row(y as u32, i);
-                match visible[i as usize] {
-                    Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
-                        s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs)
-                    }
-                    _ => scratch.runs.clear(),
+        // Row y's samples on this slice, its visible runs in `scratch`.
+        let row_of = |scratch: &mut Scratch, y: usize| {
+            let row = s.row(y as u32, i);
+            match visible[i as usize] {
+                Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
+                    s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs)
                 }
-                pass.row(s, &row, scratch, rgba_row, next_row)
-            })
-            .reduce(Lit::default, Lit::union);
-        if occlusion {
-            reached = [blurred_rect, lit.rect()].into_iter().flatten().reduce(|a, b| a.union(&b));
-            std::mem::swap(&mut occ, &mut next);
-        }
+                _ => scratch.runs.clear(),
+            }
+            row
+        };
+        let rgba_rows = rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize);
+        let Some(buffer) = &mut buffer else {
+            rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
+                let row = row_of(scratch, y);
+                let pass = Pass { occlusion: Occlusion::None, model };
+                pass.row(s, &row, scratch, rgba_row);
+            });
+            continue;
+        };
+        let step = buffer.step(plan.kernel(i));
+        let origin = buffer.origin;
+        let LightFrame { values, next, rows, width, .. } = buffer;
+        let lit = match &step {
+            Step::InPlace { .. } => {
+                let stored = values.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
+                rgba_rows
+                    .zip(stored)
+                    .map_init(Scratch::default, |scratch, ((y, rgba_row), stored)| {
+                        let row = row_of(scratch, y);
+                        let occlusion = Occlusion::InPlace { row: stored, x0: origin.x as usize };
+                        Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
+                    })
+                    .reduce(Lit::default, Lit::union)
+            }
+            Step::Blurred { taps, blurred, from_rows, window } => {
+                let source: &[f32] = if *from_rows { rows } else { values };
+                let blur = Blur { taps, width: *width, window: *window };
+                let stored = next.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
+                rgba_rows
+                    .zip(stored)
+                    .map_init(Scratch::default, |scratch, ((y, rgba_row), next_row)| {
+                        let row = row_of(scratch, y);
+                        let occlusion = Occlusion::Blurred { source, blur: &blur, blurred: *blurred, origin, next_row };
+                        Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
+                    })
+                    .reduce(Lit::default, Lit::union)
+            }
+        };
+        buffer.finish(step, lit);
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
+}
+
+/// The opacity buffer, kept in the light's frame. Each slice's kernel
+/// moves the buffer by whole pixels (its offset) and, every few slices,
+/// blurs it; instead of moving the values, the canvas moves over them:
+/// canvas pixel p of slice i is stored at p + `origin`, the offsets summed
+/// so far. So a slice whose kernel only moves the buffer touches nothing
+/// but its own samples' pixels. Outside the footprint the buffer is zero,
+/// as the GPU's (whatever moves out of it is cleared).
+struct LightFrame {
+    /// Stored pixels per row and rows: the canvas and how far the origin moves.
+    width: usize,
+    /// The canvas's size and footprint (canvas pixels).
+    canvas: UVec2,
+    footprint: PixelRect,
+    /// Where canvas pixel (0, 0) is stored on the current slice.
+    origin: UVec2,
+    /// The buffer after the previous slice.
+    values: Vec<f32>,
+    /// A blurring slice's buffer (swapped with `values` after it).
+    next: Vec<f32>,
+    /// The row pass of a separable blur (`cs_blur_rows`).
+    rows: Vec<f32>,
+    /// Where `values` may be non-zero, stored pixels. Whatever `next`
+    /// still holds lies within it or outside the footprint.
+    reached: Option<PixelRect>,
+}
+
+/// How one slice updates the opacity buffer.
+enum Step {
+    /// The kernel only moves the buffer: each sample adds to it where it
+    /// is (`previous`: the previous slice's footprint, stored pixels).
+    InPlace { previous: PixelRect },
+    /// Blurred by `taps` (relative to the kernel's offset, stored pixels)
+    /// from `values` or, after a row pass, from `rows`, reading 0 outside
+    /// `window` (the previous slice's footprint), into `next`.
+    Blurred { taps: Vec<crate::shading::Tap>, blurred: Option<PixelRect>, from_rows: bool, window: PixelRect },
+}
+
+impl LightFrame {
+    fn new(plan: &FramePlan) -> LightFrame {
+        let (mut at, mut lo, mut hi) = (glam::IVec2::ZERO, glam::IVec2::ZERO, glam::IVec2::ZERO);
+        for i in 0..plan.slice_count {
+            at += plan.kernel(i).offset;
+            (lo, hi) = (lo.min(at), hi.max(at));
+        }
+        let span = (hi - lo).as_uvec2();
+        let (width, height) = ((plan.canvas.width + span.x) as usize, (plan.canvas.height + span.y) as usize);
+        LightFrame {
+            width,
+            canvas: UVec2::new(plan.canvas.width, plan.canvas.height),
+            footprint: plan.footprint,
+            origin: (-lo).as_uvec2(),
+            values: vec![0.0; width * height],
+            next: vec![0.0; width * height],
+            rows: vec![0.0; width * height],
+            reached: None,
+        }
+    }
+
+    /// The footprint on the current slice, stored pixels.
+    fn window(&self) -> PixelRect {
+        self.footprint.offset(self.origin)
+    }
+
+    /// Moves the canvas by `kernel`'s offset, clears what leaves the
+    /// footprint, and prepares the blur (with its row pass) when the kernel
+    /// has one.
+    fn step(&mut self, kernel: &Kernel) -> Step {
+        let previous = self.window();
+        self.origin = (self.origin.as_ivec2() + kernel.offset).as_uvec2();
+        let window = self.window();
+        // `values` is read over the previous footprint: cleared after the slice.
+        clear_outside(&mut self.next, self.width, &previous, &window);
+        if kernel.only_moves() {
+            return Step::InPlace { previous };
+        }
+        let taps: Vec<_> = kernel
+            .taps
+            .iter()
+            .map(|t| crate::shading::Tap { dx: t.dx - kernel.offset.x, dy: t.dy - kernel.offset.y, ..*t })
+            .collect();
+        let blurred = self.reached.map(|r| r.grown(kernel.reach_px()).intersection(&window));
+        let from_rows = !kernel.row_taps.is_empty();
+        if let (Some(b), true) = (blurred, from_rows) {
+            // Every pixel the column taps read from the row pass.
+            let column_reach = taps.iter().map(|t| t.dx.unsigned_abs().max(t.dy.unsigned_abs())).max();
+            let read = b.grown(column_reach.unwrap_or(0)).intersection(&previous);
+            let xs = read.x0 as usize..read.x1 as usize;
+            // The canvas's centre where the previous slice stored it.
+            let centre = self.canvas.as_vec2() * 0.5 + (self.origin.as_ivec2() - kernel.offset).as_vec2();
+            let (values, width) = (&self.values, self.width);
+            self.rows
+                .par_chunks_mut(width)
+                .enumerate()
+                .skip(read.y0 as usize)
+                .take(read.height() as usize)
+                .for_each(|(y, out)| blur_rows(values, width, y, kernel, centre, xs.clone(), out));
+        }
+        Step::Blurred { taps, blurred, from_rows, window: previous }
+    }
+
+    /// After the slice: clears what left the footprint and notes where the
+    /// buffer may now be non-zero.
+    fn finish(&mut self, step: Step, lit: Lit) {
+        let window = self.window();
+        let before = match step {
+            Step::InPlace { previous } => {
+                clear_outside(&mut self.values, self.width, &previous, &window);
+                self.reached
+            }
+            Step::Blurred { blurred, window: previous, .. } => {
+                clear_outside(&mut self.values, self.width, &previous, &window);
+                std::mem::swap(&mut self.values, &mut self.next);
+                blurred
+            }
+        };
+        let lit = lit.rect().map(|r| r.offset(self.origin));
+        self.reached = [before.map(|r| r.intersection(&window)), lit]
+            .into_iter()
+            .flatten()
+            .filter(|r| !r.is_empty())
+            .reduce(|a, b| a.union(&b));
+    }
+}
+
+/// Zeroes the pixels of `from` that are not in `to` (two rectangles of
+/// the same size) in the `width`-wide `buffer`.
+fn clear_outside(buffer: &mut [f32], width: usize, from: &PixelRect, to: &PixelRect) {
+    for y in from.y0 as usize..from.y1 as usize {
+        let row = &mut buffer[y * width..(y + 1) * width];
+        let (x0, x1) = (from.x0 as usize, from.x1 as usize);
+        if !(to.y0 as usize..to.y1 as usize).contains(&y) {
+            row[x0..x1].fill(0.0);
+            continue;
+        }
+        row[x0..(to.x0 as usize).clamp(x0, x1)].fill(0.0);
+        row[(to.x1 as usize).clamp(x0, x1)..x1].fill(0.0);
+    }
 }
 
 /// For each slice, the pixels whose samples on it may lie in a visible
@@ -228,79 +372,95 @@ struct Scratch {
     blurred: Vec<f32>,
 }
 
-/// What every row of one slice's pass reads.
+/// What one row of a slice's pass does with the opacity buffer.
+enum Occlusion<'a> {
+    /// Modes without occlusion.
+    None,
+    /// The kernel only moves the buffer: the samples read and add to the
+    /// stored row in place (canvas pixel x at `x0 + x`).
+    InPlace { row: &'a mut [f32], x0: usize },
+    /// The buffer is blurred from `source` where it can be non-zero
+    /// (`blurred`, stored pixels) into `next_row`, the row's stored row.
+    Blurred {
+        source: &'a [f32],
+        blur: &'a Blur<'a>,
+        blurred: Option<PixelRect>,
+        origin: UVec2,
+        next_row: &'a mut [f32],
+    },
+}
+
+/// One row of a slice's pass.
 struct Pass<'a> {
-    /// The occlusion buffer after the previous slice.
-    occ: &'a [f32],
-    blur: &'a Blur<'a>,
-    /// Where the blurred occlusion can be non-zero.
-    blurred: Option<PixelRect>,
-    occlusion: bool,
+    occlusion: Occlusion<'a>,
     model: crate::shading::Occlusion,
 }
 
 impl Pass<'_> {
     /// Samples `row`'s visible runs, composites them and, with occlusion,
-    /// writes the next buffer's row: blurred + α wherever either can be
+    /// writes the buffer's row: blurred + α wherever either can be
     /// non-zero. Returns the pixels that got opacity.
-    fn row<T: Voxel>(
-        &self,
-        s: &Sampler<T>,
-        row: &sampler::Row,
-        scratch: &mut Scratch,
-        rgba_row: &mut [Vec4],
-        next_row: &mut [f32],
-    ) -> Lit {
+    fn row<T: Voxel>(self, s: &Sampler<T>, row: &sampler::Row, scratch: &mut Scratch, rgba_row: &mut [Vec4]) -> Lit {
         let runs = &scratch.runs;
         let y = row.y();
+        let model = self.model;
+        let with_occlusion = !matches!(self.occlusion, Occlusion::None);
         // The lit pixels' extent along the row.
         let (mut lo, mut hi) = (u32::MAX, 0u32);
         // Composites pixel x's sample; returns what it adds to the occlusion.
         let mut sample = |x: usize, blurred: f32| {
             // Nothing reads a saturated pixel's later samples but the occlusion.
-            if !self.occlusion && rgba_row[x].w >= SATURATED {
+            if !with_occlusion && rgba_row[x].w >= SATURATED {
                 return 0.0;
             }
-            let (colour, alpha) = s.row_sample(row, x as u32);
+            let sampler::Sample { colour, alpha, own } = s.row_sample(row, x as u32);
             if alpha <= 0.0 {
                 return 0.0;
             }
-            let (own, lambda) = if self.occlusion {
-                let own = self.model.own_occlusion(alpha);
-                (own, self.model.visibility(blurred, own)) // eq. 13
-            } else {
-                (0.0, 1.0)
-            };
+            let lambda = if with_occlusion { model.visibility(blurred, own) } else { 1.0 }; // eq. 13
             rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
             lo = lo.min(x as u32);
             hi = hi.max(x as u32 + 1);
             own
         };
-        let blurred_xs = match self.blurred {
-            Some(r) if self.occlusion && (r.y0..r.y1).contains(&y) => r.x0..r.x1,
-            _ => 0..0,
-        };
-        if blurred_xs.is_empty() {
-            // No occlusion reaches this row: the visible runs are all there is.
-            for x in runs.iter().flat_map(|r| r.start as usize..r.end as usize) {
-                let own = sample(x, 0.0);
-                if self.occlusion {
-                    next_row[x] = own; // eq. 14 with G∗O = 0
+        let pixels = runs.iter().flat_map(|r| r.start as usize..r.end as usize);
+        match self.occlusion {
+            Occlusion::None => pixels.for_each(|x| {
+                sample(x, 0.0);
+            }),
+            Occlusion::InPlace { row: stored, x0 } => {
+                for x in pixels {
+                    let blurred = stored[x0 + x];
+                    stored[x0 + x] = blurred + sample(x, blurred); // eq. 14
                 }
             }
-            return Lit::row(lo..hi, y);
-        }
-        let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
-        let blurred_row = &mut scratch.blurred;
-        self.blur.row(self.occ, y as usize, blurred_xs.start as usize..blurred_xs.end as usize, blurred_row);
-        let mut run = runs.iter().peekable();
-        for (x, next) in next_row.iter_mut().enumerate().take(xs.end as usize).skip(xs.start as usize) {
-            while run.next_if(|r| r.end as usize <= x).is_some() {}
-            let blurred =
-                if blurred_xs.contains(&(x as u32)) { blurred_row[x - blurred_xs.start as usize] } else { 0.0 };
-            let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
-            let own = if in_run { sample(x, blurred) } else { 0.0 };
-            *next = blurred + own; // eq. 14
+            Occlusion::Blurred { source, blur, blurred, origin, next_row } => {
+                let (ox, stored_y) = (origin.x as usize, y + origin.y);
+                let blurred_xs = match blurred {
+                    Some(r) if (r.y0..r.y1).contains(&stored_y) => r.x0 - origin.x..r.x1 - origin.x,
+                    _ => 0..0,
+                };
+                if blurred_xs.is_empty() {
+                    // No occlusion reaches this row: the visible runs are all there is.
+                    for x in pixels {
+                        next_row[ox + x] = sample(x, 0.0); // eq. 14 with G∗O = 0
+                    }
+                    return Lit::row(lo..hi, y);
+                }
+                let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
+                let blurred_row = &mut scratch.blurred;
+                let stored_xs = blurred_xs.start as usize + ox..blurred_xs.end as usize + ox;
+                blur.row(source, stored_y as usize, stored_xs, blurred_row);
+                let mut run = runs.iter().peekable();
+                for x in xs.start as usize..xs.end as usize {
+                    while run.next_if(|r| r.end as usize <= x).is_some() {}
+                    let blurred =
+                        if blurred_xs.contains(&(x as u32)) { blurred_row[x - blurred_xs.start as usize] } else { 0.0 };
+                    let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
+                    let own = if in_run { sample(x, blurred) } else { 0.0 };
+                    next_row[ox + x] = blurred + own; // eq. 14
+                }
+            }
         }
         Lit::row(lo..hi, y)
     }
@@ -344,15 +504,24 @@ impl Lit {
 
 /// The row pass of a separable blur (`cs_blur_rows`) for pixels `xs` of
 /// row `y` of the `w`-wide buffer `occ`: the kernel's row taps along the
-/// row, read magnified about the canvas's centre where `kernel.magnify` is
-/// not 1 (bilinear, reads outside the buffer giving 0).
-fn blur_rows(occ: &[f32], w: usize, y: usize, kernel: &Kernel, xs: std::ops::Range<usize>, out: &mut [f32]) {
+/// row, read magnified about `centre` (the canvas's, in the buffer's
+/// pixels) where `kernel.magnify` is not 1 (bilinear, reads outside the
+/// buffer giving 0).
+fn blur_rows(
+    occ: &[f32],
+    w: usize,
+    y: usize,
+    kernel: &Kernel,
+    centre: Vec2,
+    xs: std::ops::Range<usize>,
+    out: &mut [f32],
+) {
     if kernel.magnify == 1.0 {
         return blur_row(&occ[y * w..(y + 1) * w], &kernel.row_taps, xs, out);
     }
     let (wi, hi) = (w as i64, (occ.len() / w) as i64);
     let at = |x: i64, y: i64| if x >= 0 && y >= 0 && x < wi && y < hi { occ[(y * wi + x) as usize] } else { 0.0 };
-    let (m, centre) = (kernel.magnify, Vec2::new(w as f32, hi as f32) * 0.5);
+    let m = kernel.magnify;
     let qy = centre.y + (y as f32 + 0.5 - centre.y) * m - 0.5;
     let (y0, fy) = (qy.floor() as i64, qy - qy.floor());
     let half = (kernel.row_taps.len() / 2) as i64;
@@ -389,28 +558,29 @@ fn blur_row(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f3
     }
 }
 
-/// One slice's kernel over the `width` × `height` opacity buffer.
+/// One slice's kernel over the `width`-wide opacity buffer, which reads 0
+/// outside `window`.
 struct Blur<'a> {
     taps: &'a [crate::shading::Tap],
     width: usize,
-    height: usize,
+    window: PixelRect,
 }
 
 impl Blur<'_> {
     /// G_ε ∗ O for pixels `xs` of row `y` into `out` (`out[i]` is pixel
-    /// `xs.start + i`), taps outside the viewport reading 0 (`blur_occlusion`).
+    /// `xs.start + i`), taps outside the window reading 0 (`blur_occlusion`).
     /// Tap by tap over the whole row: each pixel's sum takes the same terms
     /// in the same order as one pixel at a time, and the inner loop over
     /// contiguous pixels vectorises.
     fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
         out.clear();
         out.resize(xs.len(), 0.0);
-        let (w, h) = (self.width as i64, self.height as i64);
+        let (w, r) = (self.width as i64, &self.window);
         for t in self.taps {
             let (dx, ty) = (t.dx as i64, y as i64 + t.dy as i64);
-            // The pixels whose tap lands inside the buffer.
-            let (lo, hi) = ((xs.start as i64).max(-dx), (xs.end as i64).min(w - dx));
-            if ty < 0 || ty >= h || lo >= hi {
+            // The pixels whose tap lands inside the window.
+            let (lo, hi) = ((xs.start as i64).max(r.x0 as i64 - dx), (xs.end as i64).min(r.x1 as i64 - dx));
+            if ty < r.y0 as i64 || ty >= r.y1 as i64 || lo >= hi {
                 continue;
             }
             let source = (ty * w + lo + dx) as usize..(ty * w + hi + dx) as usize;
@@ -501,7 +671,8 @@ mod tests {
             Tap { dx: 4, dy: -2, weight: 0.22 },
             Tap { dx: 1, dy: 5, weight: 0.2 },
         ];
-        let b = Blur { taps: &taps, width: w, height: h };
+        let window = PixelRect { x0: 0, y0: 0, x1: w as u32, y1: h as u32 };
+        let b = Blur { taps: &taps, width: w, window };
         let mut out = Vec::new();
         for y in 0..h {
             for xs in [0..w, 2..19, 20..23, 5..5] {
@@ -538,7 +709,8 @@ mod tests {
                 if !kernel.row_taps.is_empty() {
                     for y in rect.y0 as usize..rect.y1 as usize {
                         let xs = rect.x0 as usize..rect.x1 as usize;
-                        blur_rows(&occ, w, y, kernel, xs, &mut rows_blurred[y * w..(y + 1) * w]);
+                        let centre = Vec2::new(w as f32, h as f32) * 0.5;
+                        blur_rows(&occ, w, y, kernel, centre, xs, &mut rows_blurred[y * w..(y + 1) * w]);
                     }
                 }
                 let source = if kernel.row_taps.is_empty() { &occ } else { &rows_blurred };

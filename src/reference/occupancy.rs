@@ -108,7 +108,7 @@ impl ValueBricks {
 impl Occupancy<'_> {
     /// The brick of the cell a trilinear sample at `idx` reads (clamped as
     /// `Trilinear::stored` clamps).
-    #[inline]
+    #[cfg(test)]
     fn brick(&self, idx: Vec3) -> usize {
         let ValueBricks { size, bricks, max_index, .. } = self.values;
         let p = idx.clamp(Vec3::ZERO, *max_index);
@@ -219,8 +219,9 @@ impl Occupancy<'_> {
         })
     }
 
-    /// Whether a sample at `idx` can have opacity > 0.
-    #[inline]
+    /// Whether a sample at `idx` can have opacity > 0 (the tests'
+    /// unoptimised path; the renderer samples the visible runs instead).
+    #[cfg(test)]
     pub fn visible(&self, idx: Vec3) -> bool {
         self.visible[self.brick(idx)]
     }

@@ -17,6 +17,13 @@ pub struct Sampler<'a, T> {
     /// sample (interpolating corrected entries differs from correcting the
     /// interpolated opacity by < 1e-5 at the table's resolution).
     corrected: Option<Vec<[f32; 4]>>,
+    /// With `corrected` and occlusion: each corrected entry's
+    /// `Occlusion::own_occlusion`, interpolated as the entries are (a
+    /// logarithm per entry instead of per sample; it differs from the
+    /// logarithm of the interpolated opacity by < 1e-3 of a sample's depth).
+    own_occlusion: Option<Vec<f32>>,
+    /// What a sample adds to the opacity buffer (mdos, dos).
+    occlusion: Option<crate::shading::Occlusion>,
     /// The transfer function's opacity factor by gradient magnitude.
     gradient_opacity: Option<&'a GradientTable>,
     /// Only with gradient specular.
@@ -30,6 +37,14 @@ pub struct Sampler<'a, T> {
 /// the CPU's slices stop sampling a pixel there in every mode without
 /// occlusion.
 pub const EARLY_TERMINATION_ALPHA: f32 = 1.0 - 0.5 / 255.0;
+
+/// A classified sample: colour before occlusion, corrected opacity, and
+/// what it adds to the opacity buffer (0 in modes without occlusion).
+pub struct Sample {
+    pub colour: Vec3,
+    pub alpha: f32,
+    pub own: f32,
+}
 
 /// One row of pixels on one slice: index point = start + step · x.
 pub struct Row {
@@ -59,10 +74,16 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             let (step, reference) = (plan.slice_spacing_mm, plan.opacity_reference_mm);
             lut.iter().map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, reference)]).collect()
         });
+        let occlusion = plan.params.mode.occlusion().then(|| plan.occlusion_model());
+        let own_occlusion = occlusion
+            .zip(corrected.as_ref())
+            .map(|(model, table): (_, &Vec<[f32; 4]>)| table.iter().map(|e| model.own_occlusion(e[3])).collect());
         Sampler {
             grid: Trilinear::new(values, plan.dims.map(|d| d as usize)),
             lut,
             corrected,
+            own_occlusion,
+            occlusion,
             gradient_opacity,
             surface,
             occupancy,
@@ -120,13 +141,15 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.occupancy.visible_runs(row.start, row.step, span, runs);
     }
 
-    /// `slice_sample` of pixel x of `row`, with the index point from the
-    /// row's line: the same sample, found without a transform per pixel.
+    /// `slice_sample` of pixel x of `row` (one of its visible runs), with
+    /// the index point from the row's line: the same sample, found without
+    /// a transform per pixel. Its brick is not tested again: a sample in a
+    /// transparent brick classifies as transparent.
     #[inline]
-    pub fn row_sample(&self, row: &Row, x: u32) -> (Vec3, f32) {
+    pub fn row_sample(&self, row: &Row, x: u32) -> Sample {
         let idx = row.start + row.step * x as f32;
-        if !self.inside(idx) || !self.occupancy.visible(idx) || self.clipped(idx) {
-            return (Vec3::ZERO, 0.0);
+        if !self.inside(idx) || self.clipped(idx) {
+            return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
         }
         let pixel = Vec2::new(x as f32 + 0.5, row.y as f32 + 0.5);
         self.classified_sample(idx, pixel, row.slice)
@@ -254,16 +277,21 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         if !self.inside(idx) || !self.occupancy.visible(idx) || self.clipped(idx) {
             return (Vec3::ZERO, 0.0);
         }
-        self.classified_sample(idx, pixel, i)
+        let s = self.classified_sample(idx, pixel, i);
+        (s.colour, s.alpha)
     }
 
     /// The part of `slice_sample` after the sample was found inside, kept
     /// and visible.
-    fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> (Vec3, f32) {
-        let (c, alpha) = match &self.corrected {
+    fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> Sample {
+        let (c, alpha, own) = match &self.corrected {
             Some(lut) => {
-                let c = Self::classify_in(lut, &self.plan.value_map, self.physical(idx));
-                (c, c.w)
+                let m = &self.plan.value_map;
+                let (i0, i1, f) =
+                    crate::transfer::table_position((self.physical(idx) - m.lut_min) * m.lut_scale, lut.len());
+                let c = Vec4::from_array(lut[i0]) * (1.0 - f) + Vec4::from_array(lut[i1]) * f;
+                let own = self.own_occlusion.as_ref().map_or(0.0, |t| t[i0] * (1.0 - f) + t[i1] * f);
+                (c, c.w, own)
             }
             None => {
                 let c = self.classify(self.physical(idx));
@@ -271,7 +299,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                     Some(table) => c.w * table.factor(self.gradient(idx).length()), // `gradient_factor`
                     None => c.w,
                 };
-                (c, crate::shading::correct_opacity(reference, self.step_length(pixel), self.plan.opacity_reference_mm))
+                let alpha =
+                    crate::shading::correct_opacity(reference, self.step_length(pixel), self.plan.opacity_reference_mm);
+                (c, alpha, self.occlusion.map_or(0.0, |model| model.own_occlusion(alpha)))
             }
         };
         let colour = if alpha <= 0.0 {
@@ -283,7 +313,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         } else {
             c.xyz()
         };
-        (colour, alpha)
+        Sample { colour, alpha, own }
     }
 
     /// The largest physical value of the samples of pixel (x, y) that are

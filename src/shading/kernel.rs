@@ -117,6 +117,9 @@ pub struct Kernel {
     /// p the pixel's centre, c the canvas's): in perspective, light rays
     /// seen from the eye spread from the view's centre with depth. 1: none.
     pub magnify: f32,
+    /// The whole pixels the kernel moves the buffer by, which `taps`
+    /// include: their centroid (the spread about it is symmetric).
+    pub offset: IVec2,
 }
 
 /// Taps lighter than this share of a 1D kernel's largest are dropped
@@ -141,26 +144,39 @@ pub fn discrete_gaussian(variance: f64) -> Vec<f64> {
 /// Normalised exp(−t²/2s²) on −n..=n with s chosen for variance `variance`
 /// (as near as the support allows).
 fn fit_gaussian(variance: f64, n: i32) -> Vec<f64> {
-    let weights = |sigma: f64| -> Vec<f64> {
-        let w: Vec<f64> = (-n..=n).map(|t| (-(t * t) as f64 / (2.0 * sigma * sigma)).exp()).collect();
-        let sum: f64 = w.iter().sum();
-        w.into_iter().map(|x| x / sum).collect()
-    };
-    let var_of = |w: &[f64]| w.iter().enumerate().map(|(i, x)| x * ((i as i32 - n) as f64).powi(2)).sum::<f64>();
-    // The discrete variance rises with sigma from 0: bisect.
+    // The discrete variance rises with s from 0: bisect, one exponential
+    // per try (a plan fits a kernel for every blurred slice).
     let (mut lo, mut hi) = (1e-3, variance.sqrt() + 1.0);
-    while var_of(&weights(hi)) < variance && hi < 1e6 {
+    while sampled_gaussian_variance(hi, n) < variance && hi < 1e6 {
         hi *= 2.0;
     }
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if var_of(&weights(mid)) < variance {
+        if sampled_gaussian_variance(mid, n) < variance {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    weights(0.5 * (lo + hi))
+    let sigma = 0.5 * (lo + hi);
+    let w: Vec<f64> = (-n..=n).map(|t| (-(t * t) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+    let sum: f64 = w.iter().sum();
+    w.into_iter().map(|x| x / sum).collect()
+}
+
+/// The variance of exp(−t²/2s²) on −n..=n, normalised: its weights by
+/// the recurrence q^((t+1)²) = q^(t²) · q^(2t+1) with q = exp(−1/2s²).
+fn sampled_gaussian_variance(sigma: f64, n: i32) -> f64 {
+    let q = (-1.0 / (2.0 * sigma * sigma)).exp();
+    let (mut weight, mut step, q2) = (1.0f64, q, q * q);
+    let (mut sum, mut second) = (1.0f64, 0.0f64);
+    for t in 1..=n {
+        weight *= step; // q^(t²)
+        step *= q2; // q^(2t+1)
+        sum += 2.0 * weight;
+        second += 2.0 * weight * (t * t) as f64;
+    }
+    second / sum
 }
 
 impl Kernel {
@@ -171,7 +187,12 @@ impl Kernel {
 
     /// A move by whole pixels: the buffer read at pixel + `by`.
     pub fn shift(by: IVec2) -> Kernel {
-        Kernel { taps: vec![Tap { dx: by.x, dy: by.y, weight: 1.0 }], row_taps: Vec::new(), magnify: 1.0 }
+        Kernel { taps: vec![Tap { dx: by.x, dy: by.y, weight: 1.0 }], row_taps: Vec::new(), magnify: 1.0, offset: by }
+    }
+
+    /// Whether the kernel only moves the buffer, by `offset`.
+    pub fn only_moves(&self) -> bool {
+        self.row_taps.is_empty() && self.magnify == 1.0 && self.taps.len() == 1 && self.taps[0].weight == 1.0
     }
 
     /// This kernel with its row pass reading the buffer magnified by
@@ -208,7 +229,7 @@ impl Kernel {
         let row_variance = (sxx - sxy * shear - added).max(0.0);
         let rows = discrete_gaussian(row_variance);
         let row_taps = if rows.len() > 1 { rows.iter().map(|w| *w as f32).collect() } else { Vec::new() };
-        Kernel { taps, row_taps, magnify: 1.0 }
+        Kernel { taps, row_taps, magnify: 1.0, offset: by }
     }
 
     /// The farthest any tap reaches, in whole pixels (Chebyshev distance,

@@ -5,6 +5,8 @@
 mod kernel;
 mod surface;
 
+use glam::Vec4;
+
 pub use kernel::{ConeSection, Falloff, Kernel, Tap, discrete_gaussian};
 pub use surface::{SPECULAR_RAMP, SurfaceField, specular_weight};
 
@@ -91,7 +93,8 @@ impl Occlusion {
     }
 }
 
-/// Sub-slabs [`slab_visibility`] lights a slab's emission in.
+/// Sub-slabs [`slab_visibility`] lights a slab's emission in (its four
+/// lanes).
 pub const SLAB_PARTS: u32 = 4;
 
 /// eq. 13 over a sample's slab: the visibility 1 / (1 + depth) averaged
@@ -118,21 +121,14 @@ pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32) -> f32 {
     // e^(−t) of it, so the first's is 1 / Σ e^(−jt): one exponential per
     // sample, not four.
     let decay = (-t).exp();
-    let (mut sum_of_decays, mut power) = (0.0f32, 1.0f32);
-    for _ in 0..SLAB_PARTS {
-        sum_of_decays += power;
-        power *= decay;
-    }
-    let mut share = 1.0 / sum_of_decays;
+    let decays = Vec4::new(1.0, decay, decay * decay, decay * decay * decay);
+    let shares = decays / decays.element_sum();
     // Where in its part a part's emission lies on average (0 front, 1
     // back): 1/t − 1/(e^t − 1), with e^t − 1 = (1 − e^(−t)) / e^(−t).
     let centroid = 1.0 / t - decay / (1.0 - decay);
-    let mut sum = 0.0;
-    for j in 0..SLAB_PARTS {
-        sum += share / (1.0 + blurred + own * (j as f32 + centroid) / n);
-        share *= decay;
-    }
-    sum
+    // The four parts at once (one vector division).
+    let depths = (Vec4::new(0.0, 1.0, 2.0, 3.0) + centroid) * (own / n);
+    (shares / (Vec4::splat(1.0 + blurred) + depths)).element_sum()
 }
 
 #[cfg(test)]
