@@ -72,6 +72,31 @@ fn export_import_show_and_never_clobber() {
     assert_eq!(code, Some(1));
 }
 
+/// A misspelt mode, fall-off or light frame is refused, naming the file,
+/// the field and the names it takes — not read as the default.
+#[test]
+fn a_misspelt_name_is_refused_naming_the_field() {
+    let config = tempfile::tempdir().unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let file = work.path().join("bone.json");
+    let (code, _, err) = presets(config.path(), &[os("export"), os("CT Bone"), os("-o"), file.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    let exported = std::fs::read_to_string(&file).unwrap().replace("\"CT Bone\"", "\"My Bone\"");
+    for (field, good, bad, names) in [
+        ("light.falloff", "\"falloff\": \"linear\"", "\"falloff\": \"gaussain\"", "linear, gaussian"),
+        ("shading.mode", "\"mode\": \"mdos\"", "\"mode\": \"mdoss\"", "mdos, dos, slicing"),
+        ("light.frame", "\"frame\": \"camera\"", "\"frame\": \"patiant\"", "camera, patient"),
+    ] {
+        assert!(exported.contains(good), "{good} in the exported preset:\n{exported}");
+        std::fs::write(&file, exported.replace(good, bad)).unwrap();
+        let (code, _, err) = presets(config.path(), &[os("import"), file.as_os_str()]);
+        assert_eq!(code, Some(1), "{field}: {err}");
+        assert!(err.contains("bone.json") && err.contains(field) && err.contains(names), "{field}: {err}");
+    }
+    let (_, out, _) = presets(config.path(), &[os("list"), os("--json")]);
+    assert!(!out.contains("\"My Bone\""), "nothing was imported");
+}
+
 #[test]
 fn slicer_file_imports_every_preset() {
     let Some(data) = common::shared_data("cli_presets_slicer") else { return };

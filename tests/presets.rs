@@ -129,7 +129,7 @@ fn every_slicer_preset_imports_and_renders() {
         assert_eq!(back.transfer_function.opacity, p.transfer_function.opacity, "{}", p.name);
     }
     let xray = presets.iter().find(|p| p.name == "CT-X-ray").unwrap();
-    assert_eq!(xray.shading.mode, "slicing", "its malformed effectiveRange is tolerated");
+    assert_eq!(xray.shading.mode, penumbra::frame::Mode::Slicing, "its malformed effectiveRange is tolerated");
 }
 
 #[test]

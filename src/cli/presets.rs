@@ -125,7 +125,7 @@ fn list(as_json: bool) -> Result<()> {
     if as_json {
         let items: Vec<_> = all
             .iter()
-            .map(|(p, builtin)| json!({ "name": p.name, "modality": p.modality.name(), "source": p.source, "builtin": builtin, "mode": p.shading.mode }))
+            .map(|(p, builtin)| json!({ "name": p.name, "modality": p.modality.name(), "source": p.source, "builtin": builtin, "mode": p.shading.mode.name() }))
             .collect();
         println!("{}", serde_json::to_string_pretty(&items)?);
         return Ok(());
@@ -137,7 +137,7 @@ fn list(as_json: bool) -> Result<()> {
         }
         println!("{}", group.name());
         for (p, builtin) in members {
-            println!("  {:<30} {:<8} {}", p.name, p.shading.mode, if *builtin { "built-in" } else { "user" });
+            println!("  {:<30} {:<8} {}", p.name, p.shading.mode.name(), if *builtin { "built-in" } else { "user" });
         }
     }
     Ok(())

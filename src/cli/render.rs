@@ -4,6 +4,7 @@ use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_image_size, parse_size};
 use anyhow::{Result, bail};
 use clap::Args;
+use clap::builder::TypedValueParser;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{Camera, Projection};
 use penumbra::phantom::PhantomKind;
@@ -41,11 +42,13 @@ pub struct RenderArgs {
     rotation_deg: Option<f64>,
     /// camera: the light moves with the view; patient: tilt and rotation are
     /// taken in the anterior view and the light stays with the patient.
-    #[arg(long, value_parser = ["camera", "patient"])]
-    light: Option<String>,
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["camera", "patient"])
+        .try_map(|s| s.parse::<penumbra::preset::LightFrameName>()))]
+    light: Option<penumbra::preset::LightFrameName>,
     /// linear or gaussian kernel fall-off (default linear).
-    #[arg(long, value_parser = ["linear", "gaussian"])]
-    falloff: Option<String>,
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["linear", "gaussian"])
+        .try_map(|s| penumbra::preset::parse_falloff(&s)))]
+    falloff: Option<penumbra::shading::Falloff>,
     #[command(flatten)]
     clipping: ClipArgs,
     /// Gradient-weighted specular highlights on surfaces (homogeneous and
@@ -135,8 +138,8 @@ impl RenderArgs {
         light.aperture_deg = self.aperture_deg.unwrap_or(light.aperture_deg);
         light.tilt_deg = self.tilt_deg.unwrap_or(light.tilt_deg);
         light.rotation_deg = self.rotation_deg.unwrap_or(light.rotation_deg);
-        light.frame = self.light.clone().unwrap_or(light.frame);
-        light.falloff = self.falloff.clone().unwrap_or(light.falloff);
+        light.frame = self.light.unwrap_or(light.frame);
+        light.falloff = self.falloff.unwrap_or(light.falloff);
         let mut params = match preset {
             Some(p) => p.apply(base, volume.spacing_mm().min_element()),
             None => base,

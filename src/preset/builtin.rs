@@ -56,7 +56,6 @@ mod tests {
         for p in presets {
             p.validate().unwrap_or_else(|(f, r)| panic!("{}: {f}: {r}", p.name));
             assert!(p.source.len() > 30, "{} says where its numbers come from", p.name);
-            assert!(p.shading.mode.parse::<crate::frame::Mode>().is_ok(), "{}: mode", p.name);
         }
         for group in
             [PresetModality::Ct, PresetModality::Cta, PresetModality::Mr, PresetModality::Us, PresetModality::MicroCt]

@@ -5,7 +5,7 @@ use crate::geometry::{ClipPlane, Clipping, Light, LightFrame, MAX_CLIP_PLANES};
 use crate::shading::Falloff;
 use crate::transfer::{ColourPoint, OpacityPoint, Segment, TransferFunction, WindowLevel};
 use glam::DVec3;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// Modality groups for the preset picker.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -75,8 +75,85 @@ impl PresetModality {
     }
 }
 
-fn default_mode() -> String {
-    "mdos".into()
+/// A preset field that takes one of a few names: a misspelt one is
+/// refused, naming the field and the names it takes.
+trait Named: Copy + 'static {
+    const FIELD: &'static str;
+    const ALL: &'static [Self];
+    fn name(self) -> &'static str;
+}
+
+impl Named for Mode {
+    const FIELD: &'static str = "shading.mode";
+    const ALL: &'static [Mode] = &Mode::ALL;
+    fn name(self) -> &'static str {
+        Mode::name(self)
+    }
+}
+
+impl Named for Falloff {
+    const FIELD: &'static str = "light.falloff";
+    const ALL: &'static [Falloff] = &[Falloff::Linear, Falloff::Gaussian];
+    fn name(self) -> &'static str {
+        match self {
+            Falloff::Linear => "linear",
+            Falloff::Gaussian => "gaussian",
+        }
+    }
+}
+
+/// What a preset's light is fixed to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LightFrameName {
+    /// The light moves with the view.
+    #[default]
+    Camera,
+    /// Tilt and rotation are taken in the anterior view; the light stays
+    /// with the patient.
+    Patient,
+}
+
+impl Named for LightFrameName {
+    const FIELD: &'static str = "light.frame";
+    const ALL: &'static [LightFrameName] = &[LightFrameName::Camera, LightFrameName::Patient];
+    fn name(self) -> &'static str {
+        match self {
+            LightFrameName::Camera => "camera",
+            LightFrameName::Patient => "patient",
+        }
+    }
+}
+
+impl std::str::FromStr for LightFrameName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        parse_named(s)
+    }
+}
+
+/// A kernel fall-off by its preset name (linear or gaussian).
+pub fn parse_falloff(s: &str) -> Result<Falloff, String> {
+    parse_named(s)
+}
+
+fn parse_named<T: Named>(s: &str) -> Result<T, String> {
+    T::ALL.iter().copied().find(|v| v.name() == s).ok_or_else(|| {
+        let names: Vec<_> = T::ALL.iter().map(|v| v.name()).collect();
+        format!("{}: '{s}' is not one of {}", T::FIELD, names.join(", "))
+    })
+}
+
+fn serialize_named<T: Named, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(value.name())
+}
+
+fn deserialize_named<'de, T: Named, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+    let s = String::deserialize(d)?;
+    parse_named(&s).map_err(serde::de::Error::custom)
+}
+
+fn default_mode() -> Mode {
+    Mode::Mdos
 }
 fn default_ambient() -> f32 {
     0.1
@@ -96,21 +173,21 @@ fn default_angle() -> f64 {
 fn default_rotation() -> f64 {
     135.0
 }
-fn default_frame() -> String {
-    "camera".into()
+fn default_frame() -> LightFrameName {
+    LightFrameName::Camera
 }
 fn default_spacing() -> f64 {
     0.5
 }
-fn default_falloff() -> String {
-    "linear".into()
+fn default_falloff() -> Falloff {
+    Falloff::Linear
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShadingSpec {
     /// mdos, dos, slicing, phong, raycast or mip.
-    #[serde(default = "default_mode")]
-    pub mode: String,
+    #[serde(default = "default_mode", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    pub mode: Mode,
     #[serde(default = "default_ambient")]
     pub ambient: f32,
     #[serde(default = "default_diffuse")]
@@ -146,11 +223,11 @@ pub struct LightSpec {
     #[serde(default = "default_rotation")]
     pub rotation_deg: f64,
     /// camera or patient.
-    #[serde(default = "default_frame")]
-    pub frame: String,
+    #[serde(default = "default_frame", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    pub frame: LightFrameName,
     /// linear or gaussian.
-    #[serde(default = "default_falloff")]
-    pub falloff: String,
+    #[serde(default = "default_falloff", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    pub falloff: Falloff,
 }
 
 impl Default for LightSpec {
@@ -170,16 +247,17 @@ impl LightSpec {
     /// rotation are taken in the anterior view, as `penumbra render` does.
     pub fn to_light(&self) -> (Light, Falloff) {
         let (tilt, rotation) = (self.tilt_deg.to_radians(), self.rotation_deg.to_radians());
-        let frame = if self.frame == "patient" {
-            // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
-            let d = Light::direction_in_view(tilt, rotation);
-            LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
-        } else {
-            LightFrame::Camera
+        let frame = match self.frame {
+            LightFrameName::Patient => {
+                // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
+                let d = Light::direction_in_view(tilt, rotation);
+                LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
+            }
+            LightFrameName::Camera => LightFrame::Camera,
         };
         let light =
             Light { aperture_rad: self.aperture_deg.to_radians(), tilt_rad: tilt, rotation_rad: rotation, frame };
-        (light, if self.falloff == "gaussian" { Falloff::Gaussian } else { Falloff::Linear })
+        (light, self.falloff)
     }
 }
 
@@ -336,9 +414,9 @@ impl Preset {
         self.transfer_function.to_transfer_function()
     }
 
-    /// The rendering mode; `mdos` when the name is not one.
+    /// The rendering mode.
     pub fn mode(&self) -> Mode {
-        self.shading.mode.parse().unwrap_or(Mode::Mdos)
+        self.shading.mode
     }
 
     /// `base` with this preset's mode, shading, light, slice spacing and clip
@@ -385,11 +463,11 @@ impl Preset {
     ) -> Preset {
         let l = &params.light;
         let (tilt_deg, rotation_deg, frame) = match l.frame {
-            LightFrame::Camera => (l.tilt_rad.to_degrees(), l.rotation_rad.to_degrees(), "camera"),
+            LightFrame::Camera => (l.tilt_rad.to_degrees(), l.rotation_rad.to_degrees(), LightFrameName::Camera),
             LightFrame::Patient { direction_in_world: d } => {
                 // Back to the anterior view's axes (see `LightSpec::to_light`).
                 let v = DVec3::new(d.x, d.z, -d.y).normalize();
-                (v.z.clamp(-1.0, 1.0).acos().to_degrees(), v.y.atan2(v.x).to_degrees(), "patient")
+                (v.z.clamp(-1.0, 1.0).acos().to_degrees(), v.y.atan2(v.x).to_degrees(), LightFrameName::Patient)
             }
         };
         Preset {
@@ -398,7 +476,7 @@ impl Preset {
             source: "saved from penumbra's settings".to_string(),
             transfer_function: TransferSpec::from_transfer_function(tf),
             shading: ShadingSpec {
-                mode: params.mode.name().to_string(),
+                mode: params.mode,
                 ambient: params.shading.ambient,
                 diffuse: params.shading.diffuse,
                 specular: params.shading.specular,
@@ -409,8 +487,8 @@ impl Preset {
                 aperture_deg: l.aperture_rad.to_degrees(),
                 tilt_deg,
                 rotation_deg: rotation_deg.rem_euclid(360.0),
-                frame: frame.to_string(),
-                falloff: if params.falloff == Falloff::Gaussian { "gaussian" } else { "linear" }.to_string(),
+                frame,
+                falloff: params.falloff,
             },
             slice_spacing_voxels: params.slice_spacing_mm.map_or(0.5, |d| d / min_spacing_mm),
             window,
@@ -429,7 +507,7 @@ mod tests {
         let json = r#"{"name": "X", "modality": "CT", "source": "test",
             "transfer_function": {"colour": [[0, 1, 0, 0], [100, 0, 0, 1, 0.3, 0.5]], "opacity": [[0, 0], [100, 1]]}}"#;
         let p: Preset = serde_json::from_str(json).unwrap();
-        assert_eq!(p.shading.mode, "mdos");
+        assert_eq!(p.shading.mode, Mode::Mdos);
         assert_eq!(p.light.tilt_deg, 37.0);
         assert_eq!(p.slice_spacing_voxels, 0.5);
         let tf = p.transfer_function();
@@ -459,8 +537,8 @@ mod tests {
             crate::volume::Modality::Ct,
             crate::volume::ValueRange { min: -1000.0, max: 2000.0 },
         );
-        for frame in ["camera", "patient"] {
-            let spec = LightSpec { tilt_deg: 30.0, rotation_deg: 200.0, frame: frame.into(), ..Default::default() };
+        for frame in [LightFrameName::Camera, LightFrameName::Patient] {
+            let spec = LightSpec { tilt_deg: 30.0, rotation_deg: 200.0, frame, ..Default::default() };
             let (light, _) = spec.to_light();
             let mut params =
                 FrameParams { light, falloff: Falloff::Gaussian, gradient_specular: true, ..Default::default() };
@@ -471,7 +549,7 @@ mod tests {
             let window = Some(WindowLevel { width: 400.0, centre: 40.0 });
             let p = Preset::capture("mine", PresetModality::Ct, &tf, &params, 1.5, window);
             p.validate().expect("valid");
-            assert!((p.light.tilt_deg - 30.0).abs() < 1e-9 && (p.light.rotation_deg - 200.0).abs() < 1e-9, "{frame}");
+            assert!((p.light.tilt_deg - 30.0).abs() < 1e-9 && (p.light.rotation_deg - 200.0).abs() < 1e-9, "{frame:?}");
             let back = p.apply(FrameParams::default(), 1.5);
             assert_eq!(back.mode, Mode::Phong);
             assert_eq!(back.falloff, Falloff::Gaussian);

@@ -6,6 +6,7 @@
 
 use super::PresetError;
 use super::model::{Preset, PresetModality, ShadingSpec, TransferSpec};
+use crate::frame::Mode;
 use std::path::Path;
 
 /// Slicer's modality from its preset naming (CT-…, MR-…, US-…, uCT-…).
@@ -96,8 +97,8 @@ impl Fields<'_> {
     }
 }
 
-fn shading(mode: &str, ambient: f32, diffuse: f32, specular: f32, power: f32) -> ShadingSpec {
-    ShadingSpec { mode: mode.into(), ambient, diffuse, specular, specular_power: power, gradient_specular: false }
+fn shading(mode: Mode, ambient: f32, diffuse: f32, specular: f32, power: f32) -> ShadingSpec {
+    ShadingSpec { mode, ambient, diffuse, specular, specular_power: power, gradient_specular: false }
 }
 
 /// Every `VolumeProperty` of a Slicer `presets.xml`.
@@ -135,11 +136,11 @@ fn from_fields(f: &Fields) -> Result<Preset, PresetError> {
     // effectiveRange is informative only; CT-X-ray's is malformed ("-250.0.0 1550.0") and is ignored.
     let shaded = f.get("shade").is_none_or(|v| v.trim() != "0");
     let mode = if f.name.contains("MIP") {
-        "mip"
+        Mode::Mip
     } else if shaded {
-        "mdos"
+        Mode::Mdos
     } else {
-        "slicing"
+        Mode::Slicing
     };
     Ok(Preset {
         name: f.name.clone(),
@@ -256,7 +257,7 @@ pub fn read_vp_json(path: &Path, json: &serde_json::Value) -> Result<Vec<Preset>
                 source: format!("3D Slicer volume property JSON {}", path.display()),
                 transfer_function: transfer,
                 shading: shading(
-                    if shaded { "mdos" } else { "slicing" },
+                    if shaded { Mode::Mdos } else { Mode::Slicing },
                     num("ambient", 0.1),
                     num("diffuse", 0.9),
                     num("specular", 0.2),
