@@ -11,7 +11,7 @@
 //! ([`occupancy`]), each row's samples are taken only where its ray is
 //! inside the volume, the occlusion buffer is blurred only where it can be
 //! non-zero (the region it has reached, grown by the kernel's reach each
-//! slice), and pixels whose colour is saturated take no more samples where
+//! slice) and never copied to move it ([`LightFrame`]), and pixels whose colour is saturated take no more samples where
 //! nothing else reads them (every mode but mdos and dos).
 
 mod occupancy;
