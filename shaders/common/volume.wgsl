@@ -156,9 +156,9 @@ fn specular_term(normal: vec3<f32>, eye: vec3<f32>) -> f32 {
 
 // Two-sided Blinn–Phong with the frame's light; with gradient specular on,
 // the specular term is weighted by the gradient magnitude.
-fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
+fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, gradient: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let eye = to_eye(view);
-    let normal = facing_normal(gradient_in_view(idx), eye);
+    let normal = facing_normal(gradient, eye);
     let diffuse = max(dot(normal, frame.light.xyz), 0.0);
     var specular = specular_term(normal, eye);
     if (SHADING == 2u || (SHADING == 4u && frame.mode.y == 1u)) {
@@ -168,14 +168,19 @@ fn blinn_phong(colour: vec3<f32>, idx: vec3<f32>, view: vec3<f32>) -> vec3<f32> 
 }
 
 // Gradient-weighted specular alone (mdos, dos, slicing): surfaces shine,
-// homogeneous and speckled regions stay matte.
-fn gradient_specular(idx: vec3<f32>, view: vec3<f32>) -> f32 {
+// homogeneous and speckled regions stay matte. `gradient` is the sample's
+// where `known`; else it is taken here, only where the weight needs it.
+fn gradient_specular(idx: vec3<f32>, view: vec3<f32>, known: bool, gradient: vec3<f32>) -> f32 {
     let eye = to_eye(view);
     let weight = specular_weight(idx);
     if (weight <= 0.0) {
         return 0.0;
     }
-    return specular_term(facing_normal(gradient_in_view(idx), eye), eye) * weight;
+    var g = gradient;
+    if (!known) {
+        g = gradient_in_view(idx);
+    }
+    return specular_term(facing_normal(g, eye), eye) * weight;
 }
 
 // Colour (before occlusion) and corrected opacity of the sample seen
@@ -188,16 +193,22 @@ fn slice_sample(pixel: vec2<f32>, slice: u32) -> vec4<f32> {
     }
     let c = classify(physical_value(idx));
     var reference = c.a;
+    // The gradient, once: gradient opacity and the shading may both need it.
+    var gradient = vec3<f32>(0.0);
     if (gradient_opacity_applies()) {
-        reference = reference * gradient_factor(length(gradient_in_view(idx)));
+        gradient = gradient_in_view(idx);
+        reference = reference * gradient_factor(length(gradient));
     }
     let alpha = correct_opacity(reference, step_length(pixel));
     var colour = c.rgb;
     if (alpha > 0.0) {
         if (SHADING == 1u || SHADING == 2u || (SHADING == 4u && frame.mode.x == 1u)) {
-            colour = blinn_phong(c.rgb, idx, view);
+            if (!gradient_opacity_applies()) {
+                gradient = gradient_in_view(idx);
+            }
+            colour = blinn_phong(c.rgb, idx, gradient, view);
         } else if (SHADING == 3u || (SHADING == 4u && frame.mode.y == 1u)) {
-            colour = c.rgb + vec3<f32>(gradient_specular(idx, view));
+            colour = c.rgb + vec3<f32>(gradient_specular(idx, view, gradient_opacity_applies(), gradient));
         }
     }
     return vec4<f32>(colour, alpha);

@@ -245,10 +245,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `blinn_phong`: two-sided, the light from the plan.
-    fn blinn_phong(&self, colour: Vec3, idx: Vec3, view: Vec3) -> Vec3 {
+    fn blinn_phong(&self, colour: Vec3, idx: Vec3, gradient: Vec3, view: Vec3) -> Vec3 {
         let sh = &self.plan.params.shading;
         let eye = self.to_eye(view);
-        let normal = Self::facing_normal(self.gradient(idx), eye);
+        let normal = Self::facing_normal(gradient, eye);
         let diffuse = normal.dot(self.plan.light.direction_in_view.as_vec3()).max(0.0);
         let mut specular = self.specular_term(normal, eye);
         if self.plan.params.gradient_specular {
@@ -258,13 +258,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `gradient_specular`
-    fn gradient_specular(&self, idx: Vec3, view: Vec3) -> f32 {
+    fn gradient_specular(&self, idx: Vec3, gradient: impl FnOnce() -> Vec3, view: Vec3) -> f32 {
         let eye = self.to_eye(view);
         let weight = self.specular_weight(idx);
         if weight <= 0.0 {
             return 0.0;
         }
-        self.specular_term(Self::facing_normal(self.gradient(idx), eye), eye) * weight
+        self.specular_term(Self::facing_normal(gradient(), eye), eye) * weight
     }
 
     /// `slice_sample`: colour (before occlusion) and corrected opacity of
@@ -284,6 +284,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// The part of `slice_sample` after the sample was found inside, kept
     /// and visible.
     fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> Sample {
+        // The gradient, once: gradient opacity and the shading may both need it.
+        let mut gradient = None;
+        let mut gradient_at = || *gradient.get_or_insert_with(|| self.gradient(idx));
         let (c, alpha, own) = match &self.corrected {
             Some(lut) => {
                 let m = &self.plan.value_map;
@@ -296,7 +299,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             None => {
                 let c = self.classify(self.physical(idx));
                 let reference = match self.gradient_opacity {
-                    Some(table) => c.w * table.factor(self.gradient(idx).length()), // `gradient_factor`
+                    Some(table) => c.w * table.factor(gradient_at().length()), // `gradient_factor`
                     None => c.w,
                 };
                 let alpha =
@@ -307,9 +310,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let colour = if alpha <= 0.0 {
             c.xyz()
         } else if self.plan.params.mode.gradient_lit() {
-            self.blinn_phong(c.xyz(), idx, self.view_point(pixel, self.plan.slice_depth(i)))
+            self.blinn_phong(c.xyz(), idx, gradient_at(), self.view_point(pixel, self.plan.slice_depth(i)))
         } else if self.plan.params.gradient_specular {
-            c.xyz() + Vec3::splat(self.gradient_specular(idx, self.view_point(pixel, self.plan.slice_depth(i))))
+            let view = self.view_point(pixel, self.plan.slice_depth(i));
+            c.xyz() + Vec3::splat(self.gradient_specular(idx, gradient_at, view))
         } else {
             c.xyz()
         };
