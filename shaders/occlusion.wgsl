@@ -41,12 +41,17 @@ fn slab_visibility(blurred: f32, own: f32) -> f32 {
 }
 
 @compute @workgroup_size(8, 8, 1)
-fn cs_occlusion(@builtin(global_invocation_id) id: vec3<u32>) {
+fn cs_occlusion(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(local_invocation_index) local: u32,
+) {
+    let slice = pass_info.x;
+    let range = kernel_ranges[slice];
+    share_taps(local, range.x, range.y);
     let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    let slice = pass_info.x;
     let blurred = blur_occlusion(pixel, slice);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
     let own = optical_depth(s.a) * frame.light.w;
@@ -56,12 +61,44 @@ fn cs_occlusion(@builtin(global_invocation_id) id: vec3<u32>) {
     accum[i] = under(accum[i], vec4<f32>(s.rgb * lambda * s.a, s.a));
 }
 
-// The row pass of a separable blur, for the slice that follows.
-@compute @workgroup_size(8, 8, 1)
-fn cs_blur_rows(@builtin(global_invocation_id) id: vec3<u32>) {
+// The row pass of a separable blur, for the slice that follows, on a run
+// of 64 pixels of one row: the run and its taps' reach are read into
+// workgroup memory once (each pixel's sum then takes its taps from there, in
+// the same order), not a storage load per tap and pixel. Magnified reads
+// (perspective) and kernels wider than the apron take `blur_rows`.
+const ROW_RUN: i32 = 64;
+const ROW_APRON: i32 = 64;
+var<workgroup> shared_row: array<f32, 192>;
+
+@compute @workgroup_size(64, 1, 1)
+fn cs_blur_rows(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(local_invocation_index) local: u32,
+) {
+    let slice = pass_info.x;
+    let range = kernel_ranges[slice];
+    share_taps(local, range.z, range.w);
+    let half = i32(range.w / 2u);
+    let magnified = perspective() && range.w > 0u && taps[range.z].w != 1.0;
+    let in_workgroup = !magnified && half <= ROW_APRON && range.w <= SHARED_TAPS;
     let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
+    if (in_workgroup) {
+        let first = pixel.x - i32(local) - half;
+        for (var k = i32(local); k < ROW_RUN + 2 * half; k = k + ROW_RUN) {
+            shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), slice % 2u);
+        }
+    }
+    workgroupBarrier();
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    store_rows(pixel, blur_rows(pixel, pass_info.x));
+    if (!in_workgroup) {
+        store_rows(pixel, blur_rows(pixel, slice));
+        return;
+    }
+    var sum = 0.0;
+    for (var j = 0u; j < range.w; j = j + 1u) {
+        sum = sum + shared_taps[j].z * shared_row[local + j];
+    }
+    store_rows(pixel, sum);
 }

@@ -20,11 +20,39 @@ fn occlusion_index(pixel: vec2<i32>, buffer: u32) -> u32 {
     return buffer * size.x * size.y + u32(pixel.y) * size.x + u32(pixel.x);
 }
 
+// A dispatch's taps, copied into workgroup memory once per workgroup
+// (`share_taps`): every invocation reads the same taps, and on a software
+// rasteriser a storage load per tap and pixel cost more than the sum.
+const SHARED_TAPS: u32 = 256u;
+var<workgroup> shared_taps: array<vec4<f32>, 256>;
+
+// Called by every invocation of a 64-invocation workgroup, in uniform
+// control flow, before `sum_taps` reads taps `first`.. `first + count`.
+fn share_taps(local_index: u32, first: u32, count: u32) {
+    if (count <= SHARED_TAPS) {
+        for (var t = local_index; t < count; t = t + 64u) {
+            shared_taps[t] = taps[first + t];
+        }
+    }
+    workgroupBarrier();
+}
+
 // The sum of `count` taps from `first` over `buffer`, taps outside the
-// canvas reading 0.
+// canvas reading 0 (the taps from workgroup memory, as `share_taps` left
+// them, where there is room).
 fn sum_taps(pixel: vec2<i32>, first: u32, count: u32, buffer: u32) -> f32 {
     let size = vec2<i32>(frame.canvas.xy);
     var sum = 0.0;
+    if (count <= SHARED_TAPS) {
+        for (var t = 0u; t < count; t = t + 1u) {
+            let tap = shared_taps[t];
+            let q = pixel + vec2<i32>(tap.xy);
+            if (all(q >= vec2<i32>(0)) && all(q < size)) {
+                sum = sum + tap.z * occlusion[occlusion_index(q, buffer)];
+            }
+        }
+        return sum;
+    }
     for (var t = first; t < first + count; t = t + 1u) {
         let tap = taps[t];
         let q = pixel + vec2<i32>(tap.xy);

@@ -52,13 +52,15 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             cp.set_bind_group(0, inputs.frame, &[]);
             cp.set_bind_group(1, &t.occlusion_bind_group, &[]);
             let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
+            // The row pass works on runs of 64 pixels of a row (`cs_blur_rows`).
+            let row_groups = (rect.width().div_ceil(64), rect.height());
             // One dispatch per slice: each reads the opacity the previous
             // one wrote; a separable blur's row pass goes first.
             for i in 0..plan.slice_count {
                 cp.set_bind_group(2, inputs.pass_info, &[i * inputs.pass_info_stride]);
                 if !plan.kernel(i).row_taps.is_empty() {
                     cp.set_pipeline(&p.blur_rows);
-                    cp.dispatch_workgroups(groups.0, groups.1, 1);
+                    cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
                 }
                 cp.set_pipeline(&p.occlusion);
                 cp.dispatch_workgroups(groups.0, groups.1, 1);
