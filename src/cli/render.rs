@@ -47,7 +47,7 @@ pub struct RenderArgs {
     light: Option<penumbra::preset::LightFrameName>,
     /// linear or gaussian kernel fall-off (default linear).
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["linear", "gaussian"])
-        .try_map(|s| penumbra::preset::parse_falloff(&s)))]
+        .try_map(|s| s.parse::<penumbra::shading::Falloff>()))]
     falloff: Option<penumbra::shading::Falloff>,
     #[command(flatten)]
     clipping: ClipArgs,

@@ -15,6 +15,6 @@ mod store;
 pub use builtin::builtin;
 pub use error::PresetError;
 pub use import::{ImportFormat, import_file};
-pub use model::{ClipPlaneSpec, LightFrameName, LightSpec, Preset, PresetModality, ShadingSpec, parse_falloff};
+pub use model::{ClipPlaneSpec, LightFrameName, LightSpec, Preset, PresetModality, ShadingSpec};
 pub use paraview::to_paraview_json;
 pub use store::{PresetStore, find, slug, store_at};

@@ -131,9 +131,11 @@ impl std::str::FromStr for LightFrameName {
     }
 }
 
-/// A kernel fall-off by its preset name (linear or gaussian).
-pub fn parse_falloff(s: &str) -> Result<Falloff, String> {
-    parse_named(s)
+impl std::str::FromStr for Falloff {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        parse_named(s)
+    }
 }
 
 fn parse_named<T: Named>(s: &str) -> Result<T, String> {

@@ -11,8 +11,9 @@
 //! ([`occupancy`]), each row's samples are taken only where its ray is
 //! inside the volume, the occlusion buffer is blurred only where it can be
 //! non-zero (the region it has reached, grown by the kernel's reach each
-//! slice) and never copied to move it ([`LightFrame`]), and pixels whose colour is saturated take no more samples where
-//! nothing else reads them (every mode but mdos and dos).
+//! slice) and never copied to move it ([`LightFrame`]), and pixels whose
+//! colour is saturated take no more samples where nothing else reads them
+//! (every mode but mdos and dos).
 
 mod occupancy;
 mod sampler;
@@ -143,32 +144,29 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
         let step = buffer.step(plan.kernel(i));
         let origin = buffer.origin;
         let LightFrame { values, next, rows, width, .. } = buffer;
-        let lit = match &step {
-            Step::InPlace { .. } => {
-                let stored = values.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
-                rgba_rows
-                    .zip(stored)
-                    .map_init(Scratch::default, |scratch, ((y, rgba_row), stored)| {
-                        let row = row_of(scratch, y);
-                        let occlusion = Occlusion::InPlace { row: stored, x0: origin.x as usize };
-                        Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
-                    })
-                    .reduce(Lit::default, Lit::union)
-            }
+        // In place, the samples add to `values`; a blur writes `next` from
+        // `values` or from its row pass.
+        let (stored, blur) = match &step {
+            Step::InPlace { .. } => (values, None),
             Step::Blurred { taps, blurred, from_rows, window } => {
                 let source: &[f32] = if *from_rows { rows } else { values };
-                let blur = Blur { taps, width: *width, window: *window };
-                let stored = next.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
-                rgba_rows
-                    .zip(stored)
-                    .map_init(Scratch::default, |scratch, ((y, rgba_row), next_row)| {
-                        let row = row_of(scratch, y);
-                        let occlusion = Occlusion::Blurred { source, blur: &blur, blurred: *blurred, origin, next_row };
-                        Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
-                    })
-                    .reduce(Lit::default, Lit::union)
+                (next, Some((source, Blur { taps, width: *width, window: *window }, *blurred)))
             }
         };
+        let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
+        let lit = rgba_rows
+            .zip(stored_rows)
+            .map_init(Scratch::default, |scratch, ((y, rgba_row), stored_row)| {
+                let row = row_of(scratch, y);
+                let occlusion = match &blur {
+                    Some((source, blur, blurred)) => {
+                        Occlusion::Blurred { source, blur, blurred: *blurred, origin, next_row: stored_row }
+                    }
+                    None => Occlusion::InPlace { row: stored_row, x0: origin.x as usize },
+                };
+                Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
+            })
+            .reduce(Lit::default, Lit::union);
         buffer.finish(step, lit);
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
