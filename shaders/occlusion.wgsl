@@ -3,15 +3,21 @@
 // milliseconds per render pass, a dispatch costs next to nothing, and the
 // colour is composited here, so no blending is needed.
 //
-// Per pixel of the footprint, slice by slice (eq. 13–14):
+// Per pixel of the footprint, slice by slice away from the light (front to
+// back, or back to front for a light behind the view plane), eq. 13–14:
 //   blurred = G ∗ O_{i−1};  O_i = blurred + τ_i (τ: the optical depth the
 //   light meets crossing the sample's slab, −ln(1 − α) × its path per depth);
-//   colour += (1 − A) · c_i · α_i · slab_visibility(blurred, τ_i);
-//   A += (1 − A) · α_i.
+//   the sample c_i · α_i · slab_visibility(blurred, τ_i) composited under
+//   the colour in front of it (front to back) or over the colour behind it.
+//
+// A light whose cone reaches past the view plane takes two light passes,
+// one from each side, each with its part of the light (frame.passes): the
+// colour scaled by the part's share, into its own canvas of accum.
 //
 // Bindings: @group(1) @binding(1) accum (premultiplied RGBA per pixel,
-// row-major over the canvas), @group(2) @binding(0) pass_info (x: the
-// slice, by dynamic offset). A slice whose blur is separable is preceded
+// row-major over the canvas, a canvas per light pass), @group(2)
+// @binding(0) pass_info (x: the step's index over the light passes, pass
+// k's step j at k · slice count + j, by dynamic offset). A slice whose blur is separable is preceded
 // by a cs_blur_rows dispatch over the footprint. Uses blur_occlusion /
 // store_occlusion
 // (common/occlusion.wgsl) and slice_sample (common/volume.wgsl).
@@ -21,10 +27,10 @@
 
 // eq. 13 over a sample's slab, behind `blurred`, the slab adding `own`
 // (`slab_visibility`, src/shading/mod.rs: 4 parts, each lit at its own
-// emission centroid).
-fn slab_visibility(blurred: f32, own: f32) -> f32 {
-    let path = max(frame.light.w, 1e-6);
-    let tau = own / path;
+// emission centroid by the light entering through the slab's front, or its
+// back when `from_behind`).
+fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32, from_behind: bool) -> f32 {
+    let tau = own / max(path_per_depth, 1e-6);
     if (tau < 1e-3) {
         return 1.0 / (1.0 + blurred + 0.5 * own);
     }
@@ -32,9 +38,13 @@ fn slab_visibility(blurred: f32, own: f32) -> f32 {
     let decay = exp(-t);
     var share = 1.0 / (1.0 + decay * (1.0 + decay * (1.0 + decay)));
     let centroid = 1.0 / t - decay / (1.0 - decay);
+    // How much of the slab part j's light has crossed, in quarters:
+    // j + centroid through the front, 4 − j − centroid through the back.
+    let first = select(centroid, 4.0 - centroid, from_behind);
+    let next = select(1.0, -1.0, from_behind);
     var sum = 0.0;
     for (var j = 0u; j < 4u; j = j + 1u) {
-        sum = sum + share / (1.0 + blurred + own * (f32(j) + centroid) / 4.0);
+        sum = sum + share / (1.0 + blurred + own * (first + f32(j) * next) / 4.0);
         share = share * decay;
     }
     return sum;
@@ -45,20 +55,30 @@ fn cs_occlusion(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) local: u32,
 ) {
-    let slice = pass_info.x;
-    let range = kernel_ranges[slice];
+    let index = pass_info.x;
+    let range = kernel_ranges[index];
     share_taps(local, range.x, range.y);
     let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    let blurred = blur_occlusion(pixel, slice);
+    // The light pass and its step (`LightPass::slice_of_step`).
+    let count = u32(frame.slices.z);
+    let k = index / count;
+    let step = index % count;
+    let light = frame.passes[k];
+    let from_behind = light.z > 0.5;
+    let slice = select(step, count - 1u - step, from_behind);
+    let blurred = blur_occlusion(pixel, index);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
-    let own = optical_depth(s.a) * frame.light.w;
-    store_occlusion(pixel, slice, blurred + own); // eq. 14
-    let lambda = slab_visibility(blurred, own); // eq. 13
-    let i = u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
-    accum[i] = under(accum[i], vec4<f32>(s.rgb * lambda * s.a, s.a));
+    let own = optical_depth(s.a) * light.y;
+    store_occlusion(pixel, index, blurred + own); // eq. 14
+    let lambda = slab_visibility(blurred, own, light.y, from_behind); // eq. 13
+    let canvas = u32(frame.canvas.x) * u32(frame.canvas.y);
+    let i = k * canvas + u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
+    let lit = vec4<f32>(s.rgb * lambda * s.a * light.x, s.a);
+    // Under the colour in front, or over the colour behind.
+    accum[i] = select(under(accum[i], lit), over(accum[i], lit), from_behind);
 }
 
 // The row pass of a separable blur, for the slice that follows, on a run
@@ -75,8 +95,8 @@ fn cs_blur_rows(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) local: u32,
 ) {
-    let slice = pass_info.x;
-    let range = kernel_ranges[slice];
+    let step = pass_info.x; // over the light passes
+    let range = kernel_ranges[step];
     share_taps(local, range.z, range.w);
     let half = i32(range.w / 2u);
     let magnified = perspective() && range.w > 0u && taps[range.z].w != 1.0;
@@ -85,7 +105,7 @@ fn cs_blur_rows(
     if (in_workgroup) {
         let first = pixel.x - i32(local) - half;
         for (var k = i32(local); k < ROW_RUN + 2 * half; k = k + ROW_RUN) {
-            shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), slice % 2u);
+            shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), step % 2u);
         }
     }
     workgroupBarrier();
@@ -93,7 +113,7 @@ fn cs_blur_rows(
         return;
     }
     if (!in_workgroup) {
-        store_rows(pixel, blur_rows(pixel, slice));
+        store_rows(pixel, blur_rows(pixel, step));
         return;
     }
     var sum = 0.0;

@@ -3,8 +3,9 @@
 //
 // Bindings: @group(0) @binding(0) frame, @binding(1) accum_texture (the
 // colour target of the render passes), @binding(2) accum_buffer (the colour
-// of the compute passes, row-major). Inputs: vs_fullscreen. Mirrors
-// `resolve` in `src/reference/mod.rs`.
+// of the compute passes, row-major, a canvas per light pass: their colours
+// add, the opacity is the first's). Inputs: vs_fullscreen. Mirrors
+// `resolve` and `Accumulation::plus` in `src/reference/mod.rs`.
 
 @group(0) @binding(1) var accum_texture: texture_2d<f32>;
 @group(0) @binding(2) var<storage, read> accum_buffer: array<vec4<f32>>;
@@ -17,7 +18,13 @@ fn fs_resolve(in: VertexOut) -> @location(0) vec4<f32> {
 @fragment
 fn fs_resolve_buffer(in: VertexOut) -> @location(0) vec4<f32> {
     let p = vec2<u32>(shown_pixel(in));
-    return over_background(accum_buffer[p.y * u32(frame.canvas.x) + p.x]);
+    let i = p.y * u32(frame.canvas.x) + p.x;
+    var c = accum_buffer[i];
+    if (frame.passes[1].x > 0.0) {
+        let pixels = u32(frame.canvas.x) * u32(frame.canvas.y);
+        c = vec4<f32>(c.rgb + accum_buffer[i + pixels].rgb, c.a);
+    }
+    return over_background(c);
 }
 
 // The canvas pixel behind an output pixel.

@@ -52,6 +52,31 @@ fn opaque_bone_with_tilted_light_and_gaussian_falloff() {
     agree("bone-gaussian", &v, &bone_white(), &params);
 }
 
+/// A light behind the volume (slices back to front), and one whose cone
+/// reaches past the view plane (a pass from each side, summed), in
+/// orthographic and perspective views, with gradient specular (rim
+/// highlights) and a clip plane.
+#[test]
+fn back_lights_and_lights_across_the_view_plane() {
+    let v = PhantomKind::ShadowScene.generate([40, 40, 40]);
+    let tf = TransferFunction::default_for(v.modality(), v.value_range());
+    let centre = v.world_from_index().transform_point3(glam::DVec3::new(20.0, 20.0, 20.0));
+    for (tilt, rotation, perspective) in [(150.0, 135.0, false), (80.0, 225.0, false), (120.0, 60.0, true)] {
+        let mut params = FrameParams { width: 96, height: 72, gradient_specular: true, ..Default::default() };
+        params.light.tilt_rad = f64::to_radians(tilt);
+        params.light.rotation_rad = f64::to_radians(rotation);
+        if perspective {
+            params.camera.projection = Projection::Perspective { fov_y_rad: 40f64.to_radians() };
+            params.clipping.push(penumbra::geometry::ClipPlane::new(centre, glam::DVec3::new(0.2, -1.0, 0.3)));
+        }
+        let plan = penumbra::frame::FramePlan::for_volume(&v, &params);
+        let back = plan.passes.iter().any(|p| p.traversal == penumbra::frame::Traversal::BackToFront);
+        assert!(back, "tilt {tilt}°: drawn back to front too");
+        assert!(tilt != 80.0 || plan.passes.len() == 2, "tilt 80°: a pass from each side");
+        agree(&format!("back-light-{tilt}"), &v, &tf, &params);
+    }
+}
+
 /// Zoomed and panned so that the volume runs past the view's edges: the
 /// occlusion modes draw over a canvas with margins, the image is its middle.
 #[test]

@@ -142,9 +142,10 @@ fn softness_does_not_turn_with_the_light() {
     assert!(hi / lo < 1.12, "edge widths {widths:.2?} px at rotations 225°, 180°, 270°, 200°");
 }
 
-/// The most oblique light allowed keeps a clear shadow.
+/// A light whose cone grazes the view plane (37° about a 52.5° tilt reach
+/// 89.5°) keeps a clear shadow.
 #[test]
 fn grazing_light_keeps_its_shadow() {
-    let (_, _, total) = shadow(Mode::Mdos, 150.0, 37.0, 135.0); // clamped to 52.5°
+    let (_, _, total) = shadow(Mode::Mdos, 52.5, 37.0, 135.0);
     assert!(total > 50.0, "the shadow at the grazing limit has total darkening {total:.1}");
 }

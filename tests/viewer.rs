@@ -68,6 +68,8 @@ fn dragging_the_light_widget_moves_the_light() {
     assert!((after.rotation_rad.to_degrees() - 315.0).abs() < 2.0, "rotation {}", after.rotation_rad.to_degrees());
     let expected = penumbra::app::light_disc_point(&after);
     assert!((expected.0.hypot(expected.1) - 0.99).abs() < 0.05, "tilt at the drop point: {expected:?}");
+    // The disc maps the whole sphere: near its rim the light is behind.
+    assert!(after.tilt_rad.to_degrees() > 170.0, "tilt {}°", after.tilt_rad.to_degrees());
 }
 
 #[test]

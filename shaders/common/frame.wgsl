@@ -28,8 +28,7 @@ struct Frame {
     value_map: vec4<f32>,
     // Largest voxel index per axis; last table entry.
     volume_max: vec4<f32>,
-    // Unit vector towards the light, view space; w: the light's mean path
-    // per unit of view depth (`light_path_per_depth`).
+    // Unit vector towards the light, view space.
     light: vec4<f32>,
     // Blinn–Phong: ambient, diffuse, specular, specular power.
     shading: vec4<f32>,
@@ -47,6 +46,10 @@ struct Frame {
     // mm), last entry, 1 when applied (the table follows the colour table
     // in `lut`).
     gradient_opacity: vec4<f32>,
+    // The occlusion modes' light passes (`FramePlan::passes`), each: its
+    // share of the light (0: no such pass), its mean light path per unit
+    // of view depth, 1 when its slices are drawn back to front.
+    passes: array<vec4<f32>, 2>,
     // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
     clip: array<vec4<f32>, 16>,
 }

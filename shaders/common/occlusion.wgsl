@@ -1,10 +1,10 @@
 // The blur of the opacity buffer between slices (G ∗ O, eq. 13–14).
 //
 // Bindings: @group(0) @binding(3) taps (x, y: integer pixel offset; z:
-// weight; w: a row tap's magnification, 1 for none), @binding(4) kernel_ranges (per slice: first tap, tap count,
-// first row tap, row tap count), @group(1) @binding(0) occlusion: three
-// canvas-sized buffers one after the other (row-major, pixels) — slice i
-// reads buffer i % 2 and writes the other; buffer 2 holds the row pass of a
+// weight; w: a row tap's magnification, 1 for none), @binding(4) kernel_ranges (per step of the traversal: first tap, tap
+// count, first row tap, row tap count), @group(1) @binding(0) occlusion:
+// three canvas-sized buffers one after the other (row-major, pixels) — step
+// j reads buffer j % 2 and writes the other; buffer 2 holds the row pass of a
 // separable blur (`cs_blur_rows`), which the slice's taps then read
 // instead. Storage, not render targets: one colour target per pass, as in
 // plain slicing. Mirrors `Blur` and `blur_row` in `src/reference/mod.rs`.
@@ -71,12 +71,12 @@ fn occlusion_or_zero(q: vec2<i32>, buffer: u32) -> f32 {
     return 0.0;
 }
 
-// The row pass of slice `slice`'s blur at `pixel` (none: 0 taps). In
+// The row pass of step `step`'s blur at `pixel` (none: 0 taps). In
 // perspective its row taps' w may magnify the read about the canvas's
 // centre (`Kernel::magnify`; `blur_rows` in src/reference/mod.rs).
-fn blur_rows(pixel: vec2<i32>, slice: u32) -> f32 {
-    let range = kernel_ranges[slice];
-    let buffer = slice % 2u;
+fn blur_rows(pixel: vec2<i32>, step: u32) -> f32 {
+    let range = kernel_ranges[step];
+    let buffer = step % 2u;
     if (!perspective() || range.w == 0u || taps[range.z].w == 1.0) {
         return sum_taps(pixel, range.z, range.w, buffer);
     }
@@ -99,17 +99,17 @@ fn blur_rows(pixel: vec2<i32>, slice: u32) -> f32 {
     return sum;
 }
 
-fn blur_occlusion(pixel: vec2<i32>, slice: u32) -> f32 {
-    let range = kernel_ranges[slice];
-    var buffer = slice % 2u;
+fn blur_occlusion(pixel: vec2<i32>, step: u32) -> f32 {
+    let range = kernel_ranges[step];
+    var buffer = step % 2u;
     if (range.w > 0u) {
         buffer = ROWS_BUFFER;
     }
     return sum_taps(pixel, range.x, range.y, buffer);
 }
 
-fn store_occlusion(pixel: vec2<i32>, slice: u32, value: f32) {
-    occlusion[occlusion_index(pixel, (slice + 1u) % 2u)] = value;
+fn store_occlusion(pixel: vec2<i32>, step: u32, value: f32) {
+    occlusion[occlusion_index(pixel, (step + 1u) % 2u)] = value;
 }
 
 fn store_rows(pixel: vec2<i32>, value: f32) {

@@ -218,3 +218,8 @@ fn slice_sample(pixel: vec2<f32>, slice: u32) -> vec4<f32> {
 fn under(dst: vec4<f32>, src: vec4<f32>) -> vec4<f32> {
     return dst + src * (1.0 - dst.a);
 }
+
+// Back-to-front compositing of a premultiplied sample.
+fn over(dst: vec4<f32>, src: vec4<f32>) -> vec4<f32> {
+    return src + dst * (1.0 - src.a);
+}

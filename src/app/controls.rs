@@ -366,7 +366,8 @@ fn light_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 let mut tilt = l.tilt_rad.to_degrees();
                 let mut rotation = l.rotation_rad.to_degrees();
                 ui.add(egui::Slider::new(&mut aperture, 5.0..=60.0).text("aperture °"));
-                ui.add(egui::Slider::new(&mut tilt, 0.0..=(89.0 - aperture)).text("tilt °"));
+                // Past 90° the light is behind the volume (back and rim light).
+                ui.add(egui::Slider::new(&mut tilt, 0.0..=180.0).text("tilt °"));
                 ui.add(egui::Slider::new(&mut rotation, 0.0..=360.0).text("rotation °"));
                 l.aperture_rad = aperture.to_radians();
                 l.tilt_rad = tilt.to_radians();

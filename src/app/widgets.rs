@@ -1,35 +1,36 @@
-//! The viewer's own widgets: the light hemisphere of the paper's interface
-//! and the transfer-function editor over the histogram.
+//! The viewer's own widgets: the light sphere (the paper's hemisphere,
+//! widened to lights behind the volume) and the transfer-function editor
+//! over the histogram.
 
 use crate::geometry::Light;
 use crate::transfer::{ColourPoint, OpacityPoint, TransferFunction};
 use crate::volume::{Histogram, ValueRange};
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
-use std::f64::consts::FRAC_PI_2;
+use std::f64::consts::PI;
 
-/// The largest tilt the widget's rim stands for (MDOS needs α < π/2 − θ).
-fn max_tilt(light: &Light) -> f64 {
-    (FRAC_PI_2 - light.aperture_rad - 1f64.to_radians()).max(0.0)
-}
-
-/// Where the light's point sits on the unit disc (y up).
+/// Where the light's point sits on the unit disc (y up): the sphere of
+/// directions mapped by angle from the eye — the distance from the centre
+/// is the tilt over 180°, so the inner half is the hemisphere facing the
+/// viewer, the ring at ½ the view plane, the rim straight behind.
 pub fn light_disc_point(light: &Light) -> (f64, f64) {
-    let r = if max_tilt(light) > 0.0 { (light.tilt_rad / max_tilt(light)).clamp(0.0, 1.0) } else { 0.0 };
+    let r = (light.tilt_rad / PI).clamp(0.0, 1.0);
     (r * light.rotation_rad.cos(), r * light.rotation_rad.sin())
 }
 
-/// The light for a point on the unit disc (y up): the distance from the
-/// centre is the tilt (the rim = the largest), the angle the rotation.
+/// The light for a point on the unit disc (y up), [`light_disc_point`]'s inverse.
 pub fn set_light_from_disc(light: &mut Light, x: f64, y: f64) {
     let r = x.hypot(y).min(1.0);
-    light.tilt_rad = r * max_tilt(light);
+    light.tilt_rad = r * PI;
     if r > 1e-6 {
         light.rotation_rad = y.atan2(x).rem_euclid(std::f64::consts::TAU);
     }
 }
 
-/// A disc seen from the viewer: the centre is the light at the eye, the rim
-/// the most oblique light; drag the point to move the light.
+/// The sphere of light directions seen from the viewer: the centre is the
+/// light at the eye, the inner disc the lights in front of the volume, the
+/// darker ring around it the lights behind it (back and rim light), the rim
+/// straight behind; drag the point to move the light, across the view
+/// plane too.
 pub fn light_widget(ui: &mut egui::Ui, light: &mut Light, size: f32) -> egui::Response {
     let (rect, mut response) = ui.allocate_exact_size(Vec2::splat(size), Sense::click_and_drag());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Slider, true, "Light direction"));
@@ -43,18 +44,19 @@ pub fn light_widget(ui: &mut egui::Ui, light: &mut Light, size: f32) -> egui::Re
         response.mark_changed();
     }
     let painter = ui.painter_at(rect);
-    painter.circle_filled(centre, radius, Color32::from_gray(35));
-    for f in [1.0, 0.5] {
-        painter.circle_stroke(centre, radius * f, Stroke::new(1.0, Color32::from_gray(90)));
-    }
-    painter
-        .line_segment([centre - Vec2::X * radius, centre + Vec2::X * radius], Stroke::new(1.0, Color32::from_gray(60)));
-    painter
-        .line_segment([centre - Vec2::Y * radius, centre + Vec2::Y * radius], Stroke::new(1.0, Color32::from_gray(60)));
+    painter.circle_filled(centre, radius, Color32::from_gray(22));
+    painter.circle_filled(centre, radius * 0.5, Color32::from_gray(40));
+    painter.circle_stroke(centre, radius, Stroke::new(1.0, Color32::from_gray(90)));
+    painter.circle_stroke(centre, radius * 0.5, Stroke::new(1.0, Color32::from_gray(120)));
+    let axis = Stroke::new(1.0, Color32::from_gray(60));
+    painter.line_segment([centre - Vec2::X * radius, centre + Vec2::X * radius], axis);
+    painter.line_segment([centre - Vec2::Y * radius, centre + Vec2::Y * radius], axis);
     let (x, y) = light_disc_point(light);
     let p = centre + Vec2::new(x as f32, -y as f32) * radius;
-    painter.line_segment([centre, p], Stroke::new(1.5, Color32::from_rgb(255, 210, 90)));
-    painter.circle_filled(p, 6.0, Color32::from_rgb(255, 220, 100));
+    let behind = light.tilt_rad > std::f64::consts::FRAC_PI_2;
+    let colour = if behind { Color32::from_rgb(120, 170, 255) } else { Color32::from_rgb(255, 220, 100) };
+    painter.line_segment([centre, p], Stroke::new(1.5, colour));
+    painter.circle_filled(p, 6.0, colour);
     response
 }
 
@@ -230,8 +232,12 @@ mod tests {
         assert!((light.rotation_rad.to_degrees() - 135.0).abs() < 1e-9);
         let (x, y) = light_disc_point(&light);
         assert!((x + 0.5).abs() < 1e-9 && (y - 0.5).abs() < 1e-9);
+        assert!((light.tilt_rad.to_degrees() - 0.5f64.hypot(0.5) * 180.0).abs() < 1e-9);
+        // The ring at ½ is the view plane; beyond it the light is behind.
+        set_light_from_disc(&mut light, 0.0, -0.75);
+        assert!((light.tilt_rad.to_degrees() - 135.0).abs() < 1e-9);
+        assert!((light.rotation_rad.to_degrees() - 270.0).abs() < 1e-9);
         set_light_from_disc(&mut light, 3.0, 0.0);
-        assert!((light.tilt_rad - max_tilt(&light)).abs() < 1e-12, "the rim is the largest tilt");
-        assert!(light.tilt_rad < FRAC_PI_2 - light.aperture_rad);
+        assert!((light.tilt_rad - PI).abs() < 1e-12, "the rim is straight behind");
     }
 }

@@ -132,6 +132,10 @@ impl ConfigResult {
         self.ratio("mdos_interactive", "mdos")
     }
 
+    pub fn back_light_over_front(&self) -> Option<f64> {
+        self.ratio("mdos_back_light", "mdos")
+    }
+
     /// The same ratios for the CPU renderer's series.
     pub fn cpu_ratio(&self, a: &str, b: &str) -> Option<f64> {
         self.ratio(&format!("cpu_{a}"), &format!("cpu_{b}"))
@@ -160,8 +164,10 @@ impl BenchOptions {
 type Frames = Box<dyn Fn(usize) -> FrameParams>;
 
 /// The series (for each backend): each mode with the camera turning 1° per frame, MDOS with
-/// the light turning too, and MDOS as the viewer draws it while the camera
-/// moves (half the resolution, twice the slice spacing, shadows kept).
+/// the light turning too, MDOS with the light mirrored behind the view
+/// plane (tilt 180° − the default's: slices back to front), and MDOS as the
+/// viewer draws it while the camera moves (half the resolution, twice the
+/// slice spacing, shadows kept).
 fn series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Frames)> {
     let turned = move |mode: Mode| {
         move |i: usize| {
@@ -179,6 +185,14 @@ fn series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Fram
         Box::new(move |i| {
             let mut p = turned(Mode::Mdos)(i);
             p.light.rotation_rad += (i as f64).to_radians();
+            p
+        }),
+    ));
+    list.push((
+        "mdos_back_light",
+        Box::new(move |i| {
+            let mut p = turned(Mode::Mdos)(i);
+            p.light.tilt_rad = std::f64::consts::PI - p.light.tilt_rad;
             p
         }),
     ));

@@ -28,7 +28,7 @@ pub struct BenchArgs {
     #[arg(long, value_parser = ["gecko", "foot"])]
     config: Option<String>,
     /// Only these series (slicing, dos, mdos, phong, raycast, mip,
-    /// mdos_light_moving, mdos_interactive; cpu_ before any of them for the
+    /// mdos_light_moving, mdos_back_light, mdos_interactive; cpu_ before any of them for the
     /// CPU renderer's), comma-separated.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
@@ -132,9 +132,11 @@ fn config_json(r: &ConfigResult) -> serde_json::Value {
             "light_moving_over_static": r.light_moving_over_static(),
             "raycast_over_slicing": r.raycast_over_slicing(),
             "interactive_over_full": r.interactive_over_full(),
+            "back_light_over_front": r.back_light_over_front(),
             "cpu_mdos_over_slicing": r.cpu_ratio("mdos", "slicing"),
             "cpu_light_moving_over_static": r.cpu_ratio("mdos_light_moving", "mdos"),
             "cpu_interactive_over_full": r.cpu_ratio("mdos_interactive", "mdos"),
+            "cpu_back_light_over_front": r.cpu_ratio("mdos_back_light", "mdos"),
         },
         "gpu_memory_bytes": r.gpu_bytes,
         "cpu_prepare_ms": r.cpu_prepare_ms,
@@ -169,16 +171,18 @@ fn print_table(r: &ConfigResult) {
     println!("  frame plan after a light move (kernel rebuilt): {:.0} µs", r.plan_after_light_move_us);
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     println!(
-        "  GPU: mdos/slicing {}   light moving/static {}   raycast/slicing {}   interactive/full {}",
+        "  GPU: mdos/slicing {}   light moving/static {}   back light/front {}   raycast/slicing {}   interactive/full {}",
         f(r.mdos_over_slicing()),
         f(r.light_moving_over_static()),
+        f(r.back_light_over_front()),
         f(r.raycast_over_slicing()),
         f(r.interactive_over_full())
     );
     println!(
-        "  CPU: mdos/slicing {}   light moving/static {}   interactive/full {}",
+        "  CPU: mdos/slicing {}   light moving/static {}   back light/front {}   interactive/full {}",
         f(r.cpu_ratio("mdos", "slicing")),
         f(r.cpu_ratio("mdos_light_moving", "mdos")),
+        f(r.cpu_ratio("mdos_back_light", "mdos")),
         f(r.cpu_ratio("mdos_interactive", "mdos"))
     );
 }

@@ -31,11 +31,12 @@ pub struct RenderArgs {
     /// mdos, dos, slicing, phong, raycast or mip (default: the preset's, else mdos).
     #[arg(long)]
     mode: Option<Mode>,
-    /// Light cone half-angle θ (default 37).
-    #[arg(long)]
+    /// Light cone half-angle θ, 0–89 (default 37).
+    #[arg(long, value_parser = angle_parser(0.0, 89.0))]
     aperture_deg: Option<f64>,
-    /// Light tilt α from the view direction, clamped below 90° − θ (default 37).
-    #[arg(long)]
+    /// Light tilt α from the direction towards the viewer, 0–180: past 90 the
+    /// light is behind the volume, for back and rim light (default 37).
+    #[arg(long, value_parser = angle_parser(0.0, 180.0))]
     tilt_deg: Option<f64>,
     /// Light direction on screen, counter-clockwise from the right (default 135 = top-left).
     #[arg(long, allow_negative_numbers = true)]
@@ -247,4 +248,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
         elapsed.as_secs_f64() * 1000.0
     );
     args.out.write(&image)
+}
+
+/// Parses degrees within `lo..=hi`, naming the range when they are not.
+fn angle_parser(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |s: &str| {
+        let v: f64 = s.trim().parse().map_err(|_| format!("'{s}' is not a number of degrees"))?;
+        if (lo..=hi).contains(&v) { Ok(v) } else { Err(format!("{v}° is outside {lo}–{hi}°")) }
+    }
 }

@@ -6,7 +6,7 @@
 
 mod plan;
 
-pub use plan::{FramePlan, MAX_SLICES, PixelRect, ValueMap, VolumeGeometry};
+pub use plan::{FramePlan, LightPass, MAX_SLICES, PixelRect, Traversal, ValueMap, VolumeGeometry};
 
 use crate::geometry::{Camera, Clipping, Light};
 use crate::shading::Falloff;

@@ -134,18 +134,109 @@ pub struct FramePlan {
     /// Canvas pixels the volume (and its blurred occlusion) can touch.
     pub footprint: PixelRect,
     pub light: ResolvedLight,
-    /// Distinct kernels, and for each slice which one it uses.
-    pub kernels: Vec<Kernel>,
-    pub kernel_of_slice: Vec<u32>,
+    /// The traversals that draw the frame, their images summed: one, or,
+    /// in the occlusion modes when the light's cone reaches past the view
+    /// plane, one from each side, each carrying its part of the light.
+    pub passes: Vec<LightPass>,
     /// The distance the transfer function's opacities refer to (the
     /// smallest voxel spacing, as 3D Slicer sets VTK's unit distance).
     pub opacity_reference_mm: f32,
-    /// The light's mean path per unit of view depth (`shading::Occlusion`).
-    pub light_path_per_depth: f32,
+
     pub value_map: ValueMap,
     /// The kept region: n · idx + d ≥ 0 for every entry (index space).
     pub clip_half_spaces: Vec<[f32; 4]>,
     pub warnings: Vec<String>,
+}
+
+/// The order a frame's slices are drawn in. The occlusion modes carry the
+/// opacity buffer away from the light: front to back for a light in front
+/// of the view plane (the colour composited "under" what is in front),
+/// back to front for one behind it ("over" what is behind) — the same
+/// image of the same samples, lit from the other side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Traversal {
+    FrontToBack,
+    BackToFront,
+}
+
+impl Traversal {
+    /// The slice (0 the nearest) drawn at step `step` of `count`.
+    pub fn slice_of_step(self, step: u32, count: u32) -> u32 {
+        match self {
+            Traversal::FrontToBack => step,
+            Traversal::BackToFront => count - 1 - step,
+        }
+    }
+
+    /// Composites premultiplied sample `src` into `dst`: under what is in
+    /// front of it, or over what is behind it.
+    #[inline]
+    pub fn composite(self, dst: glam::Vec4, src: glam::Vec4) -> glam::Vec4 {
+        match self {
+            Traversal::FrontToBack => dst + src * (1.0 - dst.w),
+            Traversal::BackToFront => src + dst * (1.0 - src.w),
+        }
+    }
+}
+
+/// One traversal of the slices and the part of the light it carries.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightPass {
+    pub traversal: Traversal,
+    /// The part's share of the light: the pass's colour is scaled by it
+    /// (the shares of a frame's passes sum to 1).
+    pub share: f32,
+    /// The part's mean light path per unit of view depth (`shading::Occlusion`).
+    pub path_per_depth: f32,
+    /// Distinct kernels, and for each step of the traversal (the slice
+    /// [`LightPass::slice_of_step`]) which one carries the opacity buffer
+    /// to it from the slice drawn before.
+    pub kernels: Vec<Kernel>,
+    pub kernel_of_step: Vec<u32>,
+}
+
+impl LightPass {
+    /// The single front-to-back pass of the modes without occlusion.
+    fn plain(count: u32) -> LightPass {
+        LightPass {
+            traversal: Traversal::FrontToBack,
+            share: 1.0,
+            path_per_depth: 1.0,
+            kernels: vec![Kernel::identity()],
+            kernel_of_step: vec![0; count as usize],
+        }
+    }
+
+    /// The slice drawn at step `step` of `count`.
+    pub fn slice_of_step(&self, step: u32, count: u32) -> u32 {
+        self.traversal.slice_of_step(step, count)
+    }
+
+    /// The kernel that carries the opacity buffer to step `step`'s slice.
+    pub fn kernel(&self, step: u32) -> &Kernel {
+        &self.kernels[self.kernel_of_step[step as usize] as usize]
+    }
+}
+
+/// A part of the cone with less of the light than this is given to the
+/// other part (it would cost a second pass for little): the image changes
+/// by at most this share of the difference between the two traversals'
+/// images where the part appears.
+const MIN_PASS_SHARE: f64 = 0.05;
+
+/// The slices of a frame in the order they are drawn.
+struct Stack {
+    first_depth: f64,
+    spacing: f64,
+    count: u32,
+    traversal: Traversal,
+}
+
+impl Stack {
+    /// View depth of the slice drawn at `step`.
+    fn depth_of_step(&self, step: u32) -> f64 {
+        self.first_depth + self.traversal.slice_of_step(step, self.count) as f64 * self.spacing
+    }
 }
 
 impl FramePlan {
@@ -192,23 +283,44 @@ impl FramePlan {
         if params.mode == Mode::Dos {
             // DOS is the headlight case (Schott 2009): its kernel and its
             // specular both take the light at the eye, whatever is set.
-            light = ResolvedLight { direction_in_view: glam::DVec3::Z, tilt_rad: 0.0, clamped: None, ..light };
+            light = ResolvedLight { direction_in_view: glam::DVec3::Z, tilt_rad: 0.0, ..light };
         }
-        warnings.extend(light.clamped.clone());
         let penumbra_distance = PENUMBRA_DISTANCE_OF_RADIUS * radius;
-        // Only the occlusion modes carry light from slice to slice.
-        let (kernels, kernel_of_slice, light_path_per_depth) = if params.mode.occlusion() {
-            let cone = shading::ConeSection::of(light.direction_in_view, light.aperture_rad, params.falloff);
+        // Only the occlusion modes carry light from slice to slice, away
+        // from the light: the part of its cone in front of the view plane
+        // front to back, the part behind it back to front.
+        let passes = if params.mode.occlusion() {
             let spread_from_centre = perspective_reach(&view, &corners);
-            let (k, of_slice) =
-                kernels(&view, &cone, spacing, first_depth, slice_count, penumbra_distance, spread_from_centre);
-            (k, of_slice, cone.path_per_depth)
+            let parts = [Traversal::FrontToBack, Traversal::BackToFront].map(|traversal| {
+                // In the traversal's frame: z towards where the slices come from.
+                let d = light.direction_in_view;
+                let towards_light =
+                    if traversal == Traversal::BackToFront { d * glam::DVec3::new(1.0, 1.0, -1.0) } else { d };
+                (traversal, shading::ConeSection::of(towards_light, light.aperture_rad, params.falloff))
+            });
+            let kept: f64 = parts.iter().map(|(_, c)| c.share).filter(|&s| s >= MIN_PASS_SHARE).sum();
+            parts
+                .into_iter()
+                .filter(|(_, cone)| cone.share >= MIN_PASS_SHARE)
+                .map(|(traversal, cone)| {
+                    let stack = Stack { first_depth, spacing, count: slice_count, traversal };
+                    let (kernels, kernel_of_step) =
+                        kernels(&view, &cone, &stack, penumbra_distance, spread_from_centre);
+                    LightPass {
+                        traversal,
+                        share: (cone.share / kept) as f32,
+                        path_per_depth: cone.path_per_depth as f32,
+                        kernels,
+                        kernel_of_step,
+                    }
+                })
+                .collect()
         } else {
-            (vec![Kernel::identity()], vec![0; slice_count as usize], 1.0)
+            vec![LightPass::plain(slice_count)]
         };
-        let reach = kernels.iter().map(Kernel::reach_px).max().unwrap_or(0);
+        let reach = passes.iter().flat_map(|p| p.kernels.iter().map(Kernel::reach_px)).max().unwrap_or(0);
         let margin = if params.mode.occlusion() {
-            canvas_margin(&view, &corners, &kernels, &kernel_of_slice, reach)
+            passes.iter().map(|p| canvas_margin(&view, &corners, p, reach)).fold(UVec2::ZERO, UVec2::max)
         } else {
             UVec2::ZERO
         };
@@ -231,10 +343,8 @@ impl FramePlan {
             shown,
             footprint,
             light,
-            kernels,
-            kernel_of_slice,
+            passes,
             opacity_reference_mm: min_spacing as f32,
-            light_path_per_depth: light_path_per_depth as f32,
             value_map: volume.value_map,
             clip_half_spaces: params
                 .clipping
@@ -251,15 +361,13 @@ impl FramePlan {
         self.first_depth_mm + i as f32 * self.slice_spacing_mm
     }
 
-    pub fn occlusion_model(&self) -> shading::Occlusion {
+    /// How `pass`'s samples feed its opacity buffer.
+    pub fn occlusion_model(&self, pass: &LightPass) -> shading::Occlusion {
         shading::Occlusion {
             depth_per_slice: self.slice_spacing_mm / self.opacity_reference_mm,
-            path_per_depth: self.light_path_per_depth,
+            path_per_depth: pass.path_per_depth,
+            from_behind: pass.traversal == Traversal::BackToFront,
         }
-    }
-
-    pub fn kernel(&self, slice: u32) -> &Kernel {
-        &self.kernels[self.kernel_of_slice[slice as usize] as usize]
     }
 
     /// Half-extents of the canvas at unit depth (perspective) or in mm
@@ -319,23 +427,22 @@ fn perspective_reach(view: &View, corners_in_view: &[glam::DVec3; 8]) -> Option<
     })
 }
 
-/// Kernels per slice (module `shading::kernel`): slice i's moves the buffer
-/// by the change of the rounded total shift towards the light and, every
-/// few slices, blurs it by the spread gathered since the last blur — so
-/// the buffer's content has, after any run of slices, the cone's mean
-/// shift (to within half a pixel) and a spread ∝ the distance. In
-/// perspective views the pixel size of a slice step changes with depth
-/// (each slice's step is measured at its own depth), and a light ray
-/// crosses deeper slices farther from the view's centre, by the ratio of
-/// the depths: the buffer is read magnified by it, once it would move a
-/// pixel of the volume's projection by `MAGNIFY_AT_PX`. Identical kernels
-/// are shared.
+/// Kernels per step of the traversal (module `shading::kernel`): step j's
+/// moves the buffer by the change of the rounded total shift towards the
+/// light and, every few steps, blurs it by the spread gathered since the
+/// last blur — so the buffer's content has, after any run of slices, the
+/// cone's mean shift (to within half a pixel) and a spread ∝ the distance.
+/// `cone` is in the traversal's frame (its z towards the slice drawn
+/// before). In perspective views the pixel size of a slice step changes
+/// with depth (each step is measured at the depth of the slice drawn
+/// before), and a light ray crosses deeper slices farther from the view's
+/// centre, by the ratio of the depths: the buffer is read magnified (or,
+/// drawn back to front, shrunk) by it, once it would move a pixel of the
+/// volume's projection by `MAGNIFY_AT_PX`. Identical kernels are shared.
 fn kernels(
     view: &View,
     cone: &shading::ConeSection,
-    spacing: f64,
-    first_depth: f64,
-    count: u32,
+    stack: &Stack,
     penumbra_distance: f64,
     spread_from_centre: Option<f64>,
 ) -> (Vec<Kernel>, Vec<u32>) {
@@ -343,20 +450,21 @@ fn kernels(
     let mean_px = DVec2::new(cone.mean.x, -cone.mean.y);
     let c = cone.covariance;
     let cov_px = DMat2::from_cols(DVec2::new(c.x_axis.x, -c.x_axis.y), DVec2::new(-c.y_axis.x, c.y_axis.y));
+    let spacing = stack.spacing;
     let blur_every = ((BLUR_EVERY_OF_DISTANCE * penumbra_distance / spacing).floor() as u32).max(1);
     let mut kernels: Vec<Kernel> = vec![Kernel::identity()];
-    let mut of_slice = Vec::with_capacity(count as usize);
+    let mut of_step = Vec::with_capacity(stack.count as usize);
     let (mut total, mut carried) = (DVec2::ZERO, IVec2::ZERO);
     let (mut pending, mut since) = (DMat2::ZERO, 0u32);
     let mut magnify = 1.0f64;
-    for i in 0..count {
-        if i == 0 {
-            of_slice.push(0); // nothing lies nearer than the first slice
+    for j in 0..stack.count {
+        if j == 0 {
+            of_step.push(0); // nothing lies nearer the light than the first slice
             continue;
         }
-        // The step ends on the previous slice, one spacing nearer.
-        let depth = first_depth + (i as f64 - 1.0) * spacing;
-        let scale = view.pixels_per_mm(depth.max(1e-6));
+        // The step ends on the slice drawn before, one spacing nearer the light.
+        let (before, depth) = (stack.depth_of_step(j - 1).max(1e-6), stack.depth_of_step(j));
+        let scale = view.pixels_per_mm(before);
         total += mean_px * (spacing * scale);
         let rounded = total.round().as_ivec2();
         let by = rounded - carried;
@@ -364,11 +472,11 @@ fn kernels(
         pending += cov_px * (spacing * penumbra_distance * scale * scale);
         since += 1;
         if spread_from_centre.is_some() {
-            magnify *= (depth + spacing) / depth.max(1e-6);
+            magnify *= depth / before;
         }
         let largest = pending.x_axis.x.max(pending.y_axis.y);
         let blur = largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6);
-        let magnify_due = spread_from_centre.is_some_and(|r| (magnify - 1.0) * r >= MAGNIFY_AT_PX);
+        let magnify_due = spread_from_centre.is_some_and(|r| (magnify - 1.0).abs() * r >= MAGNIFY_AT_PX);
         let mut kernel = if blur {
             since = 0;
             Kernel::gaussian(std::mem::replace(&mut pending, DMat2::ZERO), by)
@@ -382,9 +490,9 @@ fn kernels(
             kernels.push(kernel);
             kernels.len() - 1
         });
-        of_slice.push(index as u32);
+        of_step.push(index as u32);
     }
-    (kernels, of_slice)
+    (kernels, of_step)
 }
 
 /// The canvas may hold this many times the view's pixels, or
@@ -401,21 +509,16 @@ const MAX_CANVAS_PIXELS: f64 = 8.0 * 1024.0 * 1024.0;
 /// edges, but no farther than the light carries a shadow across the whole
 /// stack — its total shift, three standard deviations of its total spread
 /// and one kernel's reach — and within the canvas's pixel budget.
-fn canvas_margin(
-    view: &View,
-    corners_in_view: &[glam::DVec3; 8],
-    kernels: &[Kernel],
-    kernel_of_slice: &[u32],
-    reach: u32,
-) -> UVec2 {
+fn canvas_margin(view: &View, corners_in_view: &[glam::DVec3; 8], pass: &LightPass, reach: u32) -> UVec2 {
     let size = DVec2::new(view.width as f64, view.height as f64);
     let grown = (reach + 1) as f64;
     let overhang = match projected_bounds(view, corners_in_view) {
         Some((lo, hi)) => (DVec2::splat(grown) - lo).max(hi + grown - size).max(DVec2::ZERO),
         None => DVec2::splat(f64::INFINITY),
     };
-    let moments: Vec<(DVec2, DMat2)> = kernels.iter().map(|k| (k.centroid(), k.covariance())).collect();
-    let (shift, spread) = kernel_of_slice
+    let moments: Vec<(DVec2, DMat2)> = pass.kernels.iter().map(|k| (k.centroid(), k.covariance())).collect();
+    let (shift, spread) = pass
+        .kernel_of_step
         .iter()
         .map(|&k| moments[k as usize])
         .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc));
@@ -493,14 +596,18 @@ mod tests {
         // The box is 128 mm deep seen from the front: 64 slices.
         assert_eq!(p.slice_count, 64);
         assert!(!p.footprint.is_empty());
-        assert!(p.kernels.len() <= 8, "whole-pixel moves and one blur: {} kernels", p.kernels.len());
+        assert!(
+            p.passes[0].kernels.len() <= 8,
+            "whole-pixel moves and one blur: {} kernels",
+            p.passes[0].kernels.len()
+        );
         assert!(p.warnings.is_empty());
     }
 
     /// The sum of every slice's move and the sum of their spreads.
     fn totals(p: &FramePlan) -> (DVec2, DMat2) {
         (0..p.slice_count)
-            .map(|i| (p.kernel(i).centroid(), p.kernel(i).covariance()))
+            .map(|i| (p.passes[0].kernel(i).centroid(), p.passes[0].kernel(i).covariance()))
             .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc))
     }
 
@@ -518,7 +625,7 @@ mod tests {
     fn the_kernels_move_by_the_cones_mean_in_whole_pixels() {
         for tilt in [0.0, 15.0, 30.0, 45.0] {
             let p = mdos(tilt, 135.0, 1.0);
-            for k in &p.kernels {
+            for k in &p.passes[0].kernels {
                 assert!(k.centroid().distance(k.centroid().round()) < 1e-5, "a whole-pixel move: {}", k.centroid());
             }
             let cone =
@@ -559,7 +666,7 @@ mod tests {
         };
         let p = FramePlan::for_volume(&v, &params);
         let half = p.slice_count / 2;
-        let moved = |r: std::ops::Range<u32>| r.map(|i| p.kernel(i).centroid()).sum::<DVec2>().length();
+        let moved = |r: std::ops::Range<u32>| r.map(|i| p.passes[0].kernel(i).centroid()).sum::<DVec2>().length();
         let (near, far) = (moved(0..half), moved(half..2 * half));
         assert!(near > far, "nearer slices move farther in pixels: {near} vs {far}");
     }
@@ -569,14 +676,14 @@ mod tests {
         let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
         let camera = Camera { projection: Projection::Perspective { fov_y_rad: 1.0 }, ..Default::default() };
         let p = FramePlan::for_volume(&v, &FrameParams { width: 200, height: 200, camera, ..Default::default() });
-        let total: f64 = (0..p.slice_count).map(|i| p.kernel(i).magnify as f64).product();
+        let total: f64 = (0..p.slice_count).map(|i| p.passes[0].kernel(i).magnify as f64).product();
         let whole = p.slice_depth(p.slice_count - 1) as f64 / p.slice_depth(0) as f64;
         assert!(total > 1.0 && total <= whole * 1.0001, "magnified {total} of the depths' ratio {whole}");
         // What is left unapplied moves the farthest pixel less than MAGNIFY_AT_PX.
         let reach = perspective_reach(&p.view, &[glam::DVec3::ZERO; 8]).unwrap();
         assert!((whole / total - 1.0) * reach < MAGNIFY_AT_PX * 2.0, "left {}", whole / total);
         let ortho = FramePlan::for_volume(&v, &FrameParams { width: 200, height: 200, ..Default::default() });
-        assert!(ortho.kernels.iter().all(|k| k.magnify == 1.0));
+        assert!(ortho.passes[0].kernels.iter().all(|k| k.magnify == 1.0));
     }
 
     #[test]
@@ -589,7 +696,7 @@ mod tests {
         assert_eq!((p.light.direction_in_view, p.light.tilt_rad), (glam::DVec3::Z, 0.0));
         assert!(p.warnings.is_empty(), "{:?}", p.warnings);
         // A headlight's kernel does not shift: its centroid stays on the pixel.
-        assert!(p.kernel(1).centroid().length() < 0.05, "{}", p.kernel(1).centroid());
+        assert!(p.passes[0].kernel(1).centroid().length() < 0.05, "{}", p.passes[0].kernel(1).centroid());
         let mdos = FramePlan::for_volume(&v, &FrameParams { mode: Mode::Mdos, ..params });
         assert!(mdos.light.tilt_rad > 0.0 && mdos.light.direction_in_view != glam::DVec3::Z);
     }
@@ -626,6 +733,6 @@ mod tests {
     fn plain_modes_have_no_blur() {
         let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
         let p = FramePlan::for_volume(&v, &FrameParams { mode: Mode::Slicing, ..Default::default() });
-        assert_eq!(p.kernels, vec![Kernel::identity()]);
+        assert_eq!(p.passes[0].kernels, vec![Kernel::identity()]);
     }
 }

@@ -1,5 +1,8 @@
 //! The MDOS light: a cone of half-angle θ (aperture) around a direction
-//! tilted by α from the view direction, rotated by φ on screen.
+//! tilted by α from the view direction, rotated by φ on screen — anywhere
+//! on the sphere: tilts past 90° put the light behind the volume, and the
+//! occlusion modes then draw their slices back to front
+//! ([`crate::frame::Traversal`]).
 
 use glam::{DAffine3, DVec3};
 
@@ -17,17 +20,14 @@ pub enum LightFrame {
 pub struct Light {
     /// Cone half-angle θ.
     pub aperture_rad: f64,
-    /// Angle α between the light direction and the view direction.
+    /// Angle α between the light direction and the direction towards the
+    /// eye, 0 (a headlight) to π (straight from behind).
     pub tilt_rad: f64,
     /// Angle φ of the light projected onto the screen, from screen right,
     /// counter-clockwise (135° = top-left).
     pub rotation_rad: f64,
     pub frame: LightFrame,
 }
-
-/// Tilts within this of the limit count as at the limit (the ellipse
-/// degenerates to a parabola at α = π/2 − θ).
-const TILT_MARGIN_RAD: f64 = 0.5f64 * std::f64::consts::PI / 180.0;
 
 impl Default for Light {
     /// The medical-illustration convention: from the top left, tilted 37°,
@@ -48,19 +48,22 @@ pub struct ResolvedLight {
     /// Unit vector towards the light, view space (z > 0 faces the viewer).
     pub direction_in_view: DVec3,
     pub aperture_rad: f64,
-    /// The tilt used, after clamping below π/2 − θ.
+    /// 0 to π: past π/2 the light is behind the view plane.
     pub tilt_rad: f64,
     /// Rotation on screen, from +x counter-clockwise.
     pub rotation_rad: f64,
-    /// Set when the requested tilt was reduced, with the message to show.
-    pub clamped: Option<String>,
+}
+
+impl ResolvedLight {
+    /// Whether the light is behind the view plane (tilt past 90°).
+    pub fn from_behind(&self) -> bool {
+        self.direction_in_view.z < 0.0
+    }
 }
 
 impl Light {
-    /// The largest tilt for an aperture: the cone's section stays an ellipse.
-    pub fn max_tilt_rad(aperture_rad: f64) -> f64 {
-        (std::f64::consts::FRAC_PI_2 - aperture_rad - TILT_MARGIN_RAD).max(0.0)
-    }
+    /// The largest aperture: the cone stays within a hemisphere.
+    pub const MAX_APERTURE_RAD: f64 = 89.0 * std::f64::consts::PI / 180.0;
 
     /// A camera-fixed light's direction in view space.
     pub fn direction_in_view(tilt_rad: f64, rotation_rad: f64) -> DVec3 {
@@ -69,33 +72,21 @@ impl Light {
         DVec3::new(st * cr, st * sr, ct)
     }
 
-    /// The light's direction, tilt and rotation for the current view, with
-    /// the tilt clamped below π/2 − θ.
+    /// The light's direction, tilt and rotation for the current view.
     pub fn resolve(&self, view_from_world: DAffine3) -> ResolvedLight {
-        let aperture = self.aperture_rad.clamp(0.0, 89f64.to_radians());
+        let aperture = self.aperture_rad.clamp(0.0, Light::MAX_APERTURE_RAD);
         let (tilt, rotation) = match self.frame {
-            LightFrame::Camera => (self.tilt_rad.max(0.0), self.rotation_rad),
+            LightFrame::Camera => (self.tilt_rad.clamp(0.0, std::f64::consts::PI), self.rotation_rad),
             LightFrame::Patient { direction_in_world } => {
                 let d = view_from_world.transform_vector3(direction_in_world).normalize_or(DVec3::Z);
                 (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x))
             }
         };
-        let max = Light::max_tilt_rad(aperture);
-        let clamped = (tilt > max).then(|| {
-            format!(
-                "light tilt {:.1}° clamped to {:.1}° (it must stay below 90° − aperture {:.1}°)",
-                tilt.to_degrees(),
-                max.to_degrees(),
-                aperture.to_degrees()
-            )
-        });
-        let tilt = tilt.min(max);
         ResolvedLight {
             direction_in_view: Light::direction_in_view(tilt, rotation),
             aperture_rad: aperture,
             tilt_rad: tilt,
             rotation_rad: rotation,
-            clamped,
         }
     }
 }
@@ -110,15 +101,31 @@ mod tests {
         let d = l.direction_in_view;
         assert!(d.x < 0.0 && d.y > 0.0 && d.z > 0.0, "{d}");
         assert!((d.length() - 1.0).abs() < 1e-12);
-        assert!(l.clamped.is_none());
+        assert!(!l.from_behind());
     }
 
     #[test]
-    fn tilt_is_clamped_and_reported() {
-        let l = Light { aperture_rad: 40f64.to_radians(), tilt_rad: 70f64.to_radians(), ..Default::default() };
+    fn any_tilt_up_to_straight_behind_is_kept() {
+        for tilt_deg in [70.0, 89.0, 91.0, 150.0, 180.0] {
+            let l =
+                Light { aperture_rad: 40f64.to_radians(), tilt_rad: f64::to_radians(tilt_deg), ..Default::default() };
+            let r = l.resolve(DAffine3::IDENTITY);
+            assert!((r.tilt_rad.to_degrees() - tilt_deg).abs() < 1e-9, "{tilt_deg}°");
+            assert_eq!(r.from_behind(), tilt_deg > 90.0, "{tilt_deg}°");
+        }
+        let beyond = Light { tilt_rad: 4.0, ..Default::default() }.resolve(DAffine3::IDENTITY);
+        assert_eq!(beyond.tilt_rad, std::f64::consts::PI);
+    }
+
+    #[test]
+    fn a_patient_light_behind_the_volume_resolves_past_ninety_degrees() {
+        let l = Light {
+            frame: LightFrame::Patient { direction_in_world: DVec3::new(0.0, 0.5, -1.0) },
+            ..Default::default()
+        };
         let r = l.resolve(DAffine3::IDENTITY);
-        assert!(r.tilt_rad < 50f64.to_radians());
-        assert!(r.clamped.unwrap().contains("clamped"));
+        assert!(r.from_behind() && r.tilt_rad > std::f64::consts::FRAC_PI_2, "{}", r.tilt_rad);
+        assert!(r.direction_in_view.distance(DVec3::new(0.0, 0.5, -1.0).normalize()) < 1e-12);
     }
 
     #[test]

@@ -398,6 +398,19 @@ impl Preset {
     /// `Err((field, reason))`.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         self.transfer_function.validate()?;
+        let l = &self.light;
+        if !(0.0..=180.0).contains(&l.tilt_deg) {
+            return Err((
+                "light.tilt_deg",
+                format!("{}° is outside 0–180° (past 90° the light is behind)", l.tilt_deg),
+            ));
+        }
+        if !(0.0..=89.0).contains(&l.aperture_deg) {
+            return Err(("light.aperture_deg", format!("{}° is outside 0–89°", l.aperture_deg)));
+        }
+        if !l.rotation_deg.is_finite() {
+            return Err(("light.rotation_deg", "is not finite".into()));
+        }
         if self.clip_planes.len() > MAX_CLIP_PLANES {
             return Err(("clip_planes", format!("{} planes; at most {MAX_CLIP_PLANES}", self.clip_planes.len())));
         }
@@ -534,13 +547,27 @@ mod tests {
     }
 
     #[test]
+    fn a_light_beyond_the_sphere_is_refused_naming_the_field() {
+        let mut p = crate::preset::builtin()[0].clone();
+        p.light.tilt_deg = 150.0;
+        p.validate().expect("a back light is a light");
+        p.light.tilt_deg = 200.0;
+        let (field, reason) = p.validate().unwrap_err();
+        assert_eq!(field, "light.tilt_deg");
+        assert!(reason.contains("0–180"), "{reason}");
+    }
+
+    #[test]
     fn a_captured_frame_applies_back_to_the_same_frame() {
         let tf = crate::transfer::TransferFunction::default_for(
             crate::volume::Modality::Ct,
             crate::volume::ValueRange { min: -1000.0, max: 2000.0 },
         );
-        for frame in [LightFrameName::Camera, LightFrameName::Patient] {
-            let spec = LightSpec { tilt_deg: 30.0, rotation_deg: 200.0, frame, ..Default::default() };
+        // A front light and a back light (past 90°), kept as they are.
+        let lights =
+            [30.0, 150.0].into_iter().flat_map(|t| [(LightFrameName::Camera, t), (LightFrameName::Patient, t)]);
+        for (frame, tilt_deg) in lights {
+            let spec = LightSpec { tilt_deg, rotation_deg: 200.0, frame, ..Default::default() };
             let (light, _) = spec.to_light();
             let mut params =
                 FrameParams { light, falloff: Falloff::Gaussian, gradient_specular: true, ..Default::default() };
@@ -551,7 +578,8 @@ mod tests {
             let window = Some(WindowLevel { width: 400.0, centre: 40.0 });
             let p = Preset::capture("mine", PresetModality::Ct, &tf, &params, 1.5, window);
             p.validate().expect("valid");
-            assert!((p.light.tilt_deg - 30.0).abs() < 1e-9 && (p.light.rotation_deg - 200.0).abs() < 1e-9, "{frame:?}");
+            let (tilt, rotation) = (p.light.tilt_deg, p.light.rotation_deg);
+            assert!((tilt - tilt_deg).abs() < 1e-9 && (rotation - 200.0).abs() < 1e-9, "{frame:?} {tilt_deg}°");
             let back = p.apply(FrameParams::default(), 1.5);
             assert_eq!(back.mode, Mode::Phong);
             assert_eq!(back.falloff, Falloff::Gaussian);

@@ -21,7 +21,7 @@ mod sampler;
 use occupancy::{Occupancy, ValueBricks};
 use sampler::EARLY_TERMINATION_ALPHA;
 
-use crate::frame::{FramePlan, Mode, PixelRect};
+use crate::frame::{FramePlan, LightPass, Mode, PixelRect, Traversal};
 use crate::shading::{Kernel, SurfaceField};
 use crate::transfer::{GRADIENT_TABLE_SIZE, LUT_SIZE, TransferFunction};
 use crate::volume::{Volume, Voxel};
@@ -58,6 +58,15 @@ pub struct Accumulation {
 }
 
 impl Accumulation {
+    /// Two passes' colours over the same samples added: the colour of both
+    /// parts of the light, the opacity of either (`resolve.wgsl` likewise).
+    fn plus(mut self, other: Accumulation) -> Accumulation {
+        for (a, b) in self.rgba.iter_mut().zip(&other.rgba) {
+            *a = (a.truncate() + b.truncate()).extend(a.w);
+        }
+        self
+    }
+
     /// The pixels of `rect` (the canvas's part shown, `FramePlan::shown`).
     pub fn cropped(self, rect: &PixelRect) -> Accumulation {
         if (rect.x0, rect.y0, rect.width(), rect.height()) == (0, 0, self.width, self.height) {
@@ -88,19 +97,32 @@ pub fn render_prepared(
     let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
     let surface = plan.params.gradient_specular.then(|| prepared.surface(volume));
     let acc = crate::with_voxels!(volume.voxels(), |values| {
-        accumulate(&Sampler::new(values, &lut, gradient_opacity.as_ref(), surface, &occupancy, plan), plan)
+        accumulate(plan, |model| {
+            Sampler::new(values, &lut, gradient_opacity.as_ref(), surface, &occupancy, plan, model)
+        })
     });
     resolve(&acc.cropped(&plan.shown), plan.params.background)
 }
 
-fn accumulate<T: Voxel>(sampler: &Sampler<T>, plan: &FramePlan) -> Accumulation {
+/// The frame's passes; `sampler` makes the sampler for a pass's
+/// occlusion model (none in the modes without occlusion).
+fn accumulate<'a, T: Voxel>(
+    plan: &FramePlan,
+    sampler: impl Fn(Option<crate::shading::Occlusion>) -> Sampler<'a, T>,
+) -> Accumulation {
     match plan.params.mode {
-        Mode::Mdos | Mode::Dos => slices(sampler, plan, true),
+        // Each pass carries its part of the light: their colours add.
+        Mode::Mdos | Mode::Dos => plan
+            .passes
+            .iter()
+            .map(|pass| slices(&sampler(Some(plan.occlusion_model(pass))), plan, pass, true))
+            .reduce(Accumulation::plus)
+            .expect("a frame has a pass"),
         // A ray that stops once opaque takes exactly the samples that
         // slicing takes before its pixel saturates (the same threshold),
         // so the ray caster's image is Phong slicing's.
-        Mode::Slicing | Mode::Phong | Mode::Raycast => slices(sampler, plan, false),
-        Mode::Mip => mip(sampler, plan),
+        Mode::Slicing | Mode::Phong | Mode::Raycast => slices(&sampler(None), plan, &plan.passes[0], false),
+        Mode::Mip => mip(&sampler(None), plan),
     }
 }
 
@@ -111,16 +133,20 @@ pub fn under(dst: Vec4, src: Vec4) -> Vec4 {
     dst + src * (1.0 - dst.w)
 }
 
-/// Slice by slice over the footprint; with `occlusion`, the opacity buffer
-/// is blurred and carried (eq. 13, 14). Mirrors `slice.wgsl`.
-fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumulation {
+/// Slice by slice over the footprint in `pass`'s order; with `occlusion`,
+/// the opacity buffer is blurred and carried (eq. 13, 14), and the colour
+/// scaled by the pass's share of the light. Mirrors `slice.wgsl` and
+/// `occlusion.wgsl`.
+fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusion: bool) -> Accumulation {
     let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
-    let model = plan.occlusion_model();
+    let model = plan.occlusion_model(pass);
     let visible = visible_rects(plan, s.occupancy());
-    let mut buffer = occlusion.then(|| LightFrame::new(plan));
-    for i in 0..plan.slice_count {
+    let mut buffer = occlusion.then(|| LightFrame::new(plan, pass));
+    let (traversal, share) = (pass.traversal, pass.share);
+    for step in 0..plan.slice_count {
+        let i = pass.slice_of_step(step, plan.slice_count);
         // Row y's samples on this slice, its visible runs in `scratch`.
         let row_of = |scratch: &mut Scratch, y: usize| {
             let row = s.row(y as u32, i);
@@ -136,17 +162,17 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
         let Some(buffer) = &mut buffer else {
             rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
                 let row = row_of(scratch, y);
-                let pass = Pass { occlusion: Occlusion::None, model };
-                pass.row(s, &row, scratch, rgba_row);
+                let row_pass = Pass { occlusion: Occlusion::None, model, traversal, share };
+                row_pass.row(s, &row, scratch, rgba_row);
             });
             continue;
         };
-        let step = buffer.step(plan.kernel(i));
+        let update = buffer.step(pass.kernel(step));
         let origin = buffer.origin;
         let LightFrame { values, next, rows, width, .. } = buffer;
         // In place, the samples add to `values`; a blur writes `next` from
         // `values` or from its row pass.
-        let (stored, blur) = match &step {
+        let (stored, blur) = match &update {
             Step::InPlace { .. } => (values, None),
             Step::Blurred { taps, blurred, from_rows, window } => {
                 let source: &[f32] = if *from_rows { rows } else { values };
@@ -164,10 +190,10 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, occlusion: bool) -> Accumu
                     }
                     None => Occlusion::InPlace { row: stored_row, x0: origin.x as usize },
                 };
-                Pass { occlusion, model }.row(s, &row, scratch, rgba_row)
+                Pass { occlusion, model, traversal, share }.row(s, &row, scratch, rgba_row)
             })
             .reduce(Lit::default, Lit::union);
-        buffer.finish(step, lit);
+        buffer.finish(update, lit);
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
 }
@@ -210,10 +236,10 @@ enum Step {
 }
 
 impl LightFrame {
-    fn new(plan: &FramePlan) -> LightFrame {
+    fn new(plan: &FramePlan, pass: &LightPass) -> LightFrame {
         let (mut at, mut lo, mut hi) = (glam::IVec2::ZERO, glam::IVec2::ZERO, glam::IVec2::ZERO);
-        for i in 0..plan.slice_count {
-            at += plan.kernel(i).offset;
+        for step in 0..plan.slice_count {
+            at += pass.kernel(step).offset;
             (lo, hi) = (lo.min(at), hi.max(at));
         }
         let span = (hi - lo).as_uvec2();
@@ -392,6 +418,9 @@ enum Occlusion<'a> {
 struct Pass<'a> {
     occlusion: Occlusion<'a>,
     model: crate::shading::Occlusion,
+    traversal: Traversal,
+    /// The light pass's share of the light (`LightPass::share`).
+    share: f32,
 }
 
 impl Pass<'_> {
@@ -401,7 +430,7 @@ impl Pass<'_> {
     fn row<T: Voxel>(self, s: &Sampler<T>, row: &sampler::Row, scratch: &mut Scratch, rgba_row: &mut [Vec4]) -> Lit {
         let runs = &scratch.runs;
         let y = row.y();
-        let model = self.model;
+        let (model, traversal, share) = (self.model, self.traversal, self.share);
         let with_occlusion = !matches!(self.occlusion, Occlusion::None);
         // The lit pixels' extent along the row.
         let (mut lo, mut hi) = (u32::MAX, 0u32);
@@ -416,7 +445,7 @@ impl Pass<'_> {
                 return 0.0;
             }
             let lambda = if with_occlusion { model.visibility(blurred, own) } else { 1.0 }; // eq. 13
-            rgba_row[x] = under(rgba_row[x], (colour * lambda * alpha).extend(alpha));
+            rgba_row[x] = traversal.composite(rgba_row[x], (colour * lambda * alpha * share).extend(alpha));
             lo = lo.min(x as u32);
             hi = hi.max(x as u32 + 1);
             own
@@ -692,39 +721,52 @@ mod tests {
         let surface = SurfaceField::of(volume);
         crate::with_voxels!(volume.voxels(), |values| {
             let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
-            let s = Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(&surface), &occupancy, plan);
+            let occlusion = plan.params.mode.occlusion();
+            let sampler = |pass: &LightPass| {
+                let model = occlusion.then(|| plan.occlusion_model(pass));
+                Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(&surface), &occupancy, plan, model)
+            };
             if plan.params.mode == Mode::Mip {
-                return per_ray(&s, plan, |s, pixel| s.mip(pixel)).rgba; // without leaping: no value bound
+                // Without leaping: no value bound.
+                return per_ray(&sampler(&plan.passes[0]), plan, |s, pixel| s.mip(pixel)).rgba;
             }
             let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
             let rect = plan.footprint;
-            let occlusion = plan.params.mode.occlusion();
-            let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);
-            let mut rows_blurred = vec![0f32; w * h];
-            let model = plan.occlusion_model();
-            for i in 0..plan.slice_count {
-                let kernel = plan.kernel(i);
-                if !kernel.row_taps.is_empty() {
+            let mut total: Option<Vec<Vec4>> = None;
+            for pass in &plan.passes {
+                let s = sampler(pass);
+                let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);
+                let mut rows_blurred = vec![0f32; w * h];
+                let model = plan.occlusion_model(pass);
+                for step in 0..plan.slice_count {
+                    let (i, kernel) = (pass.slice_of_step(step, plan.slice_count), pass.kernel(step));
+                    if !kernel.row_taps.is_empty() {
+                        for y in rect.y0 as usize..rect.y1 as usize {
+                            let xs = rect.x0 as usize..rect.x1 as usize;
+                            let centre = Vec2::new(w as f32, h as f32) * 0.5;
+                            blur_rows(&occ, w, y, kernel, centre, xs, &mut rows_blurred[y * w..(y + 1) * w]);
+                        }
+                    }
+                    let source = if kernel.row_taps.is_empty() { &occ } else { &rows_blurred };
                     for y in rect.y0 as usize..rect.y1 as usize {
-                        let xs = rect.x0 as usize..rect.x1 as usize;
-                        let centre = Vec2::new(w as f32, h as f32) * 0.5;
-                        blur_rows(&occ, w, y, kernel, centre, xs, &mut rows_blurred[y * w..(y + 1) * w]);
+                        for x in rect.x0 as usize..rect.x1 as usize {
+                            let blurred = if occlusion { blur(source, w, h, x, y, &kernel.taps) } else { 0.0 };
+                            let (colour, alpha) = s.slice_sample(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
+                            let own = if occlusion && alpha > 0.0 { model.own_occlusion(alpha) } else { 0.0 };
+                            next[y * w + x] = blurred + own;
+                            let lambda = if occlusion { model.visibility(blurred, own) } else { 1.0 };
+                            let lit = (colour * lambda * alpha * pass.share).extend(alpha);
+                            rgba[y * w + x] = pass.traversal.composite(rgba[y * w + x], lit);
+                        }
                     }
+                    std::mem::swap(&mut occ, &mut next);
                 }
-                let source = if kernel.row_taps.is_empty() { &occ } else { &rows_blurred };
-                for y in rect.y0 as usize..rect.y1 as usize {
-                    for x in rect.x0 as usize..rect.x1 as usize {
-                        let blurred = if occlusion { blur(source, w, h, x, y, &kernel.taps) } else { 0.0 };
-                        let (colour, alpha) = s.slice_sample(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
-                        let own = if occlusion && alpha > 0.0 { model.own_occlusion(alpha) } else { 0.0 };
-                        next[y * w + x] = blurred + own;
-                        let lambda = if occlusion { model.visibility(blurred, own) } else { 1.0 };
-                        rgba[y * w + x] = under(rgba[y * w + x], (colour * lambda * alpha).extend(alpha));
-                    }
-                }
-                std::mem::swap(&mut occ, &mut next);
+                total = Some(match total {
+                    None => rgba,
+                    Some(t) => t.iter().zip(&rgba).map(|(a, b)| (a.truncate() + b.truncate()).extend(a.w)).collect(),
+                });
             }
-            rgba
+            total.expect("a frame has a pass")
         })
     }
 
@@ -735,8 +777,10 @@ mod tests {
         let surface = prepared.surface(volume);
         crate::with_voxels!(volume.voxels(), |values| {
             let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
-            accumulate(&Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(surface), &occupancy, plan), plan)
-                .rgba
+            accumulate(plan, |model| {
+                Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(surface), &occupancy, plan, model)
+            })
+            .rgba
         })
     }
 

@@ -68,13 +68,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         surface: Option<&'a SurfaceField>,
         occupancy: &'a Occupancy<'a>,
         plan: &'a FramePlan,
+        occlusion: Option<crate::shading::Occlusion>,
     ) -> Self {
         // With gradient opacity the factor comes before the correction.
         let corrected = (!plan.perspective() && gradient_opacity.is_none()).then(|| {
             let (step, reference) = (plan.slice_spacing_mm, plan.opacity_reference_mm);
             lut.iter().map(|&[r, g, b, a]| [r, g, b, crate::shading::correct_opacity(a, step, reference)]).collect()
         });
-        let occlusion = plan.params.mode.occlusion().then(|| plan.occlusion_model());
         let own_occlusion = occlusion
             .zip(corrected.as_ref())
             .map(|(model, table): (_, &Vec<[f32; 4]>)| table.iter().map(|e| model.own_occlusion(e[3])).collect());

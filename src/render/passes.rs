@@ -42,11 +42,14 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
     let rect = plan.footprint;
     let drawable = !rect.is_empty();
     let resolve = if plan.params.mode.occlusion() {
-        // The opacity buffers and the colour start at zero; outside the
-        // footprint they stay so.
-        encoder.clear_buffer(&t.occlusion, 0, None);
+        // The colour starts at zero; outside the footprint it stays so.
         encoder.clear_buffer(&t.accum_buffer, 0, None);
-        if drawable {
+        for (k, pass) in plan.passes.iter().enumerate() {
+            // Each light pass starts with an empty opacity buffer.
+            encoder.clear_buffer(&t.occlusion, 0, None);
+            if !drawable {
+                continue;
+            }
             let mut cp = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("occlusion"), timestamp_writes: None });
             cp.set_bind_group(0, inputs.frame, &[]);
@@ -54,11 +57,14 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
             // The row pass works on runs of 64 pixels of a row (`cs_blur_rows`).
             let row_groups = (rect.width().div_ceil(64), rect.height());
-            // One dispatch per slice: each reads the opacity the previous
-            // one wrote; a separable blur's row pass goes first.
-            for i in 0..plan.slice_count {
-                cp.set_bind_group(2, inputs.pass_info, &[i * inputs.pass_info_stride]);
-                if !plan.kernel(i).row_taps.is_empty() {
+            // One dispatch per step of the pass's traversal (the shader
+            // finds the pass and the slice from the step's index over all
+            // passes): each reads the opacity the previous one wrote; a
+            // separable blur's row pass goes first.
+            for step in 0..plan.slice_count {
+                let index = k as u32 * plan.slice_count + step;
+                cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride]);
+                if !pass.kernel(step).row_taps.is_empty() {
                     cp.set_pipeline(&p.blur_rows);
                     cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
                 }

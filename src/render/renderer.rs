@@ -5,6 +5,7 @@ use super::passes::{PassInputs, encode};
 use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
 use super::targets::{TargetLayouts, Targets};
+use super::uniforms::MAX_LIGHT_PASSES;
 use super::upload::{GpuVolume, upload};
 use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
 use crate::frame::{FrameParams, FramePlan, MAX_SLICES};
@@ -75,9 +76,10 @@ impl Renderer {
         let resolve_layout = pipelines::resolve_layout(device);
         let (resolve_texture, resolve_buffer) = pipelines::resolve_pipelines(device, &resolve_layout);
         let storage = wgpu::BufferUsages::STORAGE;
-        // Every slice's index at its own aligned offset, written once.
+        // Every step's index (over the light passes, `passes::encode`) at
+        // its own aligned offset, written once.
         let stride = ctx.limits.min_uniform_buffer_offset_alignment.max(16);
-        let indices: Vec<u8> = (0..MAX_SLICES)
+        let indices: Vec<u8> = (0..MAX_LIGHT_PASSES * MAX_SLICES)
             .flat_map(|i| {
                 let mut entry = vec![0u8; stride as usize];
                 entry[..4].copy_from_slice(&i.to_ne_bytes());
@@ -270,14 +272,15 @@ impl Renderer {
     fn prepare(&mut self, plan: &FramePlan) {
         let size = (plan.view.width, plan.view.height);
         let canvas = (plan.canvas.width, plan.canvas.height);
-        if self.targets.as_ref().is_none_or(|t| ((t.width, t.height), t.canvas) != (size, canvas)) {
+        let passes = plan.passes.len() as u32;
+        if self.targets.as_ref().is_none_or(|t| ((t.width, t.height), t.canvas, t.passes) != (size, canvas, passes)) {
             let layouts = TargetLayouts {
                 accum_format: self.accum_format,
                 occlusion: &self.occlusion_layout,
                 resolve: &self.resolve_layout,
                 uniforms: &self.uniforms,
             };
-            self.targets = Some(Targets::new(&self.ctx.device, size, canvas, &layouts));
+            self.targets = Some(Targets::new(&self.ctx.device, size, canvas, passes, &layouts));
         }
         let queue = &self.ctx.queue;
         let texel_scale = self.volume.as_ref().map_or(1.0, |v| v.texel_scale);

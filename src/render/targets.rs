@@ -8,9 +8,12 @@ pub struct Targets {
     pub height: u32,
     /// The canvas's (`FramePlan::canvas`): the colour and opacity buffers'.
     pub canvas: (u32, u32),
+    /// Light passes the compute colour buffer has room for.
+    pub passes: u32,
     /// The render passes' colour (slicing, phong, raycast, mip).
     pub accum: wgpu::TextureView,
-    /// The compute passes' colour (mdos, dos): premultiplied RGBA per pixel.
+    /// The compute passes' colour (mdos, dos): premultiplied RGBA per
+    /// pixel, a canvas for each light pass, one after the other.
     pub accum_buffer: wgpu::Buffer,
     /// Three opacity buffers of the canvas's size in f32, one after the other.
     pub occlusion: wgpu::Buffer,
@@ -44,6 +47,7 @@ impl Targets {
         device: &wgpu::Device,
         (width, height): (u32, u32),
         canvas: (u32, u32),
+        passes: u32,
         layouts: &TargetLayouts,
     ) -> Targets {
         let texture = |label: &str, (width, height): (u32, u32), format, usage| {
@@ -66,7 +70,7 @@ impl Targets {
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         )
         .create_view(&wgpu::TextureViewDescriptor::default());
-        let accum_buffer = storage_buffer(device, "accum", 16 * pixels);
+        let accum_buffer = storage_buffer(device, "accum", 16 * pixels * passes.max(1) as u64);
         // Two opacity buffers ping-ponged, and one for a separable blur's row pass.
         let occlusion = storage_buffer(device, "occlusion", 3 * 4 * pixels);
         let occlusion_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -104,6 +108,7 @@ impl Targets {
             width,
             height,
             canvas,
+            passes,
             accum,
             accum_buffer,
             occlusion,

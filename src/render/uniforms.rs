@@ -1,6 +1,6 @@
 //! GPU mirrors of the per-frame data.
 
-use crate::frame::FramePlan;
+use crate::frame::{FramePlan, Traversal};
 use crate::transfer::{GradientTable, LUT_SIZE};
 
 /// Keep in sync with `shaders/common/frame.wgsl` (struct Frame).
@@ -23,13 +23,19 @@ pub struct FrameUniforms {
     pub specular_ramp: [f32; 4],
     pub shown: [u32; 4],
     pub gradient_opacity: [f32; 4],
+    /// Per light pass: share, path per depth, 1 when back to front, 0.
+    pub passes: [[f32; 4]; MAX_LIGHT_PASSES as usize],
     pub clip: [[f32; 4]; MAX_HALF_SPACES],
 }
+
+/// A frame's light passes at most (`FramePlan::passes`): one from each
+/// side of the view plane.
+pub const MAX_LIGHT_PASSES: u32 = 2;
 
 /// User planes and the crop box's six.
 pub const MAX_HALF_SPACES: usize = 16;
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 320 + 16 * MAX_HALF_SPACES);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 352 + 16 * MAX_HALF_SPACES);
 
 impl FrameUniforms {
     /// `texel_scale`: stored value per texel unit of the volume texture;
@@ -56,7 +62,7 @@ impl FrameUniforms {
                 plan.dims[2] as f32 - 1.0,
                 (LUT_SIZE - 1) as f32,
             ],
-            light: [l.x, l.y, l.z, plan.light_path_per_depth],
+            light: [l.x, l.y, l.z, 0.0],
             shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
             background: plan.params.background,
             mode: [
@@ -69,18 +75,33 @@ impl FrameUniforms {
             shown: [plan.shown.x0, plan.shown.y0, plan.shown.width(), plan.shown.height()],
             gradient_opacity: gradient_opacity
                 .map_or([0.0; 4], |t| [t.entries_per_unit, (t.factors.len() - 1) as f32, 1.0, 0.0]),
+            passes: std::array::from_fn(|k| {
+                plan.passes.get(k).map_or([0.0; 4], |p| {
+                    [p.share, p.path_per_depth, (p.traversal == Traversal::BackToFront) as u32 as f32, 0.0]
+                })
+            }),
             clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
         }
     }
 }
 
 /// The kernels of a plan as GPU arrays: taps (dx, dy, weight, 0) and, per
-/// slice, (first tap, tap count, first row tap, row tap count); row taps
+/// step of each light pass's traversal, one pass after the other, (first tap, tap count, first row tap, row tap count); row taps
 /// are taps (dx, 0, weight, magnification) in the same array.
 pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 4]>) {
     let mut taps = Vec::new();
-    let mut starts = Vec::with_capacity(plan.kernels.len());
-    for k in &plan.kernels {
+    let mut ranges = Vec::with_capacity(plan.passes.len() * plan.slice_count as usize);
+    for pass in &plan.passes {
+        let starts = kernel_taps(&pass.kernels, &mut taps);
+        ranges.extend(pass.kernel_of_step.iter().map(|&k| starts[k as usize]));
+    }
+    (taps, ranges)
+}
+
+/// Appends `kernels`' taps to `taps`; returns each kernel's ranges.
+fn kernel_taps(kernels: &[crate::shading::Kernel], taps: &mut Vec<[f32; 4]>) -> Vec<[u32; 4]> {
+    let mut starts = Vec::with_capacity(kernels.len());
+    for k in kernels {
         let first = taps.len() as u32;
         taps.extend(k.taps.iter().map(|t| [t.dx as f32, t.dy as f32, t.weight, 0.0]));
         let half = (k.row_taps.len() / 2) as i32;
@@ -88,6 +109,5 @@ pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 4]>) {
         taps.extend(k.row_taps.iter().enumerate().map(|(j, w)| [(j as i32 - half) as f32, 0.0, *w, k.magnify]));
         starts.push([first, k.taps.len() as u32, first_row, k.row_taps.len() as u32]);
     }
-    let ranges = plan.kernel_of_slice.iter().map(|&k| starts[k as usize]).collect();
-    (taps, ranges)
+    starts
 }

@@ -39,15 +39,23 @@ impl Falloff {
     }
 }
 
-/// Where the light cone's directions cross a plane one unit of depth nearer
-/// the eye, weighted by the fall-off and solid angle: their mean and
-/// covariance, in view-space units (x right, y up) per unit of depth.
+/// Where the light cone's directions cross a plane one unit of depth
+/// nearer the light, weighted by the fall-off and solid angle: their mean
+/// and covariance, in view-space units (x right, y up) per unit of depth.
+/// The frame is the traversal's: z towards where the slices are drawn from
+/// (the eye when they are drawn front to back), and only the cone's part
+/// ahead of the slice planes (z > 0) counts — a cone reaching past them
+/// (tilts near 90°) is two parts, each carried by the traversal from its
+/// side, and `share` says how much of the light this part brings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ConeSection {
     pub mean: DVec2,
     pub covariance: DMat2,
     /// The mean path length of the directions per unit of depth (secant).
     pub path_per_depth: f64,
+    /// The part's share of the whole cone's light: 1 for a cone ahead of
+    /// the slice planes, 0 for one behind them.
+    pub share: f64,
 }
 
 /// Directions closer than this to the slice planes (85° from the view axis)
@@ -56,19 +64,20 @@ pub struct ConeSection {
 const MIN_DEPTH_COSINE: f64 = 0.087_155_742_747_658_17;
 
 impl ConeSection {
-    /// By quadrature over the cone about `towards_light` (view space, z
-    /// towards the eye) with half-angle `aperture_rad`.
+    /// By quadrature over the cone about `towards_light` (traversal frame)
+    /// with half-angle `aperture_rad`, its part ahead of the slice planes.
     pub fn of(towards_light: DVec3, aperture_rad: f64, falloff: Falloff) -> ConeSection {
         let axis = towards_light.normalize();
         let cross = |w: DVec3| w.truncate() / w.z.max(MIN_DEPTH_COSINE);
         if aperture_rad < 1e-9 {
-            return ConeSection { mean: cross(axis), covariance: DMat2::ZERO, path_per_depth: secant(axis) };
+            let share = if axis.z > 0.0 { 1.0 } else { 0.0 };
+            return ConeSection { mean: cross(axis), covariance: DMat2::ZERO, path_per_depth: secant(axis), share };
         }
         let u = axis.any_orthonormal_vector();
         let v = axis.cross(u);
         const RINGS: usize = 32;
         const SPOKES: usize = 64;
-        let (mut total, mut first, mut second, mut path) = (0.0, DVec2::ZERO, DMat2::ZERO, 0.0);
+        let (mut whole, mut total, mut first, mut second, mut path) = (0.0, 0.0, DVec2::ZERO, DMat2::ZERO, 0.0);
         for r in 0..RINGS {
             let k = (r as f64 + 0.5) / RINGS as f64;
             let psi = k * aperture_rad;
@@ -76,6 +85,10 @@ impl ConeSection {
             for s in 0..SPOKES {
                 let phi = std::f64::consts::TAU * (s as f64 + 0.5) / SPOKES as f64;
                 let w = axis * psi.cos() + (u * phi.cos() + v * phi.sin()) * psi.sin();
+                whole += weight;
+                if w.z <= 0.0 {
+                    continue; // the other traversal's
+                }
                 let p = cross(w);
                 total += weight;
                 first += p * weight;
@@ -83,8 +96,16 @@ impl ConeSection {
                 path += secant(w) * weight;
             }
         }
+        if total <= 0.0 {
+            return ConeSection { mean: DVec2::ZERO, covariance: DMat2::ZERO, path_per_depth: 1.0, share: 0.0 };
+        }
         let mean = first / total;
-        ConeSection { mean, covariance: second * (1.0 / total) - outer(mean, mean), path_per_depth: path / total }
+        ConeSection {
+            mean,
+            covariance: second * (1.0 / total) - outer(mean, mean),
+            path_per_depth: path / total,
+            share: total / whole,
+        }
     }
 }
 

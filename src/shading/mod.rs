@@ -78,6 +78,9 @@ pub struct Occlusion {
     /// (its mean secant to the view axis): light crossing the slab between
     /// two slices at tilt α travels d / cos α through it.
     pub path_per_depth: f32,
+    /// Whether the light enters a slab through its back (slices drawn back
+    /// to front, the light behind the view plane).
+    pub from_behind: bool,
 }
 
 impl Occlusion {
@@ -89,7 +92,7 @@ impl Occlusion {
 
     /// [`slab_visibility`] of a sample that adds `own`.
     pub fn visibility(&self, blurred: f32, own: f32) -> f32 {
-        slab_visibility(blurred, own, self.path_per_depth)
+        slab_visibility(blurred, own, self.path_per_depth, self.from_behind)
     }
 }
 
@@ -103,14 +106,17 @@ pub const SLAB_PARTS: u32 = 4;
 /// itself. `own` is the slab's optical depth along the light
 /// ([`Occlusion::own_occlusion`]), `path_per_depth` its ratio to the depth
 /// along the view. Treated as a uniform slab, its emission falls off as
-/// e^(−τx) over its depth x ∈ [0, 1] and the light at x has crossed
-/// `own`·x of it: a thin slab is lit at its middle, an opaque one near its
-/// front. Averaging 1 / (1 + depth) — not taking it at the mean depth —
-/// over `SLAB_PARTS` parts, each lit at its own emission centroid, keeps an
-/// opaque surface as bright at 1 voxel spacing as at ¼ (the integral
-/// starts at the sample, not at the previous slice).
-/// Mirrors `slab_visibility` in `shaders/occlusion.wgsl`.
-pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32) -> f32 {
+/// e^(−τx) over its depth x ∈ [0, 1] from its front, and the light at x
+/// has crossed `own`·x of it when it enters through the front, `own`·(1 − x)
+/// through the back (`from_behind`: a light behind the view plane): a thin
+/// slab is lit at its middle, an opaque one near its front — brightly from
+/// the front, darkly from behind, where its light has crossed all of it.
+/// Averaging 1 / (1 + depth) —
+/// not taking it at the mean depth — over `SLAB_PARTS` parts, each lit at
+/// its own emission centroid, keeps an opaque surface as bright at 1 voxel
+/// spacing as at ¼ (the integral starts at the sample, not at the previous
+/// slice). Mirrors `slab_visibility` in `shaders/occlusion.wgsl`.
+pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32, from_behind: bool) -> f32 {
     let tau = own / path_per_depth.max(1e-6);
     if tau < 1e-3 {
         return 1.0 / (1.0 + blurred + 0.5 * own);
@@ -126,9 +132,14 @@ pub fn slab_visibility(blurred: f32, own: f32, path_per_depth: f32) -> f32 {
     // Where in its part a part's emission lies on average (0 front, 1
     // back): 1/t − 1/(e^t − 1), with e^t − 1 = (1 − e^(−t)) / e^(−t).
     let centroid = 1.0 / t - decay / (1.0 - decay);
-    // The four parts at once (one vector division).
-    let depths = (Vec4::new(0.0, 1.0, 2.0, 3.0) + centroid) * (own / n);
-    (shares / (Vec4::splat(1.0 + blurred) + depths)).element_sum()
+    // How much of the slab each part's light has crossed, the four parts
+    // at once (one vector division).
+    let crossed = if from_behind {
+        Vec4::new(4.0, 3.0, 2.0, 1.0) - Vec4::splat(centroid)
+    } else {
+        Vec4::new(0.0, 1.0, 2.0, 3.0) + centroid
+    };
+    (shares / (Vec4::splat(1.0 + blurred) + crossed * (own / n))).element_sum()
 }
 
 #[cfg(test)]
@@ -184,7 +195,7 @@ mod tests {
             let (mut seen, mut keep, mut depth) = (0.0, 1.0, 0.0);
             for _ in 0..200 {
                 let alpha = -(-tau).exp_m1();
-                seen += keep * alpha * slab_visibility(depth, tau, 1.0);
+                seen += keep * alpha * slab_visibility(depth, tau, 1.0, false);
                 keep *= 1.0 - alpha;
                 depth += tau;
             }
@@ -199,7 +210,22 @@ mod tests {
         assert!(((1.0 - (1.0 - half) * (1.0 - half)) - 0.5).abs() < 1e-6);
         assert_eq!(correct_opacity(1.0, 0.1, 1.0), 1.0);
         assert_eq!(correct_opacity(0.0, 3.0, 1.0), 0.0);
-        assert_eq!(slab_visibility(0.0, 0.0, 1.0), 1.0);
-        assert_eq!(slab_visibility(1.0, 0.0, 1.0), 0.5);
+        assert_eq!(slab_visibility(0.0, 0.0, 1.0, false), 1.0);
+        assert_eq!(slab_visibility(1.0, 0.0, 1.0, false), 0.5);
+    }
+
+    /// Lit from behind, an opaque slab shows the face its light crossed the
+    /// whole slab to reach: far darker than lit from the front; a thin slab
+    /// is lit at its middle either way.
+    #[test]
+    fn a_slab_lit_from_behind_shows_its_dark_side() {
+        let (front, back) = (slab_visibility(0.0, 8.0, 1.0, false), slab_visibility(0.0, 8.0, 1.0, true));
+        assert!(front > 0.5 && back < 0.15 && front > 4.0 * back, "front {front}, back {back}");
+        let thin = |from_behind| slab_visibility(0.3, 2e-3, 1.0, from_behind);
+        assert!((thin(false) - thin(true)).abs() < 1e-3 * thin(false), "{} {}", thin(false), thin(true));
+        // In between, more of the slab lies between the light and the emission.
+        for own in [0.1f32, 0.5, 1.0, 3.0] {
+            assert!(slab_visibility(0.2, own, 1.0, true) < slab_visibility(0.2, own, 1.0, false), "own {own}");
+        }
     }
 }
