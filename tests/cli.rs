@@ -142,3 +142,34 @@ fn real_ct_series_converts_to_hu_nrrd() {
     assert_eq!(j["value_range"], serde_json::json!([-1000.0, 1365.0]));
     assert_eq!(j["modality"], "CT");
 }
+
+#[test]
+fn render_takes_a_back_light_and_refuses_a_tilt_off_the_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("back.png");
+    let args = |tilt: &'static str| {
+        [
+            os("render"),
+            os("--phantom"),
+            os("shadow-scene"),
+            os("--phantom-size"),
+            os("24"),
+            os("--size"),
+            os("48x32"),
+            os("--backend"),
+            os("cpu"),
+            os("--tilt-deg"),
+            os(tilt),
+            os("-o"),
+            out.as_os_str(),
+        ]
+    };
+    let (_, err) = ok(&args("150"));
+    assert!(!err.contains("clamped"), "a back light is not clamped: {err}");
+    assert_eq!(image::open(&out).unwrap().width(), 48);
+    std::fs::remove_file(&out).unwrap();
+    let (code, _, err) = common::run(&args("200"), Duration::from_secs(60));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--tilt-deg") && err.contains("outside 0–180"), "{err}");
+    assert!(!out.exists(), "nothing written");
+}

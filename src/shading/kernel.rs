@@ -58,10 +58,15 @@ pub struct ConeSection {
     pub share: f64,
 }
 
-/// Directions closer than this to the slice planes (85° from the view axis)
-/// count as if they were at it: a grazing direction's crossing point runs
-/// off to infinity, and with it the moments.
-const MIN_DEPTH_COSINE: f64 = 0.087_155_742_747_658_17;
+/// Directions farther than 65° from the traversal's axis (the cosine of
+/// that) count as if they were at 65°: a grazing direction's crossing point
+/// runs off to infinity, and the two moments the slices carry follow it —
+/// long, wide, dark shadows, and blurs so wide that every slice needs one.
+/// Chosen by `penumbra validate` (docs/shadows.md): against 85°, cones that
+/// reach past 65° agree better with the oracle (aperture 40° at tilt 45°:
+/// darkening error 12.9 → 4.8 %), those within it are unchanged, and a
+/// light across the view plane draws 5× faster.
+const MIN_DEPTH_COSINE: f64 = 0.422_618_261_740_699_4;
 
 impl ConeSection {
     /// By quadrature over the cone about `towards_light` (traversal frame)
