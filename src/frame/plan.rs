@@ -319,11 +319,7 @@ impl FramePlan {
             vec![LightPass::plain(slice_count)]
         };
         let reach = passes.iter().flat_map(|p| p.kernels.iter().map(Kernel::reach_px)).max().unwrap_or(0);
-        let margin = if params.mode.occlusion() {
-            passes.iter().map(|p| canvas_margin(&view, &corners, p, reach)).fold(UVec2::ZERO, UVec2::max)
-        } else {
-            UVec2::ZERO
-        };
+        let margin = if params.mode.occlusion() { canvas_margin(&view, &corners, &passes, reach) } else { UVec2::ZERO };
         let canvas = widened(&view, margin);
         let shown = PixelRect { x0: margin.x, y0: margin.y, x1: margin.x + view.width, y1: margin.y + view.height };
         let footprint = footprint(&canvas, &corners, reach + 1);
@@ -509,21 +505,24 @@ const MAX_CANVAS_PIXELS: f64 = 8.0 * 1024.0 * 1024.0;
 /// edges, but no farther than the light carries a shadow across the whole
 /// stack — its total shift, three standard deviations of its total spread
 /// and one kernel's reach — and within the canvas's pixel budget.
-fn canvas_margin(view: &View, corners_in_view: &[glam::DVec3; 8], pass: &LightPass, reach: u32) -> UVec2 {
+fn canvas_margin(view: &View, corners_in_view: &[glam::DVec3; 8], passes: &[LightPass], reach: u32) -> UVec2 {
     let size = DVec2::new(view.width as f64, view.height as f64);
     let grown = (reach + 1) as f64;
     let overhang = match projected_bounds(view, corners_in_view) {
         Some((lo, hi)) => (DVec2::splat(grown) - lo).max(hi + grown - size).max(DVec2::ZERO),
         None => DVec2::splat(f64::INFINITY),
     };
-    let moments: Vec<(DVec2, DMat2)> = pass.kernels.iter().map(|k| (k.centroid(), k.covariance())).collect();
-    let (shift, spread) = pass
-        .kernel_of_step
-        .iter()
-        .map(|&k| moments[k as usize])
-        .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc));
-    let sigma = DVec2::new(spread.x_axis.x, spread.y_axis.y).max(DVec2::ZERO);
-    let carried = shift.abs() + 3.0 * DVec2::new(sigma.x.sqrt(), sigma.y.sqrt()) + grown;
+    // The farthest any light pass carries a shadow, per axis.
+    let carried = passes.iter().fold(DVec2::ZERO, |most, pass| {
+        let moments: Vec<(DVec2, DMat2)> = pass.kernels.iter().map(|k| (k.centroid(), k.covariance())).collect();
+        let (shift, spread) = pass
+            .kernel_of_step
+            .iter()
+            .map(|&k| moments[k as usize])
+            .fold((DVec2::ZERO, DMat2::ZERO), |(m, c), (dm, dc)| (m + dm, c + dc));
+        let sigma = DVec2::new(spread.x_axis.x, spread.y_axis.y).max(DVec2::ZERO);
+        most.max(shift.abs() + 3.0 * DVec2::new(sigma.x.sqrt(), sigma.y.sqrt()) + grown)
+    });
     let wanted = overhang.min(carried).ceil();
     if wanted == DVec2::ZERO {
         return UVec2::ZERO;
@@ -690,7 +689,7 @@ mod tests {
     fn dos_is_lit_from_the_eye_whatever_the_light() {
         let v = PhantomKind::ShadowScene.generate([16, 16, 16]);
         let mut params = FrameParams { mode: Mode::Dos, ..Default::default() };
-        params.light.tilt_rad = 1.2; // beyond the limit: no clamping warning either
+        params.light.tilt_rad = 1.2; // DOS ignores the light, and says nothing about it
         params.light.rotation_rad = 2.0;
         let p = FramePlan::for_volume(&v, &params);
         assert_eq!((p.light.direction_in_view, p.light.tilt_rad), (glam::DVec3::Z, 0.0));

@@ -1,5 +1,5 @@
 //! The MDOS light: a cone of half-angle θ (aperture) around a direction
-//! tilted by α from the view direction, rotated by φ on screen — anywhere
+//! tilted by α from the direction towards the eye, rotated by φ on screen — anywhere
 //! on the sphere: tilts past 90° put the light behind the volume, and the
 //! occlusion modes then draw their slices back to front
 //! ([`crate::frame::Traversal`]).
@@ -74,9 +74,12 @@ impl Light {
 
     /// The light's direction, tilt and rotation for the current view.
     pub fn resolve(&self, view_from_world: DAffine3) -> ResolvedLight {
-        let aperture = self.aperture_rad.clamp(0.0, Light::MAX_APERTURE_RAD);
+        // Not a number (from the library's callers; the CLI, presets and
+        // the viewer refuse it) counts as none: a headlight, a thin cone.
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let aperture = finite(self.aperture_rad).clamp(0.0, Light::MAX_APERTURE_RAD);
         let (tilt, rotation) = match self.frame {
-            LightFrame::Camera => (self.tilt_rad.clamp(0.0, std::f64::consts::PI), self.rotation_rad),
+            LightFrame::Camera => (finite(self.tilt_rad).clamp(0.0, std::f64::consts::PI), finite(self.rotation_rad)),
             LightFrame::Patient { direction_in_world } => {
                 let d = view_from_world.transform_vector3(direction_in_world).normalize_or(DVec3::Z);
                 (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x))
@@ -115,6 +118,9 @@ mod tests {
         }
         let beyond = Light { tilt_rad: 4.0, ..Default::default() }.resolve(DAffine3::IDENTITY);
         assert_eq!(beyond.tilt_rad, std::f64::consts::PI);
+        let nan =
+            Light { tilt_rad: f64::NAN, aperture_rad: f64::NAN, ..Default::default() }.resolve(DAffine3::IDENTITY);
+        assert_eq!((nan.tilt_rad, nan.aperture_rad), (0.0, 0.0), "not a number is no tilt");
     }
 
     #[test]

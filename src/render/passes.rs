@@ -10,7 +10,7 @@ pub struct PassInputs<'a> {
     pub pipelines: &'a VariantPipelines,
     pub frame: &'a wgpu::BindGroup,
     pub pass_info: &'a wgpu::BindGroup,
-    /// Bytes between consecutive slices' entries in the pass-info buffer.
+    /// Bytes between consecutive steps' entries in the pass-info buffer.
     pub pass_info_stride: u32,
     pub resolve_texture: &'a wgpu::RenderPipeline,
     pub resolve_buffer: &'a wgpu::RenderPipeline,

@@ -3,7 +3,8 @@
 //! Group 0 (`frame`): uniforms, the volume, the lookup table, kernel taps
 //! and ranges (+ the sampler for filtered volumes). Group 1 (`occlusion`):
 //! the opacity buffers and the compute passes' colour buffer. Group 2
-//! (`pass_info`): the slice of an occlusion dispatch, by dynamic offset.
+//! (`pass_info`): an occlusion dispatch's step over the frame's light
+//! passes, by dynamic offset.
 
 use super::shaders::{Program, SampleKind, source};
 use crate::frame::FramePlan;

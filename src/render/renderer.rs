@@ -38,7 +38,8 @@ pub struct Renderer {
     lut: wgpu::Buffer,
     taps: wgpu::Buffer,
     ranges: wgpu::Buffer,
-    /// Slice indices for the occlusion dispatches, one per `pass_info_stride` bytes.
+    /// Step indices over the light passes for the occlusion dispatches, one
+    /// per `pass_info_stride` bytes.
     pass_info: wgpu::BindGroup,
     pass_info_stride: u32,
     volume: Option<GpuVolume>,

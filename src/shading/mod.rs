@@ -74,9 +74,10 @@ pub fn optical_depth(alpha: f32, step_over_reference: f32) -> f32 {
 pub struct Occlusion {
     /// The slice spacing over the opacity reference distance.
     pub depth_per_slice: f32,
-    /// The light's path per unit of view depth, averaged over the cone
-    /// (its mean secant to the view axis): light crossing the slab between
-    /// two slices at tilt α travels d / cos α through it.
+    /// The light's path per unit of view depth, averaged over the cone's
+    /// part the pass carries (its mean secant to the view axis, grazing
+    /// directions counted at 65°): light crossing the slab between two
+    /// slices at α from the view axis travels d / cos α through it.
     pub path_per_depth: f32,
     /// Whether the light enters a slab through its back (slices drawn back
     /// to front, the light behind the view plane).
