@@ -141,7 +141,6 @@ pub struct FramePlan {
     /// The distance the transfer function's opacities refer to (the
     /// smallest voxel spacing, as 3D Slicer sets VTK's unit distance).
     pub opacity_reference_mm: f32,
-
     pub value_map: ValueMap,
     /// The kept region: n · idx + d ≥ 0 for every entry (index space).
     pub clip_half_spaces: Vec<[f32; 4]>,

@@ -126,13 +126,6 @@ fn accumulate<'a, T: Voxel>(
     }
 }
 
-/// Front-to-back "under" compositing of a premultiplied sample (the GPU's
-/// blend state: src × (1 − dst.a) + dst).
-#[inline]
-pub fn under(dst: Vec4, src: Vec4) -> Vec4 {
-    dst + src * (1.0 - dst.w)
-}
-
 /// Slice by slice over the footprint in `pass`'s order; with `occlusion`,
 /// the opacity buffer is blurred and carried (eq. 13, 14), and the colour
 /// scaled by the pass's share of the light. Mirrors `slice.wgsl` and
@@ -643,7 +636,8 @@ pub fn resolve(acc: &Accumulation, background: [f32; 4]) -> image::RgbaImage {
     let bg_premultiplied = (bg.truncate() * bg.w).extend(bg.w);
     let mut img = image::RgbaImage::new(acc.width, acc.height);
     for (px, c) in img.pixels_mut().zip(&acc.rgba) {
-        let out = under(*c, bg_premultiplied);
+        // The background lies behind everything: "under" the colour.
+        let out = Traversal::FrontToBack.composite(*c, bg_premultiplied);
         let straight = if out.w > 0.0 { out.truncate() / out.w } else { Vec3::ZERO };
         let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
         *px = image::Rgba([q(straight.x), q(straight.y), q(straight.z), q(out.w)]);
@@ -732,7 +726,7 @@ mod tests {
             }
             let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
             let rect = plan.footprint;
-            let mut total: Option<Vec<Vec4>> = None;
+            let mut total: Option<Accumulation> = None;
             for pass in &plan.passes {
                 let s = sampler(pass);
                 let (mut rgba, mut occ, mut next) = (vec![Vec4::ZERO; w * h], vec![0f32; w * h], vec![0f32; w * h]);
@@ -761,12 +755,13 @@ mod tests {
                     }
                     std::mem::swap(&mut occ, &mut next);
                 }
+                let acc = Accumulation { width: w as u32, height: h as u32, rgba };
                 total = Some(match total {
-                    None => rgba,
-                    Some(t) => t.iter().zip(&rgba).map(|(a, b)| (a.truncate() + b.truncate()).extend(a.w)).collect(),
+                    None => acc,
+                    Some(t) => t.plus(acc),
                 });
             }
-            total.expect("a frame has a pass")
+            total.expect("a frame has a pass").rgba
         })
     }
 

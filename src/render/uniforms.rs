@@ -86,7 +86,8 @@ impl FrameUniforms {
 }
 
 /// The kernels of a plan as GPU arrays: taps (dx, dy, weight, 0) and, per
-/// step of each light pass's traversal, one pass after the other, (first tap, tap count, first row tap, row tap count); row taps
+/// step of each light pass's traversal, one pass after the other, (first
+/// tap, tap count, first row tap, row tap count); row taps
 /// are taps (dx, 0, weight, magnification) in the same array.
 pub fn kernel_arrays(plan: &FramePlan) -> (Vec<[f32; 4]>, Vec<[u32; 4]>) {
     let mut taps = Vec::new();
