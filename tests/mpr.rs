@@ -329,7 +329,7 @@ fn real_ct_and_mr_are_laid_out_radiologically() {
                 let p = g.patient_at(x as f64 + 0.5, y as f64 + 0.5);
                 match (s.value_at_pixel(x, y), value_at(&v, p)) {
                     (Some(a), Some(b)) => {
-                        assert!((a as f64 - b).abs() < 0.5, "{path} {orientation} ({x}, {y}): {a} vs {b}")
+                        assert!((a as f64 - b).abs() < 0.5, "{path} {orientation} ({x}, {y}): {a} vs {b}");
                     }
                     (a, b) => assert_eq!(a.is_some(), b.is_some(), "{path} {orientation} ({x}, {y})"),
                 }

@@ -12,6 +12,7 @@ fn harness() -> Harness<'static, Viewer> {
     static CONFIG: std::sync::Once = std::sync::Once::new();
     // SAFETY: once, by the first test to start, before it starts a viewer;
     // the tests starting beside it do no more than wait on this Once.
+    #[allow(unsafe_code)] // set_var: the one way to give the viewer its config folder
     CONFIG.call_once(|| unsafe { std::env::set_var("PENUMBRA_CONFIG_DIR", &config) });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))
@@ -34,22 +35,22 @@ fn step_until(h: &mut Harness<'static, Viewer>, what: &str, done: impl Fn(&Viewe
 #[test]
 fn choosing_a_preset_changes_the_transfer_function() {
     let mut h = harness();
-    let before = h.state().tf.clone();
-    assert_ne!(h.state().preset_name, "CT Muscle");
+    let before = h.state().study.tf.clone();
+    assert_ne!(h.state().study.preset_name, "CT Muscle");
     h.get_by_label("Preset").click();
     h.run_steps(2);
     h.get_by_label("CT Muscle").click();
     h.run_steps(2);
-    assert_eq!(h.state().preset_name, "CT Muscle");
-    assert_ne!(h.state().tf, before, "the transfer function follows the preset");
+    assert_eq!(h.state().study.preset_name, "CT Muscle");
+    assert_ne!(h.state().study.tf, before, "the transfer function follows the preset");
     let muscle = penumbra::preset::find("CT Muscle", None).unwrap();
-    assert_eq!(h.state().tf, muscle.transfer_function());
+    assert_eq!(h.state().study.tf, muscle.transfer_function());
 }
 
 #[test]
 fn dragging_the_light_widget_moves_the_light() {
     let mut h = harness();
-    let before = h.state().params.light;
+    let before = h.state().study.params.light;
     let rect = h.get_by_label("Light direction").rect();
     let c = rect.center();
     let r = rect.width() / 2.0 - 6.0;
@@ -63,7 +64,7 @@ fn dragging_the_light_widget_moves_the_light() {
     h.step();
     h.drop_at(end);
     h.run_steps(2);
-    let after = h.state().params.light;
+    let after = h.state().study.params.light;
     assert_ne!(after, before);
     assert!((after.rotation_rad.to_degrees() - 315.0).abs() < 2.0, "rotation {}", after.rotation_rad.to_degrees());
     let expected = penumbra::app::light_disc_point(&after);
@@ -78,27 +79,27 @@ fn opening_a_bad_file_shows_the_file_and_the_reason() {
     let bad = dir.path().join("broken.nrrd");
     std::fs::write(&bad, b"NRRD0004\ntype: short\ndimension: 3\nsizes: 10 10\n\n").unwrap();
     let mut h = harness();
-    h.state_mut().open_path = bad.display().to_string();
+    h.state_mut().ui.open_path = bad.display().to_string();
     h.get_by_label("Open").click();
-    step_until(&mut h, "the load to fail", |v| v.error.is_some() && !v.is_loading());
-    let error = h.state().error.clone().unwrap();
+    step_until(&mut h, "the load to fail", |v| v.ui.error.is_some() && !v.is_loading());
+    let error = h.state().ui.error.clone().unwrap();
     assert!(error.contains("broken.nrrd"), "{error}");
     h.get_by_label("Could not open");
     // The whole message, file and reason, is on screen.
     assert!(error.len() > "broken.nrrd".len() + 10, "a reason is given: {error}");
     h.get_by_label(error.as_str());
     // The previous volume is still there.
-    assert!(h.state().volume.is_some());
+    assert!(h.state().study.volume.is_some());
 }
 
 #[test]
 fn a_click_in_one_slice_view_moves_the_crosshair_in_the_others() {
     let mut h = harness();
-    step_until(&mut h, "the slice views", |v| v.slices.iter().all(|s| s.geometry.is_some()));
-    let before = h.state().cursor.point_mm;
+    step_until(&mut h, "the slice views", |v| v.link.slices.iter().all(|s| s.geometry.is_some()));
+    let before = h.state().study.cursor.point_mm;
     let axial = h.get_by_label("Axial view").rect();
-    let coronal_before = h.state().slices[1].geometry.unwrap();
-    let sagittal_before = h.state().slices[2].geometry.unwrap();
+    let coronal_before = h.state().link.slices[1].geometry.unwrap();
+    let sagittal_before = h.state().link.slices[2].geometry.unwrap();
     h.get_by_label("Axial view").hover();
     h.step();
     let at = axial.center() + egui::vec2(axial.width() * 0.2, -axial.height() * 0.15);
@@ -117,12 +118,12 @@ fn a_click_in_one_slice_view_moves_the_crosshair_in_the_others() {
         modifiers: Default::default(),
     });
     h.run_steps(3);
-    let after = h.state().cursor.point_mm;
+    let after = h.state().study.cursor.point_mm;
     assert!((after.z - before.z).abs() < 1e-9, "the axial plane stays");
     assert!(after.x > before.x + 1.0, "clicked right of centre: towards the patient's left ({before} → {after})");
     assert!(after.y < before.y - 1.0, "clicked above centre: anterior");
-    let coronal = h.state().slices[1].geometry.unwrap();
-    let sagittal = h.state().slices[2].geometry.unwrap();
+    let coronal = h.state().link.slices[1].geometry.unwrap();
+    let sagittal = h.state().link.slices[2].geometry.unwrap();
     assert!((coronal.centre_mm.y - after.y).abs() < 1e-9 && coronal != coronal_before, "the coronal view moved");
     assert!((sagittal.centre_mm.x - after.x).abs() < 1e-9 && sagittal != sagittal_before, "the sagittal view moved");
     // And scrolling the coronal view steps one voxel layer along its normal.
@@ -136,15 +137,15 @@ fn a_click_in_one_slice_view_moves_the_crosshair_in_the_others() {
         source: egui::MouseWheelSource::Wheel,
     });
     h.run_steps(2);
-    let spacing = h.state().volume.as_ref().unwrap().spacing_mm().y;
-    assert!((h.state().cursor.point_mm.y - (after.y + spacing)).abs() < 1e-6, "one layer");
+    let spacing = h.state().study.volume.as_ref().unwrap().spacing_mm().y;
+    assert!((h.state().study.cursor.point_mm.y - (after.y + spacing)).abs() < 1e-6, "one layer");
 }
 
 #[test]
 fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
     let mut h = harness();
-    step_until(&mut h, "a first 3D frame", |v| v.frame_ms.is_some());
-    let before = h.state().params.camera;
+    step_until(&mut h, "a first 3D frame", |v| v.link.frame_ms.is_some());
+    let before = h.state().study.params.camera;
     let rect = h.get_by_label("3D view").rect();
     let c = rect.center();
     h.drag_at(c);
@@ -153,12 +154,12 @@ fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
         h.hover_at(c + egui::vec2(12.0 * i as f32, 4.0 * i as f32));
         h.step();
     }
-    let during = h.state().frame_scale;
-    let base_spacing = h.state().params.slice_spacing_mm.expect("the preset sets a spacing");
+    let during = h.state().link.frame_scale;
+    let base_spacing = h.state().study.params.slice_spacing_mm.expect("the preset sets a spacing");
     let dragging = h.state().requested_frame_params().expect("a frame was asked for");
     h.drop_at(c + egui::vec2(60.0, 20.0));
     h.step();
-    let after = h.state().params.camera;
+    let after = h.state().study.params.camera;
     assert!(after.azimuth_rad < before.azimuth_rad - 0.3, "dragging right turns the volume");
     assert!(after.elevation_rad > before.elevation_rad, "dragging down raises the view");
     assert!(during <= 0.5, "interactive frames are reduced: {during}");
@@ -169,7 +170,7 @@ fn dragging_the_3d_view_rotates_it_with_reduced_frames_then_full_quality() {
     h.run_steps(3);
     let idle = h.state().requested_frame_params().unwrap();
     assert_eq!(idle.slice_spacing_mm, Some(base_spacing));
-    assert_eq!(idle.camera, h.state().params.camera);
+    assert_eq!(idle.camera, h.state().study.params.camera);
 }
 
 #[test]
@@ -177,9 +178,9 @@ fn the_oblique_view_replaces_the_sagittal_one_and_turns_with_ctrl_drag() {
     let mut h = harness();
     h.get_by_label("oblique view (for sagittal)").click();
     h.run_steps(3);
-    let first = h.state().slices[2].geometry.expect("a slice view");
+    let first = h.state().link.slices[2].geometry.expect("a slice view");
     assert!(matches!(first.orientation, penumbra::mpr::Orientation::Oblique { .. }));
-    let before = h.state().cursor.point_mm;
+    let before = h.state().study.cursor.point_mm;
     let rect = h.get_by_label("Sagittal view").rect();
     let c = rect.center();
     // Ctrl held for the whole drag.
@@ -194,33 +195,33 @@ fn the_oblique_view_replaces_the_sagittal_one_and_turns_with_ctrl_drag() {
     h.step();
     h.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
     h.run_steps(2);
-    let turned = h.state().slices[2].geometry.unwrap();
+    let turned = h.state().link.slices[2].geometry.unwrap();
     let angle = first.normal().angle_between(turned.normal()).to_degrees();
     assert!(angle > 5.0, "the plane turned by {angle:.1}°");
-    assert_eq!(h.state().cursor.point_mm, before, "turning does not move the crosshair");
+    assert_eq!(h.state().study.cursor.point_mm, before, "turning does not move the crosshair");
 }
 
 #[test]
 fn exporting_onto_an_existing_file_asks_first() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness();
-    step_until(&mut h, "the phantom", |v| v.volume.is_some());
+    step_until(&mut h, "the phantom", |v| v.study.volume.is_some());
     h.state_mut().settings.export_dir = dir.path().display().to_string();
     h.get_by_label("Export penumbra JSON").click();
     h.run_steps(2);
     let written: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
     assert_eq!(written.len(), 1, "{written:?}");
     let file = &written[0];
-    assert!(h.state().pending_replace.is_none(), "a new file needs no question");
+    assert!(h.state().ui.pending_replace.is_none(), "a new file needs no question");
     std::fs::write(file, "the user's own notes").unwrap();
     // Again: nothing is written until the user answers; "Keep the file" keeps it.
     h.get_by_label("Export penumbra JSON").click();
     h.run_steps(2);
-    assert!(h.state().pending_replace.is_some(), "the viewer asks");
+    assert!(h.state().ui.pending_replace.is_some(), "the viewer asks");
     assert_eq!(std::fs::read_to_string(file).unwrap(), "the user's own notes");
     h.get_by_label("Keep the file").click();
     h.run_steps(2);
-    assert!(h.state().pending_replace.is_none());
+    assert!(h.state().ui.pending_replace.is_none());
     assert_eq!(std::fs::read_to_string(file).unwrap(), "the user's own notes");
     // And "Replace" replaces it with the preset.
     h.get_by_label("Export penumbra JSON").click();
@@ -229,38 +230,38 @@ fn exporting_onto_an_existing_file_asks_first() {
     h.run_steps(2);
     let (presets, _) = penumbra::preset::import_file(file).expect("the preset was written");
     assert_eq!(presets.len(), 1);
-    assert!(h.state().preset_status.as_deref().is_some_and(|s| s.starts_with("exported")));
+    assert!(h.state().ui.preset_status.as_deref().is_some_and(|s| s.starts_with("exported")));
 }
 
 #[test]
 fn saving_over_a_user_preset_asks_first() {
     let mut h = harness();
-    step_until(&mut h, "the phantom", |v| v.volume.is_some());
+    step_until(&mut h, "the phantom", |v| v.study.volume.is_some());
     let name = format!("Replace test {}", std::process::id());
-    h.state_mut().new_preset_name = name.clone();
+    h.state_mut().ui.new_preset_name = name.clone();
     h.run_steps(1);
     h.get_by_label("Save as preset").click();
     h.run_steps(2);
-    let status = h.state().preset_status.clone().unwrap_or_default();
+    let status = h.state().ui.preset_status.clone().unwrap_or_default();
     assert!(status.starts_with("saved"), "{status}");
-    assert!(h.state().pending_replace.is_none());
+    assert!(h.state().ui.pending_replace.is_none());
     let file = penumbra::preset::PresetStore::user().unwrap().path_for(&name);
     std::fs::write(&file, "the user's edit").unwrap();
     // The same name again: asked, and the file kept until the answer.
     h.get_by_label("Save as preset").click();
     h.run_steps(2);
-    assert!(h.state().pending_replace.is_some(), "the viewer asks before replacing {name}");
+    assert!(h.state().ui.pending_replace.is_some(), "the viewer asks before replacing {name}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "the user's edit");
     h.get_by_label("Replace").click();
     h.run_steps(2);
-    assert!(h.state().pending_replace.is_none());
+    assert!(h.state().ui.pending_replace.is_none());
     let replaced = penumbra::preset::import_file(&file);
     assert!(
         replaced.is_ok(),
         "replaced by the preset: {:?} {:?}",
         replaced.err().map(|e| e.to_string()),
-        h.state().preset_status
+        h.state().ui.preset_status
     );
-    let status = h.state().preset_status.clone().unwrap_or_default();
+    let status = h.state().ui.preset_status.clone().unwrap_or_default();
     assert!(status.starts_with("saved"), "{status}");
 }

@@ -3,16 +3,16 @@
 //! export) and the dialogs (help, series picker, errors).
 
 use super::widgets::{light_widget, transfer_editor};
-use super::{PendingReplace, PendingWrite, VIEW_NAMES, Viewer};
+use super::{VIEW_NAMES, Viewer, preset_files};
 use crate::frame::Mode;
 use crate::geometry::{ClipPlane, CropBox, CropSpace, LightFrame, MAX_CLIP_PLANES};
 use crate::mpr::SlabMode;
-use crate::preset::{Preset, PresetModality, PresetStore, builtin, to_paraview_json};
+use crate::preset::{Preset, PresetModality};
 use crate::render::BackendChoice;
 use egui::RichText;
 use std::path::PathBuf;
 
-pub fn top_bar(app: &mut Viewer, ui: &mut egui::Ui) {
+pub fn top_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::Panel::top("menu").show(ui, |ui| {
         ui.horizontal(|ui| {
             ui.menu_button("File", |ui| {
@@ -51,26 +51,26 @@ pub fn top_bar(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
             });
             if ui.button("Help (F1)").clicked() {
-                app.show_help = !app.show_help;
+                app.ui.show_help = !app.ui.show_help;
             }
             ui.separator();
             let label = ui.label("Open:");
             let field = ui
                 .add(
-                    egui::TextEdit::singleline(&mut app.open_path)
+                    egui::TextEdit::singleline(&mut app.ui.open_path)
                         .hint_text("file or DICOM folder")
                         .desired_width(320.0),
                 )
                 .labelled_by(label.id);
             let enter = field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-            if (ui.button("Open").clicked() || enter) && !app.open_path.trim().is_empty() {
-                app.open(vec![PathBuf::from(app.open_path.trim())], None);
+            if (ui.button("Open").clicked() || enter) && !app.ui.open_path.trim().is_empty() {
+                app.open(vec![PathBuf::from(app.ui.open_path.trim())], None);
             }
         });
     });
 }
 
-pub fn status_bar(app: &mut Viewer, ui: &mut egui::Ui) {
+pub fn status_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::Panel::bottom("status").show(ui, |ui| {
         ui.horizontal(|ui| {
             if let Some(l) = &app.loading {
@@ -90,17 +90,17 @@ pub fn status_bar(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
                 ui.separator();
             }
-            match app.frame_ms {
-                Some(ms) => ui.label(format!("frame {ms:.0} ms at {:.0} % resolution", app.frame_scale * 100.0)),
+            match app.link.frame_ms {
+                Some(ms) => ui.label(format!("frame {ms:.0} ms at {:.0} % resolution", app.link.frame_scale * 100.0)),
                 None => ui.label("frame —"),
             };
             ui.separator();
-            ui.label(&app.adapter);
-            if let Some(r) = &app.hover_readout {
+            ui.label(&app.link.adapter);
+            if let Some(r) = &app.ui.hover_readout {
                 ui.separator();
                 ui.label(RichText::new(r).monospace());
             }
-            if let [a, b] = app.measure[..] {
+            if let [a, b] = app.study.measure[..] {
                 ui.separator();
                 ui.label(format!("distance {:.2} mm", crate::mpr::distance_mm(a, b)));
             }
@@ -108,31 +108,31 @@ pub fn status_bar(app: &mut Viewer, ui: &mut egui::Ui) {
     });
 }
 
-pub fn side_panel(app: &mut Viewer, ui: &mut egui::Ui) {
+pub fn side_panel_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::Panel::left("controls").default_size(330.0).resizable(true).show(ui, |ui| {
         egui::ScrollArea::vertical().show(ui, |ui| {
-            volume_section(app, ui);
-            presets_section(app, ui);
-            rendering_section(app, ui);
-            light_section(app, ui);
-            transfer_section(app, ui);
-            slices_section(app, ui);
-            clipping_section(app, ui);
-            export_section(app, ui);
+            volume_ui(app, ui);
+            presets_ui(app, ui);
+            rendering_ui(app, ui);
+            light_ui(app, ui);
+            transfer_ui(app, ui);
+            slices_ui(app, ui);
+            clipping_ui(app, ui);
+            export_ui(app, ui);
         });
     });
 }
 
-fn volume_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn volume_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Volume").default_open(true).show(ui, |ui| {
-        let Some(v) = &app.volume else {
+        let Some(v) = &app.study.volume else {
             ui.label("no volume");
             return;
         };
         let d = v.dims();
         let s = v.spacing_mm();
         let r = v.value_range();
-        ui.label(RichText::new(&app.volume_label).strong());
+        ui.label(RichText::new(&app.study.label).strong());
         egui::Grid::new("info").num_columns(2).show(ui, |ui| {
             ui.label("dims");
             ui.label(format!("{} × {} × {}", d[0], d[1], d[2]));
@@ -156,114 +156,60 @@ fn volume_section(app: &mut Viewer, ui: &mut egui::Ui) {
     });
 }
 
-fn presets_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn presets_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Presets").default_open(true).show(ui, |ui| {
-        let store = PresetStore::user();
-        let mut all: Vec<Preset> = builtin().to_vec();
-        if let Some(store) = &store {
-            all.extend(store.presets().into_iter().filter_map(|(_, p)| p.ok()));
-        }
+        let all = app.ui.presets.presets(crate::preset::PresetStore::user().as_ref());
         let mut chosen = None;
-        egui::ComboBox::from_label("Preset").selected_text(app.preset_name.clone()).width(220.0).show_ui(ui, |ui| {
-            for group in PresetModality::ALL {
-                let members: Vec<&Preset> = all.iter().filter(|p| p.modality == group).collect();
-                if members.is_empty() {
-                    continue;
-                }
-                ui.label(RichText::new(group.name()).strong());
-                for p in members {
-                    if ui.selectable_label(p.name == app.preset_name, &p.name).clicked() {
-                        chosen = Some(p.clone());
+        egui::ComboBox::from_label("Preset").selected_text(app.study.preset_name.clone()).width(220.0).show_ui(
+            ui,
+            |ui| {
+                for group in PresetModality::ALL {
+                    let members: Vec<&Preset> = all.iter().filter(|p| p.modality == group).collect();
+                    if members.is_empty() {
+                        continue;
+                    }
+                    ui.label(RichText::new(group.name()).strong());
+                    for p in members {
+                        if ui.selectable_label(p.name == app.study.preset_name, &p.name).clicked() {
+                            chosen = Some(p.clone());
+                        }
                     }
                 }
-            }
-        });
+            },
+        );
         if let Some(p) = chosen {
             app.apply_preset(&p);
             app.touch();
         }
         ui.horizontal(|ui| {
             let label = ui.label("name");
-            ui.text_edit_singleline(&mut app.new_preset_name).labelled_by(label.id);
+            ui.text_edit_singleline(&mut app.ui.new_preset_name).labelled_by(label.id);
             if ui.button("Save as preset").clicked() {
-                save_preset(app, store.as_ref());
+                preset_files::save_preset(app);
             }
         });
         ui.horizontal(|ui| {
             if ui.button("Export penumbra JSON").clicked() {
-                export_preset(app, false);
+                preset_files::export_preset(app, false);
             }
             if ui.button("Export ParaView JSON").clicked() {
-                export_preset(app, true);
+                preset_files::export_preset(app, true);
             }
             if ui.button("Import…").clicked()
                 && let Some(path) = rfd::FileDialog::new().pick_file()
             {
-                import_preset(app, &path, store.as_ref());
+                preset_files::import_preset(app, &path);
             }
         });
-        if let Some(s) = &app.preset_status {
+        if let Some(s) = &app.ui.preset_status {
             ui.small(s);
         }
     });
 }
 
-fn current_preset(app: &Viewer, name: &str) -> Option<Preset> {
-    let v = app.volume.as_ref()?;
-    let modality = PresetModality::for_volume(v.modality());
-    Some(Preset::capture(name, modality, &app.tf, &app.params, v.spacing_mm().min_element(), Some(app.window)))
-}
-
-fn save_preset(app: &mut Viewer, store: Option<&PresetStore>) {
-    let name = app.new_preset_name.trim().to_string();
-    let (Some(store), Some(preset)) = (store, current_preset(app, &name)) else {
-        app.preset_status = Some("no preset folder (set XDG_CONFIG_HOME or HOME) or no volume".into());
-        return;
-    };
-    let path = store.path_for(&name);
-    let builtin_name = builtin().iter().any(|b| b.name.eq_ignore_ascii_case(&name));
-    if path.exists() && !builtin_name {
-        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::Preset(Box::new(preset)) });
-        return;
-    }
-    finish_save(app, store, &preset, false);
-}
-
-fn finish_save(app: &mut Viewer, store: &PresetStore, preset: &Preset, replace: bool) {
-    app.preset_status = Some(match store.save(preset, replace) {
-        Ok(path) => {
-            app.preset_name = preset.name.clone();
-            format!("saved {}", path.display())
-        }
-        Err(e) => e.to_string(),
-    });
-}
-
-fn export_preset(app: &mut Viewer, paraview: bool) {
-    let name = if app.preset_name.is_empty() { app.new_preset_name.clone() } else { app.preset_name.clone() };
-    let Some(preset) = current_preset(app, &name) else { return };
-    let slug = crate::preset::slug(&name);
-    let file = if paraview { format!("{slug}.paraview.json") } else { format!("{slug}.json") };
-    let path = PathBuf::from(&app.settings.export_dir).join(file);
-    let text = if paraview { to_paraview_json(&preset) } else { preset.to_json() };
-    if path.exists() {
-        app.pending_replace = Some(PendingReplace { path, write: PendingWrite::File(text.into_bytes()) });
-        return;
-    }
-    finish_export(app, &path, text.as_bytes(), false);
-}
-
-fn finish_export(app: &mut Viewer, path: &std::path::Path, bytes: &[u8], replace: bool) {
-    let result = crate::io::write_atomically(path, replace, |out| std::io::Write::write_all(out, bytes));
-    app.preset_status = Some(match result {
-        Ok(()) => format!("exported {}", path.display()),
-        Err(e) => format!("{}: {e}", path.display()),
-    });
-}
-
 /// Asks whether a pending write may replace the file it names.
-fn replace_dialog(app: &mut Viewer, ctx: &egui::Context) {
-    let Some(pending) = &app.pending_replace else { return };
+fn replace_dialog_ui(app: &mut Viewer, ctx: &egui::Context) {
+    let Some(pending) = &app.ui.pending_replace else { return };
     let mut answer = None;
     egui::Window::new("Replace the file?").collapsible(false).resizable(false).show(ctx, |ui| {
         ui.label(format!("{} already exists.", pending.path.display()));
@@ -277,48 +223,17 @@ fn replace_dialog(app: &mut Viewer, ctx: &egui::Context) {
             }
         });
     });
-    let Some(replace) = answer else { return };
-    let pending = app.pending_replace.take().expect("shown above");
-    if !replace {
-        app.preset_status = Some(format!("kept {}; nothing written", pending.path.display()));
-        return;
-    }
-    match pending.write {
-        PendingWrite::Preset(preset) => match PresetStore::user() {
-            Some(store) => finish_save(app, &store, &preset, true),
-            None => app.preset_status = Some("no preset folder (set XDG_CONFIG_HOME or HOME)".into()),
-        },
-        PendingWrite::File(bytes) => finish_export(app, &pending.path, &bytes, true),
+    if let Some(replace) = answer {
+        preset_files::answer_replace(app, replace);
     }
 }
 
-fn import_preset(app: &mut Viewer, path: &std::path::Path, store: Option<&PresetStore>) {
-    match crate::preset::import_file(path) {
-        Ok((presets, format)) => {
-            let mut saved = 0;
-            for p in &presets {
-                if let Some(store) = store
-                    && store.save(p, false).is_ok()
-                {
-                    saved += 1;
-                }
-            }
-            if let Some(first) = presets.first() {
-                app.apply_preset(first);
-            }
-            app.preset_status =
-                Some(format!("imported {} presets ({format:?}); {saved} added to your presets", presets.len()));
-        }
-        Err(e) => app.preset_status = Some(e.to_string()),
-    }
-}
-
-fn rendering_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn rendering_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Rendering").default_open(true).show(ui, |ui| {
-        let before = app.params;
-        egui::ComboBox::from_label("Mode").selected_text(app.params.mode.name()).show_ui(ui, |ui| {
+        let before = app.study.params;
+        egui::ComboBox::from_label("Mode").selected_text(app.study.params.mode.name()).show_ui(ui, |ui| {
             for m in Mode::ALL {
-                ui.selectable_value(&mut app.params.mode, m, m.name());
+                ui.selectable_value(&mut app.study.params.mode, m, m.name());
             }
         });
         let mut backend = app.settings.backend;
@@ -334,13 +249,13 @@ fn rendering_section(app: &mut Viewer, ui: &mut egui::Ui) {
         if backend != app.settings.backend {
             app.set_backend(backend);
         }
-        let min = app.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
-        let mut voxels = app.params.slice_spacing_mm.map_or(0.5, |d| d / min);
+        let min = app.study.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
+        let mut voxels = app.study.params.slice_spacing_mm.map_or(0.5, |d| d / min);
         if ui.add(egui::Slider::new(&mut voxels, 0.1..=2.0).text("slice spacing (voxels)")).changed() {
-            app.params.slice_spacing_mm = Some(voxels * min);
+            app.study.params.slice_spacing_mm = Some(voxels * min);
         }
-        ui.checkbox(&mut app.params.gradient_specular, "gradient specular (surfaces shine, speckle stays matte)");
-        ui.add(egui::Slider::new(&mut app.params.shading.specular, 0.0..=2.0).text("specular"));
+        ui.checkbox(&mut app.study.params.gradient_specular, "gradient specular (surfaces shine, speckle stays matte)");
+        ui.add(egui::Slider::new(&mut app.study.params.shading.specular, 0.0..=2.0).text("specular"));
         let mut bg = app.settings.background;
         ui.horizontal(|ui| {
             ui.label("background");
@@ -348,20 +263,20 @@ fn rendering_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 app.settings.background = bg;
             }
         });
-        app.params.background = [bg[0], bg[1], bg[2], 1.0];
-        if app.params != before {
+        app.study.params.background = [bg[0], bg[1], bg[2], 1.0];
+        if app.study.params != before {
             app.touch();
         }
     });
 }
 
-fn light_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn light_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Light").default_open(true).show(ui, |ui| {
-        let before = app.params.light;
+        let before = app.study.params.light;
         ui.horizontal(|ui| {
-            light_widget(ui, &mut app.params.light, 120.0);
+            light_widget(ui, &mut app.study.params.light, 120.0);
             ui.vertical(|ui| {
-                let l = &mut app.params.light;
+                let l = &mut app.study.params.light;
                 let mut aperture = l.aperture_rad.to_degrees();
                 let mut tilt = l.tilt_rad.to_degrees();
                 let mut rotation = l.rotation_rad.to_degrees();
@@ -384,33 +299,32 @@ fn light_section(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
             });
         });
-        if app.params.light != before {
+        if app.study.params.light != before {
             app.touch();
         }
     });
 }
 
-fn transfer_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn transfer_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Transfer function").default_open(false).show(ui, |ui| {
-        let Some(v) = &app.volume else { return };
+        let Some(v) = &app.study.volume else { return };
         let range = v.value_range();
-        if transfer_editor(ui, &mut app.tf, app.histogram.as_ref(), range, &mut app.editor) {
+        if transfer_editor(ui, &mut app.study.tf, app.study.histogram.as_ref(), range, &mut app.ui.editor) {
             app.transfer_changed();
-            app.requested_frame = None;
             app.touch();
         }
     });
 }
 
-fn slices_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn slices_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Slices").default_open(true).show(ui, |ui| {
         ui.horizontal(|ui| {
-            ui.add(egui::DragValue::new(&mut app.window.width).speed(2.0).range(1.0..=1e6).prefix("W "));
-            ui.add(egui::DragValue::new(&mut app.window.centre).speed(2.0).prefix("L "));
+            ui.add(egui::DragValue::new(&mut app.study.window.width).speed(2.0).range(1.0..=1e6).prefix("W "));
+            ui.add(egui::DragValue::new(&mut app.study.window.centre).speed(2.0).prefix("L "));
             egui::ComboBox::from_label("CT window").selected_text("choose").show_ui(ui, |ui| {
                 for (name, w) in crate::transfer::CT_WINDOWS {
                     if ui.selectable_label(false, name).clicked() {
-                        app.window = w;
+                        app.study.window = w;
                     }
                 }
             });
@@ -418,35 +332,33 @@ fn slices_section(app: &mut Viewer, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.add(egui::DragValue::new(&mut app.settings.slab_mm).speed(0.5).range(0.0..=200.0).suffix(" mm slab"));
             for mode in [SlabMode::Mip, SlabMode::MinIp, SlabMode::Mean] {
-                if ui.selectable_label(app.settings.slab_mode == mode.name(), mode.name()).clicked() {
-                    app.settings.slab_mode = mode.name().into();
-                }
+                ui.selectable_value(&mut app.settings.slab_mode, mode, mode.name());
             }
         });
         ui.checkbox(&mut app.settings.slice_colours, "slices in the transfer function's colours");
         ui.horizontal(|ui| {
-            let mut oblique = app.oblique.is_some();
+            let mut oblique = app.study.oblique.is_some();
             if ui.checkbox(&mut oblique, "oblique view (for sagittal)").changed() {
-                app.oblique = oblique.then_some(crate::mpr::Orientation::Sagittal.normal());
+                app.study.oblique = oblique.then_some(crate::mpr::Orientation::Sagittal.normal());
             }
-            let first_plane = app.params.clipping.planes.iter().flatten().next().copied();
+            let first_plane = app.study.params.clipping.planes.iter().flatten().next().copied();
             if let Some(plane) = first_plane
                 && ui.button("along clip plane 1").clicked()
             {
-                app.oblique = Some(plane.normal.normalize());
+                app.study.oblique = Some(plane.normal.normalize());
             }
         });
-        let p = app.cursor.point_mm;
+        let p = app.study.cursor.point_mm;
         ui.label(format!("crosshair ({:.1}, {:.1}, {:.1}) mm", p.x, p.y, p.z));
         ui.small("click: crosshair · wheel: slice · right-drag: window/level · shift-click: measure · ctrl-drag: turn the oblique view");
     });
 }
 
-fn clipping_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn clipping_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Clipping").default_open(false).show(ui, |ui| {
-        let before = app.params.clipping;
+        let before = app.study.params.clipping;
         let mut remove = None;
-        for (i, slot) in app.params.clipping.planes.iter_mut().enumerate() {
+        for (i, slot) in app.study.params.clipping.planes.iter_mut().enumerate() {
             let Some(plane) = slot else { continue };
             ui.horizontal(|ui| {
                 ui.checkbox(&mut plane.enabled, format!("plane {}", i + 1));
@@ -463,22 +375,22 @@ fn clipping_section(app: &mut Viewer, ui: &mut egui::Ui) {
             });
         }
         if let Some(i) = remove {
-            app.params.clipping.planes[i] = None;
+            app.study.params.clipping.planes[i] = None;
         }
-        let count = app.params.clipping.planes.iter().flatten().count();
+        let count = app.study.params.clipping.planes.iter().flatten().count();
         if count < MAX_CLIP_PLANES
-            && ui.button(format!("Add a plane ({} view, at the crosshair)", VIEW_NAMES[app.active_view])).clicked()
+            && ui.button(format!("Add a plane ({} view, at the crosshair)", VIEW_NAMES[app.ui.active_view])).clicked()
         {
-            let orientation = app.orientation(app.active_view.clamp(1, 3) - 1);
-            app.params.clipping.push(ClipPlane::new(app.cursor.point_mm, orientation.normal()));
+            let orientation = app.study.orientation(app.ui.active_view.clamp(1, 3) - 1);
+            app.study.params.clipping.push(ClipPlane::new(app.study.cursor.point_mm, orientation.normal()));
         }
-        if let Some(v) = &app.volume {
+        if let Some(v) = &app.study.volume {
             let d = v.dims();
-            let mut on = app.params.clipping.crop.is_some();
+            let mut on = app.study.params.clipping.crop.is_some();
             ui.checkbox(&mut on, "crop box (voxel indices)");
             if on {
                 let max = glam::DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0);
-                let crop = app.params.clipping.crop.get_or_insert(CropBox {
+                let crop = app.study.params.clipping.crop.get_or_insert(CropBox {
                     min: glam::DVec3::ZERO,
                     max,
                     space: CropSpace::Index,
@@ -491,16 +403,16 @@ fn clipping_section(app: &mut Viewer, ui: &mut egui::Ui) {
                     });
                 }
             } else {
-                app.params.clipping.crop = None;
+                app.study.params.clipping.crop = None;
             }
         }
-        if app.params.clipping != before {
+        if app.study.params.clipping != before {
             app.touch();
         }
     });
 }
 
-fn export_section(app: &mut Viewer, ui: &mut egui::Ui) {
+fn export_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Screenshots").default_open(false).show(ui, |ui| {
         ui.horizontal(|ui| {
             let label = ui.label("folder");
@@ -532,18 +444,18 @@ fn export_section(app: &mut Viewer, ui: &mut egui::Ui) {
     });
 }
 
-pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
-    replace_dialog(app, ctx);
-    if let Some(e) = app.error.clone() {
+pub fn dialogs_ui(app: &mut Viewer, ctx: &egui::Context) {
+    replace_dialog_ui(app, ctx);
+    if let Some(e) = app.ui.error.clone() {
         let mut open = true;
         egui::Window::new("Could not open").open(&mut open).collapsible(false).show(ctx, |ui| {
             ui.colored_label(egui::Color32::from_rgb(255, 120, 110), &e);
         });
         if !open {
-            app.error = None;
+            app.ui.error = None;
         }
     }
-    if let Some((paths, series)) = app.series_choice.clone() {
+    if let Some((paths, series)) = app.ui.series_choice.clone() {
         egui::Window::new("Choose a series").collapsible(false).show(ctx, |ui| {
             ui.label("The folder holds several series:");
             for s in &series {
@@ -552,12 +464,12 @@ pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
                 }
             }
             if ui.button("Cancel").clicked() {
-                app.series_choice = None;
+                app.ui.series_choice = None;
             }
         });
     }
-    if app.show_help {
-        egui::Window::new("Help").open(&mut app.show_help).show(ctx, |ui| {
+    if app.ui.show_help {
+        egui::Window::new("Help").open(&mut app.ui.show_help).show(ctx, |ui| {
             egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
                 for (k, what) in [
                     ("left-drag (3D)", "rotate"),
@@ -582,19 +494,19 @@ pub fn dialogs(app: &mut Viewer, ctx: &egui::Context) {
             });
         });
     }
-    if !app.notes.is_empty() {
+    if !app.ui.notes.is_empty() {
         let mut clear = false;
         egui::Window::new("Messages").default_open(true).anchor(egui::Align2::RIGHT_BOTTOM, [-10.0, -40.0]).show(
             ctx,
             |ui| {
-                for n in app.notes.iter().rev().take(6) {
+                for n in app.ui.notes.iter().rev().take(6) {
                     ui.label(n);
                 }
                 clear = ui.button("Dismiss").clicked();
             },
         );
         if clear {
-            app.notes.clear();
+            app.ui.notes.clear();
         }
     }
 }

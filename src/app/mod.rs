@@ -2,26 +2,39 @@
 //! in a 2×2 layout, loading in the background, presets, the light widget,
 //! the transfer-function editor, clipping, screenshots, persisted settings.
 //! Rendering happens on the worker thread; this module only draws egui.
+//!
+//! The viewer's state has four owners: [`Settings`] (persisted between
+//! runs), [`Study`] (the open volume and how the user looks at it),
+//! [`RenderLink`] (the render thread, its requests and results, the
+//! textures) and [`UiState`] (dialogs, fields, messages). Panels and views
+//! are `*_ui` functions over the [`Viewer`] that holds them; preset file
+//! actions live in `preset_files`, outside the drawing code.
 
 mod controls;
+mod link;
 mod loader;
+mod preset_files;
+mod study;
 mod views;
 mod widgets;
 mod worker;
 
 pub use widgets::{light_disc_point, set_light_from_disc};
 
+pub use link::{RenderLink, SliceView};
+pub use preset_files::{PendingReplace, PendingWrite, PresetList};
+pub use study::Study;
+
 use crate::frame::FrameParams;
-use crate::mpr::{LinkedCursor, Orientation, SliceColouring, SliceGeometry, SliceValues, default_window};
-use crate::preset::{Preset, PresetModality};
+use crate::mpr::{LinkedCursor, SlabMode, SliceColouring, default_window};
+use crate::preset::Preset;
 use crate::render::BackendChoice;
-use crate::transfer::{TransferFunction, WindowLevel};
-use crate::volume::{Histogram, Modality, Volume};
+use crate::transfer::TransferFunction;
+use crate::volume::{Modality, Volume};
 use loader::Loading;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use worker::{Done, Job, Worker};
 
 /// How the viewer starts.
 #[derive(Clone, Debug, Default)]
@@ -67,7 +80,6 @@ pub fn run(options: ViewerOptions) -> anyhow::Result<()> {
 
 /// The four views of the layout.
 pub const VIEW_NAMES: [&str; 4] = ["3D", "Axial", "Coronal", "Sagittal"];
-const MPR: [Orientation; 3] = [Orientation::Axial, Orientation::Coronal, Orientation::Sagittal];
 
 /// What persists across runs (eframe storage, JSON).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -79,7 +91,7 @@ pub struct Settings {
     pub maximised: Option<usize>,
     pub background: [f32; 3],
     pub slab_mm: f64,
-    pub slab_mode: String,
+    pub slab_mode: SlabMode,
     /// Slices in the transfer function's colours instead of grey.
     pub slice_colours: bool,
     pub export_dir: String,
@@ -95,7 +107,7 @@ impl Default for Settings {
             maximised: None,
             background: [0.0; 3],
             slab_mm: 0.0,
-            slab_mode: "mip".into(),
+            slab_mode: SlabMode::Mip,
             slice_colours: false,
             export_dir: ".".into(),
             screenshot_scale: 1,
@@ -106,91 +118,53 @@ impl Default for Settings {
 
 const STORAGE_KEY: &str = "penumbra-settings";
 
-/// What a slice texture's colours depend on: the window, or the transfer
-/// function (by its version) when the slices show its colours.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum SliceColouringKey {
-    Window(WindowLevel),
-    Transfer(u64),
-}
-
-/// An MPR view's latest slice and its texture.
+/// What the panels and dialogs hold between repaints, none of it kept
+/// across runs.
 #[derive(Default)]
-pub struct SliceView {
-    pub geometry: Option<SliceGeometry>,
-    pub values: Option<SliceValues>,
-    pub texture: Option<egui::TextureHandle>,
-    /// What the texture was coloured with.
-    texture_colouring: Option<SliceColouringKey>,
-    requested: Option<(SliceGeometry, u64)>,
-    shown_tag: u64,
-}
-
-/// A write whose target exists: done only once the user says "Replace".
-pub struct PendingReplace {
-    pub path: PathBuf,
-    pub write: PendingWrite,
-}
-
-pub enum PendingWrite {
-    /// Over the user preset of the same name.
-    Preset(Box<Preset>),
-    /// Bytes of an exported file.
-    File(Vec<u8>),
-}
-
-pub struct Viewer {
-    worker: Worker,
-    wake: Arc<dyn Fn() + Send + Sync>,
-    loading: Option<Loading>,
-    pub volume: Option<Arc<Volume>>,
-    pub volume_label: String,
-    histogram: Option<Histogram>,
+pub struct UiState {
+    /// Why the last open failed (the error window).
     pub error: Option<String>,
+    /// Messages for the user (warnings of the volume, saved files).
     pub notes: Vec<String>,
     /// A folder's series to choose from, and the paths it came from.
     pub series_choice: Option<(Vec<PathBuf>, Vec<crate::io::SeriesSummary>)>,
-    pub settings: Settings,
-    pub tf: TransferFunction,
-    /// Counts changes of `tf` (slice textures in its colours follow it).
-    tf_version: u64,
-    pub params: FrameParams,
-    pub preset_name: String,
-    pub window: WindowLevel,
-    pub cursor: LinkedCursor,
-    pub slices: [SliceView; 3],
-    texture_3d: Option<egui::TextureHandle>,
-    frame_tag: u64,
-    requested_frame: Option<(FrameParams, u64)>,
-    /// The tag of the 3D frame on screen (later requests have larger tags).
-    pub shown_frame: u64,
-    pub frame_ms: Option<f64>,
-    /// Measured cost of a frame in ms per megapixel: [idle, while dragging].
-    pub frame_cost: [Option<f64>; 2],
-    /// The fraction of the 3D view's resolution the last request used.
-    pub frame_scale: f32,
-    /// Which requested frames were interactive ones.
-    frame_kinds: Vec<(u64, bool)>,
-    pub adapter: String,
-    last_interaction: Option<Instant>,
-    /// The MPR view the mouse was last over (for new clip planes).
+    /// The view the mouse was last over (for new clip planes).
     pub active_view: usize,
-    /// The normal of the oblique view that replaces the sagittal one, if on.
-    pub oblique: Option<glam::DVec3>,
-    /// Two points picked with shift-click, for a distance.
-    pub measure: Vec<glam::DVec3>,
     pub hover_readout: Option<String>,
     pub show_help: bool,
+    /// The "Open:" field.
     pub open_path: String,
     editor: widgets::EditorState,
+    pub presets: PresetList,
     pub preset_status: Option<String>,
     pub new_preset_name: String,
-    /// The ceiling on a decoded volume's size for every load.
-    max_memory: Option<u64>,
     /// A write waiting for the user to say whether it may replace a file.
     pub pending_replace: Option<PendingReplace>,
-    screenshot: Option<(PathBuf, u32)>,
-    frames_drawn: u32,
+    /// When the user last moved something: frames are fast until it settles.
+    last_interaction: Option<Instant>,
+}
+
+/// A `view --screenshot` run: where the picture goes and how many
+/// settled frames come first.
+struct ScreenshotRun {
+    path: PathBuf,
+    frames: u32,
+    drawn: u32,
+}
+
+/// The viewer: persisted settings, the open study, the link to the
+/// render thread and the UI's own state, each owned apart.
+pub struct Viewer {
+    pub settings: Settings,
+    pub study: Study,
+    pub link: RenderLink,
+    pub ui: UiState,
+    /// Repaints the UI (from the loader and render threads).
+    wake: Arc<dyn Fn() + Send + Sync>,
+    loading: Option<Loading>,
+    /// The ceiling on a decoded volume's size for every load.
+    max_memory: Option<u64>,
+    screenshot: Option<ScreenshotRun>,
     /// Applied to the next volume that loads (from the command line).
     pending_preset: Option<Preset>,
 }
@@ -209,49 +183,17 @@ impl Viewer {
         let ctx = cc.egui_ctx.clone();
         let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(move || ctx.request_repaint());
         let w = wake.clone();
-        let worker = Worker::spawn(settings.backend, move || w());
+        let link = RenderLink::spawn(settings.backend, move || w());
         let mut viewer = Viewer {
-            worker,
+            settings,
+            study: Study::default(),
+            link,
+            ui: UiState { active_view: 1, new_preset_name: "My preset".into(), ..Default::default() },
             wake,
             loading: None,
-            volume: None,
-            volume_label: String::new(),
-            histogram: None,
-            error: None,
-            notes: Vec::new(),
-            series_choice: None,
-            settings,
-            tf: TransferFunction::default_for(Modality::Ct, crate::volume::ValueRange { min: -1000.0, max: 1000.0 }),
-            tf_version: 0,
-            params: FrameParams::default(),
-            preset_name: String::new(),
-            window: WindowLevel { width: 400.0, centre: 40.0 },
-            cursor: LinkedCursor { point_mm: glam::DVec3::ZERO },
-            slices: Default::default(),
-            texture_3d: None,
-            frame_tag: 0,
-            requested_frame: None,
-            shown_frame: 0,
-            frame_ms: None,
-            frame_cost: [None; 2],
-            frame_scale: 1.0,
-            frame_kinds: Vec::new(),
-            adapter: "starting…".into(),
-            last_interaction: None,
-            active_view: 1,
-            measure: Vec::new(),
-            oblique: None,
-            hover_readout: None,
-            show_help: false,
-            open_path: String::new(),
-            editor: Default::default(),
-            preset_status: None,
-            new_preset_name: "My preset".into(),
-            pending_replace: None,
-            screenshot: options.screenshot.map(|p| (p, options.frames.max(1))),
-            frames_drawn: 0,
-            pending_preset: options.preset,
             max_memory: options.max_memory,
+            screenshot: options.screenshot.map(|path| ScreenshotRun { path, frames: options.frames.max(1), drawn: 0 }),
+            pending_preset: options.preset,
         };
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
@@ -268,8 +210,8 @@ impl Viewer {
 
     /// Starts loading `paths` in the background.
     pub fn open(&mut self, paths: Vec<PathBuf>, series_uid: Option<String>) {
-        self.error = None;
-        self.series_choice = None;
+        self.ui.error = None;
+        self.ui.series_choice = None;
         let wake = self.wake.clone();
         self.loading = Some(Loading::start(paths, series_uid, self.max_memory, move || wake()));
     }
@@ -280,7 +222,7 @@ impl Viewer {
 
     pub fn cancel_loading(&mut self) {
         if let Some(l) = self.loading.take() {
-            self.notes.push(format!("cancelled loading {}", display_paths(&l.paths)));
+            self.ui.notes.push(format!("cancelled loading {}", display_paths(&l.paths)));
         }
     }
 
@@ -289,121 +231,79 @@ impl Viewer {
     pub fn set_backend(&mut self, backend: BackendChoice) {
         self.settings.backend = backend;
         let w = self.wake.clone();
-        self.worker = Worker::spawn(backend, move || w());
-        self.adapter = "starting…".into();
-        if let Some(v) = &self.volume {
-            self.worker.send(Job::Volume(v.clone()));
-            self.worker.send(Job::Transfer(self.tf.clone()));
-        }
-        self.requested_frame = None;
-        self.frame_cost = [None; 2];
-        for s in &mut self.slices {
-            s.requested = None;
-        }
+        let study = self.study.volume.as_ref().map(|v| (v, &self.study.tf));
+        self.link.restart(backend, move || w(), study);
     }
 
     /// Makes `volume` current: views re-centred, a look for its modality.
     pub fn set_volume(&mut self, volume: Volume, label: String) {
         let volume = Arc::new(volume);
-        self.notes = volume.warnings().iter().map(|w| format!("warning: {w}")).collect();
-        self.histogram = Some(volume.histogram(256));
-        self.cursor = LinkedCursor::centred(volume.dims(), volume.world_from_index());
-        self.measure.clear();
-        self.volume_label = label;
-        self.worker.send(Job::Volume(volume.clone()));
-        self.volume = Some(volume.clone());
+        self.ui.notes = volume.warnings().iter().map(|w| format!("warning: {w}")).collect();
+        let study = &mut self.study;
+        study.histogram = Some(volume.histogram(256));
+        study.cursor = LinkedCursor::centred(volume.dims(), volume.world_from_index());
+        study.measure.clear();
+        study.label = label;
+        study.volume = Some(volume.clone());
+        self.link.send_volume(volume.clone());
         let look = self.settings.look.clone().filter(|p| p.modality.matches(volume.modality()));
-        match look {
+        match look.or_else(|| default_preset_for(volume.modality())) {
             Some(p) => self.apply_preset(&p),
             None => {
-                let fallback = default_preset_for(volume.modality());
-                match fallback {
-                    Some(p) => self.apply_preset(&p),
-                    None => {
-                        self.tf = TransferFunction::default_for(volume.modality(), volume.value_range());
-                        self.transfer_changed();
-                        self.window = default_window(&volume);
-                    }
-                }
+                self.study.tf = TransferFunction::default_for(volume.modality(), volume.value_range());
+                self.transfer_changed();
+                self.study.window = default_window(&volume);
             }
         }
         if let Some(p) = self.pending_preset.take() {
             self.apply_preset(&p);
         }
-        self.params.clipping = Default::default();
-        // A three-quarter view from the front: depth reads better than head-on.
-        self.params.camera = crate::geometry::Camera {
-            azimuth_rad: 25f64.to_radians(),
-            elevation_rad: 20f64.to_radians(),
-            zoom: 1.2,
-            ..Default::default()
-        };
-        self.requested_frame = None;
-        for s in &mut self.slices {
-            *s = SliceView::default();
-        }
+        self.study.params.clipping = Default::default();
+        self.study.params.camera = Study::start_camera();
+        self.link.clear_slices();
     }
 
     pub fn apply_preset(&mut self, preset: &Preset) {
-        let min_spacing = self.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
-        self.tf = preset.transfer_function();
-        self.params = preset.apply(self.params, min_spacing);
+        let study = &mut self.study;
+        study.tf = preset.transfer_function();
+        study.params = preset.apply(study.params, study.min_spacing_mm());
         if let Some(w) = preset.window {
-            self.window = w;
-        } else if let Some(v) = &self.volume {
-            self.window = default_window(v);
+            study.window = w;
+        } else if let Some(v) = &study.volume {
+            study.window = default_window(v);
         }
-        self.preset_name = preset.name.clone();
+        study.preset_name = preset.name.clone();
         self.transfer_changed();
         self.remember_look();
     }
 
     /// The current look, kept for the next run.
     fn remember_look(&mut self) {
-        let Some(v) = &self.volume else { return };
-        let modality = PresetModality::for_volume(v.modality());
-        let name = if self.preset_name.is_empty() { "last session".to_string() } else { self.preset_name.clone() };
-        let min = v.spacing_mm().min_element();
-        self.settings.look = Some(Preset::capture(&name, modality, &self.tf, &self.params, min, Some(self.window)));
-    }
-
-    /// The plane slice view `view` (0 axial, 1 coronal, 2 sagittal or oblique) shows.
-    pub fn orientation(&self, view: usize) -> Orientation {
-        match (view, self.oblique) {
-            (2, Some(normal)) => Orientation::Oblique { normal },
-            _ => MPR[view.min(2)],
+        let name = if self.study.preset_name.is_empty() { "last session" } else { &self.study.preset_name };
+        if let Some(look) = self.study.capture(name) {
+            self.settings.look = Some(look);
         }
     }
 
+    /// The slices' colouring as the settings ask for it.
     pub fn colouring(&self) -> SliceColouring {
-        match &self.volume {
-            Some(v) if self.settings.slice_colours => SliceColouring::transfer(&self.tf, v.value_range()),
-            _ => SliceColouring::Window(self.window),
-        }
+        self.study.colouring(self.settings.slice_colours)
     }
 
-    fn colouring_key(&self) -> SliceColouringKey {
-        if self.settings.slice_colours {
-            SliceColouringKey::Transfer(self.tf_version)
-        } else {
-            SliceColouringKey::Window(self.window)
-        }
-    }
-
-    /// `tf` changed: tell the render thread and the slice views.
+    /// The transfer function changed: tell the render thread and the slice views.
     fn transfer_changed(&mut self) {
-        self.tf_version += 1;
-        self.worker.send(Job::Transfer(self.tf.clone()));
+        self.study.tf_version += 1;
+        self.link.send_transfer(self.study.tf.clone());
     }
 
     /// Marks an interaction: frames are drawn fast until it settles.
     fn touch(&mut self) {
-        self.last_interaction = Some(Instant::now());
+        self.ui.last_interaction = Some(Instant::now());
     }
 
     /// The parameters of the last 3D frame asked of the render thread.
     pub fn requested_frame_params(&self) -> Option<FrameParams> {
-        self.requested_frame.map(|(p, _)| p)
+        self.link.requested_frame_params()
     }
 
     fn wants_full_quality(&self) -> bool {
@@ -411,7 +311,7 @@ impl Viewer {
     }
 
     fn interacting(&self) -> bool {
-        self.last_interaction.is_some_and(|t| t.elapsed() < Duration::from_millis(300))
+        self.ui.last_interaction.is_some_and(|t| t.elapsed() < Duration::from_millis(300))
     }
 
     fn poll(&mut self, ctx: &egui::Context) {
@@ -422,65 +322,38 @@ impl Viewer {
             match result {
                 Ok(v) => self.set_volume(v, display_paths(&paths)),
                 Err(crate::io::LoadError::MultipleSeries { series, .. }) => {
-                    self.series_choice = Some((paths, series));
+                    self.ui.series_choice = Some((paths, series));
                 }
-                Err(e) => self.error = Some(e.to_string()),
+                Err(e) => self.ui.error = Some(e.to_string()),
             }
         }
-        while let Ok(done) = self.worker.done.try_recv() {
-            match done {
-                Done::Adapter(a) => self.adapter = a,
-                Done::Frame { image, ms, tag } => {
-                    if tag >= self.shown_frame {
-                        self.shown_frame = tag;
-                        self.frame_ms = Some(ms);
-                        let mpix = image.width() as f64 * image.height() as f64 / 1e6;
-                        if let Some(&(_, interactive)) = self.frame_kinds.iter().find(|(t, _)| *t == tag)
-                            && mpix > 0.0
-                        {
-                            self.frame_cost[interactive as usize] = Some(ms / mpix);
-                        }
-                        let img = to_color_image(&image);
-                        match &mut self.texture_3d {
-                            Some(t) => t.set(img, egui::TextureOptions::LINEAR),
-                            None => self.texture_3d = Some(ctx.load_texture("3d", img, egui::TextureOptions::LINEAR)),
-                        }
-                    }
-                }
-                Done::Slice { view, values, tag } => {
-                    if let Some(s) = self.slices.get_mut(view)
-                        && tag >= s.shown_tag
-                    {
-                        s.shown_tag = tag;
-                        s.values = Some(values);
-                        s.texture = None;
-                    }
-                }
-                Done::Exported(path) => self.notes.push(format!("saved {}", path.display())),
-                Done::Error(e) => self.notes.push(e),
+        for event in self.link.poll(ctx) {
+            match event {
+                link::Event::Note(note) => self.ui.notes.push(note),
             }
         }
     }
 
     /// Whether every view shows what was last asked of it.
     fn views_settled(&self) -> bool {
-        self.loading.is_none()
-            && self.requested_frame.as_ref().is_some_and(|(_, tag)| *tag == self.shown_frame)
-            && self.slices.iter().all(|s| s.requested.is_none_or(|(_, tag)| tag == s.shown_tag))
+        self.loading.is_none() && self.link.settled()
     }
 
     fn screenshot_when_ready(&mut self, ctx: &egui::Context) {
-        let Some((path, frames)) = self.screenshot.clone() else { return };
+        if self.screenshot.is_none() {
+            return;
+        }
         if !self.views_settled() || self.interacting() {
             ctx.request_repaint();
             return;
         }
-        self.frames_drawn += 1;
-        if self.frames_drawn < frames {
+        let Some(run) = &mut self.screenshot else { return };
+        run.drawn += 1;
+        if run.drawn < run.frames {
             ctx.request_repaint();
             return;
         }
-        self.screenshot = None;
+        let Some(ScreenshotRun { path, .. }) = self.screenshot.take() else { return };
         let close = ctx.clone();
         ctx.request_screenshot(move |image| {
             // `view --screenshot` checked the file (or was given --force).
@@ -509,7 +382,7 @@ impl Viewer {
             )
         });
         if help {
-            self.show_help = !self.show_help;
+            self.ui.show_help = !self.ui.show_help;
         }
         if reset {
             self.reset_view();
@@ -522,19 +395,14 @@ impl Viewer {
         }
         if escape {
             self.settings.maximised = None;
-            self.measure.clear();
+            self.study.measure.clear();
         }
     }
 
     pub fn reset_view(&mut self) {
-        self.params.camera = crate::geometry::Camera {
-            azimuth_rad: 25f64.to_radians(),
-            elevation_rad: 20f64.to_radians(),
-            zoom: 1.2,
-            ..Default::default()
-        };
-        if let Some(v) = &self.volume {
-            self.cursor = LinkedCursor::centred(v.dims(), v.world_from_index());
+        self.study.params.camera = Study::start_camera();
+        if let Some(v) = &self.study.volume {
+            self.study.cursor = LinkedCursor::centred(v.dims(), v.world_from_index());
         }
         self.touch();
     }
@@ -546,11 +414,11 @@ impl eframe::App for Viewer {
         self.poll(&ctx);
         self.handle_dropped_files(&ctx);
         self.shortcuts(&ctx);
-        controls::top_bar(self, ui);
-        controls::status_bar(self, ui);
-        controls::side_panel(self, ui);
-        views::central(self, ui);
-        controls::dialogs(self, &ctx);
+        controls::top_bar_ui(self, ui);
+        controls::status_bar_ui(self, ui);
+        controls::side_panel_ui(self, ui);
+        views::central_ui(self, ui);
+        controls::dialogs_ui(self, &ctx);
         if self.interacting() {
             // Come back for the full-quality frame once the drag settles.
             ctx.request_repaint_after(Duration::from_millis(320));
@@ -601,4 +469,18 @@ fn default_preset_for(modality: Modality) -> Option<Preset> {
         _ => return None,
     };
     crate::preset::find(name, None).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_saved_before_the_slab_mode_was_typed_still_load() {
+        let old: Settings = serde_json::from_str(r#"{"slab_mm": 5.0, "slab_mode": "minip"}"#).unwrap();
+        assert_eq!((old.slab_mm, old.slab_mode), (5.0, SlabMode::MinIp));
+        let back: Settings = serde_json::from_str(&serde_json::to_string(&old).unwrap()).unwrap();
+        assert_eq!(back.slab_mode, SlabMode::MinIp);
+        assert!(serde_json::from_str::<Settings>(r#"{"slab_mode": "maximum"}"#).is_err());
+    }
 }

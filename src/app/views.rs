@@ -2,7 +2,6 @@
 //! dragging, full quality when idle) and the MPR views (crosshair, slice
 //! scrolling, window/level, readout, measurement, orientation letters).
 
-use super::worker::Job;
 use super::{VIEW_NAMES, Viewer};
 use crate::mpr::{ResliceRequest, Slab, SliceGeometry, annotate, colourize, plane_outline, value_at};
 use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Vec2};
@@ -27,7 +26,7 @@ fn affordable_scale(cost_ms_per_mpix: Option<f64>, full_mpix: f64, interactive: 
     }
 }
 
-pub fn central(app: &mut Viewer, ui: &mut egui::Ui) {
+pub fn central_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CentralPanel::default().show(ui, |ui| {
         let full = ui.available_rect_before_wrap();
         let rects: Vec<(usize, Rect)> = match app.settings.maximised {
@@ -43,7 +42,7 @@ pub fn central(app: &mut Viewer, ui: &mut egui::Ui) {
             }
         };
         for (i, rect) in rects {
-            let response = if i == 0 { view_3d(app, ui, rect) } else { view_slice(app, ui, rect, i - 1) };
+            let response = if i == 0 { view_3d_ui(app, ui, rect) } else { slice_view_ui(app, ui, rect, i - 1) };
             if response.double_clicked() {
                 app.settings.maximised = if app.settings.maximised.is_some() { None } else { Some(i) };
             }
@@ -65,11 +64,26 @@ fn pixels(ui: &egui::Ui, rect: Rect, scale: f32) -> (u32, u32) {
     (w, h)
 }
 
-fn view_3d(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
+fn view_3d_ui(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
     let response = ui.interact(rect, egui::Id::unique("penumbra-3d-view"), Sense::click_and_drag());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "3D view"));
-    let camera = &mut app.params.camera;
-    let before = *camera;
+    let before = app.study.params.camera;
+    turn_camera(&mut app.study.params.camera, ui, &response, rect);
+    if app.study.params.camera != before || response.dragged() {
+        app.touch();
+    }
+    request_frame(app, ui, rect);
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::BLACK);
+    if let Some(t) = &app.link.texture_3d {
+        painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
+    }
+    outline_slice_planes(app, &painter, rect);
+    response
+}
+
+/// Left-drag rotates, right-drag and the wheel zoom, middle-drag pans.
+fn turn_camera(camera: &mut crate::geometry::Camera, ui: &egui::Ui, response: &egui::Response, rect: Rect) {
     if response.dragged_by(egui::PointerButton::Primary) {
         let d = response.drag_delta();
         camera.azimuth_rad -= d.x as f64 * 0.01;
@@ -88,127 +102,153 @@ fn view_3d(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect) -> egui::Response {
             camera.zoom = (camera.zoom * (scroll as f64 * 0.002).exp()).clamp(0.1, 20.0);
         }
     }
-    if app.params.camera != before || response.dragged() {
-        app.touch();
-    }
-    // Ask for the frame this view needs: reduced while interacting.
+}
+
+/// Asks for the frame the 3D view needs: sized to the frame budget, and
+/// with the slices twice as far apart while the user drags.
+fn request_frame(app: &mut Viewer, ui: &egui::Ui, rect: Rect) {
     let interactive = app.interacting();
     let (fw, fh) = pixels(ui, rect, 1.0);
-    let cost = app.frame_cost[interactive as usize];
+    let cost = app.link.frame_cost[interactive as usize];
     // A screenshot run (`view --screenshot`) waits for full quality.
     let scale =
         if app.wants_full_quality() { 1.0 } else { affordable_scale(cost, fw as f64 * fh as f64 / 1e6, interactive) };
     let (w, h) = pixels(ui, rect, scale);
-    let mut params = app.params;
+    let mut params = app.study.params;
     params.width = w;
     params.height = h;
     if interactive {
-        let min = app.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
+        let min = app.study.min_spacing_mm();
         params.slice_spacing_mm = Some(params.slice_spacing_mm.unwrap_or(0.5 * min) * 2.0);
     }
-    app.frame_scale = scale;
-    if app.volume.is_some() && app.requested_frame.as_ref().is_none_or(|(p, _)| *p != params) {
-        app.frame_tag += 1;
-        app.requested_frame = Some((params, app.frame_tag));
-        app.frame_kinds.push((app.frame_tag, interactive));
-        if app.frame_kinds.len() > 64 {
-            app.frame_kinds.remove(0);
-        }
-        app.worker.send(Job::Frame { params, tag: app.frame_tag });
+    if app.study.volume.is_some() {
+        app.link.request_frame(params, interactive, scale);
     }
-    let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 0.0, Color32::BLACK);
-    if let Some(t) = &app.texture_3d {
-        painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
-    }
-    // The three slice planes, outlined where they cut the volume.
-    if let (Some(v), Some((p, _))) = (&app.volume, &app.requested_frame) {
-        let plan = crate::frame::FramePlan::for_volume(v, p);
-        let colours =
-            [Color32::from_rgb(90, 160, 255), Color32::from_rgb(110, 220, 120), Color32::from_rgb(255, 140, 90)];
-        for (view, colour) in colours.into_iter().enumerate() {
-            let o = app.orientation(view);
-            let outline = plane_outline(app.cursor.point_mm, o.normal(), v.dims(), v.world_from_index());
-            let points: Vec<Pos2> = outline
-                .iter()
-                .map(|q| {
-                    let s = plan.view.view_from_world.transform_point3(*q);
-                    let px = plan.view.pixel_of(s);
-                    rect.min
-                        + Vec2::new(
-                            px.x as f32 / p.width as f32 * rect.width(),
-                            px.y as f32 / p.height as f32 * rect.height(),
-                        )
-                })
-                .collect();
-            if points.len() >= 3 {
-                painter.add(egui::Shape::closed_line(points, Stroke::new(1.0, colour.gamma_multiply(0.8))));
-            }
+}
+
+/// The three slice planes, outlined where they cut the volume.
+fn outline_slice_planes(app: &Viewer, painter: &egui::Painter, rect: Rect) {
+    let (Some(v), Some(p)) = (&app.study.volume, app.link.requested_frame_params()) else { return };
+    let plan = crate::frame::FramePlan::for_volume(v, &p);
+    let colours = [Color32::from_rgb(90, 160, 255), Color32::from_rgb(110, 220, 120), Color32::from_rgb(255, 140, 90)];
+    for (view, colour) in colours.into_iter().enumerate() {
+        let o = app.study.orientation(view);
+        let outline = plane_outline(app.study.cursor.point_mm, o.normal(), v.dims(), v.world_from_index());
+        let points: Vec<Pos2> = outline
+            .iter()
+            .map(|q| {
+                let px = plan.view.pixel_of(plan.view.view_from_world.transform_point3(*q));
+                rect.min
+                    + Vec2::new(
+                        px.x as f32 / p.width as f32 * rect.width(),
+                        px.y as f32 / p.height as f32 * rect.height(),
+                    )
+            })
+            .collect();
+        if points.len() >= 3 {
+            painter.add(egui::Shape::closed_line(points, Stroke::new(1.0, colour.gamma_multiply(0.8))));
         }
     }
-    response
 }
 
 fn slab(app: &Viewer) -> Option<Slab> {
-    (app.settings.slab_mm > 0.0).then(|| Slab {
-        thickness_mm: app.settings.slab_mm,
-        mode: app.settings.slab_mode.parse().unwrap_or(crate::mpr::SlabMode::Mip),
-    })
+    (app.settings.slab_mm > 0.0).then_some(Slab { thickness_mm: app.settings.slab_mm, mode: app.settings.slab_mode })
 }
 
-fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> egui::Response {
+/// Where a slice view's image lies on screen: slice pixels to points and back.
+struct SliceScreen {
+    rect: Rect,
+    geometry: SliceGeometry,
+}
+
+impl SliceScreen {
+    fn point(&self, (x, y): (f64, f64)) -> Pos2 {
+        let g = &self.geometry;
+        self.rect.min
+            + Vec2::new(x as f32 / g.width as f32 * self.rect.width(), y as f32 / g.height as f32 * self.rect.height())
+    }
+
+    fn pixel(&self, p: Pos2) -> (f64, f64) {
+        let (d, g) = (p - self.rect.min, &self.geometry);
+        (
+            d.x as f64 / self.rect.width() as f64 * g.width as f64,
+            d.y as f64 / self.rect.height() as f64 * g.height as f64,
+        )
+    }
+}
+
+fn slice_view_ui(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> egui::Response {
     let response = ui.interact(rect, egui::Id::unique(("penumbra-slice-view", view)), Sense::click_and_drag());
     response
         .widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, format!("{} view", VIEW_NAMES[view + 1])));
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, Color32::BLACK);
-    let Some(v) = app.volume.clone() else { return response };
+    let Some(v) = app.study.volume.clone() else { return response };
     let scale = (MAX_SLICE_PIXELS / rect.width().max(rect.height())).min(ui.ctx().pixels_per_point());
     let size = ((rect.width() * scale).max(16.0) as u32, (rect.height() * scale).max(16.0) as u32);
-    let geometry = app.cursor.view(app.orientation(view), v.dims(), v.world_from_index(), size);
-    let to_screen = |g: &SliceGeometry, (x, y): (f64, f64)| {
-        rect.min + Vec2::new(x as f32 / g.width as f32 * rect.width(), y as f32 / g.height as f32 * rect.height())
-    };
-    let to_pixel = |g: &SliceGeometry, p: Pos2| {
-        let d = p - rect.min;
-        (d.x as f64 / rect.width() as f64 * g.width as f64, d.y as f64 / rect.height() as f64 * g.height as f64)
-    };
+    let geometry_now =
+        |app: &Viewer| app.study.cursor.view(app.study.orientation(view), v.dims(), v.world_from_index(), size);
     if response.hovered() {
-        app.active_view = view + 1;
+        app.ui.active_view = view + 1;
     }
-    // Interaction.
+    slice_interaction(app, ui, &response, &SliceScreen { rect, geometry: geometry_now(app) }, view);
+    let screen = SliceScreen { rect, geometry: geometry_now(app) };
+    // Ask for the slice when its plane, slab or clipping changed.
+    let request = ResliceRequest { geometry: screen.geometry, slab: slab(app), clipping: app.study.params.clipping };
+    app.link.request_slice(view, request);
+    draw_slice_texture(app, ui, &painter, rect, view);
+    draw_slice_overlay(&painter, &screen, app.study.cursor.in_view(&screen.geometry));
+    if let Some(pos) = response.hover_pos() {
+        let (x, y) = screen.pixel(pos);
+        let p = screen.geometry.patient_at(x, y);
+        app.ui.hover_readout = Some(match value_at(&v, p) {
+            Some(value) => format!("({:.1}, {:.1}, {:.1}) mm  {value:.1} {}", p.x, p.y, p.z, v.unit().symbol()),
+            None => format!("({:.1}, {:.1}, {:.1}) mm  outside", p.x, p.y, p.z),
+        });
+    }
+    draw_measurement(&app.study.measure, &painter, &screen);
+    response
+}
+
+/// Click: the crosshair (shift-click: a measurement point); drag: the
+/// crosshair (ctrl-drag on the oblique view turns its plane); right-drag:
+/// window and level; wheel: one voxel layer per notch.
+fn slice_interaction(app: &mut Viewer, ui: &egui::Ui, response: &egui::Response, screen: &SliceScreen, view: usize) {
+    let study = &mut app.study;
+    let geometry = &screen.geometry;
     if response.clicked()
         && let Some(pos) = response.interact_pointer_pos()
     {
-        let (x, y) = to_pixel(&geometry, pos);
+        let (x, y) = screen.pixel(pos);
         if ui.input(|i| i.modifiers.shift) {
-            if app.measure.len() >= 2 {
-                app.measure.clear();
+            if study.measure.len() >= 2 {
+                study.measure.clear();
             }
-            app.measure.push(geometry.patient_at(x, y));
+            study.measure.push(geometry.patient_at(x, y));
         } else {
-            app.cursor.click(&geometry, x, y);
+            study.cursor.click(geometry, x, y);
         }
     }
     let ctrl = ui.input(|i| i.modifiers.command);
-    if let (true, Some(normal)) = (response.dragged_by(egui::PointerButton::Primary) && ctrl && view == 2, app.oblique)
+    if let (true, Some(normal)) =
+        (response.dragged_by(egui::PointerButton::Primary) && ctrl && view == 2, study.oblique)
     {
-        // Ctrl-drag turns the oblique plane about the crosshair.
         let d = response.drag_delta();
         let turn = glam::DQuat::from_axis_angle(geometry.down, d.x as f64 * 0.01)
             * glam::DQuat::from_axis_angle(geometry.right, -d.y as f64 * 0.01);
-        app.oblique = Some((turn * normal).normalize());
+        study.oblique = Some((turn * normal).normalize());
     } else if response.dragged_by(egui::PointerButton::Primary)
         && let Some(pos) = response.interact_pointer_pos()
     {
-        let (x, y) = to_pixel(&geometry, pos);
-        app.cursor.click(&geometry, x, y);
+        let (x, y) = screen.pixel(pos);
+        study.cursor.click(geometry, x, y);
     }
+    let Some(v) = study.volume.clone() else { return };
     if response.dragged_by(egui::PointerButton::Secondary) {
         let d = response.drag_delta();
         let k = (v.value_range().width() / 1000.0).max(0.01);
-        app.window.width = (app.window.width + d.x as f64 * k).max(1.0);
-        app.window.centre -= d.y as f64 * k;
+        study.window.width = (study.window.width + d.x as f64 * k).max(1.0);
+        study.window.centre -= d.y as f64 * k;
     }
     if response.hovered() {
         // One voxel layer per wheel notch (or per trackpad event).
@@ -222,38 +262,33 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
                 .sum()
         });
         if notches != 0.0 {
-            app.cursor.scroll(&geometry, notches, v.world_from_index());
+            study.cursor.scroll(geometry, notches, v.world_from_index());
         }
     }
-    let geometry = app.cursor.view(app.orientation(view), v.dims(), v.world_from_index(), size);
-    // Ask for the slice when its plane, slab or clipping changed.
-    let request = ResliceRequest { geometry, slab: slab(app), clipping: app.params.clipping };
-    let s = &mut app.slices[view];
-    s.geometry = Some(geometry);
-    let key = (geometry, request.slab, request.clipping);
-    if s.requested.as_ref().is_none_or(|(g, _)| (*g, request.slab, request.clipping) != key)
-        || s.values.is_none() && s.requested.is_none()
-    {
-        app.frame_tag += 1;
-        s.requested = Some((geometry, app.frame_tag));
-        app.worker.send(Job::Slice { view, request, tag: app.frame_tag });
+}
+
+/// The view's slice, coloured again when the colouring changed.
+fn draw_slice_texture(app: &mut Viewer, ui: &egui::Ui, painter: &egui::Painter, rect: Rect, view: usize) {
+    let key = app.study.colouring_key(app.settings.slice_colours);
+    let s = &app.link.slices[view];
+    let stale = s.values.is_some() && (s.texture.is_none() || s.texture_colouring != Some(key));
+    let colouring = stale.then(|| app.colouring());
+    let s = &mut app.link.slices[view];
+    let Some(values) = &s.values else { return };
+    if let Some(colouring) = colouring {
+        let img = super::to_color_image(&colourize(values, &colouring));
+        s.texture = Some(ui.ctx().load_texture(format!("slice{view}"), img, egui::TextureOptions::LINEAR));
+        s.texture_colouring = Some(key);
     }
-    let key = app.colouring_key();
-    let stale = app.slices[view].texture.is_none() || app.slices[view].texture_colouring != Some(key);
-    let colouring = if stale && app.slices[view].values.is_some() { Some(app.colouring()) } else { None };
-    let s = &mut app.slices[view];
-    if let Some(values) = &s.values {
-        if let Some(colouring) = colouring {
-            let img = super::to_color_image(&colourize(values, &colouring));
-            s.texture = Some(ui.ctx().load_texture(format!("slice{view}"), img, egui::TextureOptions::LINEAR));
-            s.texture_colouring = Some(key);
-        }
-        if let Some(t) = &s.texture {
-            painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
-        }
+    if let Some(t) = &s.texture {
+        painter.image(t.id(), rect, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
     }
-    // Crosshair, letters, readout, measurement.
-    let c = to_screen(&geometry, app.cursor.in_view(&geometry));
+}
+
+/// The crosshair at `cursor` (slice pixels), the orientation letters and a scale bar.
+fn draw_slice_overlay(painter: &egui::Painter, screen: &SliceScreen, cursor: (f64, f64)) {
+    let (rect, geometry) = (screen.rect, &screen.geometry);
+    let c = screen.point(cursor);
     let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 210, 60, 160));
     painter.line_segment([Pos2::new(rect.left(), c.y), Pos2::new(rect.right(), c.y)], stroke);
     painter.line_segment([Pos2::new(c.x, rect.top()), Pos2::new(c.x, rect.bottom())], stroke);
@@ -278,30 +313,26 @@ fn view_slice(app: &mut Viewer, ui: &mut egui::Ui, rect: Rect, view: usize) -> e
         let label = if bar_mm >= 1.0 { format!("{bar_mm:.0} mm") } else { format!("{bar_mm} mm") };
         painter.text(Pos2::new(x1, y + 3.0), Align2::RIGHT_TOP, label, FontId::proportional(12.0), letter);
     }
-    if let Some(pos) = response.hover_pos() {
-        let (x, y) = to_pixel(&geometry, pos);
-        let p = geometry.patient_at(x, y);
-        app.hover_readout = Some(match value_at(&v, p) {
-            Some(value) => format!("({:.1}, {:.1}, {:.1}) mm  {value:.1} {}", p.x, p.y, p.z, v.unit().symbol()),
-            None => format!("({:.1}, {:.1}, {:.1}) mm  outside", p.x, p.y, p.z),
-        });
-    }
-    let marks: Vec<Pos2> = app.measure.iter().map(|p| to_screen(&geometry, geometry.pixel_of(*p))).collect();
+}
+
+/// The measurement's points and, with two, the distance between them.
+fn draw_measurement(measure: &[glam::DVec3], painter: &egui::Painter, screen: &SliceScreen) {
+    let green = Color32::from_rgb(120, 255, 160);
+    let marks: Vec<Pos2> = measure.iter().map(|p| screen.point(screen.geometry.pixel_of(*p))).collect();
     for m in &marks {
-        painter.circle_stroke(*m, 4.0, Stroke::new(1.5, Color32::from_rgb(120, 255, 160)));
+        painter.circle_stroke(*m, 4.0, Stroke::new(1.5, green));
     }
-    if let [a, b] = marks[..] {
-        painter.line_segment([a, b], Stroke::new(1.5, Color32::from_rgb(120, 255, 160)));
-        let d = crate::mpr::distance_mm(app.measure[0], app.measure[1]);
+    if let (&[a, b], [pa, pb]) = (&marks[..], measure) {
+        painter.line_segment([a, b], Stroke::new(1.5, green));
+        let d = crate::mpr::distance_mm(*pa, *pb);
         painter.text(
             b + Vec2::new(6.0, -6.0),
             Align2::LEFT_BOTTOM,
             format!("{d:.1} mm"),
             FontId::proportional(13.0),
-            Color32::from_rgb(120, 255, 160),
+            green,
         );
     }
-    response
 }
 
 /// A fresh file name in the export folder (never an existing file).
@@ -325,23 +356,23 @@ pub fn export_view(app: &mut Viewer, i: usize) {
     let scale = app.settings.screenshot_scale.max(1);
     let path = export_path(app, &VIEW_NAMES[i].to_ascii_lowercase());
     if i == 0 {
-        let Some((mut params, _)) = app.requested_frame else { return };
+        let Some(mut params) = app.link.requested_frame_params() else { return };
         params.width *= scale;
         params.height *= scale;
-        params.slice_spacing_mm = app.params.slice_spacing_mm;
-        app.worker.send(Job::ExportFrame { params, path });
+        params.slice_spacing_mm = app.study.params.slice_spacing_mm;
+        app.link.export_frame(params, path);
         return;
     }
-    let (Some(v), Some(g)) = (app.volume.clone(), app.slices[i - 1].geometry) else { return };
+    let (Some(v), Some(g)) = (app.study.volume.clone(), app.link.slices[i - 1].geometry) else { return };
     let geometry =
         SliceGeometry { width: g.width * scale, height: g.height * scale, pixel_mm: g.pixel_mm / scale as f64, ..g };
-    let request = ResliceRequest { geometry, slab: slab(app), clipping: app.params.clipping };
+    let request = ResliceRequest { geometry, slab: slab(app), clipping: app.study.params.clipping };
     let mut img = colourize(&crate::mpr::reslice(&v, &request), &app.colouring());
     annotate(&mut img, &geometry);
     let result = crate::io::write_atomically(&path, false, |out| {
         img.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
     });
-    app.notes.push(match result {
+    app.ui.notes.push(match result {
         Ok(()) => format!("saved {}", path.display()),
         Err(e) => format!("{}: {e}", path.display()),
     });

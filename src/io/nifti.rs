@@ -231,13 +231,13 @@ mod tests {
     fn nifti(big: bool, datatype: i16, dims: [i16; 3], data: &[u8], sform: Option<[[f32; 4]; 3]>) -> Vec<u8> {
         let mut b = vec![0u8; 352];
         let put_i32 = |b: &mut Vec<u8>, o: usize, v: i32| {
-            b[o..o + 4].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() })
+            b[o..o + 4].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() });
         };
         let put_i16 = |b: &mut Vec<u8>, o: usize, v: i16| {
-            b[o..o + 2].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() })
+            b[o..o + 2].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() });
         };
         let put_f32 = |b: &mut Vec<u8>, o: usize, v: f32| {
-            b[o..o + 4].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() })
+            b[o..o + 4].copy_from_slice(&if big { v.to_be_bytes() } else { v.to_le_bytes() });
         };
         put_i32(&mut b, 0, 348);
         put_i16(&mut b, 40, 3);

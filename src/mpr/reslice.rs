@@ -12,7 +12,8 @@ use std::fmt;
 use std::str::FromStr;
 
 /// How the samples across a slab's thickness combine.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SlabMode {
     /// Maximum intensity.
     Mip,
@@ -180,7 +181,7 @@ pub fn reslice(volume: &Volume, request: &ResliceRequest) -> SliceValues {
                 vals[x] = v;
                 covs[x] = c;
             }
-        })
+        });
     });
     SliceValues { geometry: request.geometry, values, coverage }
 }

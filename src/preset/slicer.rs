@@ -224,11 +224,11 @@ pub fn read_vp_json(path: &Path, json: &serde_json::Value) -> Result<Vec<Preset>
                         for k in keys {
                             match (k, &p[*k]) {
                                 (&"color", serde_json::Value::Array(c)) if c.len() == 3 => {
-                                    v.extend(c.iter().map(|x| x.as_f64().unwrap_or(0.0)))
+                                    v.extend(c.iter().map(|x| x.as_f64().unwrap_or(0.0)));
                                 }
                                 (&"color", _) => return Err(err(field, "a point's color is not [r, g, b]")),
                                 (_, value) => {
-                                    v.push(value.as_f64().ok_or_else(|| err(field, &format!("a point has no {k}")))?)
+                                    v.push(value.as_f64().ok_or_else(|| err(field, &format!("a point has no {k}")))?);
                                 }
                             }
                         }

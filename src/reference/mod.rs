@@ -145,7 +145,7 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusio
             let row = s.row(y as u32, i);
             match visible[i as usize] {
                 Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
-                    s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs)
+                    s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs);
                 }
                 _ => scratch.runs.clear(),
             }

@@ -213,7 +213,7 @@ impl VoxelData {
     /// Reverses the byte order of every voxel in place.
     pub fn swap_bytes(&mut self) {
         use rayon::prelude::*;
-        with_voxels!(self, |s| s.par_iter_mut().for_each(|v| *v = v.swap_bytes()))
+        with_voxels!(self, |s| s.par_iter_mut().for_each(|v| *v = v.swap_bytes()));
     }
 }
 

@@ -1,0 +1,214 @@
+//! The link to the render thread: what was asked of it, what came back,
+//! and the textures the views draw. The request protocol lives here — a
+//! request carries a tag from one counter, a result is shown only when
+//! nothing newer is on screen, and a view asks again only when what it
+//! needs changed — so the views just say what they need.
+
+use super::worker::{Done, Job, Worker};
+use crate::frame::FrameParams;
+use crate::mpr::{ResliceRequest, SliceGeometry, SliceValues};
+use crate::render::BackendChoice;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+use std::sync::Arc;
+
+/// An MPR view's latest slice and its texture.
+#[derive(Default)]
+pub struct SliceView {
+    pub geometry: Option<SliceGeometry>,
+    pub values: Option<SliceValues>,
+    pub texture: Option<egui::TextureHandle>,
+    /// What the texture was coloured with.
+    pub(super) texture_colouring: Option<SliceColouringKey>,
+    requested: Option<(ResliceRequest, u64)>,
+    shown_tag: u64,
+}
+
+/// What a slice texture's colours depend on: the window, or the transfer
+/// function (by its version) when the slices show its colours.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SliceColouringKey {
+    Window(crate::transfer::WindowLevel),
+    Transfer(u64),
+}
+
+/// What a result from the render thread means for the rest of the viewer.
+pub enum Event {
+    /// A message for the user (a saved export, a failed frame).
+    Note(String),
+}
+
+pub struct RenderLink {
+    worker: Worker,
+    /// The adapter the render thread draws with, as it describes it.
+    pub adapter: String,
+    /// The last request's tag; every request takes the next.
+    last_tag: u64,
+    /// The last 3D frame asked for, its tag, and whether it was an interactive one.
+    requested_frame: Option<(FrameParams, u64, bool)>,
+    /// The tag of the 3D frame on screen (later requests have larger tags).
+    pub shown_frame: u64,
+    pub texture_3d: Option<egui::TextureHandle>,
+    pub frame_ms: Option<f64>,
+    /// Measured cost of a frame in ms per megapixel: [idle, while dragging].
+    pub frame_cost: [Option<f64>; 2],
+    /// The fraction of the 3D view's resolution the last request used.
+    pub frame_scale: f32,
+    /// Which of the recent requested frames were interactive ones.
+    frame_kinds: Vec<(u64, bool)>,
+    pub slices: [SliceView; 3],
+}
+
+impl RenderLink {
+    /// A render thread on `backend`; `wake` repaints the UI after each result.
+    pub fn spawn(backend: BackendChoice, wake: impl Fn() + Send + 'static) -> RenderLink {
+        RenderLink {
+            worker: Worker::spawn(backend, wake),
+            adapter: "starting…".into(),
+            last_tag: 0,
+            requested_frame: None,
+            shown_frame: 0,
+            texture_3d: None,
+            frame_ms: None,
+            frame_cost: [None; 2],
+            frame_scale: 1.0,
+            frame_kinds: Vec::new(),
+            slices: Default::default(),
+        }
+    }
+
+    /// A new render thread on `backend`, given `volume` and `tf`: every view
+    /// asks again, and the cost is measured afresh.
+    pub fn restart(
+        &mut self,
+        backend: BackendChoice,
+        wake: impl Fn() + Send + 'static,
+        study: Option<(&Arc<Volume>, &TransferFunction)>,
+    ) {
+        self.worker = Worker::spawn(backend, wake);
+        self.adapter = "starting…".into();
+        if let Some((volume, tf)) = study {
+            self.send_volume(volume.clone());
+            self.send_transfer(tf.clone());
+        }
+        self.frame_cost = [None; 2];
+        self.forget_requests();
+    }
+
+    pub fn send_volume(&self, volume: Arc<Volume>) {
+        self.worker.send(Job::Volume(volume));
+    }
+
+    /// The transfer function changed: the 3D view asks again.
+    pub fn send_transfer(&mut self, tf: TransferFunction) {
+        self.worker.send(Job::Transfer(tf));
+        self.requested_frame = None;
+    }
+
+    /// Every view asks again on its next repaint.
+    pub fn forget_requests(&mut self) {
+        self.requested_frame = None;
+        for s in &mut self.slices {
+            s.requested = None;
+        }
+    }
+
+    /// A new volume: the slice views start empty.
+    pub fn clear_slices(&mut self) {
+        self.slices = Default::default();
+        self.requested_frame = None;
+    }
+
+    fn next_tag(&mut self) -> u64 {
+        self.last_tag += 1;
+        self.last_tag
+    }
+
+    /// Asks for the 3D frame `params` unless it is the one asked for last.
+    pub fn request_frame(&mut self, params: FrameParams, interactive: bool, scale: f32) {
+        self.frame_scale = scale;
+        if self.requested_frame.is_some_and(|(p, _, _)| p == params) {
+            return;
+        }
+        let tag = self.next_tag();
+        self.requested_frame = Some((params, tag, interactive));
+        self.frame_kinds.push((tag, interactive));
+        if self.frame_kinds.len() > 64 {
+            self.frame_kinds.remove(0);
+        }
+        self.worker.send(Job::Frame { params, tag });
+    }
+
+    /// The parameters of the last 3D frame asked of the render thread.
+    pub fn requested_frame_params(&self) -> Option<FrameParams> {
+        self.requested_frame.map(|(p, _, _)| p)
+    }
+
+    /// Asks for view `view`'s slice unless it is the one asked for last.
+    pub fn request_slice(&mut self, view: usize, request: ResliceRequest) {
+        let s = &mut self.slices[view];
+        s.geometry = Some(request.geometry);
+        if s.requested.as_ref().is_some_and(|(r, _)| *r == request) {
+            return;
+        }
+        let tag = self.next_tag();
+        self.slices[view].requested = Some((request, tag));
+        self.worker.send(Job::Slice { view, request, tag });
+    }
+
+    /// Writes a 3D frame at any resolution to `path` (a note comes back).
+    pub fn export_frame(&self, params: FrameParams, path: std::path::PathBuf) {
+        self.worker.send(Job::ExportFrame { params, path });
+    }
+
+    /// Whether every view shows what was last asked of it.
+    pub fn settled(&self) -> bool {
+        self.requested_frame.as_ref().is_some_and(|(_, tag, _)| *tag == self.shown_frame)
+            && self.slices.iter().all(|s| s.requested.as_ref().is_none_or(|(_, tag)| *tag == s.shown_tag))
+    }
+
+    /// Takes what the render thread finished: newer frames and slices on
+    /// screen, older ones dropped; the rest as events.
+    pub fn poll(&mut self, ctx: &egui::Context) -> Vec<Event> {
+        let mut events = Vec::new();
+        while let Ok(done) = self.worker.done.try_recv() {
+            match done {
+                Done::Adapter(a) => self.adapter = a,
+                Done::Frame { image, ms, tag } => self.show_frame(ctx, &image, ms, tag),
+                Done::Slice { view, values, tag } => {
+                    if let Some(s) = self.slices.get_mut(view)
+                        && tag >= s.shown_tag
+                    {
+                        s.shown_tag = tag;
+                        s.values = Some(values);
+                        s.texture = None;
+                    }
+                }
+                Done::Exported(path) => events.push(Event::Note(format!("saved {}", path.display()))),
+                Done::Error(e) => events.push(Event::Note(e)),
+            }
+        }
+        events
+    }
+
+    /// Shows frame `tag` unless a newer one is on screen, and notes what it
+    /// cost per megapixel for the next request's size.
+    fn show_frame(&mut self, ctx: &egui::Context, image: &image::RgbaImage, ms: f64, tag: u64) {
+        if tag < self.shown_frame {
+            return;
+        }
+        self.shown_frame = tag;
+        self.frame_ms = Some(ms);
+        let mpix = image.width() as f64 * image.height() as f64 / 1e6;
+        if let Some(&(_, interactive)) = self.frame_kinds.iter().find(|(t, _)| *t == tag)
+            && mpix > 0.0
+        {
+            self.frame_cost[interactive as usize] = Some(ms / mpix);
+        }
+        let img = super::to_color_image(image);
+        match &mut self.texture_3d {
+            Some(t) => t.set(img, egui::TextureOptions::LINEAR),
+            None => self.texture_3d = Some(ctx.load_texture("3d", img, egui::TextureOptions::LINEAR)),
+        }
+    }
+}
