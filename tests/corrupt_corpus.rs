@@ -227,13 +227,11 @@ fn dicom_files(dir: &Path) -> Vec<PathBuf> {
     files
 }
 
-#[test]
-fn every_corrupted_variant_loads_or_fails_cleanly() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path();
+/// Corrupted variants of files written from phantoms (NRRD, MetaImage,
+/// DICOM series and slices, deflated, the codecs penumbra decodes
+/// itself), and a second DICOM series to mix in.
+fn phantom_variants(out: &Path) -> (Vec<Variant>, PathBuf) {
     let mut variants = Vec::new();
-
-    // Files written from phantoms: always there.
     let phantom = PhantomKind::SheppLogan.generate([24, 20, 16]);
     let nrrd = out.join("base.nrrd");
     let mha = out.join("base.mha");
@@ -292,37 +290,47 @@ fn every_corrupted_variant_loads_or_fails_cleanly() {
         RtDose::write(&path, encoding, &grid);
         variants.extend(file_variants(&path, out, name));
     }
-    let phantom_only = variants.len();
+    (variants, other_dir)
+}
 
+/// Corrupted variants of the shared data set's real files.
+fn real_file_variants(data: &Path, out: &Path, other_dir: &Path) -> Vec<Variant> {
+    let mut variants = Vec::new();
+    variants.extend(file_variants(&data.join("nrrd_tooth/tooth.nrrd"), out, "tooth"));
+    variants.extend(file_variants(&data.join("mr_brain_nrrd/brain1_image.nrrd"), out, "brain"));
+    variants.extend(file_variants(&data.join("us3d_spine_phantom/SpinePhantomFreehandReconstructed.mha"), out, "us"));
+    let nii = data.join("nifti_bigendian/anatomical.nii");
+    variants.extend(file_variants(&nii, out, "nifti"));
+    variants.extend(nifti_variants(&nii, out));
+    for syntax in ["uncompressed", "jpeg_lossless_sv1", "jpegls_lossless", "rle_lossless"] {
+        let files: Vec<PathBuf> = dicom_files(&data.join("ct_pancreas_philips").join(syntax))
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "dcm"))
+            .take(6)
+            .collect();
+        let sub = out.join(syntax);
+        std::fs::create_dir_all(&sub).unwrap();
+        for v in series_variants(&files, &dicom_files(other_dir), &sub) {
+            variants.push(Variant { name: format!("{syntax} {}", v.name), ..v });
+        }
+    }
+    for name in ["emri_small.dcm", "emri_small_RLE.dcm", "emri_small_jpeg_ls_lossless.dcm", "emri_small_big_endian.dcm"]
+    {
+        variants.extend(file_variants(&data.join("mr_emri_multiframe_dicom").join(name), out, name));
+    }
+    variants
+}
+
+#[test]
+fn every_corrupted_variant_loads_or_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path();
+    // Files written from phantoms: always there.
+    let (mut variants, other_dir) = phantom_variants(out);
+    let phantom_only = variants.len();
     // The real files, where present.
     if let Some(data) = common::shared_data("corrupted corpus from real files") {
-        variants.extend(file_variants(&data.join("nrrd_tooth/tooth.nrrd"), out, "tooth"));
-        variants.extend(file_variants(&data.join("mr_brain_nrrd/brain1_image.nrrd"), out, "brain"));
-        variants.extend(file_variants(
-            &data.join("us3d_spine_phantom/SpinePhantomFreehandReconstructed.mha"),
-            out,
-            "us",
-        ));
-        let nii = data.join("nifti_bigendian/anatomical.nii");
-        variants.extend(file_variants(&nii, out, "nifti"));
-        variants.extend(nifti_variants(&nii, out));
-        for syntax in ["uncompressed", "jpeg_lossless_sv1", "jpegls_lossless", "rle_lossless"] {
-            let files: Vec<PathBuf> = dicom_files(&data.join("ct_pancreas_philips").join(syntax))
-                .into_iter()
-                .filter(|p| p.extension().is_some_and(|e| e == "dcm"))
-                .take(6)
-                .collect();
-            let sub = out.join(syntax);
-            std::fs::create_dir_all(&sub).unwrap();
-            for v in series_variants(&files, &dicom_files(&other_dir), &sub) {
-                variants.push(Variant { name: format!("{syntax} {}", v.name), ..v });
-            }
-        }
-        for name in
-            ["emri_small.dcm", "emri_small_RLE.dcm", "emri_small_jpeg_ls_lossless.dcm", "emri_small_big_endian.dcm"]
-        {
-            variants.extend(file_variants(&data.join("mr_emri_multiframe_dicom").join(name), out, name));
-        }
+        variants.extend(real_file_variants(&data, out, &other_dir));
     }
 
     assert!(phantom_only >= 50, "only {phantom_only} variants without the data set");

@@ -2,7 +2,7 @@
 //! (volume, presets, rendering, light, transfer function, slices, clipping,
 //! export) and the dialogs (help, series picker, errors).
 
-use super::widgets::{light_widget, transfer_editor};
+use super::widgets::{light_widget_ui, transfer_editor_ui};
 use super::{VIEW_NAMES, Viewer, preset_files};
 use crate::frame::Mode;
 use crate::geometry::{ClipPlane, CropBox, CropSpace, LightFrame, MAX_CLIP_PLANES};
@@ -274,7 +274,7 @@ fn light_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Light").default_open(true).show(ui, |ui| {
         let before = app.study.params.light;
         ui.horizontal(|ui| {
-            light_widget(ui, &mut app.study.params.light, 120.0);
+            light_widget_ui(ui, &mut app.study.params.light, 120.0);
             ui.vertical(|ui| {
                 let l = &mut app.study.params.light;
                 let mut aperture = l.aperture_rad.to_degrees();
@@ -309,7 +309,7 @@ fn transfer_ui(app: &mut Viewer, ui: &mut egui::Ui) {
     egui::CollapsingHeader::new("Transfer function").default_open(false).show(ui, |ui| {
         let Some(v) = &app.study.volume else { return };
         let range = v.value_range();
-        if transfer_editor(ui, &mut app.study.tf, app.study.histogram.as_ref(), range, &mut app.ui.editor) {
+        if transfer_editor_ui(ui, &mut app.study.tf, app.study.histogram.as_ref(), range, &mut app.ui.editor) {
             app.transfer_changed();
             app.touch();
         }

@@ -31,7 +31,7 @@ pub fn set_light_from_disc(light: &mut Light, x: f64, y: f64) {
 /// darker ring around it the lights behind it (back and rim light), the rim
 /// straight behind; drag the point to move the light, across the view
 /// plane too.
-pub fn light_widget(ui: &mut egui::Ui, light: &mut Light, size: f32) -> egui::Response {
+pub fn light_widget_ui(ui: &mut egui::Ui, light: &mut Light, size: f32) -> egui::Response {
     let (rect, mut response) = ui.allocate_exact_size(Vec2::splat(size), Sense::click_and_drag());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Slider, true, "Light direction"));
     let centre = rect.center();
@@ -79,7 +79,7 @@ fn x_to_value(rect: Rect, range: ValueRange, x: f32) -> f64 {
 /// opacity curve; drag points, double-click to add one, right-click to
 /// remove; the colour strip below, its points picked and recoloured.
 /// Returns whether `tf` changed.
-pub fn transfer_editor(
+pub fn transfer_editor_ui(
     ui: &mut egui::Ui,
     tf: &mut TransferFunction,
     histogram: Option<&Histogram>,
@@ -91,24 +91,62 @@ pub fn transfer_editor(
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 2.0, Color32::from_gray(25));
     if let Some(h) = histogram {
-        let max = h.counts.iter().map(|&c| ((c + 1) as f64).ln()).fold(0.0, f64::max).max(1e-9);
-        let n = h.counts.len() as f32;
-        for (i, &c) in h.counts.iter().enumerate() {
-            let height = (((c + 1) as f64).ln() / max) as f32 * rect.height();
-            let x0 = rect.left() + i as f32 / n * rect.width();
-            let x1 = rect.left() + (i + 1) as f32 / n * rect.width();
-            painter.rect_filled(
-                Rect::from_min_max(Pos2::new(x0, rect.bottom() - height), Pos2::new(x1.max(x0 + 1.0), rect.bottom())),
-                0.0,
-                Color32::from_gray(60),
-            );
-        }
+        draw_histogram(&painter, rect, h);
     }
+    let mut opacity: Vec<OpacityPoint> = tf.opacity_points().to_vec();
+    let mut colour: Vec<ColourPoint> = tf.colour_points().to_vec();
+    let mut changed = opacity_points_ui(ui, &painter, &response, rect, range, &mut opacity);
+    changed |= colour_strip_ui(ui, width, range, tf, &mut colour, state);
+    if let Some(i) = state.selected_colour
+        && let Some(p) = colour.get_mut(i)
+    {
+        ui.horizontal(|ui| {
+            ui.label(format!("colour at {:.0}", p.value));
+            let mut rgb = p.rgb.map(|c| c as f32);
+            if ui.color_edit_button_rgb(&mut rgb).changed() {
+                p.rgb = rgb.map(|c| c as f64);
+                changed = true;
+            }
+        });
+    }
+    ui.small("drag points · double-click adds · right-click removes");
+    if changed {
+        let gradient = tf.gradient_opacity_points().to_vec();
+        *tf = TransferFunction::new(colour, opacity).with_gradient_opacity(gradient);
+    }
+    changed
+}
+
+/// The histogram's log counts as grey bars filling `rect`.
+fn draw_histogram(painter: &egui::Painter, rect: Rect, h: &Histogram) {
+    let max = h.counts.iter().map(|&c| ((c + 1) as f64).ln()).fold(0.0, f64::max).max(1e-9);
+    let n = h.counts.len() as f32;
+    for (i, &c) in h.counts.iter().enumerate() {
+        let height = (((c + 1) as f64).ln() / max) as f32 * rect.height();
+        let x0 = rect.left() + i as f32 / n * rect.width();
+        let x1 = rect.left() + (i + 1) as f32 / n * rect.width();
+        painter.rect_filled(
+            Rect::from_min_max(Pos2::new(x0, rect.bottom() - height), Pos2::new(x1.max(x0 + 1.0), rect.bottom())),
+            0.0,
+            Color32::from_gray(60),
+        );
+    }
+}
+
+/// The opacity curve over `rect`: its points dragged, added with a
+/// double-click on the area (`response`), removed with a right-click (two
+/// stay). Returns whether a point changed.
+fn opacity_points_ui(
+    ui: &egui::Ui,
+    painter: &egui::Painter,
+    response: &egui::Response,
+    rect: Rect,
+    range: ValueRange,
+    opacity: &mut Vec<OpacityPoint>,
+) -> bool {
     let to_screen = |p: &OpacityPoint| {
         Pos2::new(value_to_x(rect, range, p.value), rect.bottom() - p.alpha.clamp(0.0, 1.0) as f32 * rect.height())
     };
-    let mut opacity: Vec<OpacityPoint> = tf.opacity_points().to_vec();
-    let mut colour: Vec<ColourPoint> = tf.colour_points().to_vec();
     let mut changed = false;
     let line: Vec<Pos2> = opacity.iter().map(to_screen).collect();
     painter.add(egui::Shape::line(line, Stroke::new(1.5, Color32::from_rgb(230, 230, 230))));
@@ -145,8 +183,20 @@ pub fn transfer_editor(
         opacity.push(OpacityPoint::new(x_to_value(rect, range, m.x), alpha));
         changed = true;
     }
+    changed
+}
 
-    // The colour strip.
+/// The colour strip under the curve: `tf`'s colours, its colour points
+/// dragged, picked (for the colour picker), added with a double-click,
+/// removed with a right-click (one stays). Returns whether a point changed.
+fn colour_strip_ui(
+    ui: &mut egui::Ui,
+    width: f32,
+    range: ValueRange,
+    tf: &TransferFunction,
+    colour: &mut Vec<ColourPoint>,
+    state: &mut EditorState,
+) -> bool {
     let (strip, strip_response) = ui.allocate_exact_size(Vec2::new(width, 18.0), Sense::click());
     let steps = 128;
     for i in 0..steps {
@@ -161,6 +211,7 @@ pub fn transfer_editor(
             c,
         );
     }
+    let mut changed = false;
     let mut remove = None;
     for (i, p) in colour.iter_mut().enumerate() {
         let x = value_to_x(strip, range, p.value);
@@ -200,23 +251,6 @@ pub fn transfer_editor(
         let [r, g, b, _] = tf.evaluate(v);
         colour.push(ColourPoint::new(v, [r, g, b]));
         changed = true;
-    }
-    if let Some(i) = state.selected_colour
-        && let Some(p) = colour.get_mut(i)
-    {
-        ui.horizontal(|ui| {
-            ui.label(format!("colour at {:.0}", p.value));
-            let mut rgb = p.rgb.map(|c| c as f32);
-            if ui.color_edit_button_rgb(&mut rgb).changed() {
-                p.rgb = rgb.map(|c| c as f64);
-                changed = true;
-            }
-        });
-    }
-    ui.small("drag points · double-click adds · right-click removes");
-    if changed {
-        let gradient = tf.gradient_opacity_points().to_vec();
-        *tf = TransferFunction::new(colour, opacity).with_gradient_opacity(gradient);
     }
     changed
 }

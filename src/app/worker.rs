@@ -98,15 +98,12 @@ impl Worker {
 fn run(choice: BackendChoice, jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
     let chosen = crate::render::choose(choice);
     let _ = done.send(Done::Adapter(chosen.describe()));
-    let mut backend = match chosen {
+    let backend = match chosen {
         Chosen::Gpu(ctx) => Backend::Gpu(Box::new(Renderer::new(*ctx))),
         Chosen::Cpu { .. } => Backend::Cpu,
     };
     wake();
-    let mut volume: Option<Arc<Volume>> = None;
-    // What the CPU renderer keeps of the volume, made at its first frame.
-    let mut prepared: Option<Prepared> = None;
-    let mut transfer: Option<TransferFunction> = None;
+    let mut thread = RenderThread { backend, done, volume: None, prepared: None, transfer: None };
     while let Ok(first) = jobs.recv() {
         // Take everything queued; keep the newest frame and slice per view.
         let mut batch = vec![first];
@@ -117,72 +114,108 @@ fn run(choice: BackendChoice, jobs: Receiver<Job>, done: Sender<Done>, wake: imp
                 Err(TryRecvError::Disconnected) => return,
             }
         }
-        let mut frame = None;
-        let mut slices: [Option<(ResliceRequest, u64)>; 3] = Default::default();
-        let mut exports = Vec::new();
+        let work = thread.take(batch);
+        thread.draw(work, &wake);
+    }
+}
+
+/// What the render thread holds between jobs.
+struct RenderThread {
+    backend: Backend,
+    done: Sender<Done>,
+    volume: Option<Arc<Volume>>,
+    /// What the CPU renderer keeps of the volume, made at its first frame.
+    prepared: Option<Prepared>,
+    transfer: Option<TransferFunction>,
+}
+
+/// The drawing a batch of jobs asks for: the newest frame, the newest
+/// slice of each view, every export.
+#[derive(Default)]
+struct Work {
+    frame: Option<(FrameParams, u64)>,
+    slices: [Option<(ResliceRequest, u64)>; 3],
+    exports: Vec<(FrameParams, std::path::PathBuf)>,
+}
+
+impl RenderThread {
+    /// Takes in a batch: the volume and transfer function at once, the
+    /// drawing as the newest request of each kind (a new volume drops what
+    /// was asked of the old one).
+    fn take(&mut self, batch: Vec<Job>) -> Work {
+        let mut work = Work::default();
         for job in batch {
             match job {
                 Job::Volume(v) => {
-                    if let Backend::Gpu(r) = &mut backend {
-                        match crate::render::contained(|| r.set_volume(&v)) {
-                            Ok(warnings) => {
-                                warnings.into_iter().for_each(|w| {
-                                    let _ = done.send(Done::Error(format!("warning: {w}")));
-                                });
-                                if let Some(tf) = &transfer {
-                                    r.set_transfer_function(tf, v.value_range());
-                                }
-                                if crate::render::simulate_gpu_loss() {
-                                    r.lose_device();
-                                }
-                            }
-                            // The CPU reference draws what the GPU could not hold or lost.
-                            Err(e) => fall_back(&mut backend, &done, &e),
-                        }
-                    }
-                    volume = Some(v);
-                    prepared = None;
-                    frame = None;
-                    slices = Default::default();
+                    self.set_volume(&v);
+                    self.volume = Some(v);
+                    self.prepared = None;
+                    work = Work { exports: work.exports, ..Work::default() };
                 }
                 Job::Transfer(tf) => {
-                    if let (Backend::Gpu(r), Some(v)) = (&mut backend, &volume) {
+                    if let (Backend::Gpu(r), Some(v)) = (&mut self.backend, &self.volume) {
                         r.set_transfer_function(&tf, v.value_range());
                     }
-                    transfer = Some(tf);
+                    self.transfer = Some(tf);
                 }
-                Job::Frame { params, tag } => frame = Some((params, tag)),
+                Job::Frame { params, tag } => work.frame = Some((params, tag)),
                 Job::Slice { view, request, tag } => {
-                    if let Some(slot) = slices.get_mut(view) {
+                    if let Some(slot) = work.slices.get_mut(view) {
                         *slot = Some((request, tag));
                     }
                 }
-                Job::ExportFrame { params, path } => exports.push((params, path)),
+                Job::ExportFrame { params, path } => work.exports.push((params, path)),
             }
         }
-        let Some(v) = &volume else { continue };
-        for (view, slot) in slices.into_iter().enumerate() {
+        work
+    }
+
+    /// Uploads `v` to the GPU (its warnings to the user); the CPU renderer
+    /// takes over if the GPU cannot hold it.
+    fn set_volume(&mut self, v: &Volume) {
+        let Backend::Gpu(r) = &mut self.backend else { return };
+        match crate::render::contained(|| r.set_volume(v)) {
+            Ok(warnings) => {
+                for w in warnings {
+                    let _ = self.done.send(Done::Error(format!("warning: {w}")));
+                }
+                if let Some(tf) = &self.transfer {
+                    r.set_transfer_function(tf, v.value_range());
+                }
+                if crate::render::simulate_gpu_loss() {
+                    r.lose_device();
+                }
+            }
+            // The CPU reference draws what the GPU could not hold or lost.
+            Err(e) => fall_back(&mut self.backend, &self.done, &e),
+        }
+    }
+
+    /// Slices first (they are quick), then the frame, then the exports.
+    fn draw(&mut self, work: Work, wake: &impl Fn()) {
+        let Some(v) = self.volume.clone() else { return };
+        for (view, slot) in work.slices.into_iter().enumerate() {
             if let Some((request, tag)) = slot {
-                let values = reslice(v, &request);
-                let _ = done.send(Done::Slice { view, values, tag });
+                let values = reslice(&v, &request);
+                let _ = self.done.send(Done::Slice { view, values, tag });
                 wake();
             }
         }
-        let tf = transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
-        if let Some((params, tag)) = frame {
+        let tf = self.transfer.clone().unwrap_or_else(|| TransferFunction::default_for(v.modality(), v.value_range()));
+        if let Some((params, tag)) = work.frame {
             let start = Instant::now();
-            let image = draw_or_fall_back(&mut backend, &done, v, &mut prepared, &tf, &params);
+            let image = draw_or_fall_back(&mut self.backend, &self.done, &v, &mut self.prepared, &tf, &params);
             let ms = start.elapsed().as_secs_f64() * 1000.0;
-            let _ = done.send(Done::Frame { image, ms, tag });
+            let _ = self.done.send(Done::Frame { image, ms, tag });
             wake();
         }
-        for (params, path) in exports {
-            let image = draw_or_fall_back(&mut backend, &done, v, &mut prepared, &tf, &params);
+        for (params, path) in work.exports {
+            let image = draw_or_fall_back(&mut self.backend, &self.done, &v, &mut self.prepared, &tf, &params);
             let result = crate::io::write_atomically(&path, false, |out| {
                 image.write_to(out, image::ImageFormat::Png).map_err(std::io::Error::other)
             })
             .map_err(|e| format!("{}: {e}", path.display()));
-            let _ = done.send(match result {
+            let _ = self.done.send(match result {
                 Ok(()) => Done::Exported(path),
                 Err(e) => Done::Error(e),
             });

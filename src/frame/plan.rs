@@ -5,7 +5,7 @@ use crate::geometry::{self, Projection, View, light::ResolvedLight};
 use crate::shading::{self, Kernel};
 use crate::transfer::LUT_SIZE;
 use crate::volume::Volume;
-use glam::{DMat2, DMat3, DVec2, IVec2, Mat3, Mat4, UVec2};
+use glam::{DMat2, DMat3, DVec2, DVec3, IVec2, Mat3, Mat4, UVec2};
 
 /// A rectangle of whole pixels, `x0..x1` × `y0..y1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -224,6 +224,7 @@ impl LightPass {
 const MIN_PASS_SHARE: f64 = 0.05;
 
 /// The slices of a frame in the order they are drawn.
+#[derive(Clone, Copy)]
 struct Stack {
     first_depth: f64,
     spacing: f64,
@@ -236,6 +237,72 @@ impl Stack {
     fn depth_of_step(&self, step: u32) -> f64 {
         self.first_depth + self.traversal.slice_of_step(step, self.count) as f64 * self.spacing
     }
+}
+
+/// The slices: `wanted` mm apart (farther if that would take more than
+/// [`MAX_SLICES`], with a warning) across the box's depth range in front
+/// of the eye. Returns the spacing, the count and the first slice's depth.
+fn slice_stack(
+    view: &View,
+    corners: &[DVec3; 8],
+    wanted: f64,
+    radius: f64,
+    warnings: &mut Vec<String>,
+) -> (f64, u32, f64) {
+    let near_limit = match view.projection {
+        Projection::Orthographic => f64::NEG_INFINITY,
+        Projection::Perspective { .. } => radius * 1e-3,
+    };
+    let depths = corners.map(|c| -c.z);
+    let nearest = depths.iter().copied().fold(f64::INFINITY, f64::min).max(near_limit);
+    let farthest = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut spacing = wanted.max(1e-6);
+    let mut count = ((farthest - nearest) / spacing).ceil().max(1.0);
+    if count > MAX_SLICES as f64 {
+        spacing = (farthest - nearest) / MAX_SLICES as f64;
+        count = MAX_SLICES as f64;
+        warnings.push(format!(
+            "slice spacing {wanted:.4} mm would need more than {MAX_SLICES} slices; using {spacing:.4} mm"
+        ));
+    }
+    (spacing, count as u32, nearest + 0.5 * spacing)
+}
+
+/// The occlusion modes' passes, each carrying light from slice to slice
+/// away from the light: the part of its cone in front of the view plane
+/// front to back, the part behind it back to front (a part under
+/// [`MIN_PASS_SHARE`] goes to the other).
+fn light_passes(
+    view: &View,
+    corners: &[DVec3; 8],
+    light: &ResolvedLight,
+    falloff: shading::Falloff,
+    stack: &Stack,
+    penumbra_distance: f64,
+) -> Vec<LightPass> {
+    let spread_from_centre = perspective_reach(view, corners);
+    let parts = [Traversal::FrontToBack, Traversal::BackToFront].map(|traversal| {
+        // In the traversal's frame: z towards where the slices come from.
+        let d = light.direction_in_view;
+        let towards_light = if traversal == Traversal::BackToFront { d * glam::DVec3::new(1.0, 1.0, -1.0) } else { d };
+        (traversal, shading::ConeSection::of(towards_light, light.aperture_rad, falloff))
+    });
+    let kept: f64 = parts.iter().map(|(_, c)| c.share).filter(|&s| s >= MIN_PASS_SHARE).sum();
+    parts
+        .into_iter()
+        .filter(|(_, cone)| cone.share >= MIN_PASS_SHARE)
+        .map(|(traversal, cone)| {
+            let stack = Stack { traversal, ..*stack };
+            let (kernels, kernel_of_step) = kernels(view, &cone, &stack, penumbra_distance, spread_from_centre);
+            LightPass {
+                traversal,
+                share: (cone.share / kept) as f32,
+                path_per_depth: cone.path_per_depth as f32,
+                kernels,
+                kernel_of_step,
+            }
+        })
+        .collect()
 }
 
 impl FramePlan {
@@ -256,27 +323,9 @@ impl FramePlan {
         let linear: DMat3 = index_from_view.matrix3;
         let min_spacing = volume.min_spacing_mm;
 
-        // Slices span the box's depth range in front of the eye.
         let corners = geometry::box_corners(dims, world_from_index).map(|c| view.view_from_world.transform_point3(c));
-        let near_limit = match view.projection {
-            Projection::Orthographic => f64::NEG_INFINITY,
-            Projection::Perspective { .. } => radius * 1e-3,
-        };
-        let depths = corners.map(|c| -c.z);
-        let nearest = depths.iter().copied().fold(f64::INFINITY, f64::min).max(near_limit);
-        let farthest = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut spacing = params.slice_spacing_mm.unwrap_or(0.5 * min_spacing).max(1e-6);
-        let mut count = ((farthest - nearest) / spacing).ceil().max(1.0);
-        if count > MAX_SLICES as f64 {
-            let wanted = spacing;
-            spacing = (farthest - nearest) / MAX_SLICES as f64;
-            count = MAX_SLICES as f64;
-            warnings.push(format!(
-                "slice spacing {wanted:.4} mm would need more than {MAX_SLICES} slices; using {spacing:.4} mm"
-            ));
-        }
-        let slice_count = count as u32;
-        let first_depth = nearest + 0.5 * spacing;
+        let (spacing, slice_count, first_depth) =
+            slice_stack(&view, &corners, params.slice_spacing_mm.unwrap_or(0.5 * min_spacing), radius, &mut warnings);
 
         let mut light = params.light.resolve(view.view_from_world);
         if params.mode == Mode::Dos {
@@ -284,36 +333,9 @@ impl FramePlan {
             // specular both take the light at the eye, whatever is set.
             light = ResolvedLight { direction_in_view: glam::DVec3::Z, tilt_rad: 0.0, ..light };
         }
-        let penumbra_distance = PENUMBRA_DISTANCE_OF_RADIUS * radius;
-        // Only the occlusion modes carry light from slice to slice, away
-        // from the light: the part of its cone in front of the view plane
-        // front to back, the part behind it back to front.
         let passes = if params.mode.occlusion() {
-            let spread_from_centre = perspective_reach(&view, &corners);
-            let parts = [Traversal::FrontToBack, Traversal::BackToFront].map(|traversal| {
-                // In the traversal's frame: z towards where the slices come from.
-                let d = light.direction_in_view;
-                let towards_light =
-                    if traversal == Traversal::BackToFront { d * glam::DVec3::new(1.0, 1.0, -1.0) } else { d };
-                (traversal, shading::ConeSection::of(towards_light, light.aperture_rad, params.falloff))
-            });
-            let kept: f64 = parts.iter().map(|(_, c)| c.share).filter(|&s| s >= MIN_PASS_SHARE).sum();
-            parts
-                .into_iter()
-                .filter(|(_, cone)| cone.share >= MIN_PASS_SHARE)
-                .map(|(traversal, cone)| {
-                    let stack = Stack { first_depth, spacing, count: slice_count, traversal };
-                    let (kernels, kernel_of_step) =
-                        kernels(&view, &cone, &stack, penumbra_distance, spread_from_centre);
-                    LightPass {
-                        traversal,
-                        share: (cone.share / kept) as f32,
-                        path_per_depth: cone.path_per_depth as f32,
-                        kernels,
-                        kernel_of_step,
-                    }
-                })
-                .collect()
+            let stack = Stack { first_depth, spacing, count: slice_count, traversal: Traversal::FrontToBack };
+            light_passes(&view, &corners, &light, params.falloff, &stack, PENUMBRA_DISTANCE_OF_RADIUS * radius)
         } else {
             vec![LightPass::plain(slice_count)]
         };

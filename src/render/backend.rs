@@ -56,7 +56,7 @@ pub enum Chosen {
 }
 
 impl Chosen {
-    /// One line for stderr and the status bar: "GPU, <adapter>" or "CPU renderer (<why>)".
+    /// One line for stderr and the status bar: `GPU, <adapter>` or `CPU renderer (<why>)`.
     pub fn describe(&self) -> String {
         match self {
             Chosen::Gpu(ctx) => format!("GPU, {}", ctx.describe()),

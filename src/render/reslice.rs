@@ -22,6 +22,43 @@ struct ResliceUniforms {
     clip: [[f32; 4]; super::uniforms::MAX_HALF_SPACES],
 }
 
+// `struct Reslice` is eight vec4s and the clip array: a field added on one
+// side only breaks the build, not the slices.
+const _: () = assert!(size_of::<ResliceUniforms>() == 16 * 8 + 16 * super::uniforms::MAX_HALF_SPACES);
+
+/// `reslice.wgsl`'s uniforms for `plan` of `volume`.
+fn reslice_uniforms(plan: &ReslicePlan, volume: &GpuVolume) -> ResliceUniforms {
+    let geometry = &volume.geometry;
+    let d = geometry.dims;
+    let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+    ResliceUniforms {
+        origin: v4(plan.origin),
+        step_x: v4(plan.step_x),
+        step_y: v4(plan.step_y),
+        step_t: v4(plan.step_t),
+        volume_max: [d[0] as f32 - 1.0, d[1] as f32 - 1.0, d[2] as f32 - 1.0, 0.0],
+        value_map: [geometry.value_map.slope * volume.texel_scale, geometry.value_map.intercept, 0.0, 0.0],
+        size: [plan.width, plan.height, plan.samples, plan.mode_code()],
+        counts: [plan.half_spaces.len().min(super::uniforms::MAX_HALF_SPACES) as u32, 0, 0, 0],
+        clip: std::array::from_fn(|i| plan.half_spaces.get(i).copied().unwrap_or([0.0; 4])),
+    }
+}
+
+/// The shader's (value, coverage code) pairs as values (NaN outside) and coverage.
+fn decode(pairs: &[[f32; 2]]) -> (Vec<f32>, Vec<Coverage>) {
+    pairs
+        .iter()
+        .map(|&[v, c]| {
+            let c = match c as u32 {
+                1 => Coverage::Kept,
+                2 => Coverage::Clipped,
+                _ => Coverage::Outside,
+            };
+            (if c == Coverage::Outside { f32::NAN } else { v }, c)
+        })
+        .unzip()
+}
+
 #[derive(Default)]
 pub struct Reslicer {
     pipelines: HashMap<SampleKind, ReslicePipeline>,
@@ -39,19 +76,7 @@ impl Reslicer {
         let pipeline = self.pipelines.entry(volume.kind).or_insert_with(|| ReslicePipeline::new(device, volume.kind));
         let geometry = &volume.geometry;
         let plan = ReslicePlan::new(request, geometry.world_from_index, geometry.min_spacing_mm);
-        let d = geometry.dims;
-        let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
-        let uniforms = ResliceUniforms {
-            origin: v4(plan.origin),
-            step_x: v4(plan.step_x),
-            step_y: v4(plan.step_y),
-            step_t: v4(plan.step_t),
-            volume_max: [d[0] as f32 - 1.0, d[1] as f32 - 1.0, d[2] as f32 - 1.0, 0.0],
-            value_map: [geometry.value_map.slope * volume.texel_scale, geometry.value_map.intercept, 0.0, 0.0],
-            size: [plan.width, plan.height, plan.samples, plan.mode_code()],
-            counts: [plan.half_spaces.len().min(super::uniforms::MAX_HALF_SPACES) as u32, 0, 0, 0],
-            clip: std::array::from_fn(|i| plan.half_spaces.get(i).copied().unwrap_or([0.0; 4])),
-        };
+        let uniforms = reslice_uniforms(&plan, volume);
         let pixels = plan.width as u64 * plan.height as u64;
         let bytes = (pixels * 8).max(16);
         let uniform_buffer = device.create_buffer(&wgpu::BufferDescriptor {
@@ -109,17 +134,7 @@ impl Reslicer {
         receiver.recv().map_err(|e| ctx.device_error(e))?.map_err(|e| ctx.device_error(e))?;
         let data = slice.get_mapped_range().map_err(|e| ctx.device_error(e))?;
         let pairs: &[[f32; 2]] = bytemuck::cast_slice(&data[..(pixels * 8) as usize]);
-        let mut values = Vec::with_capacity(pixels as usize);
-        let mut coverage = Vec::with_capacity(pixels as usize);
-        for &[v, c] in pairs {
-            let c = match c as u32 {
-                1 => Coverage::Kept,
-                2 => Coverage::Clipped,
-                _ => Coverage::Outside,
-            };
-            values.push(if c == Coverage::Outside { f32::NAN } else { v });
-            coverage.push(c);
-        }
+        let (values, coverage) = decode(pairs);
         Ok(SliceValues { geometry: request.geometry, values, coverage })
     }
 }

@@ -3,7 +3,7 @@
 //! Three steps, each its own module: [`scan`] reads headers only (up to
 //! Pixel Data), [`series`] groups, sorts and checks them without I/O, and
 //! [`decode`] decodes pixel data in parallel into the planned volume.
-//! [`write`] writes a volume as a series (for tests and export).
+//! [`write`](mod@write) writes a volume as a series (for tests and export).
 
 mod codec;
 mod decode;

@@ -264,29 +264,113 @@ impl From<std::io::Error> for WalkError {
     }
 }
 
+/// The end of the meta group by its group length, as dicom-object reads
+/// it: whatever the groups of the elements inside, and whatever the group
+/// length's own VR as long as its length is 4 (found by the fuzzer: a
+/// group length as US hid a 2 GB meta element past the point where the
+/// walk, wanting UL, had ended the group). `None` without a group length.
+fn meta_group_end<R: Read + Seek>(r: &mut R, pos: u64) -> std::io::Result<Option<u64>> {
+    let group_length = match read_header(r, Encoding::ExplicitLe) {
+        Ok(Some(Header { tag: (0x0002, 0x0000), len: 4, .. })) => {
+            let mut value = [0u8; 4];
+            let header_end = r.stream_position()?;
+            r.read_exact(&mut value).ok().map(|()| header_end + 4 + u32::from_le_bytes(value) as u64)
+        }
+        _ => None,
+    };
+    r.seek(SeekFrom::Start(pos))?;
+    Ok(group_length)
+}
+
+/// Whether the element at `start` is in group 2 (peeked, explicit little
+/// endian as the meta group is); `None` at the end of the stream.
+fn in_meta_group<R: Read + Seek>(r: &mut R, start: u64) -> std::io::Result<Option<bool>> {
+    let mut g = [0u8; 2];
+    if r.read(&mut g[..1])? == 0 {
+        return Ok(None);
+    }
+    let second = r.read_exact(&mut g[1..]);
+    r.seek(SeekFrom::Start(start))?;
+    Ok(Some(second.is_ok() && u16::from_le_bytes(g) == 0x0002))
+}
+
+/// An item tag (FFFE,`e`) of length `len` whose value starts at `pos`
+/// with `left` bytes left in what encloses it: opens or closes an item or
+/// sequence in `open`, or (inside encapsulated pixel data, `pixels` =
+/// (inside, done)) steps over a fragment or ends the pixel data. Returns
+/// how many bytes to step over (0 but for a fragment).
+fn item_tag(
+    e: u16,
+    len: u32,
+    (pos, left): (u64, u64),
+    enc: Encoding,
+    pixels: &mut (bool, bool),
+    open: &mut Vec<(Option<u64>, Encoding)>,
+) -> Result<u64, String> {
+    let (in_encapsulated, _) = *pixels;
+    let fits = |what: &str| {
+        if len as u64 > left { Err(format!("{what} claims {len} bytes but {left} remain")) } else { Ok(len as u64) }
+    };
+    match e {
+        // A fragment of encapsulated pixel data: stepped over.
+        0xE000 if in_encapsulated => return fits("a pixel data fragment"),
+        0xE000 if len == UNDEFINED => open.push((None, enc)),
+        0xE000 => open.push((Some(pos + fits("an item")?), enc)),
+        0xE0DD if in_encapsulated => *pixels = (false, true),
+        0xE00D | 0xE0DD => {
+            if open.last().is_some_and(|f| f.0.is_none()) {
+                open.pop();
+            }
+        }
+        _ => return Err(format!("unknown item tag (FFFE,{e:04X})")),
+    }
+    Ok(0)
+}
+
+/// An element other than an item tag, its value starting at `pos` with
+/// `left` bytes left in what encloses it: a sequence is stepped into (its
+/// items' lengths are checked too; `None`), any other value must have a
+/// defined length that fits and suits its VR (`Some(len)`).
+fn element_value(
+    header: &Header,
+    (pos, left): (u64, u64),
+    enc: Encoding,
+    open: &mut Vec<(Option<u64>, Encoding)>,
+) -> Result<Option<u32>, String> {
+    let ((g, e), len) = (header.tag, header.len);
+    let fits = |what: &str| {
+        if len as u64 > left { Err(format!("{what} claims {len} bytes but {left} remain")) } else { Ok(len as u64) }
+    };
+    let sequence = match header.vr {
+        Some(vr) => &vr == b"SQ" || (&vr == b"UN" && len == UNDEFINED),
+        None => len == UNDEFINED || dictionary_sequence(header.tag),
+    };
+    if sequence {
+        // An undefined-length UN holds implicit VR.
+        let inner = if header.vr == Some(*b"UN") { Encoding::ImplicitLe } else { enc };
+        let end = if len == UNDEFINED { None } else { Some(pos + fits(&format!("sequence ({g:04X},{e:04X})"))?) };
+        open.push((end, inner));
+        return Ok(None);
+    }
+    if len == UNDEFINED {
+        return Err(format!("element ({g:04X},{e:04X}) has an undefined length"));
+    }
+    fits(&format!("element ({g:04X},{e:04X})"))?;
+    let vr = header.vr.or_else(|| dictionary_vr(header.tag));
+    if let Some((vr, size)) = vr.and_then(|vr| value_size(vr).map(|n| (vr, n)))
+        && len % size != 0
+    {
+        let name = String::from_utf8_lossy(&vr).into_owned();
+        return Err(format!("element ({g:04X},{e:04X}) {name} has length {len}, not a multiple of {size}"));
+    }
+    Ok(Some(len))
+}
+
 fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, WalkError> {
     let Walk { start: mut pos, size, meta, body } = walk;
     let meta_only = body.is_none();
     let body = body.unwrap_or(Encoding::ExplicitLe);
-    // The meta group's end by its group length, as dicom-object reads it:
-    // whatever the groups of the elements inside, and whatever the group
-    // length's own VR as long as its length is 4 (found by the fuzzer: a
-    // group length as US hid a 2 GB meta element past the point where the
-    // walk, wanting UL, had ended the group).
-    let meta_end = if meta {
-        let group_length = match read_header(r, Encoding::ExplicitLe) {
-            Ok(Some(Header { tag: (0x0002, 0x0000), len: 4, .. })) => {
-                let mut value = [0u8; 4];
-                let header_end = r.stream_position()?;
-                r.read_exact(&mut value).ok().map(|()| header_end + 4 + u32::from_le_bytes(value) as u64)
-            }
-            _ => None,
-        };
-        r.seek(SeekFrom::Start(pos))?;
-        group_length
-    } else {
-        Some(pos)
-    };
+    let meta_end = if meta { meta_group_end(r, pos)? } else { Some(pos) };
     let mut pixel_data_done = false;
     // Undefined-length Pixel Data: its fragments run until a sequence delimiter.
     let mut in_encapsulated = false;
@@ -301,16 +385,10 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         let in_meta = open.is_empty()
             && match meta_end {
                 Some(end) => pos < end,
-                None => {
-                    // Peek the group: the meta group is explicit little endian.
-                    let mut g = [0u8; 2];
-                    if r.read(&mut g[..1])? == 0 {
-                        return Ok(Structure { valid_len: pos, trailing: 0 });
-                    }
-                    let second = r.read_exact(&mut g[1..]);
-                    r.seek(SeekFrom::Start(start))?;
-                    second.is_ok() && u16::from_le_bytes(g) == 0x0002
-                }
+                None => match in_meta_group(r, start)? {
+                    Some(in_meta) => in_meta,
+                    None => return Ok(Structure { valid_len: pos, trailing: 0 }),
+                },
             };
         if !in_meta && open.is_empty() && meta_only {
             return Ok(Structure { valid_len: pos, trailing: 0 });
@@ -350,72 +428,25 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         let left = end - pos;
         let (g, e) = header.tag;
         let len = header.len;
-        let fits = |what: &str| -> Result<(), String> {
-            if len as u64 > left { Err(format!("{what} claims {len} bytes but {left} remain")) } else { Ok(()) }
-        };
         if g == 0xFFFE {
-            match e {
-                0xE000 if in_encapsulated => {
-                    // A fragment of encapsulated pixel data: stepped over.
-                    if let Err(why) = fits("a pixel data fragment") {
-                        return bad(why);
-                    }
-                    pos += len as u64;
-                    r.seek(SeekFrom::Start(pos))?;
-                }
-                0xE000 if len == UNDEFINED => open.push((None, enc)),
-                0xE000 => {
-                    if let Err(why) = fits("an item") {
-                        return bad(why);
-                    }
-                    open.push((Some(pos + len as u64), enc));
-                }
-                0xE00D | 0xE0DD if in_encapsulated && e == 0xE0DD => {
-                    in_encapsulated = false;
-                    pixel_data_done = true;
-                }
-                0xE00D | 0xE0DD => {
-                    if open.last().is_some_and(|f| f.0.is_none()) {
-                        open.pop();
-                    }
-                }
-                _ => return bad(format!("unknown item tag (FFFE,{e:04X})")),
+            let mut pixels = (in_encapsulated, pixel_data_done);
+            match item_tag(e, len, (pos, left), enc, &mut pixels, &mut open) {
+                Ok(skip) => pos += skip,
+                Err(why) => return bad(why),
             }
+            (in_encapsulated, pixel_data_done) = pixels;
+            r.seek(SeekFrom::Start(pos))?;
             continue;
         }
         if header.tag == PIXEL_DATA && len == UNDEFINED {
             in_encapsulated = true;
             continue;
         }
-        let sequence = match header.vr {
-            Some(vr) => &vr == b"SQ" || (&vr == b"UN" && len == UNDEFINED),
-            None => len == UNDEFINED || dictionary_sequence(header.tag),
-        };
-        if sequence {
-            // Stepped into: its items' lengths are checked too.
-            let inner = if header.vr == Some(*b"UN") { Encoding::ImplicitLe } else { enc };
-            if len == UNDEFINED {
-                open.push((None, inner));
-            } else {
-                if let Err(why) = fits(&format!("sequence ({g:04X},{e:04X})")) {
-                    return bad(why);
-                }
-                open.push((Some(pos + len as u64), inner));
-            }
-            continue;
-        }
-        if len == UNDEFINED {
-            return bad(format!("element ({g:04X},{e:04X}) has an undefined length"));
-        }
-        if let Err(why) = fits(&format!("element ({g:04X},{e:04X})")) {
-            return bad(why);
-        }
-        let vr = header.vr.or_else(|| dictionary_vr(header.tag));
-        if let Some((vr, size)) = vr.and_then(|vr| value_size(vr).map(|n| (vr, n)))
-            && len % size != 0
-        {
-            let name = String::from_utf8_lossy(&vr).into_owned();
-            return bad(format!("element ({g:04X},{e:04X}) {name} has length {len}, not a multiple of {size}"));
+        match element_value(&header, (pos, left), enc, &mut open) {
+            // A sequence, stepped into.
+            Ok(None) => continue,
+            Ok(Some(_)) => {}
+            Err(why) => return bad(why),
         }
         pos += len as u64;
         r.seek(SeekFrom::Start(pos))?;

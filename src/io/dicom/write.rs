@@ -58,15 +58,9 @@ fn element(tag: Tag, vr: VR, value: PrimitiveValue) -> DataElement<InMemDicomObj
     DataElement::new(tag, vr, value)
 }
 
-/// Writes `volume` into `dir` as `IM00001.dcm` … and returns the files.
-/// `dir` is created; an existing non-empty folder needs `overwrite`.
-pub fn write_series(
-    volume: &Volume,
-    dir: &Path,
-    options: &DicomWriteOptions,
-    overwrite: bool,
-) -> Result<Vec<PathBuf>, SaveError> {
-    let samples: Vec<u16> = match volume.voxels() {
+/// The voxels as DICOM's 16-bit samples (signed ones by their bits).
+fn samples_u16(volume: &Volume, dir: &Path) -> Result<Vec<u16>, SaveError> {
+    Ok(match volume.voxels() {
         VoxelData::U8(v) => v.iter().map(|&x| x as u16).collect(),
         VoxelData::I8(v) => v.iter().map(|&x| x as i16 as u16).collect(),
         VoxelData::U16(v) => v.clone(),
@@ -80,7 +74,30 @@ pub fn write_series(
                 ),
             });
         }
-    };
+    })
+}
+
+/// The SOP class and Modality a volume of `modality` is written with.
+fn storage_class(modality: Modality) -> (&'static str, &'static str) {
+    match modality {
+        Modality::Ct => (uids::CT_IMAGE_STORAGE, "CT"),
+        Modality::Mr => (uids::MR_IMAGE_STORAGE, "MR"),
+        Modality::Us => (uids::ULTRASOUND_IMAGE_STORAGE, "US"),
+        // A dose grid is written as slices, not as an RT Dose object.
+        Modality::RtDose => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "RTDOSE"),
+        Modality::Other => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
+    }
+}
+
+/// Writes `volume` into `dir` as `IM00001.dcm` … and returns the files.
+/// `dir` is created; an existing non-empty folder needs `overwrite`.
+pub fn write_series(
+    volume: &Volume,
+    dir: &Path,
+    options: &DicomWriteOptions,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>, SaveError> {
+    let samples = samples_u16(volume, dir)?;
     let signed = matches!(volume.voxels(), VoxelData::I8(_) | VoxelData::I16(_));
     if dir.exists() && !overwrite && std::fs::read_dir(dir).map_err(|e| SaveError::io(dir, e))?.next().is_some() {
         return Err(SaveError::Exists { path: dir.to_path_buf() });
@@ -95,14 +112,7 @@ pub fn write_series(
     let dir_cos = volume.direction();
     let spacing = volume.spacing_mm();
     let thickness = affine.matrix3.z_axis.dot(dir_cos.x_axis.cross(dir_cos.y_axis)).abs();
-    let (sop_class, modality) = match volume.modality() {
-        Modality::Ct => (uids::CT_IMAGE_STORAGE, "CT"),
-        Modality::Mr => (uids::MR_IMAGE_STORAGE, "MR"),
-        Modality::Us => (uids::ULTRASOUND_IMAGE_STORAGE, "US"),
-        // A dose grid is written as slices, not as an RT Dose object.
-        Modality::RtDose => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "RTDOSE"),
-        Modality::Other => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
-    };
+    let (sop_class, modality) = storage_class(volume.modality());
     let rescale = volume.rescale();
     let mut written = Vec::with_capacity(nz);
     for k in 0..nz {
