@@ -173,3 +173,29 @@ fn render_takes_a_back_light_and_refuses_a_tilt_off_the_sphere() {
     assert!(err.contains("--tilt-deg") && err.contains("outside 0–180"), "{err}");
     assert!(!out.exists(), "nothing written");
 }
+
+#[test]
+fn a_misspelt_choice_is_refused_with_the_choices() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    for (flag, wrong, choices) in [
+        ("--falloff", "gaussain", "linear, gaussian"),
+        ("--light", "patiant", "camera, patient"),
+        ("--mode", "mdso", "mdos"),
+        ("--backend", "gpuu", "auto"),
+    ] {
+        let args = [os("render"), os("--phantom"), os("shadow-scene"), os(flag), os(wrong), os("-o"), out.as_os_str()];
+        let (code, _, err) = common::run(&args, Duration::from_secs(60));
+        assert_eq!(code, Some(2), "{flag} {wrong}: {err}");
+        assert!(err.contains(flag) && err.contains(wrong) && err.contains(choices), "{flag} {wrong}: {err}");
+    }
+    let nrrd = dir.path().join("p.nrrd");
+    ok(&[os("phantom"), os("shepp-logan"), os("--size"), os("8"), os("-o"), nrrd.as_os_str()]);
+    let (code, _, err) = common::run(
+        &[os("convert"), nrrd.as_os_str(), os("--format"), os("nifti"), os("-o"), dir.path().join("q").as_os_str()],
+        Duration::from_secs(60),
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("nrrd, mha, dicom"), "{err}");
+    assert!(!out.exists(), "nothing written");
+}

@@ -25,8 +25,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
     /// gecko or foot; all built-in configurations by default.
-    #[arg(long, value_parser = ["gecko", "foot"])]
-    config: Option<String>,
+    #[arg(long)]
+    config: Option<ConfigName>,
     /// Only these series (slicing, dos, mdos, phong, raycast, mip,
     /// mdos_light_moving, mdos_back_light, mdos_interactive; cpu_ before any of them for the
     /// CPU renderer's), comma-separated.
@@ -37,8 +37,24 @@ pub struct BenchArgs {
     input: Vec<std::path::PathBuf>,
 }
 
+/// `bench --config`: one of the built-in configurations.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ConfigName {
+    Gecko,
+    Foot,
+}
+
+impl ConfigName {
+    fn name(self) -> &'static str {
+        match self {
+            ConfigName::Gecko => "gecko",
+            ConfigName::Foot => "foot",
+        }
+    }
+}
+
 fn configs(args: &BenchArgs) -> Vec<BenchConfig> {
-    BenchConfig::builtin().into_iter().filter(|c| args.config.as_deref().is_none_or(|n| n == c.name)).collect()
+    BenchConfig::builtin().into_iter().filter(|c| args.config.is_none_or(|n| n.name() == c.name)).collect()
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {

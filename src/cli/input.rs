@@ -29,8 +29,8 @@ pub struct InputArgs {
     #[arg(long, default_value_t = 0)]
     pub header_bytes: u64,
     /// Raw input: the modality (CT values are taken as HU).
-    #[arg(long, value_parser = ["ct", "mr", "us", "other"])]
-    pub modality: Option<String>,
+    #[arg(long)]
+    pub modality: Option<ModalityArg>,
     /// The largest decoded volume to accept (e.g. 6GiB, 512MiB); by default
     /// PENUMBRA_MAX_MEMORY, else 75 % of the memory available.
     #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
@@ -59,7 +59,7 @@ impl InputArgs {
             raw.spacing_mm = self.spacing.unwrap_or([1.0; 3]);
             raw.endian = self.endian;
             raw.header_bytes = self.header_bytes;
-            raw.modality = self.modality.as_deref().map(Modality::from_dicom).unwrap_or(Modality::Other);
+            raw.modality = self.modality.map_or(Modality::Other, ModalityArg::modality);
             raw
         });
         LoadOptions {
@@ -152,5 +152,25 @@ mod tests {
         assert_eq!(parse_spacing("3.2,3.2,1.5"), Ok([3.2, 3.2, 1.5]));
         assert!(parse_spacing("-1").is_err());
         assert_eq!(parse_u64_triple("64,64,93"), Ok([64, 64, 93]));
+    }
+}
+
+/// `--modality` of a raw input.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ModalityArg {
+    Ct,
+    Mr,
+    Us,
+    Other,
+}
+
+impl ModalityArg {
+    fn modality(self) -> Modality {
+        match self {
+            ModalityArg::Ct => Modality::Ct,
+            ModalityArg::Mr => Modality::Mr,
+            ModalityArg::Us => Modality::Us,
+            ModalityArg::Other => Modality::Other,
+        }
     }
 }

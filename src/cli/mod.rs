@@ -76,8 +76,8 @@ struct ConvertArgs {
     #[arg(short, long)]
     output: PathBuf,
     /// Output format; by default from the output's extension.
-    #[arg(long, value_parser = ["nrrd", "mha", "dicom"])]
-    format: Option<String>,
+    #[arg(long)]
+    format: Option<FormatArg>,
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
@@ -157,12 +157,20 @@ fn view(args: ViewArgs) -> Result<()> {
     })
 }
 
-fn save_format(path: &std::path::Path, explicit: Option<&str>) -> Result<SaveFormat> {
+/// `convert --format`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FormatArg {
+    Nrrd,
+    Mha,
+    Dicom,
+}
+
+fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<SaveFormat> {
     match explicit {
-        Some("nrrd") => Ok(SaveFormat::Nrrd),
-        Some("mha") => Ok(SaveFormat::MetaImage),
-        Some("dicom") => Ok(SaveFormat::Dicom),
-        _ => SaveFormat::from_path(path).with_context(|| {
+        Some(FormatArg::Nrrd) => Ok(SaveFormat::Nrrd),
+        Some(FormatArg::Mha) => Ok(SaveFormat::MetaImage),
+        Some(FormatArg::Dicom) => Ok(SaveFormat::Dicom),
+        None => SaveFormat::from_path(path).with_context(|| {
             format!(
                 "{}: cannot tell the output format; use .nrrd or .mha, or --format dicom for a folder",
                 path.display()
@@ -182,7 +190,7 @@ fn phantom(args: PhantomArgs) -> Result<()> {
 }
 
 fn convert(args: ConvertArgs) -> Result<()> {
-    let format = save_format(&args.output, args.format.as_deref())?;
+    let format = save_format(&args.output, args.format)?;
     let volume = args.input.load()?;
     let files = io::save(&volume, &args.output, format, args.force)?;
     for w in volume.warnings() {

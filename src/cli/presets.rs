@@ -25,8 +25,8 @@ enum PresetsCommand {
     /// Write a preset to a file.
     Export {
         name: String,
-        #[arg(long, default_value = "penumbra", value_parser = ["penumbra", "paraview"])]
-        format: String,
+        #[arg(long, value_enum, default_value_t = PresetFormat::Penumbra)]
+        format: PresetFormat,
         #[arg(short, long)]
         output: PathBuf,
         /// Replace an existing file.
@@ -88,9 +88,12 @@ pub fn run(args: PresetsArgs) -> Result<()> {
         }
         PresetsCommand::Export { name, format, output, force } => {
             let p = resolve(&name)?;
-            let text = if format == "paraview" { preset::to_paraview_json(&p) } else { p.to_json() };
+            let (text, what) = match format {
+                PresetFormat::Paraview => (preset::to_paraview_json(&p), "paraview"),
+                PresetFormat::Penumbra => (p.to_json(), "penumbra"),
+            };
             penumbra::io::write_atomically(&output, force, |out| std::io::Write::write_all(out, text.as_bytes()))?;
-            eprintln!("wrote {} ({format})", output.display());
+            eprintln!("wrote {} ({what})", output.display());
             Ok(())
         }
         PresetsCommand::Import { file, force } => {
@@ -141,4 +144,11 @@ fn list(as_json: bool) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `presets export --format`: penumbra's JSON or ParaView's colour map JSON.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum PresetFormat {
+    Penumbra,
+    Paraview,
 }

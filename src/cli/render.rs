@@ -4,7 +4,6 @@ use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_image_size, parse_size};
 use anyhow::{Result, bail};
 use clap::Args;
-use clap::builder::TypedValueParser;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{Camera, Projection};
 use penumbra::phantom::PhantomKind;
@@ -43,13 +42,11 @@ pub struct RenderArgs {
     rotation_deg: Option<f64>,
     /// camera: the light moves with the view; patient: tilt and rotation are
     /// taken in the anterior view and the light stays with the patient.
-    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["camera", "patient"])
-        .try_map(|s| s.parse::<penumbra::preset::LightFrameName>()))]
-    light: Option<penumbra::preset::LightFrameName>,
+    #[arg(long)]
+    light: Option<LightArg>,
     /// linear or gaussian kernel fall-off (default linear).
-    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["linear", "gaussian"])
-        .try_map(|s| s.parse::<penumbra::shading::Falloff>()))]
-    falloff: Option<penumbra::shading::Falloff>,
+    #[arg(long)]
+    falloff: Option<FalloffArg>,
     #[command(flatten)]
     clipping: ClipArgs,
     /// Gradient-weighted specular highlights on surfaces (homogeneous and
@@ -77,6 +74,38 @@ pub struct RenderArgs {
     background: [f32; 4],
     #[command(flatten)]
     out: super::output::ImageOutput,
+}
+
+/// `--light`: which frame the light's tilt and rotation are taken in.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LightArg {
+    Camera,
+    Patient,
+}
+
+impl LightArg {
+    fn frame(self) -> penumbra::preset::LightFrameName {
+        match self {
+            LightArg::Camera => penumbra::preset::LightFrameName::Camera,
+            LightArg::Patient => penumbra::preset::LightFrameName::Patient,
+        }
+    }
+}
+
+/// `--falloff`: the light kernel's fall-off across the cone.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FalloffArg {
+    Linear,
+    Gaussian,
+}
+
+impl FalloffArg {
+    fn falloff(self) -> penumbra::shading::Falloff {
+        match self {
+            FalloffArg::Linear => penumbra::shading::Falloff::Linear,
+            FalloffArg::Gaussian => penumbra::shading::Falloff::Gaussian,
+        }
+    }
 }
 
 /// The input of `render`: files are optional when a phantom is given.
@@ -139,8 +168,8 @@ impl RenderArgs {
         light.aperture_deg = self.aperture_deg.unwrap_or(light.aperture_deg);
         light.tilt_deg = self.tilt_deg.unwrap_or(light.tilt_deg);
         light.rotation_deg = self.rotation_deg.unwrap_or(light.rotation_deg);
-        light.frame = self.light.unwrap_or(light.frame);
-        light.falloff = self.falloff.unwrap_or(light.falloff);
+        light.frame = self.light.map_or(light.frame, LightArg::frame);
+        light.falloff = self.falloff.map_or(light.falloff, FalloffArg::falloff);
         let mut params = match preset {
             Some(p) => p.apply(base, volume.spacing_mm().min_element()),
             None => base,
