@@ -191,12 +191,28 @@ impl RenderThread {
         }
     }
 
+    /// An MPR slice where it is drawn faster (`penumbra bench`, "MPR"): on
+    /// a hardware GPU; on a software one only a slab (lavapipe: a plain
+    /// slice 12 ms against the CPU's 5, a 10 mm MIP slab 142 against 196);
+    /// on the CPU when the GPU fails, as a frame would be.
+    fn reslice(&mut self, v: &Volume, request: &ResliceRequest) -> SliceValues {
+        if let Backend::Gpu(r) = &mut self.backend
+            && (request.slab.is_some() || !r.context().is_software())
+        {
+            match crate::render::contained(|| r.reslice(request)) {
+                Ok(values) => return values,
+                Err(e) => fall_back(&mut self.backend, &self.done, &e),
+            }
+        }
+        reslice(v, request)
+    }
+
     /// Slices first (they are quick), then the frame, then the exports.
     fn draw(&mut self, work: Work, wake: &impl Fn()) {
         let Some(v) = self.volume.clone() else { return };
         for (view, slot) in work.slices.into_iter().enumerate() {
             if let Some((request, tag)) = slot {
-                let values = reslice(&v, &request);
+                let values = self.reslice(&v, &request);
                 let _ = self.done.send(Done::Slice { view, values, tag });
                 wake();
             }

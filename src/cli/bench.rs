@@ -57,19 +57,8 @@ fn configs(args: &BenchArgs) -> Vec<BenchConfig> {
     BenchConfig::builtin().into_iter().filter(|c| args.config.is_none_or(|n| n.name() == c.name)).collect()
 }
 
-pub fn run(args: BenchArgs) -> Result<()> {
-    let ctx = match args.backend {
-        BackendChoice::Cpu => None,
-        BackendChoice::Gpu => Some(GpuContext::headless(AdapterPreference::HighPerformance)?),
-        BackendChoice::Auto => GpuContext::headless(AdapterPreference::HighPerformance).ok(),
-    };
-    let adapter = ctx.as_ref().map_or("none".to_string(), GpuContext::describe);
-    let driver = ctx.as_ref().map(|c| c.info.driver.clone());
-    let device_type = ctx.as_ref().map(|c| format!("{:?}", c.info.device_type));
-    let auto_uses_gpu = ctx.as_ref().is_some_and(|c| !c.is_software());
-    let mut renderer = ctx.map(Renderer::new);
-    let cpu = args.backend != BackendChoice::Gpu;
-    let opts = BenchOptions { warmup: args.warmup, frames: args.frames.max(1), only: args.only.clone(), auto_uses_gpu };
+/// The volumes to time: the given file, else the built-in configurations chosen.
+fn jobs(args: &BenchArgs) -> Result<Vec<(BenchConfig, penumbra::volume::Volume)>> {
     let mut jobs: Vec<(BenchConfig, penumbra::volume::Volume)> = Vec::new();
     if !args.input.is_empty() {
         let input = InputArgs { paths: args.input.clone(), ..InputArgs::none() };
@@ -86,20 +75,43 @@ pub fn run(args: BenchArgs) -> Result<()> {
         };
         jobs.push((config, volume));
     } else {
-        for c in configs(&args) {
+        for c in configs(args) {
             let v = c.volume();
             jobs.push((c, v));
         }
     }
+    Ok(jobs)
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let ctx = match args.backend {
+        BackendChoice::Cpu => None,
+        BackendChoice::Gpu => Some(GpuContext::headless(AdapterPreference::HighPerformance)?),
+        BackendChoice::Auto => GpuContext::headless(AdapterPreference::HighPerformance).ok(),
+    };
+    let adapter = ctx.as_ref().map_or("none".to_string(), GpuContext::describe);
+    let driver = ctx.as_ref().map(|c| c.info.driver.clone());
+    let device_type = ctx.as_ref().map(|c| format!("{:?}", c.info.device_type));
+    let auto_uses_gpu = ctx.as_ref().is_some_and(|c| !c.is_software());
+    let link = match &ctx {
+        Some(c) => viewer_link(c)?,
+        None => Vec::new(),
+    };
+    let mut renderer = ctx.map(Renderer::new);
+    let cpu = args.backend != BackendChoice::Gpu;
+    let opts = BenchOptions { warmup: args.warmup, frames: args.frames.max(1), only: args.only.clone(), auto_uses_gpu };
+    let jobs = jobs(&args)?;
     if jobs.is_empty() {
         bail!("no configuration selected");
     }
     eprintln!("adapter: {adapter}");
     let mut results = Vec::new();
+    let mut reslices = Vec::new();
     for (config, volume) in &jobs {
         eprintln!("{}: {}", config.name, config.description);
         let mut progress = |name: &str| eprintln!("  {name}");
         results.push(bench::run(renderer.as_mut(), cpu, config, volume, &opts, &mut progress)?);
+        reslices.push((config.name, reslice_costs(renderer.as_mut(), volume)?));
     }
     let rss = bench::peak_rss_bytes();
     if args.json {
@@ -111,6 +123,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "device_type": device_type,
             "frames": opts.frames,
             "configs": configs,
+            "viewer_link": link,
+            "viewer_reslice": reslices.iter().map(|(name, r)| json!({ "config": name, "slices": r })).collect::<Vec<_>>(),
             "host_peak_rss_bytes": rss,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -119,11 +133,107 @@ pub fn run(args: BenchArgs) -> Result<()> {
         for r in &results {
             print_table(r);
         }
+        for (name, costs) in &reslices {
+            for r in costs {
+                let gpu = r.gpu_ms.map_or("n/a".into(), |ms| format!("{ms:.1} ms"));
+                println!("{name}: MPR {} at {}×{}: CPU {:.1} ms, GPU {gpu}", r.what, r.width, r.height, r.cpu_ms);
+            }
+        }
+        for l in &link {
+            println!(
+                "viewer link at {}×{}: read back {:.2} ms + upload {:.2} ms + egui image {:.2} ms",
+                l.cost.width, l.cost.height, l.cost.read_back_ms, l.cost.upload_ms, l.to_egui_image_ms
+            );
+        }
         if let Some(rss) = rss {
             println!("host peak RSS: {}", penumbra::io::human_bytes(rss));
         }
     }
     Ok(())
+}
+
+/// An MPR view's slice as the viewer asks for it, drawn on the CPU (as
+/// the viewer does) and on the GPU.
+#[derive(serde::Serialize)]
+struct ResliceCost {
+    what: &'static str,
+    width: u32,
+    height: u32,
+    cpu_ms: f64,
+    gpu_ms: Option<f64>,
+}
+
+fn median_ms(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    let mut times = Vec::new();
+    for _ in 0..7 {
+        let start = std::time::Instant::now();
+        f()?;
+        times.push(start.elapsed().as_secs_f64() * 1000.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// An axial slice through the centre at the slice views' size in a
+/// 1440×900 window, plain and as a 10 mm MIP slab.
+fn reslice_costs(mut renderer: Option<&mut Renderer>, volume: &penumbra::volume::Volume) -> Result<Vec<ResliceCost>> {
+    use penumbra::mpr::{LinkedCursor, Orientation, ResliceRequest, Slab, SlabMode};
+    let (width, height) = VIEWER_3D_SIZES[0];
+    let cursor = LinkedCursor::centred(volume.dims(), volume.world_from_index());
+    let geometry = cursor.view(Orientation::Axial, volume.dims(), volume.world_from_index(), (width, height));
+    let slab = Slab { thickness_mm: 10.0, mode: SlabMode::Mip };
+    [("axial slice", None), ("axial 10 mm MIP slab", Some(slab))]
+        .into_iter()
+        .map(|(what, slab)| {
+            let request = ResliceRequest { geometry, slab, clipping: Default::default() };
+            let cpu_ms = median_ms(|| {
+                std::hint::black_box(penumbra::mpr::reslice(volume, &request));
+                Ok(())
+            })?;
+            let gpu_ms = match renderer.as_deref_mut() {
+                Some(r) => Some(median_ms(|| {
+                    std::hint::black_box(r.reslice(&request)?);
+                    Ok(())
+                })?),
+                None => None,
+            };
+            Ok(ResliceCost { what, width, height, cpu_ms, gpu_ms })
+        })
+        .collect()
+}
+
+/// What the viewer pays to show a GPU frame, at the 3D view's size in a
+/// 1440×900 window (a quarter of the 2×2 layout, and maximised).
+#[derive(serde::Serialize)]
+struct ViewerLink {
+    #[serde(flatten)]
+    cost: penumbra::render::link_cost::LinkCost,
+    /// The frame turned into egui's image (both backends pay this).
+    to_egui_image_ms: f64,
+}
+
+/// The 3D view of a 1440×900 window: the window less the 330-point side
+/// panel and the two bars, halved each way in the 2×2 layout.
+const VIEWER_3D_SIZES: [(u32, u32); 2] = [(551, 424), (1106, 852)];
+
+fn viewer_link(ctx: &GpuContext) -> Result<Vec<ViewerLink>> {
+    VIEWER_3D_SIZES
+        .iter()
+        .map(|&(w, h)| {
+            let cost = penumbra::render::link_cost::measure(ctx, w, h, 9)?;
+            let frame = image::RgbaImage::from_pixel(w, h, image::Rgba([90, 120, 150, 200]));
+            let mut times: Vec<f64> = (0..9)
+                .map(|_| {
+                    let start = std::time::Instant::now();
+                    let img = egui::ColorImage::from_rgba_unmultiplied([w as usize, h as usize], frame.as_raw());
+                    std::hint::black_box(img);
+                    start.elapsed().as_secs_f64() * 1000.0
+                })
+                .collect();
+            times.sort_by(f64::total_cmp);
+            Ok(ViewerLink { cost, to_egui_image_ms: times[times.len() / 2] })
+        })
+        .collect()
 }
 
 fn config_json(r: &ConfigResult) -> serde_json::Value {

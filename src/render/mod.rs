@@ -4,6 +4,7 @@
 
 mod backend;
 mod context;
+pub mod link_cost;
 mod passes;
 mod pipelines;
 mod renderer;
