@@ -137,7 +137,7 @@ fn slicer_vp_and_vp_json_import() {
     if let Some(d) = data() {
         let (p, format) = preset::import_file(&d.join("presets/slicer-VolumeProperty.vp")).unwrap();
         assert_eq!(format, ImportFormat::SlicerVp);
-        assert_eq!((p[0].shading.diffuse, p[0].shading.ambient), (0.42, 0.44));
+        assert_eq!((p[0].shading.phong.diffuse, p[0].shading.phong.ambient), (0.42, 0.44));
         assert_eq!(p[0].transfer_function.colour.len(), 7);
     }
     let dir = tempfile::tempdir().unwrap();
@@ -153,7 +153,7 @@ fn slicer_vp_and_vp_json_import() {
     let (p, format) = preset::import_file(&path).unwrap();
     assert_eq!(format, ImportFormat::SlicerVpJson);
     assert_eq!(p[0].name, "look");
-    assert_eq!(p[0].shading.specular_power, 20.0);
+    assert_eq!(p[0].shading.phong.specular_power, 20.0);
     assert_eq!(p[0].transfer_function.colour[1], vec![255.0, 1.0, 0.9, 0.8, 0.4, 0.2]);
 }
 

@@ -71,8 +71,10 @@ impl FromStr for Mode {
     }
 }
 
-/// Blinn–Phong coefficients (the `phong` and `raycast` modes).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Blinn–Phong coefficients (the `phong` and `raycast` modes, and
+/// gradient specular), as frames take them and presets store them.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct Shading {
     pub ambient: f32,
     pub diffuse: f32,

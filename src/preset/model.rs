@@ -154,92 +154,51 @@ fn deserialize_named<'de, T: Named, D: Deserializer<'de>>(d: D) -> Result<T, D::
     parse_named(&s).map_err(serde::de::Error::custom)
 }
 
-fn default_mode() -> Mode {
-    Mode::Mdos
-}
-fn default_ambient() -> f32 {
-    0.1
-}
-fn default_diffuse() -> f32 {
-    0.9
-}
-fn default_specular() -> f32 {
-    0.2
-}
-fn default_power() -> f32 {
-    10.0
-}
-fn default_angle() -> f64 {
-    37.0
-}
-fn default_rotation() -> f64 {
-    135.0
-}
-fn default_frame() -> LightFrameName {
-    LightFrameName::Camera
-}
-fn default_spacing() -> f64 {
-    0.5
-}
-fn default_falloff() -> Falloff {
-    Falloff::Linear
-}
-
+/// How a preset shades: the mode, the Blinn–Phong coefficients (the keys
+/// `ambient`, `diffuse`, `specular`, `specular_power` beside `mode`), and
+/// whether surfaces get gradient specular. Missing keys take the defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ShadingSpec {
     /// mdos, dos, slicing, phong, raycast or mip.
-    #[serde(default = "default_mode", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    #[serde(serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
     pub mode: Mode,
-    #[serde(default = "default_ambient")]
-    pub ambient: f32,
-    #[serde(default = "default_diffuse")]
-    pub diffuse: f32,
-    #[serde(default = "default_specular")]
-    pub specular: f32,
-    #[serde(default = "default_power")]
-    pub specular_power: f32,
+    #[serde(flatten)]
+    pub phong: Shading,
     /// Gradient-weighted specular highlights on top of MDOS.
-    #[serde(default)]
     pub gradient_specular: bool,
 }
 
 impl Default for ShadingSpec {
     fn default() -> Self {
-        ShadingSpec {
-            mode: default_mode(),
-            ambient: default_ambient(),
-            diffuse: default_diffuse(),
-            specular: default_specular(),
-            specular_power: default_power(),
-            gradient_specular: false,
-        }
+        ShadingSpec { mode: Mode::Mdos, phong: Shading::default(), gradient_specular: false }
     }
 }
 
+/// A preset's light; missing keys take the defaults (a 37° cone, 37° from
+/// the view direction, from the top left, with the camera, linear fall-off).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct LightSpec {
-    #[serde(default = "default_angle")]
     pub aperture_deg: f64,
-    #[serde(default = "default_angle")]
     pub tilt_deg: f64,
-    #[serde(default = "default_rotation")]
     pub rotation_deg: f64,
     /// camera or patient.
-    #[serde(default = "default_frame", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    #[serde(serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
     pub frame: LightFrameName,
     /// linear or gaussian.
-    #[serde(default = "default_falloff", serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
+    #[serde(serialize_with = "serialize_named", deserialize_with = "deserialize_named")]
     pub falloff: Falloff,
 }
 
 impl Default for LightSpec {
     fn default() -> Self {
         LightSpec {
-            aperture_deg: default_angle(),
-            tilt_deg: default_angle(),
-            rotation_deg: default_rotation(),
-            frame: default_frame(),
-            falloff: default_falloff(),
+            aperture_deg: 37.0,
+            tilt_deg: 37.0,
+            rotation_deg: 135.0,
+            frame: LightFrameName::Camera,
+            falloff: Falloff::Linear,
         }
     }
 }
@@ -315,7 +274,7 @@ pub struct Preset {
     #[serde(default)]
     pub light: LightSpec,
     /// Slice spacing as a fraction of the smallest voxel spacing.
-    #[serde(default = "default_spacing")]
+    #[serde(default = "Preset::default_slice_spacing_voxels")]
     pub slice_spacing_voxels: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<WindowLevel>,
@@ -447,12 +406,7 @@ impl Preset {
         }
         FrameParams {
             mode: self.mode(),
-            shading: Shading {
-                ambient: s.ambient,
-                diffuse: s.diffuse,
-                specular: s.specular,
-                specular_power: s.specular_power,
-            },
+            shading: s.phong,
             light,
             falloff,
             slice_spacing_mm: Some(self.slice_spacing_voxels.clamp(0.05, 4.0) * min_spacing_mm),
@@ -460,6 +414,11 @@ impl Preset {
             clipping,
             ..base
         }
+    }
+
+    /// Half the smallest voxel spacing, where a preset does not say.
+    fn default_slice_spacing_voxels() -> f64 {
+        0.5
     }
 
     pub fn to_json(&self) -> String {
@@ -492,10 +451,7 @@ impl Preset {
             transfer_function: TransferSpec::from_transfer_function(tf),
             shading: ShadingSpec {
                 mode: params.mode,
-                ambient: params.shading.ambient,
-                diffuse: params.shading.diffuse,
-                specular: params.shading.specular,
-                specular_power: params.shading.specular_power,
+                phong: params.shading,
                 gradient_specular: params.gradient_specular,
             },
             light: LightSpec {

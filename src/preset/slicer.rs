@@ -98,7 +98,8 @@ impl Fields<'_> {
 }
 
 fn shading(mode: Mode, ambient: f32, diffuse: f32, specular: f32, power: f32) -> ShadingSpec {
-    ShadingSpec { mode, ambient, diffuse, specular, specular_power: power, gradient_specular: false }
+    let phong = crate::frame::Shading { ambient, diffuse, specular, specular_power: power };
+    ShadingSpec { mode, phong, gradient_specular: false }
 }
 
 /// Every `VolumeProperty` of a Slicer `presets.xml`.
@@ -284,7 +285,7 @@ mod tests {
         let p = read_xml(Path::new("t.xml"), xml).unwrap();
         assert_eq!(p.len(), 1);
         assert_eq!(p[0].name, "CT-A&B");
-        assert_eq!(p[0].shading.ambient, 0.2);
+        assert_eq!(p[0].shading.phong.ambient, 0.2);
         assert_eq!(p[0].transfer_function.opacity, vec![vec![-100.0, 0.0], vec![100.0, 1.0]]);
         assert_eq!(p[0].transfer_function.colour.len(), 2);
     }
@@ -304,7 +305,12 @@ mod tests {
         let vp = "1\n1\n0.42\n0.44\n0.46\n38.5\n4 -17 0 235 1\n4 -17 1 235 1\n8 -17 1 0 0 235 1 1 1\n";
         let p = read_vp(Path::new("look.vp"), vp).unwrap();
         assert_eq!(
-            (p.shading.diffuse, p.shading.ambient, p.shading.specular, p.shading.specular_power),
+            (
+                p.shading.phong.diffuse,
+                p.shading.phong.ambient,
+                p.shading.phong.specular,
+                p.shading.phong.specular_power
+            ),
             (0.42, 0.44, 0.46, 38.5)
         );
         assert_eq!(p.name, "look");
