@@ -1,7 +1,7 @@
 // MPR reslice: one invocation per pixel samples the slab across the plane
 // (trilinear, physical units) and combines it. Mirrors `src/mpr/reslice.rs`
 // (`pixel`); needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl),
-// which reads `frame.volume_max`.
+// which reads `frame.space.volume_max`, and common/space.wgsl.
 
 struct Reslice {
     // Index point of pixel (0, 0)'s first slab sample, and the steps per
@@ -10,15 +10,12 @@ struct Reslice {
     step_x: vec4<f32>,
     step_y: vec4<f32>,
     step_t: vec4<f32>,
-    // xyz: dims − 1.
-    volume_max: vec4<f32>,
     // x: slope (texel units → physical), y: intercept.
     value_map: vec4<f32>,
     // width, height, slab samples, slab mode (0 mip, 1 minip, 2 mean).
     size: vec4<u32>,
-    // x: clip half-spaces in use.
-    counts: vec4<u32>,
-    clip: array<vec4<f32>, 16>,
+    // The volume's box and clip half-spaces (common/space.wgsl).
+    space: Space,
 }
 
 @group(0) @binding(0) var<uniform> frame: Reslice;
@@ -27,10 +24,6 @@ struct Reslice {
 
 fn sample_point(x: u32, y: u32, i: f32) -> vec3<f32> {
     return frame.origin.xyz + frame.step_x.xyz * f32(x) + frame.step_y.xyz * f32(y) + frame.step_t.xyz * i;
-}
-
-fn inside_volume(idx: vec3<f32>) -> bool {
-    return all(idx >= vec3<f32>(-0.5)) && all(idx <= frame.volume_max.xyz + vec3<f32>(0.5));
 }
 
 @compute @workgroup_size(8, 8)

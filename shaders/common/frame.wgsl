@@ -26,8 +26,6 @@ struct Frame {
     footprint: vec4<f32>,
     // Stored → physical: slope, intercept; physical → table: first value, entries per unit.
     value_map: vec4<f32>,
-    // Largest voxel index per axis; last table entry.
-    volume_max: vec4<f32>,
     // Unit vector towards the light, view space.
     light: vec4<f32>,
     // Blinn–Phong: ambient, diffuse, specular, specular power.
@@ -35,7 +33,7 @@ struct Frame {
     // Linear RGBA behind the volume (straight alpha).
     background: vec4<f32>,
     // x: 1 when samples are lit by gradients (phong, raycast); y: 1 for
-    // gradient-weighted specular; w: clip half-spaces in use.
+    // gradient-weighted specular; w: the colour table's last entry.
     mode: vec4<u32>,
     // Surface strengths where the specular weight starts and reaches 1
     // (`SPECULAR_RAMP`, src/shading/surface.rs).
@@ -50,8 +48,8 @@ struct Frame {
     // share of the light (0: no such pass), its mean light path per unit
     // of view depth, 1 when its slices are drawn back to front.
     passes: array<vec4<f32>, 2>,
-    // Kept where dot(xyz, idx) + w ≥ 0 (index space); the first mode.w are used.
-    clip: array<vec4<f32>, 16>,
+    // The volume's box and clip half-spaces (common/space.wgsl).
+    space: Space,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;

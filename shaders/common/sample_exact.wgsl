@@ -12,11 +12,11 @@ fn load_texel(p: vec3<i32>) -> f32 {
 }
 
 fn sample_texel(idx: vec3<f32>) -> f32 {
-    let p = clamp(idx, vec3<f32>(0.0), frame.volume_max.xyz);
+    let p = clamp(idx, vec3<f32>(0.0), frame.space.volume_max.xyz);
     let i0 = floor(p);
     let f = p - i0;
     let a = vec3<i32>(i0);
-    let b = vec3<i32>(min(i0 + vec3<f32>(1.0), frame.volume_max.xyz));
+    let b = vec3<i32>(min(i0 + vec3<f32>(1.0), frame.space.volume_max.xyz));
     let c00 = mix(load_texel(vec3<i32>(a.x, a.y, a.z)), load_texel(vec3<i32>(b.x, a.y, a.z)), f.x);
     let c10 = mix(load_texel(vec3<i32>(a.x, b.y, a.z)), load_texel(vec3<i32>(b.x, b.y, a.z)), f.x);
     let c01 = mix(load_texel(vec3<i32>(a.x, a.y, b.z)), load_texel(vec3<i32>(b.x, a.y, b.z)), f.x);

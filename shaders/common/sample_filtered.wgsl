@@ -10,6 +10,6 @@
 @group(0) @binding(5) var volume_sampler: sampler;
 
 fn sample_texel(idx: vec3<f32>) -> f32 {
-    let size = frame.volume_max.xyz + vec3<f32>(1.0);
+    let size = frame.space.volume_max.xyz + vec3<f32>(1.0);
     return textureSampleLevel(volume, volume_sampler, (idx + vec3<f32>(0.5)) / size, 0.0).x;
 }

@@ -14,11 +14,6 @@ fn index_point(view: vec3<f32>) -> vec3<f32> {
     return (frame.index_from_view * vec4<f32>(view, 1.0)).xyz;
 }
 
-// Within the box the voxels fill (half a voxel beyond the outer centres).
-fn inside_volume(idx: vec3<f32>) -> bool {
-    return all(idx >= vec3<f32>(-0.5)) && all(idx <= frame.volume_max.xyz + vec3<f32>(0.5));
-}
-
 // Texel units → physical units (the slope includes the texel format's scale).
 fn physical_value(idx: vec3<f32>) -> f32 {
     return sample_texel(idx) * frame.value_map.x + frame.value_map.y;
@@ -26,7 +21,7 @@ fn physical_value(idx: vec3<f32>) -> f32 {
 
 // Linear RGB and reference opacity, interpolated between table entries.
 fn classify(value: f32) -> vec4<f32> {
-    let p = table_position((value - frame.value_map.z) * frame.value_map.w, frame.volume_max.w);
+    let p = table_position((value - frame.value_map.z) * frame.value_map.w, f32(frame.mode.w));
     return mix(lut[p.i0], lut[p.i1], p.f);
 }
 
@@ -56,7 +51,7 @@ fn gradient_opacity_applies() -> bool {
 // (`GradientTable::factor`, src/transfer/mod.rs).
 fn gradient_factor(g: f32) -> f32 {
     let p = table_position(g * frame.gradient_opacity.x, frame.gradient_opacity.y);
-    let first = u32(frame.volume_max.w) + 1u;
+    let first = frame.mode.w + 1u;
     let a = lut[first + p.i0].x;
     let b = lut[first + p.i1].x;
     return a + (b - a) * p.f;

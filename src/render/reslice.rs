@@ -2,6 +2,7 @@
 //! invocation per pixel, read back as values and coverage.
 
 use super::pipelines::ReslicePipeline;
+use super::uniforms::SpaceUniforms;
 use super::upload::GpuVolume;
 use super::{GpuContext, RenderError, SampleKind};
 use crate::mpr::{Coverage, ReslicePlan, ResliceRequest, SliceValues};
@@ -15,32 +16,28 @@ struct ResliceUniforms {
     step_x: [f32; 4],
     step_y: [f32; 4],
     step_t: [f32; 4],
-    volume_max: [f32; 4],
     value_map: [f32; 4],
     size: [u32; 4],
-    counts: [u32; 4],
-    clip: [[f32; 4]; super::uniforms::MAX_HALF_SPACES],
+    space: SpaceUniforms,
 }
 
-// `struct Reslice` is eight vec4s and the clip array: a field added on one
+// `struct Reslice` is six vec4s and the space block: a field added on one
 // side only breaks the build, not the slices.
-const _: () = assert!(size_of::<ResliceUniforms>() == 16 * 8 + 16 * super::uniforms::MAX_HALF_SPACES);
+const _: () = assert!(size_of::<ResliceUniforms>() == 16 * 6 + size_of::<SpaceUniforms>());
 
 /// `reslice.wgsl`'s uniforms for `plan` of `volume`.
 fn reslice_uniforms(plan: &ReslicePlan, volume: &GpuVolume) -> ResliceUniforms {
     let geometry = &volume.geometry;
-    let d = geometry.dims;
+    let d = geometry.dims.map(|d| d as u32);
     let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
     ResliceUniforms {
         origin: v4(plan.origin),
         step_x: v4(plan.step_x),
         step_y: v4(plan.step_y),
         step_t: v4(plan.step_t),
-        volume_max: [d[0] as f32 - 1.0, d[1] as f32 - 1.0, d[2] as f32 - 1.0, 0.0],
         value_map: [geometry.value_map.slope * volume.texel_scale, geometry.value_map.intercept, 0.0, 0.0],
         size: [plan.width, plan.height, plan.samples, plan.mode_code()],
-        counts: [plan.half_spaces.len().min(super::uniforms::MAX_HALF_SPACES) as u32, 0, 0, 0],
-        clip: std::array::from_fn(|i| plan.half_spaces.get(i).copied().unwrap_or([0.0; 4])),
+        space: SpaceUniforms::new(d, &plan.half_spaces),
     }
 }
 

@@ -8,7 +8,7 @@ const FOOTPRINT: &str = include_str!("../../shaders/common/footprint.wgsl");
 const VOLUME: &str = include_str!("../../shaders/common/volume.wgsl");
 const SAMPLE_FILTERED: &str = include_str!("../../shaders/common/sample_filtered.wgsl");
 const SAMPLE_EXACT: &str = include_str!("../../shaders/common/sample_exact.wgsl");
-const CLIP: &str = include_str!("../../shaders/common/clip.wgsl");
+const SPACE: &str = include_str!("../../shaders/common/space.wgsl");
 const OCCLUSION: &str = include_str!("../../shaders/common/occlusion.wgsl");
 const SLICE: &str = include_str!("../../shaders/slice.wgsl");
 const OCCLUSION_PASS: &str = include_str!("../../shaders/occlusion.wgsl");
@@ -79,15 +79,14 @@ impl Program {
 pub fn source(program: Program, kind: SampleKind) -> String {
     let sampling = kind.sampling();
     let parts: &[&str] = match program {
-        Program::Slice => &[FRAME, FOOTPRINT, sampling, VOLUME, CLIP, SLICE],
-        Program::Occlusion => &[FRAME, sampling, VOLUME, CLIP, OCCLUSION, OCCLUSION_PASS],
-        Program::Raycast => &[FRAME, FOOTPRINT, sampling, VOLUME, CLIP, RAYCAST],
-        Program::Resolve => &[FRAME, FOOTPRINT, RESOLVE],
-        Program::Reslice => &[RESLICE, sampling, CLIP],
+        Program::Slice => &[FRAME, SPACE, FOOTPRINT, sampling, VOLUME, SLICE],
+        Program::Occlusion => &[FRAME, SPACE, sampling, VOLUME, OCCLUSION, OCCLUSION_PASS],
+        Program::Raycast => &[FRAME, SPACE, FOOTPRINT, sampling, VOLUME, RAYCAST],
+        Program::Resolve => &[FRAME, SPACE, FOOTPRINT, RESOLVE],
+        Program::Reslice => &[RESLICE, SPACE, sampling],
     };
-    // The count of clip half-spaces sits in a different field of each uniform block.
-    let clip_count = if program == Program::Reslice { "frame.counts.x" } else { "frame.mode.w" };
-    parts.join("\n").replace("VOLUME_TEXTURE", kind.wgsl_type()).replace("CLIP_COUNT", clip_count)
+    // The texture's type follows the voxels' (no override can set a type).
+    parts.join("\n").replace("VOLUME_TEXTURE", kind.wgsl_type())
 }
 
 #[cfg(test)]

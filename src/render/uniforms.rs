@@ -15,7 +15,6 @@ pub struct FrameUniforms {
     pub slices: [f32; 4],
     pub footprint: [f32; 4],
     pub value_map: [f32; 4],
-    pub volume_max: [f32; 4],
     pub light: [f32; 4],
     pub shading: [f32; 4],
     pub background: [f32; 4],
@@ -25,7 +24,31 @@ pub struct FrameUniforms {
     pub gradient_opacity: [f32; 4],
     /// Per light pass: share, path per depth, 1 when back to front, 0.
     pub passes: [[f32; 4]; MAX_LIGHT_PASSES as usize],
+    pub space: SpaceUniforms,
+}
+
+/// The volume's box and clip half-spaces, the last block of every
+/// program's uniforms. Keep in sync with `shaders/common/space.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SpaceUniforms {
+    /// The largest voxel index per axis; w unused.
+    pub volume_max: [f32; 4],
+    /// x: the half-spaces in use.
+    pub counts: [u32; 4],
+    /// Kept where dot(xyz, idx) + w ≥ 0.
     pub clip: [[f32; 4]; MAX_HALF_SPACES],
+}
+
+impl SpaceUniforms {
+    pub fn new(dims: [u32; 3], half_spaces: &[[f32; 4]]) -> SpaceUniforms {
+        let [x, y, z] = dims.map(|d| d as f32 - 1.0);
+        SpaceUniforms {
+            volume_max: [x, y, z, 0.0],
+            counts: [half_spaces.len().min(MAX_HALF_SPACES) as u32, 0, 0, 0],
+            clip: std::array::from_fn(|i| half_spaces.get(i).copied().unwrap_or([0.0; 4])),
+        }
+    }
 }
 
 /// A frame's light passes at most (`FramePlan::passes`): one from each
@@ -35,7 +58,9 @@ pub const MAX_LIGHT_PASSES: u32 = 2;
 /// User planes and the crop box's six.
 pub const MAX_HALF_SPACES: usize = 16;
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 352 + 16 * MAX_HALF_SPACES);
+// A field added on one side only of a mirror breaks the build, not the image.
+const _: () = assert!(size_of::<SpaceUniforms>() == 32 + 16 * MAX_HALF_SPACES);
+const _: () = assert!(size_of::<FrameUniforms>() == 336 + size_of::<SpaceUniforms>());
 
 impl FrameUniforms {
     /// `texel_scale`: stored value per texel unit of the volume texture;
@@ -56,12 +81,6 @@ impl FrameUniforms {
             slices: [plan.first_depth_mm, plan.slice_spacing_mm, plan.slice_count as f32, plan.opacity_reference_mm],
             footprint: [r.x0 as f32, r.y0 as f32, r.x1 as f32, r.y1 as f32],
             value_map: [m.slope * texel_scale, m.intercept, m.lut_min, m.lut_scale],
-            volume_max: [
-                plan.dims[0] as f32 - 1.0,
-                plan.dims[1] as f32 - 1.0,
-                plan.dims[2] as f32 - 1.0,
-                (LUT_SIZE - 1) as f32,
-            ],
             light: [l.x, l.y, l.z, 0.0],
             shading: [s.ambient, s.diffuse, s.specular, s.specular_power],
             background: plan.params.background,
@@ -69,7 +88,7 @@ impl FrameUniforms {
                 plan.params.mode.gradient_lit() as u32,
                 plan.params.gradient_specular as u32,
                 0,
-                plan.clip_half_spaces.len().min(MAX_HALF_SPACES) as u32,
+                (LUT_SIZE - 1) as u32,
             ],
             specular_ramp: [crate::shading::SPECULAR_RAMP[0], crate::shading::SPECULAR_RAMP[1], 0.0, 0.0],
             shown: [plan.shown.x0, plan.shown.y0, plan.shown.width(), plan.shown.height()],
@@ -80,7 +99,7 @@ impl FrameUniforms {
                     [p.share, p.path_per_depth, (p.traversal == Traversal::BackToFront) as u32 as f32, 0.0]
                 })
             }),
-            clip: std::array::from_fn(|i| plan.clip_half_spaces.get(i).copied().unwrap_or([0.0; 4])),
+            space: SpaceUniforms::new(plan.dims, &plan.clip_half_spaces),
         }
     }
 }
