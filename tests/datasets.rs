@@ -5,6 +5,7 @@ mod common;
 
 use glam::{DMat3, DVec3};
 use penumbra::io::{self, LoadOptions};
+use penumbra::volume::Warning;
 use penumbra::volume::{Modality, ValueRange, ValueUnit, Volume, VoxelType};
 use std::path::Path;
 
@@ -56,7 +57,8 @@ fn ct_pancreas_all_variants_at_once_dedupe_by_sop_instance_uid() {
     };
     let v = load(&data.join("ct_pancreas_philips"));
     assert_eq!(v.dims(), [512, 512, 32]);
-    assert!(v.warnings().iter().any(|w| w.contains("128 duplicate SOP Instance UIDs ignored")), "{:?}", v.warnings());
+    let duplicates = |w: &Warning| matches!(w, Warning::DuplicateInstances { count: 128, .. });
+    assert!(v.warnings().iter().any(duplicates), "{:?}", v.warnings());
 }
 
 #[test]
@@ -79,9 +81,9 @@ fn enhanced_mr_multiframe_four_encodings() {
     check(&reference, [64, 64, 10], [1.0, 1.0, 1.2], VoxelType::U16, [0.0, 467.0]);
     assert_eq!(reference.modality(), Modality::Mr);
     // No pixel measures or functional groups: the defaults are reported.
-    for expected in ["no PixelSpacing", "SpacingBetweenSlices"] {
-        assert!(reference.warnings().iter().any(|w| w.contains(expected)), "{expected}: {:?}", reference.warnings());
-    }
+    let w = reference.warnings();
+    assert!(w.contains(&Warning::NoPixelSpacing), "{w:?}");
+    assert!(w.iter().any(|w| matches!(w, Warning::PositionsUnknown { source: "SpacingBetweenSlices", .. })), "{w:?}");
     for name in ["emri_small_RLE.dcm", "emri_small_jpeg_ls_lossless.dcm", "emri_small_big_endian.dcm"] {
         let v = load(&dir.join(name));
         assert_eq!(v.voxels(), reference.voxels(), "{name}");
@@ -135,7 +137,8 @@ fn headsq_slice_stack_both_headers() {
     // The original header's `space: 3D-left-handed` loads too, with a warning.
     let original = load(&data.join("raw_headsq/quarter.nhdr"));
     assert_eq!(original.voxels(), fixed.voxels());
-    assert!(original.warnings().iter().any(|w| w.contains("3D-left-handed")));
+    let space = Warning::SpaceNotPatient { space: "3D-left-handed".into() };
+    assert!(original.warnings().contains(&space), "{:?}", original.warnings());
     // One slice as headerless raw: quarter.1 is the first z slice.
     let options = LoadOptions { raw: Some(io::RawOptions::new([64, 64, 1], VoxelType::I16)), ..Default::default() };
     let first = io::load(&data.join("raw_headsq/quarter.1"), &options).unwrap();

@@ -9,6 +9,7 @@ mod common;
 
 use common::dicom_files::{self, Encoding, Image, RtDose};
 use penumbra::io::{self, LoadOptions};
+use penumbra::volume::Warning;
 use penumbra::volume::{Modality, ValueUnit, Volume};
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
@@ -213,7 +214,8 @@ fn check_rt_dose(v: &Volume, z0: f64) {
     assert!((o.x - x).abs() < 1e-9 && (o.y - y).abs() < 1e-9 && (o.z - z0).abs() < 1e-9, "{o}");
     assert_eq!(v.modality(), Modality::RtDose);
     assert_eq!(v.unit(), ValueUnit::Gray);
-    assert!(!v.warnings().iter().any(|w| w.contains("position")), "{:?}", v.warnings());
+    let about_positions = |w: &Warning| matches!(w, Warning::NoPositions | Warning::PositionsUnknown { .. });
+    assert!(!v.warnings().iter().any(about_positions), "{:?}", v.warnings());
 }
 
 #[test]

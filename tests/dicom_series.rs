@@ -8,6 +8,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec3};
 use penumbra::io::dicom::{self, DicomWriteOptions};
 use penumbra::io::{self, LoadError, LoadOptions};
 use penumbra::phantom::PhantomKind;
+use penumbra::volume::Warning;
 use penumbra::volume::{Modality, Rescale, Volume, VoxelData};
 use std::path::{Path, PathBuf};
 
@@ -82,7 +83,7 @@ fn a_removed_slice_is_filled_and_reported() {
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims(), [16, 12, 8], "geometry stays exact");
     assert!(
-        back.warnings().iter().any(|w| w.contains("1 missing slice between IM00003.dcm and IM00005.dcm")),
+        back.warnings().iter().any(|w| matches!(w, Warning::MissingSlices { count: 1, after, before, .. } if after == "IM00003.dcm" && before == "IM00005.dcm")),
         "{:?}",
         back.warnings()
     );
@@ -98,7 +99,7 @@ fn a_copied_file_is_a_duplicate_not_a_slice() {
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims()[2], 8);
     assert!(
-        back.warnings().iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")),
+        back.warnings().iter().any(|w| matches!(w, Warning::DuplicateInstances { count: 1, .. })),
         "{:?}",
         back.warnings()
     );
@@ -112,7 +113,7 @@ fn uneven_spacing_is_reported() {
     let p = v.world_from_index().transform_point3(DVec3::new(0.0, 0.0, 4.3));
     common::edit_dicom(&files[4], |obj| common::put_ds(obj, tags::IMAGE_POSITION_PATIENT, &p.to_array()));
     let back = load(dir.path()).unwrap();
-    assert!(back.warnings().iter().any(|w| w.contains("non-uniform slice spacing")), "{:?}", back.warnings());
+    assert!(back.warnings().iter().any(|w| matches!(w, Warning::UnevenSpacing { .. })), "{:?}", back.warnings());
 }
 
 #[test]
@@ -124,7 +125,7 @@ fn gantry_tilt_is_placed_exactly_and_reported() {
     let back = load(dir.path()).unwrap();
     assert_affine_close(back.world_from_index(), v.world_from_index());
     assert_eq!(back.voxels(), v.voxels());
-    assert!(back.warnings().iter().any(|w| w.contains("gantry tilt")), "{:?}", back.warnings());
+    assert!(back.warnings().iter().any(|w| matches!(w, Warning::Sheared { .. })), "{:?}", back.warnings());
 }
 
 #[test]
@@ -184,7 +185,7 @@ fn per_slice_rescale_becomes_physical_values() {
     assert_eq!(back.rescale(), Rescale::IDENTITY);
     assert_eq!(back.value(0, 0, 0), -924.0);
     assert_eq!(back.value(0, 0, 1), -824.0, "2 × 100 − 1024");
-    assert!(back.warnings().iter().any(|w| w.contains("rescale slope/intercept differ")), "{:?}", back.warnings());
+    assert!(back.warnings().iter().any(|w| matches!(w, Warning::RescaleDiffers { .. })), "{:?}", back.warnings());
 }
 
 #[test]
@@ -215,5 +216,9 @@ fn two_orientations_of_one_series_load_the_largest() {
     }
     let back = load(dir.path()).unwrap();
     assert_eq!(back.dims(), [16, 12, 8]);
-    assert!(back.warnings().iter().any(|w| w.contains("2 orientations")), "{:?}", back.warnings());
+    assert!(
+        back.warnings().iter().any(|w| matches!(w, Warning::SeveralOrientations { stacks, .. } if stacks.len() == 2)),
+        "{:?}",
+        back.warnings()
+    );
 }

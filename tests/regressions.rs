@@ -4,6 +4,7 @@
 
 mod common;
 
+use penumbra::volume::Warning;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -53,7 +54,7 @@ fn junk_after_the_pixel_data_is_ignored_not_allocated() {
     assert_eq!(code, Some(0), "{stderr}");
     let v = penumbra::io::load(&path, &Default::default()).expect("loads");
     assert!(
-        v.warnings().iter().any(|w| w.contains("not DICOM") && w.contains("junk-after-pixel-data.dcm")),
+        v.warnings().iter().any(|w| matches!(w, Warning::TrailingBytes { files } if files.iter().any(|f| f.ends_with("junk-after-pixel-data.dcm")))),
         "{:?}",
         v.warnings()
     );

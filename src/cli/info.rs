@@ -62,7 +62,7 @@ pub fn to_json(name: &str, v: &Volume) -> serde_json::Value {
         "series_uid": v.series_uid(),
         "slice_count": v.dims()[2],
         "memory_bytes": v.voxels().as_bytes().len(),
-        "warnings": v.warnings(),
+        "warnings": v.warnings().iter().map(ToString::to_string).collect::<Vec<_>>(),
     })
 }
 

@@ -7,6 +7,7 @@
 
 use super::samples::{Endian, Layout, SampleType, read_fully, read_voxels};
 use super::{LoadError, LoadOptions, limits};
+use crate::volume::Warning;
 use crate::volume::{Rescale, Volume, VoxelType};
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 use std::io::{BufReader, Read};
@@ -107,7 +108,7 @@ fn unit_mm(xyzt_units: u8) -> f64 {
 }
 
 /// World-from-index in LPS mm.
-fn affine(h: &Header, warnings: &mut Vec<String>) -> DAffine3 {
+fn affine(h: &Header, warnings: &mut Vec<Warning>) -> DAffine3 {
     let to_mm = unit_mm(h.xyzt_units);
     let ras = if h.sform_code > 0 {
         let r = h.srow.map(|row| row.map(|v| v as f64));
@@ -130,8 +131,7 @@ fn affine(h: &Header, warnings: &mut Vec<String>) -> DAffine3 {
             let scale = DMat3::from_diagonal(DVec3::new(pix.x, pix.y, pix.z * qfac));
             DAffine3::from_mat3_translation(rotation * scale, DVec3::from_array(h.qoffset.map(|v| v as f64)))
         } else {
-            warnings
-                .push("NIfTI header has neither sform nor qform; orientation unknown, pixdim scaling used".to_string());
+            warnings.push(Warning::NoTransform);
             DAffine3::from_mat3(DMat3::from_diagonal(pix))
         }
     };
@@ -174,8 +174,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     }
     let extra: u64 = (4..=7).map(|i| extent(i) as u64).product();
     if extra > 1 {
-        warnings
-            .push(format!("NIfTI holds {extra} volumes (dims {:?}); the first is shown", &h.dim[1..=ndim as usize]));
+        warnings.push(Warning::ExtraVolumes { count: extra, dims: h.dim[1..=ndim as usize].to_vec() });
     }
     let dims = [extent(1) as u64, extent(2) as u64, extent(3) as u64];
     let sample = sample_type(path, h.datatype)?;

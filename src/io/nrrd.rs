@@ -8,6 +8,7 @@
 
 use super::samples::{Endian, Layout, SampleType, read_part};
 use super::{LoadError, LoadOptions, limits};
+use crate::volume::Warning;
 use crate::volume::{Modality, Volume, VoxelData, VoxelType};
 use glam::{DAffine3, DMat3, DVec3};
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
@@ -149,10 +150,10 @@ fn space_to_lps(space: &str) -> Option<DVec3> {
 }
 
 /// Geometry from `space directions` / `spacings`, `space origin`, `space`.
-fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) -> Result<DAffine3, LoadError> {
+fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<Warning>) -> Result<DAffine3, LoadError> {
     let flip = match h.get("space") {
         Some(space) => space_to_lps(space).unwrap_or_else(|| {
-            warnings.push(format!("NRRD space '{space}' is not a patient frame; treated as LPS"));
+            warnings.push(Warning::SpaceNotPatient { space: space.to_string() });
             DVec3::ONE
         }),
         None => DVec3::ONE,
@@ -186,7 +187,7 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<String>) ->
             axes[i] *= if v.is_finite() && *v > 0.0 { *v } else { 1.0 };
         }
     } else {
-        warnings.push("NRRD header gives no spacing; 1 mm assumed".to_string());
+        warnings.push(Warning::NoSpacing);
     }
     let origin = match h.get("space origin") {
         Some(o) => {

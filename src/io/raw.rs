@@ -67,7 +67,7 @@ pub fn load(path: &Path, raw: &RawOptions, options: &LoadOptions) -> Result<Volu
     let mut volume = Volume::axis_aligned(dims, voxels, spacing, DVec3::ZERO)
         .map_err(|e| LoadError::invalid(path, e.to_string()))?
         .with_modality(raw.modality);
-    volume.push_warning("raw data: orientation unknown, assumed axis-aligned LPS with origin 0");
+    volume.push_warning(crate::volume::Warning::RawOrientation);
     Ok(volume)
 }
 

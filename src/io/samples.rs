@@ -60,8 +60,8 @@ impl SampleType {
     }
 
     /// The warning a loader attaches when it narrowed the samples.
-    pub fn conversion_warning(self) -> Option<String> {
-        (self == SampleType::F64).then(|| "f64 samples stored as f32 (about 7 significant digits kept)".to_string())
+    pub fn conversion_warning(self) -> Option<crate::volume::Warning> {
+        (self == SampleType::F64).then_some(crate::volume::Warning::NarrowedToF32)
     }
 }
 

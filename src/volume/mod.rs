@@ -8,6 +8,7 @@ mod resample;
 mod stats;
 mod trilinear;
 mod voxels;
+mod warning;
 
 use glam::{DAffine3, DMat3, DVec3};
 use std::fmt;
@@ -15,6 +16,7 @@ use std::fmt;
 pub use stats::{Histogram, ValueRange};
 pub use trilinear::{Trilinear, mix};
 pub use voxels::{Voxel, VoxelData, VoxelType};
+pub use warning::Warning;
 
 /// The imaging modality, as far as it changes defaults (transfer functions,
 /// window presets, value units).
@@ -116,7 +118,7 @@ pub struct Volume {
     unit: ValueUnit,
     modality: Modality,
     series_uid: Option<String>,
-    warnings: Vec<String>,
+    warnings: Vec<Warning>,
 }
 
 /// Why a `Volume` could not be built from its parts.
@@ -189,8 +191,8 @@ impl Volume {
         self
     }
 
-    pub fn push_warning(&mut self, warning: impl Into<String>) {
-        self.warnings.push(warning.into());
+    pub fn push_warning(&mut self, warning: Warning) {
+        self.warnings.push(warning);
     }
 
     pub fn dims(&self) -> [usize; 3] {
@@ -257,7 +259,7 @@ impl Volume {
         self.series_uid.as_deref()
     }
 
-    pub fn warnings(&self) -> &[String] {
+    pub fn warnings(&self) -> &[Warning] {
         &self.warnings
     }
 

@@ -16,6 +16,7 @@ pub use scan::describe_sop_class;
 pub use write::{DicomWriteOptions, write_series};
 
 use super::{LoadError, LoadOptions, limits};
+use crate::volume::Warning;
 use crate::volume::{Modality, Rescale, Volume};
 use rayon::prelude::*;
 use scan::Skip;
@@ -49,11 +50,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
         plan.slots.iter().flatten().filter(|s| s.valid_len.is_some()).map(|s| s.path.display().to_string()).collect();
     junk.dedup();
     if !junk.is_empty() {
-        warnings.push(format!(
-            "{} file(s) end in bytes that are not DICOM after the pixel data; they were ignored: {}",
-            junk.len(),
-            junk.join(", ")
-        ));
+        warnings.push(Warning::TrailingBytes { files: junk });
     }
     let dims = plan.dims.map(|d| d as u64);
     limits::check_dims(origin, dims, plan.voxel_type, options)?;
@@ -141,20 +138,14 @@ fn no_images(origin: &Path, files: &[PathBuf], single_file: bool, mut skipped: V
     LoadError::NoImages { path: origin.to_path_buf(), details }
 }
 
-fn skipped_warning(skipped: &[(PathBuf, Skip)]) -> Option<String> {
+fn skipped_warning(skipped: &[(PathBuf, Skip)]) -> Option<Warning> {
     let failed: Vec<&LoadError> =
         skipped.iter().filter_map(|(_, s)| if let Skip::Failed(e) = s { Some(e) } else { None }).collect();
-    failed.first().map(|e| {
-        format!(
-            "{} DICOM file{} could not be read and were skipped; the first: {e}",
-            failed.len(),
-            if failed.len() == 1 { "" } else { "s" }
-        )
-    })
+    failed.first().map(|e| Warning::SkippedFiles { count: failed.len(), first: e.to_string() })
 }
 
 /// Picks the stack to load: the requested series, or the only one.
-fn choose_stack(origin: &Path, stacks: Vec<Stack>, options: &LoadOptions) -> Result<(Stack, Vec<String>), LoadError> {
+fn choose_stack(origin: &Path, stacks: Vec<Stack>, options: &LoadOptions) -> Result<(Stack, Vec<Warning>), LoadError> {
     let mut uids: Vec<&str> = stacks.iter().map(|s| s.series_uid.as_str()).collect();
     uids.sort();
     uids.dedup();
@@ -178,12 +169,8 @@ fn choose_stack(origin: &Path, stacks: Vec<Stack>, options: &LoadOptions) -> Res
     let mut candidates: Vec<Stack> = stacks.into_iter().filter(|s| s.series_uid == wanted).collect();
     let mut warnings = Vec::new();
     if candidates.len() > 1 {
-        let sizes: Vec<String> = candidates.iter().map(|s| s.slices.len().to_string()).collect();
-        warnings.push(format!(
-            "series {wanted} has {} orientations (stacks of {} slices, e.g. a localizer): the largest is loaded",
-            candidates.len(),
-            sizes.join(", ")
-        ));
+        let stacks = candidates.iter().map(|s| s.slices.len()).collect();
+        warnings.push(Warning::SeveralOrientations { series_uid: wanted.clone(), stacks });
     }
     Ok((candidates.swap_remove(0), warnings))
 }

@@ -4,6 +4,7 @@
 //! No I/O here; [`super::decode`] fills the planned volume.
 
 use super::super::{LoadError, SeriesSummary};
+use crate::volume::Warning;
 use crate::volume::{Rescale, ValueUnit, VoxelType};
 use glam::{DAffine3, DMat3, DVec3};
 use std::collections::{BTreeMap, HashSet};
@@ -151,7 +152,7 @@ pub struct SeriesPlan {
     pub voxel_type: VoxelType,
     pub modality: String,
     pub series_uid: String,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// Relative spacing error tolerated before a gap counts as uneven.
@@ -173,21 +174,18 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
     let [row_dir, col_dir] = match first.orientation {
         Some([r, c]) if r.length() > 0.5 && c.length() > 0.5 => {
             if r.dot(c).abs() > 1e-3 {
-                warnings.push(format!(
-                    "ImageOrientationPatient rows and columns are not perpendicular (cos = {:.4})",
-                    r.dot(c)
-                ));
+                warnings.push(Warning::NotPerpendicular { cos: r.dot(c) });
             }
             [r.normalize(), c.normalize()]
         }
         _ => {
-            warnings.push("no ImageOrientationPatient: axial orientation assumed".to_string());
+            warnings.push(Warning::NoOrientation);
             [DVec3::X, DVec3::Y]
         }
     };
     let normal = row_dir.cross(col_dir).normalize();
     let pixel_spacing = first.pixel_spacing_mm.unwrap_or_else(|| {
-        warnings.push("no PixelSpacing: 1 mm assumed".to_string());
+        warnings.push(Warning::NoPixelSpacing);
         [1.0, 1.0]
     });
 
@@ -200,8 +198,7 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
         RescalePlan::Uniform(rescales[0])
     } else {
         let t = per_slice_type(&first.pixel, &rescales);
-        warnings
-            .push(format!("rescale slope/intercept differ between slices: values converted to {t} physical values"));
+        warnings.push(Warning::RescaleDiffers { voxel_type: t });
         RescalePlan::PerSlice(t)
     };
     let voxel_type = match &rescale {
@@ -223,7 +220,7 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
 
 /// Drops repeated SOP Instance UIDs (the same image loaded twice, e.g. from
 /// two copies of a folder), keeping the first.
-fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHeader> {
+fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<Warning>) -> Vec<SliceHeader> {
     let mut seen = HashSet::new();
     let mut kept = Vec::with_capacity(slices.len());
     let mut dropped = Vec::new();
@@ -237,14 +234,12 @@ fn dedupe(slices: Vec<SliceHeader>, warnings: &mut Vec<String>) -> Vec<SliceHead
     if let Some(d) = dropped.first() {
         let original =
             kept.iter().find(|k| k.sop_instance_uid == d.sop_instance_uid && k.frame == d.frame).expect("kept first");
-        warnings.push(format!(
-            "{} duplicate SOP Instance UID{} ignored (e.g. {} in both {} and {})",
-            dropped.len(),
-            if dropped.len() == 1 { "" } else { "s" },
-            d.sop_instance_uid,
-            original.path.display(),
-            d.path.display()
-        ));
+        warnings.push(Warning::DuplicateInstances {
+            count: dropped.len(),
+            uid: d.sop_instance_uid.clone(),
+            kept: original.path.clone(),
+            dropped: d.path.clone(),
+        });
     }
     kept
 }
@@ -289,7 +284,7 @@ fn check_uniform(slices: &[SliceHeader], origin: &Path) -> Result<(), LoadError>
 fn sort_slices(
     mut slices: Vec<SliceHeader>,
     normal: DVec3,
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
 ) -> (Vec<SliceHeader>, Option<Vec<f64>>) {
     let by_number = |a: &SliceHeader, b: &SliceHeader| {
         (a.instance_number, &a.path, a.frame).cmp(&(b.instance_number, &b.path, b.frame))
@@ -301,8 +296,7 @@ fn sort_slices(
         (slices, Some(d))
     } else {
         if slices.len() > 1 {
-            warnings
-                .push("no ImagePositionPatient for every slice: slices ordered by instance / frame number".to_string());
+            warnings.push(Warning::NoPositions);
         }
         slices.sort_by(by_number);
         (slices, None)
@@ -345,7 +339,7 @@ fn place(
     positions: &Option<Vec<f64>>,
     normal: DVec3,
     first: &SliceHeader,
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
 ) -> (Vec<Option<SliceHeader>>, DVec3, DVec3) {
     let fallback_spacing = || first.spacing_between_slices_mm.or(first.slice_thickness_mm).unwrap_or(1.0);
     let Some(d) = positions.as_ref().filter(|d| d.len() > 1) else {
@@ -358,8 +352,7 @@ fn place(
             } else {
                 "a default"
             };
-            warnings
-                .push(format!("slice positions unknown: slices stacked along the normal at {spacing} mm ({source})"));
+            warnings.push(Warning::PositionsUnknown { spacing_mm: spacing, source });
         }
         let origin = sorted[0].position_mm.unwrap_or(DVec3::ZERO);
         return (sorted.into_iter().map(Some).collect(), normal * spacing, origin);
@@ -389,9 +382,7 @@ fn place(
     if uneven || total_missing > sorted.len() {
         let (lo, hi) = gaps.iter().fold((f64::MAX, f64::MIN), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
         let mean = (d[d.len() - 1] - d[0]) / (d.len() - 1) as f64;
-        warnings.push(format!(
-            "non-uniform slice spacing ({lo:.3}–{hi:.3} mm): the volume uses the mean spacing {mean:.3} mm, so slice positions are approximate"
-        ));
+        warnings.push(Warning::UnevenSpacing { min_mm: lo, max_mm: hi, mean_mm: mean });
         let step = (last_pos - first_pos) / (sorted.len() - 1) as f64;
         return (sorted.into_iter().map(Some).collect(), step, first_pos);
     }
@@ -400,22 +391,20 @@ fn place(
     for (i, s) in sorted.iter().enumerate() {
         slots.push(Some(s.clone()));
         if let Some((_, count)) = next_gap.next_if(|(g, _)| *g == i) {
-            warnings.push(format!(
-                "{count} missing slice{} between {} and {} ({:.3} mm gap, spacing {spacing:.3} mm): filled with the lowest value",
-                if *count == 1 { "" } else { "s" },
-                describe(s),
-                describe(&sorted[i + 1]),
-                gaps[i]
-            ));
+            warnings.push(Warning::MissingSlices {
+                count: *count,
+                after: describe(s),
+                before: describe(&sorted[i + 1]),
+                gap_mm: gaps[i],
+                spacing_mm: spacing,
+            });
             slots.extend(std::iter::repeat_n(None, *count));
         }
     }
     let step = (last_pos - first_pos) / (slots.len() - 1) as f64;
     let tilt_deg = step.normalize().dot(normal).clamp(-1.0, 1.0).acos().to_degrees();
     let step = if tilt_deg > 0.01 {
-        warnings.push(format!(
-            "slices are stacked at {tilt_deg:.2}° to their normal (gantry tilt or a sheared stack): placed exactly with a sheared world_from_index"
-        ));
+        warnings.push(Warning::Sheared { tilt_deg });
         step
     } else {
         normal * step.dot(normal)
@@ -513,7 +502,7 @@ mod tests {
         assert_eq!(p.slots.iter().filter(|s| s.is_none()).count(), 2);
         assert!(p.slots[2].is_none() && p.slots[3].is_none());
         assert!(
-            p.warnings.iter().any(|w| w.contains("2 missing slices between s2.dcm and s5.dcm")),
+            p.warnings.iter().any(|w| matches!(w, Warning::MissingSlices { count: 2, after, before, .. } if after == "s2.dcm" && before == "s5.dcm")),
             "{:?}",
             p.warnings
         );
@@ -525,7 +514,7 @@ mod tests {
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 4);
         assert!(
-            p.warnings.iter().any(|w| w.contains("non-uniform slice spacing (3.000–4.000 mm)")),
+            p.warnings.iter().any(|w| matches!(w, Warning::UnevenSpacing { min_mm: 3.0, max_mm: 4.0, .. })),
             "{:?}",
             p.warnings
         );
@@ -538,7 +527,11 @@ mod tests {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), copy, slice(3, 6.0)];
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert_eq!(p.dims[2], 3);
-        assert!(p.warnings.iter().any(|w| w.contains("1 duplicate SOP Instance UID ignored")), "{:?}", p.warnings);
+        assert!(
+            p.warnings.iter().any(|w| matches!(w, Warning::DuplicateInstances { count: 1, .. })),
+            "{:?}",
+            p.warnings
+        );
     }
 
     #[test]
@@ -570,7 +563,11 @@ mod tests {
             .collect();
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.5, 3.0)).length() < 1e-12);
-        assert!(p.warnings.iter().any(|w| w.contains("9.46°")), "{:?}", p.warnings);
+        assert!(
+            p.warnings.iter().any(|w| matches!(w, Warning::Sheared { tilt_deg } if (tilt_deg - 9.46).abs() < 0.005)),
+            "{:?}",
+            p.warnings
+        );
     }
 
     #[test]
@@ -609,6 +606,10 @@ mod tests {
             .collect();
         let p = plan(stack(slices), Path::new("dir")).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-12);
-        assert!(p.warnings.iter().any(|w| w.contains("1.2 mm (SpacingBetweenSlices)")), "{:?}", p.warnings);
+        assert!(
+            p.warnings.contains(&Warning::PositionsUnknown { spacing_mm: 1.2, source: "SpacingBetweenSlices" }),
+            "{:?}",
+            p.warnings
+        );
     }
 }
