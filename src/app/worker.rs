@@ -193,7 +193,7 @@ impl RenderThread {
 
     /// An MPR slice where it is drawn faster (`penumbra bench`, "MPR"): on
     /// a hardware GPU; on a software one only a slab (lavapipe: a plain
-    /// slice 12 ms against the CPU's 5, a 10 mm MIP slab 142 against 196);
+    /// slice 11 ms against the CPU's 5, a 10 mm MIP slab 120–132 against 182–187);
     /// on the CPU when the GPU fails, as a frame would be.
     fn reslice(&mut self, v: &Volume, request: &ResliceRequest) -> SliceValues {
         if let Backend::Gpu(r) = &mut self.backend

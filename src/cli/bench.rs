@@ -212,9 +212,9 @@ struct ViewerLink {
     to_egui_image_ms: f64,
 }
 
-/// The 3D view of a 1440×900 window: the window less the 330-point side
-/// panel and the two bars, halved each way in the 2×2 layout.
-const VIEWER_3D_SIZES: [(u32, u32); 2] = [(551, 424), (1106, 852)];
+/// The 3D view of a 1440×900 window (from `view --screenshot`): a quarter
+/// of the central panel in the 2×2 layout, and the panel maximised.
+const VIEWER_3D_SIZES: [(u32, u32); 2] = [(477, 414), (971, 836)];
 
 fn viewer_link(ctx: &GpuContext) -> Result<Vec<ViewerLink>> {
     VIEWER_3D_SIZES
