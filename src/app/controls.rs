@@ -290,9 +290,9 @@ fn light_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 let mut patient = matches!(l.frame, LightFrame::Patient { .. });
                 if ui.checkbox(&mut patient, "light stays with the patient").changed() {
                     l.frame = if patient {
-                        let d = crate::geometry::Light::direction_in_view(l.tilt_rad, l.rotation_rad);
                         // Fix the current direction in patient space (anterior view's axes).
-                        LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
+                        let d = crate::geometry::Light::patient_direction_from_anterior(l.tilt_rad, l.rotation_rad);
+                        LightFrame::Patient { direction_in_world: d }
                     } else {
                         LightFrame::Camera
                     };

@@ -5,6 +5,7 @@ mod bench;
 mod clipping;
 mod info;
 mod input;
+mod movie;
 mod output;
 mod presets;
 mod progress;
@@ -43,6 +44,8 @@ enum Command {
     Convert(ConvertArgs),
     /// Render one frame headless to PNG.
     Render(Box<render::RenderArgs>),
+    /// A turntable or light sweep as an animated GIF or PNG.
+    Movie(Box<movie::MovieArgs>),
     /// Time every mode on built-in configurations (or a file).
     Bench(bench::BenchArgs),
     /// List, show, export and import transfer-function presets.
@@ -91,6 +94,7 @@ pub fn main() -> ExitCode {
         Command::Phantom(args) => phantom(args),
         Command::Convert(args) => convert(args),
         Command::Render(args) => render::run(*args),
+        Command::Movie(args) => movie::run(*args),
         Command::Bench(args) => bench::run(args),
         Command::Presets(args) => presets::run(args),
         Command::Slice(args) => slice::run(*args),

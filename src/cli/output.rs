@@ -1,4 +1,4 @@
-//! The arguments `render` and `slice` share: which renderer draws, and the
+//! The arguments `render`, `slice` and `movie` share: which renderer draws, and the
 //! PNG it goes to (never replacing a file without `--force`).
 
 use anyhow::{Context, Result, bail};
@@ -13,7 +13,7 @@ pub struct ImageOutput {
     /// The CPU finishes the job if the GPU fails.
     #[arg(long, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
-    /// Output PNG.
+    /// Output file: a PNG (`movie`: .gif, or .png for an animated PNG).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Replace an existing output file.

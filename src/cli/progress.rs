@@ -37,3 +37,18 @@ pub fn finish() {
         bar.finish_and_clear();
     }
 }
+
+/// A counter of `total` `what` on stderr when it is a terminal (hidden otherwise).
+pub fn counter(total: u64, what: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} {elapsed}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}

@@ -240,21 +240,34 @@ fn cpu(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> (image::Rgba
     (image, start.elapsed())
 }
 
+impl RenderArgs {
+    /// The volume, the frame and the transfer function the flags ask for;
+    /// warnings and the preset on stderr.
+    pub(super) fn scene(&self) -> Result<(Volume, FrameParams, TransferFunction)> {
+        let volume = self.volume()?;
+        for w in volume.warnings() {
+            eprintln!("warning: {w}");
+        }
+        let preset = self.preset.as_deref().map(super::presets::resolve).transpose()?;
+        if let Some(p) = &preset {
+            eprintln!("preset: {} ({})", p.name, p.modality.name());
+        }
+        let params = self.params(preset.as_ref(), &volume)?;
+        let tf = match &preset {
+            Some(p) => p.transfer_function(),
+            None => TransferFunction::default_for(volume.modality(), volume.value_range()),
+        };
+        Ok((volume, params, tf))
+    }
+
+    pub(super) fn output(&self) -> &super::output::ImageOutput {
+        &self.out
+    }
+}
+
 pub fn run(args: RenderArgs) -> Result<()> {
     args.out.check_free()?;
-    let volume = args.volume()?;
-    for w in volume.warnings() {
-        eprintln!("warning: {w}");
-    }
-    let preset = args.preset.as_deref().map(super::presets::resolve).transpose()?;
-    if let Some(p) = &preset {
-        eprintln!("preset: {} ({})", p.name, p.modality.name());
-    }
-    let params = args.params(preset.as_ref(), &volume)?;
-    let tf = match &preset {
-        Some(p) => p.transfer_function(),
-        None => TransferFunction::default_for(volume.modality(), volume.value_range()),
-    };
+    let (volume, params, tf) = args.scene()?;
     let plan = FramePlan::for_volume(&volume, &params);
     for w in &plan.warnings {
         eprintln!("warning: {w}");

@@ -72,6 +72,14 @@ impl Light {
         DVec3::new(st * cr, st * sr, ct)
     }
 
+    /// The patient-space direction of tilt and rotation taken in the
+    /// anterior view (view x = patient +x, y = +z superior, z = −y anterior):
+    /// how presets, the CLI and the viewer fix a light to the patient.
+    pub fn patient_direction_from_anterior(tilt_rad: f64, rotation_rad: f64) -> DVec3 {
+        let d = Light::direction_in_view(tilt_rad, rotation_rad);
+        DVec3::new(d.x, -d.z, d.y)
+    }
+
     /// The light's direction, tilt and rotation for the current view.
     pub fn resolve(&self, view_from_world: DAffine3) -> ResolvedLight {
         // Not a number (from the library's callers; the CLI, presets and

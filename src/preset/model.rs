@@ -210,9 +210,7 @@ impl LightSpec {
         let (tilt, rotation) = (self.tilt_deg.to_radians(), self.rotation_deg.to_radians());
         let frame = match self.frame {
             LightFrameName::Patient => {
-                // The anterior view's axes: view x = +x (left), y = +z (superior), z = −y (anterior).
-                let d = Light::direction_in_view(tilt, rotation);
-                LightFrame::Patient { direction_in_world: glam::DVec3::new(d.x, -d.z, d.y) }
+                LightFrame::Patient { direction_in_world: Light::patient_direction_from_anterior(tilt, rotation) }
             }
             LightFrameName::Camera => LightFrame::Camera,
         };

@@ -1,0 +1,199 @@
+//! `penumbra movie`: a turntable or a light sweep as an animated GIF or
+//! PNG, every frame drawn as `render` draws one, at exactly the size asked.
+
+use super::render::{RenderArgs, gpu_or_cpu};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use penumbra::frame::{FrameParams, FramePlan};
+use penumbra::geometry::{Light, LightFrame};
+use std::f64::consts::TAU;
+use std::path::Path;
+
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("motion").required(true)))]
+pub struct MovieArgs {
+    #[command(flatten)]
+    render: RenderArgs,
+    /// N frames, one turn of the camera about the patient's vertical axis.
+    #[arg(long, value_name = "N", group = "motion", value_parser = clap::value_parser!(u32).range(2..=3600))]
+    turntable: Option<u32>,
+    /// N frames, the light once round the view at its tilt.
+    #[arg(long, value_name = "N", group = "motion", value_parser = clap::value_parser!(u32).range(2..=3600))]
+    light_sweep: Option<u32>,
+    /// Frames per second, 0.1–100.
+    #[arg(long, default_value_t = 10.0, value_parser = fps)]
+    fps: f64,
+}
+
+fn fps(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (0.1..=100.0).contains(&v) => Ok(v),
+        _ => Err(format!("'{s}': give frames per second in 0.1–100")),
+    }
+}
+
+/// What the file's extension asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Container {
+    Gif,
+    Apng,
+}
+
+fn container(path: &Path) -> Result<Container> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("gif") => Ok(Container::Gif),
+        Some("png" | "apng") => Ok(Container::Apng),
+        other => bail!(
+            "{}: movies are written as .gif or .png (animated PNG){}",
+            path.display(),
+            if other == Some("mp4") { "; .mp4 needs a video encoder this build does not have" } else { "" }
+        ),
+    }
+}
+
+/// Frame `i` of `n`: the camera (turntable) or the light (sweep) turned by i/n of a turn.
+fn frame_params(base: &FrameParams, turntable: bool, i: u32, n: u32) -> FrameParams {
+    let turn = TAU * i as f64 / n as f64;
+    let mut p = *base;
+    if turntable {
+        p.camera.azimuth_rad += turn;
+    } else {
+        p.light = swept(base.light, turn);
+    }
+    p
+}
+
+/// The light turned by `turn` on screen; one fixed to the patient turns
+/// as it would in the anterior view it was set in.
+fn swept(light: Light, turn: f64) -> Light {
+    let rotation_rad = light.rotation_rad + turn;
+    let frame = match light.frame {
+        LightFrame::Camera => LightFrame::Camera,
+        LightFrame::Patient { .. } => LightFrame::Patient {
+            direction_in_world: Light::patient_direction_from_anterior(light.tilt_rad, rotation_rad),
+        },
+    };
+    Light { rotation_rad, frame, ..light }
+}
+
+pub fn run(args: MovieArgs) -> Result<()> {
+    let out = args.render.output();
+    let kind = container(&out.output)?;
+    out.check_free()?;
+    let (volume, params, tf) = args.render.scene()?;
+    let (turntable, n) = match (args.turntable, args.light_sweep) {
+        (Some(n), _) => (true, n),
+        (None, Some(n)) => (false, n),
+        (None, None) => unreachable!("clap requires one"),
+    };
+    let frames: Vec<FrameParams> = (0..n).map(|i| frame_params(&params, turntable, i, n)).collect();
+    for w in &FramePlan::for_volume(&volume, &params).warnings {
+        eprintln!("warning: {w}");
+    }
+    let bar = super::progress::counter(n as u64, "frames");
+    let start = std::time::Instant::now();
+    let images = gpu_or_cpu(
+        out.backend,
+        &volume,
+        |renderer| {
+            renderer.set_transfer_function(&tf, volume.value_range());
+            frames
+                .iter()
+                .map(|p| {
+                    let image = renderer.render(p).map(|f| f.image);
+                    bar.inc(1);
+                    image
+                })
+                .collect::<Result<Vec<_>, _>>()
+        },
+        || {
+            bar.reset();
+            let prepared = penumbra::reference::Prepared::of(&volume);
+            frames
+                .iter()
+                .map(|p| {
+                    let plan = FramePlan::for_volume(&volume, p);
+                    let image = penumbra::reference::render_prepared(&volume, &prepared, &tf, &plan);
+                    bar.inc(1);
+                    image
+                })
+                .collect()
+        },
+    );
+    bar.finish_and_clear();
+    eprintln!(
+        "{} frames of {}×{} ({}), {:.1} s",
+        n,
+        params.width,
+        params.height,
+        if turntable { "turntable" } else { "light sweep" },
+        start.elapsed().as_secs_f64()
+    );
+    penumbra::io::write_atomically(&out.output, out.force, |w| match kind {
+        Container::Gif => write_gif(w, &images, args.fps),
+        Container::Apng => write_apng(w, &images, args.fps),
+    })
+    .with_context(|| format!("writing {}", out.output.display()))?;
+    eprintln!("wrote {}", out.output.display());
+    Ok(())
+}
+
+/// A looping GIF (each frame quantised to its own 256 colours; delays in
+/// whole hundredths of a second, as GIF counts them).
+fn write_gif(w: &mut impl std::io::Write, images: &[image::RgbaImage], fps: f64) -> std::io::Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut encoder = GifEncoder::new_with_speed(w, 10);
+    encoder.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
+    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(1.0) as u32, 1);
+    for image in images {
+        encoder.encode_frame(image::Frame::from_parts(image.clone(), 0, 0, delay)).map_err(std::io::Error::other)?;
+    }
+    Ok(())
+}
+
+/// A looping animated PNG: lossless, straight alpha.
+fn write_apng(w: &mut impl std::io::Write, images: &[image::RgbaImage], fps: f64) -> std::io::Result<()> {
+    let (width, height) = images[0].dimensions();
+    let mut encoder = png::Encoder::new(w, width, height);
+    encoder.set_color(png::ColorType::Rgba);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_animated(images.len() as u32, 0).map_err(std::io::Error::other)?;
+    // The delay as a fraction of a second: 1000 / fps ms.
+    encoder.set_frame_delay((1000.0 / fps).round().clamp(1.0, 10_000.0) as u16, 1000).map_err(std::io::Error::other)?;
+    let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+    for image in images {
+        writer.write_image_data(image.as_raw()).map_err(std::io::Error::other)?;
+    }
+    writer.finish().map_err(std::io::Error::other)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_turn_the_camera_or_the_light_once_round() {
+        let base = FrameParams::default();
+        let quarter = frame_params(&base, true, 1, 4);
+        assert!((quarter.camera.azimuth_rad - base.camera.azimuth_rad - TAU / 4.0).abs() < 1e-12);
+        assert_eq!(quarter.light, base.light);
+        let half = frame_params(&base, false, 2, 4);
+        assert!((half.light.rotation_rad - base.light.rotation_rad - TAU / 2.0).abs() < 1e-12);
+        assert_eq!(half.camera, base.camera);
+        // A patient-fixed light turns as the anterior view would show it.
+        let fixed = Light { frame: LightFrame::Patient { direction_in_world: glam::DVec3::X }, ..Light::default() };
+        let turned = swept(fixed, TAU / 4.0);
+        let expected = Light::patient_direction_from_anterior(fixed.tilt_rad, fixed.rotation_rad + TAU / 4.0);
+        assert_eq!(turned.frame, LightFrame::Patient { direction_in_world: expected });
+    }
+
+    #[test]
+    fn the_extension_chooses_the_container_and_mp4_is_refused_by_name() {
+        assert_eq!(container(Path::new("a.GIF")).unwrap(), Container::Gif);
+        assert_eq!(container(Path::new("a.png")).unwrap(), Container::Apng);
+        let e = container(Path::new("a.mp4")).unwrap_err().to_string();
+        assert!(e.contains(".gif or .png") && e.contains(".mp4"), "{e}");
+        assert!(container(Path::new("a")).is_err());
+    }
+}
