@@ -212,3 +212,39 @@ impl RenderLink {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpr::{Orientation, Slab, SlabMode};
+
+    #[test]
+    fn a_view_asks_again_only_when_what_it_needs_changed() {
+        let mut link = RenderLink::spawn(BackendChoice::Cpu, || {});
+        let geometry =
+            SliceGeometry::fit(Orientation::Axial, glam::DVec3::ZERO, [8, 8, 8], glam::DAffine3::IDENTITY, (16, 16));
+        let plain = ResliceRequest { geometry, slab: None, clipping: Default::default() };
+        link.request_slice(0, plain);
+        link.request_slice(0, plain);
+        assert_eq!(link.last_tag, 1, "the same slice is asked for once");
+        let slab = Some(Slab { thickness_mm: 4.0, mode: SlabMode::Mip });
+        link.request_slice(0, ResliceRequest { slab, ..plain });
+        assert_eq!(link.last_tag, 2, "a new slab is a new slice");
+        let mut clipping = crate::geometry::Clipping::default();
+        clipping.push(crate::geometry::ClipPlane::new(glam::DVec3::ZERO, glam::DVec3::Z));
+        link.request_slice(0, ResliceRequest { slab, clipping, ..plain });
+        assert_eq!(link.last_tag, 3, "so is new clipping");
+
+        let params = FrameParams::default();
+        link.request_frame(params, false, 1.0);
+        link.request_frame(params, false, 1.0);
+        assert_eq!(link.last_tag, 4, "the same frame is asked for once");
+        link.send_transfer(TransferFunction::default_for(
+            crate::volume::Modality::Ct,
+            crate::volume::ValueRange { min: 0.0, max: 1.0 },
+        ));
+        link.request_frame(params, false, 1.0);
+        assert_eq!(link.last_tag, 5, "a new transfer function is a new frame");
+        assert!(!link.settled(), "nothing came back yet");
+    }
+}

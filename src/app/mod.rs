@@ -91,6 +91,8 @@ pub struct Settings {
     pub maximised: Option<usize>,
     pub background: [f32; 3],
     pub slab_mm: f64,
+    /// An unknown saved mode reads as MIP (the rest of the settings stay).
+    #[serde(deserialize_with = "slab_mode_or_mip")]
     pub slab_mode: SlabMode,
     /// Slices in the transfer function's colours instead of grey.
     pub slice_colours: bool,
@@ -117,6 +119,11 @@ impl Default for Settings {
 }
 
 const STORAGE_KEY: &str = "penumbra-settings";
+
+fn slab_mode_or_mip<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SlabMode, D::Error> {
+    let name = <String as serde::Deserialize>::deserialize(d)?;
+    Ok(name.parse().unwrap_or(SlabMode::Mip))
+}
 
 /// What the panels and dialogs hold between repaints, none of it kept
 /// across runs.
@@ -481,6 +488,8 @@ mod tests {
         assert_eq!((old.slab_mm, old.slab_mode), (5.0, SlabMode::MinIp));
         let back: Settings = serde_json::from_str(&serde_json::to_string(&old).unwrap()).unwrap();
         assert_eq!(back.slab_mode, SlabMode::MinIp);
-        assert!(serde_json::from_str::<Settings>(r#"{"slab_mode": "maximum"}"#).is_err());
+        // An unknown mode loses only itself, not the look or the folders.
+        let odd: Settings = serde_json::from_str(r#"{"slab_mode": "maximum", "export_dir": "/x"}"#).unwrap();
+        assert_eq!((odd.slab_mode, odd.export_dir.as_str()), (SlabMode::Mip, "/x"));
     }
 }

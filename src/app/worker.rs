@@ -193,10 +193,13 @@ impl RenderThread {
 
     /// An MPR slice where it is drawn faster (`penumbra bench`, "MPR"): on
     /// a hardware GPU; on a software one only a slab (lavapipe: a plain
-    /// slice 11 ms against the CPU's 5, a 10 mm MIP slab 120–132 against 182–187);
-    /// on the CPU when the GPU fails, as a frame would be.
+    /// slice 11 ms against the CPU's 5, a 10 mm MIP slab 120–132 against
+    /// 182–187) — and only from a GPU copy that holds every voxel exactly
+    /// (a downsampled copy is for the 3D view, never for the slices); on
+    /// the CPU when the GPU fails, as a frame would be.
     fn reslice(&mut self, v: &Volume, request: &ResliceRequest) -> SliceValues {
         if let Backend::Gpu(r) = &mut self.backend
+            && r.holds_volume_exactly()
             && (request.slab.is_some() || !r.context().is_software())
         {
             match crate::render::contained(|| r.reslice(request)) {

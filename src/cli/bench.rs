@@ -152,8 +152,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// An MPR view's slice as the viewer asks for it, drawn on the CPU (as
-/// the viewer does) and on the GPU.
+/// An MPR view's slice as the viewer asks for it, drawn on the CPU and on
+/// the GPU (the viewer's render thread picks the faster, docs/architecture.md).
 #[derive(serde::Serialize)]
 struct ResliceCost {
     what: &'static str,

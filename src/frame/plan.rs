@@ -256,7 +256,8 @@ fn slice_stack(
     let depths = corners.map(|c| -c.z);
     let nearest = depths.iter().copied().fold(f64::INFINITY, f64::min).max(near_limit);
     let farthest = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut spacing = wanted.max(1e-6);
+    let wanted = wanted.max(1e-6);
+    let mut spacing = wanted;
     let mut count = ((farthest - nearest) / spacing).ceil().max(1.0);
     if count > MAX_SLICES as f64 {
         spacing = (farthest - nearest) / MAX_SLICES as f64;

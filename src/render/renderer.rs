@@ -190,6 +190,13 @@ impl Renderer {
     }
 
     /// Reformats the uploaded volume on the GPU (`cs_reslice`).
+    /// Whether the uploaded volume holds every voxel exactly (not a
+    /// downsampled or narrowed copy): only then does [`Renderer::reslice`]
+    /// show what the CPU's reslice of the volume shows.
+    pub fn holds_volume_exactly(&self) -> bool {
+        self.volume.as_ref().is_some_and(|v| v.exact)
+    }
+
     pub fn reslice(&mut self, request: &ResliceRequest) -> Result<SliceValues, RenderError> {
         let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
         self.ctx.check()?;

@@ -21,8 +21,9 @@ struct ResliceUniforms {
     space: SpaceUniforms,
 }
 
-// `struct Reslice` is six vec4s and the space block: a field added on one
-// side only breaks the build, not the slices.
+// `struct Reslice` is six vec4s and the space block, counted by hand: a
+// field added to this mirror alone fails the build here (one added to the
+// WGSL alone fails when wgpu binds a buffer of the old size).
 const _: () = assert!(size_of::<ResliceUniforms>() == 16 * 6 + size_of::<SpaceUniforms>());
 
 /// `reslice.wgsl`'s uniforms for `plan` of `volume`.

@@ -58,7 +58,9 @@ pub const MAX_LIGHT_PASSES: u32 = 2;
 /// User planes and the crop box's six.
 pub const MAX_HALF_SPACES: usize = 16;
 
-// A field added on one side only of a mirror breaks the build, not the image.
+// The WGSL structs' sizes, counted by hand: a field added to a Rust mirror
+// alone fails the build here (one added to the WGSL alone fails when wgpu
+// binds a buffer of the old size).
 const _: () = assert!(size_of::<SpaceUniforms>() == 32 + 16 * MAX_HALF_SPACES);
 const _: () = assert!(size_of::<FrameUniforms>() == 336 + size_of::<SpaceUniforms>());
 

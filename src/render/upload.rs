@@ -15,6 +15,9 @@ pub struct GpuVolume {
     pub surface: wgpu::TextureView,
     pub geometry: VolumeGeometry,
     pub bytes: u64,
+    /// Every voxel as the volume holds it: neither downsampled (texture
+    /// limit, out of memory) nor a 32-bit integer narrowed to f32.
+    pub exact: bool,
 }
 
 /// How a voxel type goes to the GPU.
@@ -89,8 +92,17 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
                     // The original's range: the transfer function applies as on the full volume.
                     value_map: ValueMap::for_volume(volume),
                 };
-                let volume =
-                    GpuVolume { view, kind: layout.kind, texel_scale: layout.texel_scale, surface, geometry, bytes };
+                let narrowed = layout.to_f32 && matches!(v.voxel_type(), VoxelType::U32 | VoxelType::I32);
+                let exact = factors == [1, 1, 1] && !narrowed;
+                let volume = GpuVolume {
+                    view,
+                    kind: layout.kind,
+                    texel_scale: layout.texel_scale,
+                    surface,
+                    geometry,
+                    bytes,
+                    exact,
+                };
                 return Ok((volume, warnings));
             }
             Err(RenderError::OutOfMemory(what)) if d.iter().all(|&x| x >= 2 * MIN_DIM) => {

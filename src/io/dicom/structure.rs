@@ -430,12 +430,16 @@ fn walk_elements<R: Read + Seek>(r: &mut R, walk: Walk) -> Result<Structure, Wal
         let len = header.len;
         if g == 0xFFFE {
             let mut pixels = (in_encapsulated, pixel_data_done);
-            match item_tag(e, len, (pos, left), enc, &mut pixels, &mut open) {
-                Ok(skip) => pos += skip,
+            let skip = match item_tag(e, len, (pos, left), enc, &mut pixels, &mut open) {
+                Ok(skip) => skip,
                 Err(why) => return bad(why),
-            }
+            };
             (in_encapsulated, pixel_data_done) = pixels;
-            r.seek(SeekFrom::Start(pos))?;
+            // Only a fragment is stepped over (a seek empties a BufReader).
+            if skip > 0 {
+                pos += skip;
+                r.seek(SeekFrom::Start(pos))?;
+            }
             continue;
         }
         if header.tag == PIXEL_DATA && len == UNDEFINED {
