@@ -50,6 +50,7 @@ fn info_json_has_the_documented_keys() {
     assert_eq!(j["modality"], "CT");
     assert_eq!(j["series_uid"], serde_json::Value::Null);
     assert_eq!(j["warnings"], serde_json::json!([]));
+    assert_eq!((j["time_points"].clone(), j["time_s"].clone()), (serde_json::json!(1), serde_json::Value::Null));
 }
 
 #[test]

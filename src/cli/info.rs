@@ -61,6 +61,12 @@ pub fn to_json(name: &str, v: &Volume) -> serde_json::Value {
         "modality": v.modality().name(),
         "series_uid": v.series_uid(),
         "slice_count": v.dims()[2],
+        // A 4D file's time points (1 for a 3D volume), which one this is,
+        // and each one's time in seconds from the first (null where the
+        // file gives none).
+        "time_points": v.time().count,
+        "time_point": v.time().index,
+        "time_s": v.time().times_s,
         "memory_bytes": v.voxels().as_bytes().len(),
         "warnings": v.warnings().iter().map(ToString::to_string).collect::<Vec<_>>(),
     })
@@ -97,6 +103,11 @@ pub fn to_text(name: &str, v: &Volume) -> String {
         line("series UID", uid.to_string());
     }
     line("slices", d[2].to_string());
+    let t = v.time();
+    if t.count > 1 {
+        let step = t.times_s.as_ref().and_then(|s| s.get(1)).map_or(String::new(), |s| format!(", {s} s apart"));
+        line("time points", format!("{} (this is {}){step}", t.count, t.index));
+    }
     if v.warnings().is_empty() {
         line("warnings", "none".to_string());
     } else {

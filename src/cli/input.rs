@@ -35,6 +35,10 @@ pub struct InputArgs {
     /// PENUMBRA_MAX_MEMORY, else 75 % of the memory available.
     #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
     pub max_memory: Option<u64>,
+    /// The time point of a 4D file (0-based, in the file's own numbering;
+    /// default the first). `info` says how many there are.
+    #[arg(long, value_name = "T")]
+    pub time_point: Option<usize>,
 }
 
 impl InputArgs {
@@ -50,6 +54,7 @@ impl InputArgs {
             header_bytes: 0,
             modality: None,
             max_memory: None,
+            time_point: None,
         }
     }
 
@@ -68,6 +73,7 @@ impl InputArgs {
             max_bytes: self.max_memory,
             progress: progress::bar(),
             cancel: None,
+            time_point: self.time_point,
         }
     }
 

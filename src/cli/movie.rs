@@ -20,6 +20,9 @@ pub struct MovieArgs {
     /// N frames, the light once round the view at its tilt.
     #[arg(long, value_name = "N", group = "motion", value_parser = clap::value_parser!(u32).range(2..=3600))]
     light_sweep: Option<u32>,
+    /// A frame per time point of a 4D input, in the file's order.
+    #[arg(long, group = "motion", conflicts_with = "time_point")]
+    time: bool,
     /// Frames per second, 0.1–100.
     #[arg(long, default_value_t = 10.0, value_parser = fps)]
     fps: f64,
@@ -52,6 +55,58 @@ fn container(path: &Path) -> Result<Container> {
     }
 }
 
+/// What changes from frame to frame.
+#[derive(Clone, Copy)]
+enum Motion {
+    Turntable(u32),
+    LightSweep(u32),
+    /// Every time point of a 4D input.
+    Time,
+}
+
+impl Motion {
+    fn name(self) -> &'static str {
+        match self {
+            Motion::Turntable(_) => "turntable",
+            Motion::LightSweep(_) => "light sweep",
+            Motion::Time => "time points",
+        }
+    }
+}
+
+/// The motion asked for and the volumes it draws: the one given, or every
+/// time point of a 4D input (all within the memory ceiling together).
+fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, Vec<penumbra::volume::Volume>)> {
+    let motion = match (args.turntable, args.light_sweep, args.time) {
+        (Some(n), _, _) => Motion::Turntable(n),
+        (None, Some(n), _) => Motion::LightSweep(n),
+        (None, None, true) => Motion::Time,
+        (None, None, false) => unreachable!("clap requires a motion"),
+    };
+    if !matches!(motion, Motion::Time) {
+        return Ok((motion, vec![first]));
+    }
+    let count = first.time().count;
+    if count < 2 {
+        bail!("--time needs a 4D input: this one holds a single time point");
+    }
+    let each = first.voxels().as_bytes().len() as u64;
+    let (ceiling, source) = penumbra::io::memory_limit(&args.render.input_options());
+    if each * count as u64 > ceiling {
+        bail!(
+            "{count} time points of {} need {} together, over the {} ceiling ({source}); pass --max-memory",
+            penumbra::io::human_bytes(each),
+            penumbra::io::human_bytes(each * count as u64),
+            penumbra::io::human_bytes(ceiling)
+        );
+    }
+    let mut volumes = vec![first];
+    for t in 1..count {
+        volumes.push(args.render.volume_at(t)?);
+    }
+    Ok((Motion::Time, volumes))
+}
+
 /// Frame `i` of `n`: the camera (turntable) or the light (sweep) turned by i/n of a turn.
 fn frame_params(base: &FrameParams, turntable: bool, i: u32, n: u32) -> FrameParams {
     let turn = TAU * i as f64 / n as f64;
@@ -82,26 +137,39 @@ pub fn run(args: MovieArgs) -> Result<()> {
     let kind = container(&out.output)?;
     out.check_free()?;
     let (volume, params, tf) = args.render.scene()?;
-    let (turntable, n) = match (args.turntable, args.light_sweep) {
-        (Some(n), _) => (true, n),
-        (None, Some(n)) => (false, n),
-        (None, None) => unreachable!("clap requires one"),
+    let (motion, volumes) = motion(&args, volume)?;
+    let n = match motion {
+        Motion::Turntable(n) | Motion::LightSweep(n) => n,
+        Motion::Time => volumes.len() as u32,
     };
-    let frames: Vec<FrameParams> = (0..n).map(|i| frame_params(&params, turntable, i, n)).collect();
-    for w in &FramePlan::for_volume(&volume, &params).warnings {
+    // Each frame: which volume, and the frame's parameters.
+    let frames: Vec<(usize, FrameParams)> = (0..n)
+        .map(|i| match motion {
+            Motion::Turntable(_) => (0, frame_params(&params, true, i, n)),
+            Motion::LightSweep(_) => (0, frame_params(&params, false, i, n)),
+            Motion::Time => (i as usize, params),
+        })
+        .collect();
+    for w in &FramePlan::for_volume(&volumes[0], &params).warnings {
         eprintln!("warning: {w}");
     }
     let bar = super::progress::counter(n as u64, "frames");
     let start = std::time::Instant::now();
     let images = gpu_or_cpu(
         out.backend,
-        &volume,
+        &volumes[0],
         |renderer| {
-            renderer.set_transfer_function(&tf, volume.value_range());
+            renderer.set_transfer_function(&tf, volumes[0].value_range());
+            let mut uploaded = 0;
             frames
                 .iter()
-                .map(|p| {
-                    let image = renderer.render(p).map(|f| f.image);
+                .map(|&(v, p)| {
+                    if v != uploaded {
+                        renderer.set_volume(&volumes[v])?;
+                        renderer.set_transfer_function(&tf, volumes[v].value_range());
+                        uploaded = v;
+                    }
+                    let image = renderer.render(&p).map(|f| f.image);
                     bar.inc(1);
                     image
                 })
@@ -109,12 +177,16 @@ pub fn run(args: MovieArgs) -> Result<()> {
         },
         || {
             bar.reset();
-            let prepared = penumbra::reference::Prepared::of(&volume);
+            let mut prepared = (usize::MAX, None);
             frames
                 .iter()
-                .map(|p| {
-                    let plan = FramePlan::for_volume(&volume, p);
-                    let image = penumbra::reference::render_prepared(&volume, &prepared, &tf, &plan);
+                .map(|&(v, p)| {
+                    if prepared.0 != v {
+                        prepared = (v, Some(penumbra::reference::Prepared::of(&volumes[v])));
+                    }
+                    let plan = FramePlan::for_volume(&volumes[v], &p);
+                    let ready = prepared.1.as_ref().expect("prepared above");
+                    let image = penumbra::reference::render_prepared(&volumes[v], ready, &tf, &plan);
                     bar.inc(1);
                     image
                 })
@@ -127,7 +199,7 @@ pub fn run(args: MovieArgs) -> Result<()> {
         n,
         params.width,
         params.height,
-        if turntable { "turntable" } else { "light sweep" },
+        motion.name(),
         start.elapsed().as_secs_f64()
     );
     penumbra::io::write_atomically(&out.output, out.force, |w| match kind {

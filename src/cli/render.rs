@@ -263,6 +263,21 @@ impl RenderArgs {
     pub(super) fn output(&self) -> &super::output::ImageOutput {
         &self.out
     }
+
+    /// How the input is loaded (the memory ceiling among it).
+    pub(super) fn input_options(&self) -> penumbra::io::LoadOptions {
+        self.input.inner.options()
+    }
+
+    /// Time point `t` of the input (a 4D file), as `--time-point t` loads it.
+    pub(super) fn volume_at(&self, t: usize) -> Result<Volume> {
+        if self.phantom.is_some() {
+            bail!("--time needs a 4D input file: a phantom has one time point");
+        }
+        let mut input = self.input.inner.clone();
+        input.time_point = Some(t);
+        input.load()
+    }
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {

@@ -50,6 +50,9 @@ pub struct LoadOptions {
     /// Set to stop the load: it ends with [`LoadError::Cancelled`] at the next
     /// file (DICOM slices, NRRD and MetaImage data files), freeing its memory.
     pub cancel: Option<Arc<std::sync::atomic::AtomicBool>>,
+    /// The time point of a 4D file to load (0-based, in the file's own
+    /// numbering; `None`: the first).
+    pub time_point: Option<usize>,
 }
 
 impl LoadOptions {

@@ -7,8 +7,8 @@
 
 use super::samples::{Endian, Layout, SampleType, read_fully, read_voxels};
 use super::{LoadError, LoadOptions, limits};
-use crate::volume::Warning;
 use crate::volume::{Rescale, Volume, VoxelType};
+use crate::volume::{TimePoint, Warning};
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 use std::io::{BufReader, Read};
 use std::path::Path;
@@ -172,7 +172,9 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
             format!("NIfTI dims {:?} contain a zero or negative size", &h.dim[1..=ndim as usize]),
         ));
     }
-    let extra: u64 = (4..=7).map(|i| extent(i) as u64).product();
+    // dim[4] is time (NIfTI-1); dims 5–7 hold more values per voxel.
+    let frames = extent(4) as u64;
+    let extra: u64 = (5..=7).map(|i| extent(i) as u64).product();
     if extra > 1 {
         warnings.push(Warning::ExtraVolumes { count: extra, dims: h.dim[1..=ndim as usize].to_vec() });
     }
@@ -180,18 +182,29 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let sample = sample_type(path, h.datatype)?;
     let (dims, _) = limits::check_dims(path, dims, sample.storage(), options)?;
     let layout = Layout { sample_type: sample, dims, endian: h.endian, options };
+    let t = options.time_point.unwrap_or(0) as u64;
+    if t >= frames {
+        return Err(LoadError::invalid(
+            path,
+            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
+        ));
+    }
+    // The time points before `t`, stepped over (a .gz stream cannot seek).
+    let before = t * dims.iter().product::<usize>() as u64 * sample.size_bytes() as u64;
+    let last = t + 1 == frames && extra == 1;
 
     let voxels = if h.single_file {
         if !(h.vox_offset >= HEADER_BYTES as f32 && h.vox_offset < (1u64 << 32) as f32) {
             return Err(LoadError::invalid(path, format!("NIfTI vox_offset {} is not usable", h.vox_offset)));
         }
-        let skip = h.vox_offset as u64 - HEADER_BYTES as u64;
-        std::io::copy(&mut (&mut reader).take(skip), &mut std::io::sink()).map_err(|e| LoadError::io(path, e))?;
-        read_voxels(path, &mut reader, layout, extra == 1)?
+        let skip = h.vox_offset as u64 - HEADER_BYTES as u64 + before;
+        step_over(path, &mut reader, skip)?;
+        read_voxels(path, &mut reader, layout, last)?
     } else {
         let img = image_path(path);
         let mut data = open(&img)?;
-        read_voxels(&img, &mut data, layout, extra == 1)?
+        step_over(&img, &mut data, before)?;
+        read_voxels(&img, &mut data, layout, last)?
     };
     let world_from_index = affine(&h, &mut warnings);
     warnings.extend(sample.conversion_warning());
@@ -205,7 +218,29 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     for w in warnings {
         volume.push_warning(w);
     }
-    Ok(volume)
+    Ok(volume.with_time(TimePoint { index: t as usize, count: frames as usize, times_s: times_s(&h, frames) }))
+}
+
+/// Skips `bytes` of `reader`, failing (naming `path`) if it ends first.
+fn step_over(path: &Path, reader: &mut impl Read, bytes: u64) -> Result<(), LoadError> {
+    let skipped = std::io::copy(&mut reader.take(bytes), &mut std::io::sink()).map_err(|e| LoadError::io(path, e))?;
+    if skipped < bytes {
+        return Err(LoadError::invalid(path, format!("the file ends {} bytes before its data", bytes - skipped)));
+    }
+    Ok(())
+}
+
+/// Each time point's time from the first: pixdim[4] in xyzt_units' time
+/// unit (s, ms or µs); `None` for one time point or an unknown step.
+fn times_s(h: &Header, frames: u64) -> Option<Vec<f64>> {
+    let unit = match h.xyzt_units & 0x38 {
+        8 => 1.0,
+        16 => 1e-3,
+        24 => 1e-6,
+        _ => return None,
+    };
+    let step = h.pixdim[4] as f64 * unit;
+    (frames > 1 && step.is_finite() && step > 0.0).then(|| (0..frames).map(|i| i as f64 * step).collect())
 }
 
 /// `x.hdr` → `x.img` (`x.hdr.gz` → `x.img.gz`).

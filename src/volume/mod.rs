@@ -118,7 +118,27 @@ pub struct Volume {
     unit: ValueUnit,
     modality: Modality,
     series_uid: Option<String>,
+    time: TimePoint,
     warnings: Vec<Warning>,
+}
+
+/// Which time point of its file a volume is, of how many: 4D files
+/// (cardiac and fetal echo, 4D CT/MR) hold a volume per time point on
+/// one geometry; a 3D file is time point 0 of 1.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimePoint {
+    /// 0-based, in the file's own numbering.
+    pub index: usize,
+    pub count: usize,
+    /// Each time point's time in seconds from the first, where the file
+    /// says (NIfTI pixdim[4] with its time unit).
+    pub times_s: Option<Vec<f64>>,
+}
+
+impl Default for TimePoint {
+    fn default() -> TimePoint {
+        TimePoint { index: 0, count: 1, times_s: None }
+    }
 }
 
 /// Why a `Volume` could not be built from its parts.
@@ -157,6 +177,7 @@ impl Volume {
             unit: ValueUnit::Arbitrary,
             modality: Modality::Other,
             series_uid: None,
+            time: TimePoint::default(),
             warnings: Vec::new(),
         })
     }
@@ -189,6 +210,16 @@ impl Volume {
     pub fn with_series_uid(mut self, uid: impl Into<String>) -> Self {
         self.series_uid = Some(uid.into());
         self
+    }
+
+    /// This volume as time point `time.index` of a 4D file.
+    pub fn with_time(mut self, time: TimePoint) -> Self {
+        self.time = time;
+        self
+    }
+
+    pub fn time(&self) -> &TimePoint {
+        &self.time
     }
 
     pub fn push_warning(&mut self, warning: Warning) {

@@ -19,7 +19,8 @@ impl Volume {
             .expect("downsampled dims and geometry stay valid")
             .with_rescale(self.rescale())
             .with_unit(self.unit())
-            .with_modality(self.modality());
+            .with_modality(self.modality())
+            .with_time(self.time().clone());
         if let Some(uid) = self.series_uid() {
             v = v.with_series_uid(uid);
         }

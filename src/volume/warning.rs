@@ -38,7 +38,8 @@ pub enum Warning {
     SpaceNotPatient { space: String },
     /// NRRD: neither space directions nor spacings (1 mm assumed).
     NoSpacing,
-    /// NIfTI: more than one volume (dims beyond the third); the first shown.
+    /// NIfTI: more than one value per voxel and time point (dims beyond the
+    /// fourth); the first shown.
     ExtraVolumes { count: u64, dims: Vec<i16> },
     /// NIfTI: neither sform nor qform.
     NoTransform,
@@ -117,7 +118,7 @@ impl fmt::Display for Warning {
             }
             Warning::NoSpacing => f.write_str("NRRD header gives no spacing; 1 mm assumed"),
             Warning::ExtraVolumes { count, dims } => {
-                write!(f, "NIfTI holds {count} volumes (dims {dims:?}); the first is shown")
+                write!(f, "NIfTI holds {count} volumes per time point (dims {dims:?}); the first is shown")
             }
             Warning::NoTransform => {
                 f.write_str("NIfTI header has neither sform nor qform; orientation unknown, pixdim scaling used")
