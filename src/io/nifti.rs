@@ -230,7 +230,7 @@ fn step_over(path: &Path, reader: &mut impl Read, bytes: u64) -> Result<(), Load
     Ok(())
 }
 
-/// Each time point's time from the first: pixdim[4] in xyzt_units' time
+/// Each time point's time from the first: `pixdim[4]` in xyzt_units' time
 /// unit (s, ms or µs); `None` for one time point or an unknown step.
 fn times_s(h: &Header, frames: u64) -> Option<Vec<f64>> {
     let unit = match h.xyzt_units & 0x38 {

@@ -131,7 +131,7 @@ pub struct TimePoint {
     pub index: usize,
     pub count: usize,
     /// Each time point's time in seconds from the first, where the file
-    /// says (NIfTI pixdim[4] with its time unit).
+    /// says (NIfTI `pixdim[4]` with its time unit).
     pub times_s: Option<Vec<f64>>,
 }
 
