@@ -99,6 +99,16 @@ impl GpuContext {
         }
     }
 
+    /// Maps `slice` of a MAP_READ buffer and waits until it is readable.
+    pub fn map_read(&self, slice: &wgpu::BufferSlice) -> Result<(), RenderError> {
+        let (sender, receiver) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = sender.send(r);
+        });
+        self.poll(wgpu::PollType::wait_indefinitely())?;
+        receiver.recv().map_err(|e| self.device_error(e))?.map_err(|e| self.device_error(e))
+    }
+
     /// Polls the device. wgpu 30 treats a device lost during a poll as fatal
     /// and panics (`handle_error_fatal`); here that panic is the device's
     /// loss, recorded as the device-lost callback would.

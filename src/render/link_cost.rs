@@ -32,13 +32,7 @@ pub fn measure(ctx: &GpuContext, width: u32, height: u32, rounds: usize) -> Resu
         usage: wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST | wgpu::TextureUsages::TEXTURE_BINDING,
         view_formats: &[],
     });
-    let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let readback = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("link cost readback"),
-        size: padded_row as u64 * height as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    let (readback, padded_row) = super::targets::readback_buffer(device, "link cost readback", width, height);
     let pixels: Vec<u8> = (0..width * height * 4).map(|i| (i % 251) as u8).collect();
     let mut frame = vec![0u8; pixels.len()];
     let (mut read_back, mut upload) = (Vec::new(), Vec::new());
@@ -75,12 +69,7 @@ pub fn measure(ctx: &GpuContext, width: u32, height: u32, rounds: usize) -> Resu
         );
         ctx.queue.submit([encoder.finish()]);
         let slice = readback.slice(..);
-        let (sender, receiver) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = sender.send(r);
-        });
-        ctx.poll(wgpu::PollType::wait_indefinitely())?;
-        receiver.recv().map_err(|e| ctx.device_error(e))?.map_err(|e| ctx.device_error(e))?;
+        ctx.map_read(&slice)?;
         {
             let data = slice.get_mapped_range().map_err(|e| ctx.device_error(e))?;
             let row = (width * 4) as usize;

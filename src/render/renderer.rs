@@ -338,12 +338,7 @@ impl Renderer {
     fn read_back(&self) -> Result<image::RgbaImage, RenderError> {
         let t = self.targets.as_ref().expect("prepared");
         let slice = t.readback.slice(..);
-        let (sender, receiver) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = sender.send(r);
-        });
-        self.ctx.poll(wgpu::PollType::wait_indefinitely())?;
-        receiver.recv().map_err(|e| self.ctx.device_error(e))?.map_err(|e| self.ctx.device_error(e))?;
+        self.ctx.map_read(&slice)?;
         let mut image = image::RgbaImage::new(t.width, t.height);
         {
             let data = slice.get_mapped_range().map_err(|e| self.ctx.device_error(e))?;

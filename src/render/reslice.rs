@@ -124,12 +124,7 @@ impl Reslicer {
         encoder.copy_buffer_to_buffer(&output, 0, &readback, 0, bytes);
         ctx.queue.submit([encoder.finish()]);
         let slice = readback.slice(..);
-        let (sender, receiver) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = sender.send(r);
-        });
-        ctx.poll(wgpu::PollType::wait_indefinitely())?;
-        receiver.recv().map_err(|e| ctx.device_error(e))?.map_err(|e| ctx.device_error(e))?;
+        ctx.map_read(&slice)?;
         let data = slice.get_mapped_range().map_err(|e| ctx.device_error(e))?;
         let pairs: &[[f32; 2]] = bytemuck::cast_slice(&data[..(pixels * 8) as usize]);
         let (values, coverage) = decode(pairs);

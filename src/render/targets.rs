@@ -97,13 +97,7 @@ impl Targets {
                 wgpu::BindGroupEntry { binding: 2, resource: accum_buffer.as_entire_binding() },
             ],
         });
-        let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let (readback, padded_row) = readback_buffer(device, "readback", width, height);
         Targets {
             width,
             height,
@@ -128,4 +122,17 @@ impl Targets {
         let output = self.width as u64 * self.height as u64 * 4;
         accum + output + self.accum_buffer.size() + self.occlusion.size() + self.readback.size()
     }
+}
+
+/// A buffer to read an RGBA8 image of `width`×`height` back into, and its
+/// rows' length in bytes (padded to wgpu's copy alignment).
+pub(super) fn readback_buffer(device: &wgpu::Device, label: &str, width: u32, height: u32) -> (wgpu::Buffer, u32) {
+    let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: padded_row as u64 * height as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    (buffer, padded_row)
 }
