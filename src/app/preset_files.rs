@@ -36,8 +36,13 @@ impl PresetList {
     /// listed at most once a second and its files parsed again only when
     /// the listing (names, times, sizes) changed.
     pub fn presets(&mut self, store: Option<&PresetStore>) -> &[Preset] {
-        if self.looked.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
-            self.looked = Some(Instant::now());
+        self.presets_at(store, Instant::now())
+    }
+
+    /// [`PresetList::presets`] as of `now`.
+    fn presets_at(&mut self, store: Option<&PresetStore>, now: Instant) -> &[Preset] {
+        if self.looked.is_none_or(|t| now.saturating_duration_since(t) >= Duration::from_secs(1)) {
+            self.looked = Some(now);
             let listing = store.map(|s| listing(&s.dir)).unwrap_or_default();
             if self.parsed.as_ref() != Some(&listing) {
                 let mut all = builtin().to_vec();
@@ -166,18 +171,21 @@ mod tests {
         let store = crate::preset::store_at(&dir);
         let mut list = PresetList::default();
         let builtins = builtin().len();
-        assert_eq!(list.presets(Some(&store)).len(), builtins);
+        let t0 = Instant::now();
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        assert_eq!(list.presets_at(Some(&store), at(0.0)).len(), builtins);
         let mut mine = builtin()[0].clone();
         mine.name = "Mine".into();
         store.save(&mine, false).unwrap();
         // Within the second, the folder is not looked at again.
-        assert_eq!(list.presets(Some(&store)).len(), builtins);
-        // The viewer says when it wrote; a file from elsewhere shows within a second.
+        assert_eq!(list.presets_at(Some(&store), at(0.5)).len(), builtins);
+        // The viewer says when it wrote.
         list.changed();
-        assert!(list.presets(Some(&store)).iter().any(|p| p.name == "Mine"));
+        assert!(list.presets_at(Some(&store), at(0.6)).iter().any(|p| p.name == "Mine"));
+        // A file changed from elsewhere shows a second later.
         std::fs::remove_file(store.path_for("Mine")).unwrap();
-        list.looked = Instant::now().checked_sub(Duration::from_secs(2));
-        assert_eq!(list.presets(Some(&store)).len(), builtins, "a removed file leaves the list");
+        assert_eq!(list.presets_at(Some(&store), at(0.9)).len(), builtins + 1, "not looked at yet");
+        assert_eq!(list.presets_at(Some(&store), at(1.7)).len(), builtins, "a removed file leaves the list");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
