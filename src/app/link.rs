@@ -32,12 +32,6 @@ pub enum SliceColouringKey {
     Transfer(u64),
 }
 
-/// What a result from the render thread means for the rest of the viewer.
-pub enum Event {
-    /// A message for the user (a saved export, a failed frame).
-    Note(String),
-}
-
 pub struct RenderLink {
     worker: Worker,
     /// The adapter the render thread draws with, as it describes it.
@@ -168,9 +162,10 @@ impl RenderLink {
     }
 
     /// Takes what the render thread finished: newer frames and slices on
-    /// screen, older ones dropped; the rest as events.
-    pub fn poll(&mut self, ctx: &egui::Context) -> Vec<Event> {
-        let mut events = Vec::new();
+    /// screen, older ones dropped. Returns its messages for the user (a
+    /// saved export, a failed frame).
+    pub fn poll(&mut self, ctx: &egui::Context) -> Vec<String> {
+        let mut notes = Vec::new();
         while let Ok(done) = self.worker.done.try_recv() {
             match done {
                 Done::Adapter(a) => self.adapter = a,
@@ -184,11 +179,11 @@ impl RenderLink {
                         s.texture = None;
                     }
                 }
-                Done::Exported(path) => events.push(Event::Note(format!("saved {}", path.display()))),
-                Done::Error(e) => events.push(Event::Note(e)),
+                Done::Exported(path) => notes.push(format!("saved {}", path.display())),
+                Done::Error(e) => notes.push(e),
             }
         }
-        events
+        notes
     }
 
     /// Shows frame `tag` unless a newer one is on screen, and notes what it

@@ -334,11 +334,8 @@ impl Viewer {
                 Err(e) => self.ui.error = Some(e.to_string()),
             }
         }
-        for event in self.link.poll(ctx) {
-            match event {
-                link::Event::Note(note) => self.ui.notes.push(note),
-            }
-        }
+        let notes = self.link.poll(ctx);
+        self.ui.notes.extend(notes);
     }
 
     /// Whether every view shows what was last asked of it.

@@ -105,7 +105,7 @@ fn finish_save(app: &mut Viewer, store: &PresetStore, preset: &Preset, replace: 
 /// Writes the current look to the export folder as penumbra or ParaView JSON.
 pub fn export_preset(app: &mut Viewer, paraview: bool) {
     let name = if app.study.preset_name.is_empty() { &app.ui.new_preset_name } else { &app.study.preset_name };
-    let Some(preset) = app.study.capture(&name.clone()) else { return };
+    let Some(preset) = app.study.capture(name) else { return };
     let slug = crate::preset::slug(&preset.name);
     let file = if paraview { format!("{slug}.paraview.json") } else { format!("{slug}.json") };
     let path = PathBuf::from(&app.settings.export_dir).join(file);

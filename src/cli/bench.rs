@@ -163,9 +163,10 @@ struct ResliceCost {
     gpu_ms: Option<f64>,
 }
 
-fn median_ms(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+/// The median of `rounds` timings of `f`, ms.
+fn median_ms(rounds: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     let mut times = Vec::new();
-    for _ in 0..7 {
+    for _ in 0..rounds {
         let start = std::time::Instant::now();
         f()?;
         times.push(start.elapsed().as_secs_f64() * 1000.0);
@@ -186,12 +187,12 @@ fn reslice_costs(mut renderer: Option<&mut Renderer>, volume: &penumbra::volume:
         .into_iter()
         .map(|(what, slab)| {
             let request = ResliceRequest { geometry, slab, clipping: Default::default() };
-            let cpu_ms = median_ms(|| {
+            let cpu_ms = median_ms(7, || {
                 std::hint::black_box(penumbra::mpr::reslice(volume, &request));
                 Ok(())
             })?;
             let gpu_ms = match renderer.as_deref_mut() {
-                Some(r) => Some(median_ms(|| {
+                Some(r) => Some(median_ms(7, || {
                     std::hint::black_box(r.reslice(&request)?);
                     Ok(())
                 })?),
@@ -222,16 +223,14 @@ fn viewer_link(ctx: &GpuContext) -> Result<Vec<ViewerLink>> {
         .map(|&(w, h)| {
             let cost = penumbra::render::link_cost::measure(ctx, w, h, 9)?;
             let frame = image::RgbaImage::from_pixel(w, h, image::Rgba([90, 120, 150, 200]));
-            let mut times: Vec<f64> = (0..9)
-                .map(|_| {
-                    let start = std::time::Instant::now();
-                    let img = egui::ColorImage::from_rgba_unmultiplied([w as usize, h as usize], frame.as_raw());
-                    std::hint::black_box(img);
-                    start.elapsed().as_secs_f64() * 1000.0
-                })
-                .collect();
-            times.sort_by(f64::total_cmp);
-            Ok(ViewerLink { cost, to_egui_image_ms: times[times.len() / 2] })
+            let to_egui_image_ms = median_ms(9, || {
+                std::hint::black_box(egui::ColorImage::from_rgba_unmultiplied(
+                    [w as usize, h as usize],
+                    frame.as_raw(),
+                ));
+                Ok(())
+            })?;
+            Ok(ViewerLink { cost, to_egui_image_ms })
         })
         .collect()
 }

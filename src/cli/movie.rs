@@ -72,6 +72,27 @@ impl Motion {
             Motion::Time => "time points",
         }
     }
+
+    /// How many frames, with `volumes` volumes to draw.
+    fn frame_count(self, volumes: usize) -> u32 {
+        match self {
+            Motion::Turntable(n) | Motion::LightSweep(n) => n,
+            Motion::Time => volumes as u32,
+        }
+    }
+
+    /// Frame `i` of `n`: which volume it draws, with the camera
+    /// (turntable) or the light (sweep) turned by i/n of a turn.
+    fn frame(self, base: &FrameParams, i: u32, n: u32) -> (usize, FrameParams) {
+        let turn = TAU * i as f64 / n as f64;
+        let mut p = *base;
+        match self {
+            Motion::Turntable(_) => p.camera.azimuth_rad += turn,
+            Motion::LightSweep(_) => p.light = swept(base.light, turn),
+            Motion::Time => return (i as usize, p),
+        }
+        (0, p)
+    }
 }
 
 /// The motion asked for and the volumes it draws: the one given, or every
@@ -107,18 +128,6 @@ fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, 
     Ok((Motion::Time, volumes))
 }
 
-/// Frame `i` of `n`: the camera (turntable) or the light (sweep) turned by i/n of a turn.
-fn frame_params(base: &FrameParams, turntable: bool, i: u32, n: u32) -> FrameParams {
-    let turn = TAU * i as f64 / n as f64;
-    let mut p = *base;
-    if turntable {
-        p.camera.azimuth_rad += turn;
-    } else {
-        p.light = swept(base.light, turn);
-    }
-    p
-}
-
 /// The light turned by `turn` on screen; one fixed to the patient turns
 /// as it would in the anterior view it was set in.
 fn swept(light: Light, turn: f64) -> Light {
@@ -138,18 +147,8 @@ pub fn run(args: MovieArgs) -> Result<()> {
     out.check_free()?;
     let (volume, params, tf) = args.render.scene()?;
     let (motion, volumes) = motion(&args, volume)?;
-    let n = match motion {
-        Motion::Turntable(n) | Motion::LightSweep(n) => n,
-        Motion::Time => volumes.len() as u32,
-    };
-    // Each frame: which volume, and the frame's parameters.
-    let frames: Vec<(usize, FrameParams)> = (0..n)
-        .map(|i| match motion {
-            Motion::Turntable(_) => (0, frame_params(&params, true, i, n)),
-            Motion::LightSweep(_) => (0, frame_params(&params, false, i, n)),
-            Motion::Time => (i as usize, params),
-        })
-        .collect();
+    let n = motion.frame_count(volumes.len());
+    let frames: Vec<(usize, FrameParams)> = (0..n).map(|i| motion.frame(&params, i, n)).collect();
     for w in &FramePlan::for_volume(&volumes[0], &params).warnings {
         eprintln!("warning: {w}");
     }
@@ -177,16 +176,12 @@ pub fn run(args: MovieArgs) -> Result<()> {
         },
         || {
             bar.reset();
-            let mut prepared = (usize::MAX, None);
+            let prepared: Vec<_> = volumes.iter().map(penumbra::reference::Prepared::of).collect();
             frames
                 .iter()
                 .map(|&(v, p)| {
-                    if prepared.0 != v {
-                        prepared = (v, Some(penumbra::reference::Prepared::of(&volumes[v])));
-                    }
                     let plan = FramePlan::for_volume(&volumes[v], &p);
-                    let ready = prepared.1.as_ref().expect("prepared above");
-                    let image = penumbra::reference::render_prepared(&volumes[v], ready, &tf, &plan);
+                    let image = penumbra::reference::render_prepared(&volumes[v], &prepared[v], &tf, &plan);
                     bar.inc(1);
                     image
                 })
@@ -203,7 +198,7 @@ pub fn run(args: MovieArgs) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     penumbra::io::write_atomically(&out.output, out.force, |w| match kind {
-        Container::Gif => write_gif(w, &images, args.fps),
+        Container::Gif => write_gif(w, images, args.fps),
         Container::Apng => write_apng(w, &images, args.fps),
     })
     .with_context(|| format!("writing {}", out.output.display()))?;
@@ -213,13 +208,13 @@ pub fn run(args: MovieArgs) -> Result<()> {
 
 /// A looping GIF (each frame quantised to its own 256 colours; delays in
 /// whole hundredths of a second, as GIF counts them).
-fn write_gif(w: &mut impl std::io::Write, images: &[image::RgbaImage], fps: f64) -> std::io::Result<()> {
+fn write_gif(w: &mut impl std::io::Write, images: Vec<image::RgbaImage>, fps: f64) -> std::io::Result<()> {
     use image::codecs::gif::{GifEncoder, Repeat};
     let mut encoder = GifEncoder::new_with_speed(w, 10);
     encoder.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
     let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(1.0) as u32, 1);
     for image in images {
-        encoder.encode_frame(image::Frame::from_parts(image.clone(), 0, 0, delay)).map_err(std::io::Error::other)?;
+        encoder.encode_frame(image::Frame::from_parts(image, 0, 0, delay)).map_err(std::io::Error::other)?;
     }
     Ok(())
 }
@@ -247,10 +242,10 @@ mod tests {
     #[test]
     fn frames_turn_the_camera_or_the_light_once_round() {
         let base = FrameParams::default();
-        let quarter = frame_params(&base, true, 1, 4);
+        let (_, quarter) = Motion::Turntable(4).frame(&base, 1, 4);
         assert!((quarter.camera.azimuth_rad - base.camera.azimuth_rad - TAU / 4.0).abs() < 1e-12);
         assert_eq!(quarter.light, base.light);
-        let half = frame_params(&base, false, 2, 4);
+        let (_, half) = Motion::LightSweep(4).frame(&base, 2, 4);
         assert!((half.light.rotation_rad - base.light.rotation_rad - TAU / 2.0).abs() < 1e-12);
         assert_eq!(half.camera, base.camera);
         // A patient-fixed light turns as the anterior view would show it.

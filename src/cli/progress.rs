@@ -16,11 +16,7 @@ pub fn bar() -> Option<ProgressFn> {
         let mut guard = BAR.lock().unwrap_or_else(|e| e.into_inner());
         let bar = guard.get_or_insert_with(|| {
             let bar = ProgressBar::new(p.total);
-            bar.set_style(
-                ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} {elapsed}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
-            );
+            bar.set_style(style());
             bar
         });
         if bar.message() != p.stage {
@@ -44,11 +40,14 @@ pub fn counter(total: u64, what: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} {elapsed}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    bar.set_style(style());
     bar.set_message(what.to_string());
     bar
+}
+
+/// One look for every bar: the stage, the bar, the count, the time.
+fn style() -> ProgressStyle {
+    ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} {elapsed}")
+        .expect("valid template")
+        .progress_chars("=> ")
 }
