@@ -129,7 +129,8 @@ fn request_frame(app: &mut Viewer, ui: &egui::Ui, rect: Rect) {
 /// The three slice planes, outlined where they cut the volume.
 fn outline_slice_planes(app: &Viewer, painter: &egui::Painter, rect: Rect) {
     let (Some(v), Some(p)) = (&app.study.volume, app.link.requested_frame_params()) else { return };
-    let plan = crate::frame::FramePlan::for_volume(v, &p);
+    // The view alone: a whole plan (slices, kernels) is not needed to draw lines.
+    let shown = crate::frame::FramePlan::view_of(&crate::frame::VolumeGeometry::of(v), &p);
     let colours = [Color32::from_rgb(90, 160, 255), Color32::from_rgb(110, 220, 120), Color32::from_rgb(255, 140, 90)];
     for (view, colour) in colours.into_iter().enumerate() {
         let o = app.study.orientation(view);
@@ -137,7 +138,7 @@ fn outline_slice_planes(app: &Viewer, painter: &egui::Painter, rect: Rect) {
         let points: Vec<Pos2> = outline
             .iter()
             .map(|q| {
-                let px = plan.view.pixel_of(plan.view.view_from_world.transform_point3(*q));
+                let px = shown.pixel_of(shown.view_from_world.transform_point3(*q));
                 rect.min
                     + Vec2::new(
                         px.x as f32 / p.width as f32 * rect.width(),

@@ -311,13 +311,18 @@ impl FramePlan {
         FramePlan::new(&VolumeGeometry::of(volume), params)
     }
 
+    /// The view a frame with `params` shows `volume` in: all of a plan a
+    /// view's overlays need, without its slices and kernels.
+    pub fn view_of(volume: &VolumeGeometry, params: &FrameParams) -> View {
+        let (centre, radius) = geometry::bounding_sphere(volume.dims, volume.world_from_index);
+        params.camera.view(centre, radius, params.width.max(1), params.height.max(1))
+    }
+
     pub fn new(volume: &VolumeGeometry, params: &FrameParams) -> FramePlan {
         let dims = volume.dims;
         let world_from_index = volume.world_from_index;
-        let (centre, radius) = geometry::bounding_sphere(dims, world_from_index);
-        let width = params.width.max(1);
-        let height = params.height.max(1);
-        let view = params.camera.view(centre, radius, width, height);
+        let (_, radius) = geometry::bounding_sphere(dims, world_from_index);
+        let view = FramePlan::view_of(volume, params);
         let mut warnings = Vec::new();
 
         let index_from_view = world_from_index.inverse() * view.view_from_world.inverse();
