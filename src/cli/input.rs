@@ -8,7 +8,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Clone)]
 pub struct InputArgs {
-    /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, or raw data.
+    /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, or raw data,
+    /// or a DICOMweb series URL (http(s)://…/studies/<uid>/series/<uid>).
     pub paths: Vec<PathBuf>,
     /// With several DICOM series in the input, the one to load.
     #[arg(long, value_name = "UID")]
@@ -39,6 +40,42 @@ pub struct InputArgs {
     /// default the first). `info` says how many there are.
     #[arg(long, value_name = "T")]
     pub time_point: Option<usize>,
+    #[command(flatten)]
+    pub network: NetworkArgs,
+}
+
+/// How to reach a DICOMweb server (inputs given as URLs, `pacs search`).
+#[derive(Args, Clone)]
+pub struct NetworkArgs {
+    /// Seconds to wait for a connection to the server.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = parse_seconds)]
+    pub connect_timeout_s: f64,
+    /// Seconds to wait for the server's answer and for each read of it.
+    #[arg(long, value_name = "S", default_value_t = 60.0, value_parser = parse_seconds)]
+    pub read_timeout_s: f64,
+    /// Do not verify the server's TLS certificate (a self-signed server you trust).
+    #[arg(long)]
+    pub insecure: bool,
+}
+
+impl NetworkArgs {
+    /// Credentials from the environment (PENUMBRA_DICOMWEB_USER and
+    /// _PASSWORD, or _TOKEN), the user's cache.
+    pub fn options(&self) -> io::dicomweb::NetworkOptions {
+        io::dicomweb::NetworkOptions {
+            connect_timeout: std::time::Duration::from_secs_f64(self.connect_timeout_s),
+            read_timeout: std::time::Duration::from_secs_f64(self.read_timeout_s),
+            insecure: self.insecure,
+            ..Default::default()
+        }
+    }
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 86_400.0 => Ok(v),
+        _ => Err(format!("'{s}': give a number of seconds above 0 (at most a day)")),
+    }
 }
 
 impl InputArgs {
@@ -55,6 +92,7 @@ impl InputArgs {
             modality: None,
             max_memory: None,
             time_point: None,
+            network: NetworkArgs { connect_timeout_s: 10.0, read_timeout_s: 60.0, insecure: false },
         }
     }
 
@@ -74,12 +112,13 @@ impl InputArgs {
             progress: progress::bar(),
             cancel: None,
             time_point: self.time_point,
+            network: self.network.options(),
         }
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {
         if self.paths.is_empty() {
-            anyhow::bail!("no input given: pass a DICOM folder or files, or a volume file");
+            anyhow::bail!("no input given: pass a DICOM folder or files, a volume file, or a DICOMweb series URL");
         }
         let options = self.options();
         let result = io::load_paths(&self.paths, &options);

@@ -1,5 +1,6 @@
 //! Command-line interface: the viewer (no arguments, or `view`), `info`,
-//! `phantom`, `convert`, `render`, `slice`, `bench`, `presets`, `validate`.
+//! `phantom`, `convert`, `render`, `slice`, `bench`, `presets`, `validate`,
+//! `movie`, `pacs`.
 
 mod bench;
 mod clipping;
@@ -7,6 +8,7 @@ mod info;
 mod input;
 mod movie;
 mod output;
+mod pacs;
 mod presets;
 mod progress;
 mod render;
@@ -54,6 +56,8 @@ enum Command {
     Slice(Box<slice::SliceArgs>),
     /// MDOS's shadows against an independent reference of its optical model.
     Validate(validate::ValidateArgs),
+    /// Search a PACS over DICOMweb; open a series by its URL in any command.
+    Pacs(pacs::PacsArgs),
 }
 
 #[derive(Args)]
@@ -99,6 +103,7 @@ pub fn main() -> ExitCode {
         Command::Presets(args) => presets::run(args),
         Command::Slice(args) => slice::run(*args),
         Command::Validate(args) => validate::run(args),
+        Command::Pacs(args) => pacs::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -69,6 +69,9 @@ pub enum LoadError {
     SeriesNotFound { path: PathBuf, uid: String, series: Vec<SeriesSummary> },
     #[error("{}: {reason}", .path.display())]
     UnknownFormat { path: PathBuf, reason: String },
+    /// A server's answer (or its absence) at `url`, shown without credentials.
+    #[error("{url}: {reason}")]
+    Remote { url: String, reason: String },
 }
 
 impl LoadError {
@@ -94,6 +97,7 @@ impl LoadError {
             | LoadError::MultipleSeries { path, .. }
             | LoadError::SeriesNotFound { path, .. }
             | LoadError::UnknownFormat { path, .. } => path,
+            LoadError::Remote { url, .. } => Path::new(url),
         }
     }
 }

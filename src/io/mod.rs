@@ -6,6 +6,7 @@
 //! ([`samples`]) and names the file in every error ([`LoadError`]).
 
 pub mod dicom;
+pub mod dicomweb;
 mod error;
 mod limits;
 pub mod metaimage;
@@ -53,6 +54,8 @@ pub struct LoadOptions {
     /// The time point of a 4D file to load (0-based, in the file's own
     /// numbering; `None`: the first).
     pub time_point: Option<usize>,
+    /// Timeouts, credentials and cache for inputs given as URLs.
+    pub network: dicomweb::NetworkOptions,
 }
 
 impl LoadOptions {
@@ -89,6 +92,9 @@ pub enum Format {
 /// a `.nrrd`/`.nhdr`, `.mha`/`.mhd`, `.nii`/`.nii.gz`, or raw data when
 /// `options.raw` is set.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
+    if let Some(url) = path.to_str().filter(|p| dicomweb::is_url(p)) {
+        return load_url(url, options);
+    }
     match detect_format(path, options)? {
         Format::Dicom => dicom::load(&[path.to_path_buf()], options),
         Format::Nrrd => nrrd::load(path, options),
@@ -104,8 +110,19 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     }
 }
 
-/// Loads several paths as one input: DICOM files and folders of one series
-/// (a single non-DICOM path is loaded as by [`load`]).
+/// An http(s) input: a DICOMweb series; any other URL would be an
+/// OME-Zarr store, which is not read yet.
+fn load_url(url: &str, options: &LoadOptions) -> Result<Volume, LoadError> {
+    match dicomweb::SeriesUrl::parse(url) {
+        Ok(_) => dicomweb::load(url, options),
+        Err(why) if why.starts_with("not a DICOMweb series URL") => Err(LoadError::remote(
+            url,
+            "not a DICOMweb series URL (…/studies/<study UID>/series/<series UID>); OME-Zarr stores over HTTP are not read yet",
+        )),
+        Err(why) => Err(LoadError::remote(url, why)),
+    }
+}
+
 /// Opens a source file read-only. Anything but a regular file (a pipe, a
 /// socket, a device such as /dev/zero) is refused first: opening a pipe
 /// blocks, and reading a device never ends.
@@ -117,11 +134,16 @@ pub(crate) fn open_source(path: &Path) -> Result<std::fs::File, LoadError> {
     std::fs::File::open(path).map_err(|e| LoadError::io(path, e))
 }
 
+/// Loads several paths as one input: DICOM files and folders of one series
+/// (a single non-DICOM path, or a URL, is loaded as by [`load`]).
 pub fn load_paths(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadError> {
     match paths {
         [] => Err(LoadError::invalid(Path::new("."), "no input given")),
         [one] => load(one, options),
         many => {
+            if let Some(url) = many.iter().find_map(|p| p.to_str().filter(|p| dicomweb::is_url(p))) {
+                return Err(LoadError::remote(url, "a URL must be the only input"));
+            }
             for p in many {
                 if detect_format(p, options)? != Format::Dicom {
                     return Err(LoadError::invalid(p, "only DICOM files and folders can be combined into one volume"));

@@ -1,0 +1,543 @@
+//! DICOMweb against a real Orthanc (Debian's `orthanc` and
+//! `orthanc-dicomweb`, started here on a free loopback port with its own
+//! storage and authentication on) and against tiny local servers that
+//! answer badly. Without Orthanc the Orthanc tests print SKIPPED; CI
+//! installs it and sets PENUMBRA_REQUIRE_TOOLS, which makes that a failure.
+
+mod common;
+
+use penumbra::io::dicomweb::{Cache, Credentials, NetworkOptions};
+use penumbra::io::{self, LoadOptions};
+use penumbra::phantom::PhantomKind;
+use std::ffi::OsStr;
+use std::io::{Read, Write};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+const USER: &str = "radiologist";
+const PASSWORD: &str = "c0rrect-h0rse";
+const LIMIT: Duration = Duration::from_secs(60);
+
+/// An Orthanc child process on 127.0.0.1, stopped when dropped.
+struct Orthanc {
+    child: Child,
+    /// `http://127.0.0.1:PORT`
+    base: String,
+    dir: tempfile::TempDir,
+}
+
+impl Orthanc {
+    fn start(test: &str) -> Option<Orthanc> {
+        let binary = orthanc_binary(test)?;
+        let plugin =
+            ["/usr/share/orthanc/plugins/libOrthancDicomWeb.so", "/usr/lib/orthanc/plugins/libOrthancDicomWeb.so"]
+                .into_iter()
+                .map(PathBuf::from)
+                .find(|p| p.is_file());
+        let Some(plugin) = plugin else {
+            skip(test, "Orthanc's DICOMweb plugin (orthanc-dicomweb)");
+            return None;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let port = free_port();
+        // Orthanc 1.10 cannot bind one address: "RemoteAccessAllowed": false
+        // makes it refuse every client but this machine, and its DICOM
+        // listener stays off.
+        let config = serde_json::json!({
+            "Name": "penumbra-test",
+            "StorageDirectory": dir.path().join("storage"),
+            "IndexDirectory": dir.path().join("storage"),
+            "HttpPort": port,
+            "DicomServerEnabled": false,
+            "RemoteAccessAllowed": false,
+            "AuthenticationEnabled": true,
+            "RegisteredUsers": { USER: PASSWORD },
+            "HttpThreadsCount": 8,
+            "Plugins": [plugin],
+            "DicomWeb": { "Enable": true, "Root": "/dicom-web/" },
+        });
+        let config_path = dir.path().join("orthanc.json");
+        std::fs::write(&config_path, config.to_string()).unwrap();
+        let log = std::fs::File::create(dir.path().join("orthanc.log")).unwrap();
+        let child = Command::new(binary)
+            .arg(&config_path)
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("start Orthanc");
+        let mut orthanc = Orthanc { child, base: format!("http://127.0.0.1:{port}"), dir };
+        orthanc.wait_until_up();
+        Some(orthanc)
+    }
+
+    fn wait_until_up(&mut self) {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                panic!("Orthanc exited ({status}): {}", self.log());
+            }
+            let answer = agent().get(format!("{}/system", self.base)).header("Authorization", basic()).call();
+            if answer.is_ok_and(|r| r.status() == 200) {
+                return;
+            }
+            assert!(start.elapsed() < Duration::from_secs(30), "Orthanc did not start: {}", self.log());
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(self.dir.path().join("orthanc.log")).unwrap_or_default()
+    }
+
+    fn dicomweb(&self) -> String {
+        format!("{}/dicom-web", self.base)
+    }
+
+    /// Stores every file of `folder` (`POST /instances`).
+    fn store(&self, folder: &Path) {
+        for entry in std::fs::read_dir(folder).unwrap() {
+            let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+            let r = agent()
+                .post(format!("{}/instances", self.base))
+                .header("Authorization", basic())
+                .send(&bytes[..])
+                .expect("store an instance in Orthanc");
+            assert_eq!(r.status(), 200);
+        }
+    }
+}
+
+impl Drop for Orthanc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn orthanc_binary(test: &str) -> Option<PathBuf> {
+    // Debian puts it in /usr/sbin, which is not on every user's PATH.
+    let on_path = std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .map(|d| d.join("Orthanc"))
+        .chain([PathBuf::from("/usr/sbin/Orthanc")])
+        .find(|p| p.is_file());
+    if on_path.is_none() {
+        skip(test, "Orthanc (Debian's orthanc package)");
+    }
+    on_path
+}
+
+fn skip(test: &str, what: &str) {
+    assert!(
+        std::env::var_os("PENUMBRA_REQUIRE_TOOLS").is_none(),
+        "{test}: {what} is not installed, and PENUMBRA_REQUIRE_TOOLS is set (see .ci/run for the packages)"
+    );
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {what} not found (.ci/run lists the Debian packages)");
+}
+
+fn agent() -> ureq::Agent {
+    ureq::Agent::config_builder().http_status_as_error(false).build().new_agent()
+}
+
+fn basic() -> String {
+    // "radiologist:c0rrect-h0rse"
+    "Basic cmFkaW9sb2dpc3Q6YzBycmVjdC1oMHJzZQ==".to_string()
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A study of one series, written by penumbra and retagged for its patient.
+struct Seeded {
+    folder: PathBuf,
+    volume: penumbra::volume::Volume,
+}
+
+fn seed(root: &Path, name: &str, kind: PhantomKind, dims: [usize; 3], patient: [&str; 4], modality: &str) -> Seeded {
+    use dicom_core::{DataElement, VR, dicom_value};
+    use dicom_dictionary_std::tags;
+    let volume = kind.generate(dims);
+    let folder = root.join(name);
+    io::dicom::write_series(&volume, &folder, &io::dicom::DicomWriteOptions::default(), false).unwrap();
+    let [patient_name, patient_id, date, description] = patient;
+    for entry in std::fs::read_dir(&folder).unwrap() {
+        common::edit_dicom(&entry.unwrap().path(), |obj| {
+            obj.put(DataElement::new(tags::PATIENT_NAME, VR::PN, dicom_value!(Str, patient_name)));
+            obj.put(DataElement::new(tags::PATIENT_ID, VR::LO, dicom_value!(Str, patient_id)));
+            obj.put(DataElement::new(tags::STUDY_DATE, VR::DA, dicom_value!(Str, date)));
+            obj.put(DataElement::new(tags::STUDY_DESCRIPTION, VR::LO, dicom_value!(Str, description)));
+            obj.put(DataElement::new(tags::MODALITY, VR::CS, dicom_value!(Str, modality)));
+        });
+    }
+    let volume = io::load(&folder, &LoadOptions::default()).unwrap();
+    Seeded { folder, volume }
+}
+
+/// Two patients: a head CT stored uncompressed and an MR stored as JPEG
+/// lossless (dcmtk's encoder; uncompressed where dcmtk is missing).
+fn two_studies(orthanc: &Orthanc, root: &Path, test: &str) -> (Seeded, Seeded) {
+    let ct =
+        seed(root, "ct", PhantomKind::SheppLogan, [32, 28, 20], ["DOE^JANE", "PN-001", "20240102", "Head CT"], "CT");
+    let mr = seed(
+        root,
+        "mr",
+        PhantomKind::ShadowScene,
+        [24, 20, 12],
+        ["ROE^RICHARD", "PN-002", "20230615", "Knee MR"],
+        "MR",
+    );
+    if let Some(dcmcjpeg) = common::tool("dcmcjpeg", test) {
+        for entry in std::fs::read_dir(&mr.folder).unwrap() {
+            let path = entry.unwrap().path();
+            let out = path.with_extension("jpeg");
+            common::run_tool(&dcmcjpeg, &[OsStr::new("+e1"), path.as_os_str(), out.as_os_str()]);
+            std::fs::rename(&out, &path).unwrap();
+        }
+    }
+    orthanc.store(&ct.folder);
+    orthanc.store(&mr.folder);
+    (ct, mr)
+}
+
+/// `penumbra args…` with the credentials and a private cache.
+fn penumbra(args: &[&str], cache: &Path, credentials: Option<(&str, &str)>) -> (Option<i32>, String, String) {
+    let mut cmd = common::penumbra();
+    cmd.args(args).env("XDG_CACHE_HOME", cache).env_remove("PENUMBRA_DICOMWEB_TOKEN");
+    match credentials {
+        Some((user, password)) => cmd.env("PENUMBRA_DICOMWEB_USER", user).env("PENUMBRA_DICOMWEB_PASSWORD", password),
+        None => cmd.env_remove("PENUMBRA_DICOMWEB_USER").env_remove("PENUMBRA_DICOMWEB_PASSWORD"),
+    };
+    common::run_command(&mut cmd, LIMIT)
+}
+
+fn search(orthanc: &Orthanc, cache: &Path, filters: &[&str]) -> Vec<serde_json::Value> {
+    let server = orthanc.dicomweb();
+    let mut args = vec!["pacs", "search", "--server", &server, "--json"];
+    args.extend(filters);
+    let (code, out, err) = penumbra(&args, cache, Some((USER, PASSWORD)));
+    assert_eq!(code, Some(0), "pacs search {filters:?}: {err}");
+    serde_json::from_str::<serde_json::Value>(&out).unwrap().as_array().unwrap().clone()
+}
+
+fn patients(studies: &[serde_json::Value]) -> Vec<&str> {
+    let mut names: Vec<&str> = studies.iter().map(|s| s["patient_name"].as_str().unwrap()).collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn pacs_search_lists_what_orthanc_holds() {
+    let test = "pacs_search_lists_what_orthanc_holds";
+    let Some(orthanc) = Orthanc::start(test) else { return };
+    let (tmp, cache) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (ct, _) = two_studies(&orthanc, tmp.path(), test);
+
+    let all = search(&orthanc, cache.path(), &[]);
+    assert_eq!(patients(&all), ["DOE^JANE", "ROE^RICHARD"]);
+    let doe = all.iter().find(|s| s["patient_id"] == "PN-001").unwrap();
+    assert_eq!(doe["study_date"], "20240102");
+    assert_eq!(doe["description"], "Head CT");
+    let series = doe["series"].as_array().unwrap();
+    assert_eq!(series.len(), 1);
+    assert_eq!(series[0]["modality"], "CT");
+    assert_eq!(series[0]["instances"], 20);
+    assert_eq!(series[0]["series_uid"].as_str(), ct.volume.series_uid());
+    let url = format!(
+        "{}/studies/{}/series/{}",
+        orthanc.dicomweb(),
+        doe["study_uid"].as_str().unwrap(),
+        series[0]["series_uid"].as_str().unwrap()
+    );
+    assert_eq!(series[0]["url"], url.as_str());
+
+    // Each filter alone; the patient's name or ID in any case.
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--patient", "jane"])), ["DOE^JANE"]);
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--patient", "pn-002"])), ["ROE^RICHARD"]);
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--patient", "R*^RICH*"])), ["ROE^RICHARD"]);
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--modality", "mr"])), ["ROE^RICHARD"]);
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--study-date", "20240101-20241231"])), ["DOE^JANE"]);
+    assert_eq!(patients(&search(&orthanc, cache.path(), &["--study-date", "-20231231"])), ["ROE^RICHARD"]);
+    assert!(search(&orthanc, cache.path(), &["--patient", "nobody"]).is_empty());
+
+    // The table names every series' URL on a line of its own.
+    let (code, out, err) =
+        penumbra(&["pacs", "search", "--server", &orthanc.dicomweb()], cache.path(), Some((USER, PASSWORD)));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.lines().any(|l| l.trim() == url), "{out}");
+    assert!(out.contains("DOE^JANE (ID PN-001), 2024-01-02, \"Head CT\""), "{out}");
+    assert!(err.contains("2 studies found"), "{err}");
+}
+
+fn network(cache: &Path) -> NetworkOptions {
+    NetworkOptions {
+        credentials: Credentials::Basic { user: USER.into(), password: PASSWORD.into() },
+        cache: Cache::new(cache.join("penumbra/dicomweb"), 1 << 30),
+        ..NetworkOptions::default()
+    }
+}
+
+fn series_url(orthanc: &Orthanc, volume: &penumbra::volume::Volume, cache: &Path) -> String {
+    let uid = volume.series_uid().unwrap();
+    let studies = search(orthanc, cache, &[]);
+    let series = studies.iter().flat_map(|s| s["series"].as_array().unwrap()).find(|r| r["series_uid"] == uid).unwrap();
+    series["url"].as_str().unwrap().to_string()
+}
+
+fn assert_same_volume(a: &penumbra::volume::Volume, b: &penumbra::volume::Volume, what: &str) {
+    assert_eq!(a.dims(), b.dims(), "{what}: dims");
+    assert_eq!(a.world_from_index(), b.world_from_index(), "{what}: geometry");
+    assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "{what}: stored values");
+    assert_eq!(a.rescale(), b.rescale(), "{what}: rescale");
+    assert_eq!(a.modality(), b.modality(), "{what}: modality");
+    assert_eq!(a.series_uid(), b.series_uid(), "{what}: series UID");
+}
+
+#[test]
+fn a_series_opened_by_its_url_is_the_series_on_disk() {
+    let test = "a_series_opened_by_its_url_is_the_series_on_disk";
+    let Some(orthanc) = Orthanc::start(test) else { return };
+    let (tmp, cache) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (ct, mr) = two_studies(&orthanc, tmp.path(), test);
+    let options = LoadOptions { network: network(cache.path()), ..Default::default() };
+    for (seeded, what) in [(&ct, "uncompressed CT"), (&mr, "JPEG lossless MR")] {
+        let url = series_url(&orthanc, &seeded.volume, cache.path());
+        let remote = io::load(Path::new(&url), &options).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_same_volume(&remote, &seeded.volume, what);
+        // Cached under its UIDs, complete, nothing partial beside it.
+        let study = url.split("/studies/").nth(1).unwrap().split('/').next().unwrap();
+        let folder = cache.path().join("penumbra/dicomweb").join(study).join(seeded.volume.series_uid().unwrap());
+        assert_eq!(std::fs::read_dir(&folder).unwrap().count(), std::fs::read_dir(&seeded.folder).unwrap().count());
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(cache.path().join("penumbra/dicomweb"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // Every loading command takes the URL: info's JSON is the folder's.
+    let url = series_url(&orthanc, &ct.volume, cache.path());
+    let info = |input: &str| {
+        let (code, out, err) = penumbra(&["info", "--json", input], cache.path(), Some((USER, PASSWORD)));
+        assert_eq!(code, Some(0), "info {input}: {err}");
+        let mut v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        v.as_object_mut().unwrap().remove("path");
+        v
+    };
+    assert_eq!(info(&url), info(ct.folder.to_str().unwrap()));
+    let png = tmp.path().join("ct.png");
+    let (code, _, err) = penumbra(
+        &["render", &url, "-o", png.to_str().unwrap(), "--size", "48x40", "--backend", "cpu"],
+        cache.path(),
+        Some((USER, PASSWORD)),
+    );
+    assert_eq!(code, Some(0), "render {url}: {err}");
+    assert!(png.is_file());
+
+    // Opened again, the series comes from the cache: the server is gone.
+    drop(orthanc);
+    let again = io::load(Path::new(&url), &options).unwrap();
+    assert_same_volume(&again, &ct.volume, "from the cache");
+}
+
+/// No series folder and no partial one under the cache.
+fn assert_cache_empty(cache: &Path) {
+    let root = cache.join("penumbra/dicomweb");
+    let entries: Vec<_> = std::fs::read_dir(&root).into_iter().flatten().map(|e| e.unwrap().path()).collect();
+    assert!(entries.is_empty(), "left in the cache: {entries:?}");
+}
+
+#[test]
+fn orthanc_refusals_are_clear_errors() {
+    let test = "orthanc_refusals_are_clear_errors";
+    let Some(orthanc) = Orthanc::start(test) else { return };
+    let (tmp, cache) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (ct, _) = two_studies(&orthanc, tmp.path(), test);
+    let url = series_url(&orthanc, &ct.volume, cache.path());
+
+    let (code, _, err) = penumbra(&["info", &url], cache.path(), Some((USER, "wrong-password")));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("refused the credentials (HTTP 401)") && err.contains(&url), "{err}");
+    assert!(!err.contains("wrong-password"), "the password is in the message: {err}");
+    let (code, _, err) = penumbra(&["info", &url], cache.path(), None);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("asks for credentials") && err.contains("PENUMBRA_DICOMWEB_USER"), "{err}");
+    let (code, _, err) =
+        penumbra(&["pacs", "search", "--server", &orthanc.dicomweb()], cache.path(), Some((USER, "nope")));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("refused the credentials"), "{err}");
+
+    let unknown = format!("{url}9");
+    let (code, _, err) = penumbra(&["info", &unknown], cache.path(), Some((USER, PASSWORD)));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("lists no instances") && err.contains(&unknown), "{err}");
+
+    let with_password = url.replacen("http://", &format!("http://{USER}:{PASSWORD}@"), 1);
+    let (code, _, err) = penumbra(&["info", &with_password], cache.path(), None);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("credentials in the URL are refused") && !err.contains(PASSWORD), "{err}");
+    assert_cache_empty(cache.path());
+}
+
+/// A loopback server answering each request with `answer(path)` (a whole
+/// HTTP response; `None`: accept and never answer), one thread per connection.
+fn fake_server(answer: impl Fn(&str) -> Option<Vec<u8>> + Send + Sync + 'static) -> String {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let answer = std::sync::Arc::new(answer);
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let (Ok(mut stream), answer) = (stream, answer.clone()) else { continue };
+            std::thread::spawn(move || {
+                let mut head = Vec::new();
+                let mut byte = [0u8];
+                while !head.ends_with(b"\r\n\r\n") && stream.read(&mut byte).is_ok_and(|n| n == 1) {
+                    head.push(byte[0]);
+                }
+                let head = String::from_utf8_lossy(&head).into_owned();
+                let path = head.split_whitespace().nth(1).unwrap_or("/").to_string();
+                match answer(&path) {
+                    Some(bytes) => {
+                        let _ = stream.write_all(&bytes);
+                    }
+                    None => std::thread::sleep(Duration::from_secs(30)),
+                }
+            });
+        }
+    });
+    format!("http://127.0.0.1:{port}/dicom-web")
+}
+
+fn http(status: &str, content_type: &str, body: &[u8]) -> Vec<u8> {
+    let mut out = format!(
+        "HTTP/1.1 {status}\r\nContent-Type: {content_type}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        body.len()
+    )
+    .into_bytes();
+    out.extend_from_slice(body);
+    out
+}
+
+const STUDY: &str = "1.2.826.0.1.3680043.10.1";
+const SERIES: &str = "1.2.826.0.1.3680043.10.1.2";
+
+/// QIDO answers for a series of `listed` instances announced as `announced`;
+/// each instance answered by `instance`.
+fn series_server(
+    listed: usize,
+    announced: usize,
+    instance: impl Fn() -> Option<Vec<u8>> + Send + Sync + 'static,
+) -> String {
+    fake_server(move |path| {
+        let json = "application/dicom+json";
+        if path.ends_with(&format!("/series/{SERIES}/instances")) {
+            let list: Vec<_> = (0..listed)
+                .map(|i| serde_json::json!({ "00080018": { "vr": "UI", "Value": [format!("{SERIES}.{}", i + 1)] } }))
+                .collect();
+            Some(http("200 OK", json, serde_json::Value::from(list).to_string().as_bytes()))
+        } else if path.contains(&format!("/studies/{STUDY}/series?SeriesInstanceUID={SERIES}")) {
+            let answer = serde_json::json!([{
+                "0020000E": { "vr": "UI", "Value": [SERIES] },
+                "00201209": { "vr": "IS", "Value": [announced] },
+            }]);
+            Some(http("200 OK", json, answer.to_string().as_bytes()))
+        } else if path.contains(&format!("/series/{SERIES}/instances/")) {
+            instance()
+        } else {
+            Some(http("404 Not Found", "text/plain", b"no such resource"))
+        }
+    })
+}
+
+fn multipart(announced_boundary: &str, used_boundary: &str, body: &[u8], close: bool) -> Vec<u8> {
+    let mut b = format!("--{used_boundary}\r\nContent-Type: application/dicom\r\n\r\n").into_bytes();
+    b.extend_from_slice(body);
+    if close {
+        b.extend_from_slice(format!("\r\n--{used_boundary}--\r\n").as_bytes());
+    }
+    http("200 OK", &format!("multipart/related; type=\"application/dicom\"; boundary={announced_boundary}"), &b)
+}
+
+#[test]
+fn bad_servers_get_clear_errors_and_leave_nothing_behind() {
+    let series_path = format!("/studies/{STUDY}/series/{SERIES}");
+    let dicom_like = {
+        let mut d = vec![0u8; 128];
+        d.extend_from_slice(b"DICM");
+        d.extend_from_slice(&[0u8; 64]);
+        d
+    };
+    let refused = format!("http://127.0.0.1:{}/dicom-web", free_port());
+    let huge = {
+        // No Content-Length: the ceiling is found while the body streams.
+        let mut r =
+            b"HTTP/1.1 200 OK\r\nContent-Type: multipart/related; boundary=B\r\nConnection: close\r\n\r\n".to_vec();
+        r.extend(std::iter::repeat_n(b'x', 3 << 20));
+        r
+    };
+    let d = dicom_like.clone();
+    let cases: Vec<(&str, String, &[&str], &str)> = vec![
+        ("connection refused", refused, &[], "connection refused"),
+        ("a server that stalls", series_server(1, 1, || None), &[], ""),
+        (
+            "malformed JSON",
+            fake_server(|_| Some(http("200 OK", "application/dicom+json", b"[{\"00080018\": {\"vr"))),
+            &[],
+            "not valid JSON",
+        ),
+        (
+            "a wrong boundary",
+            series_server(1, 1, move || Some(multipart("AAA", "BBB", &d, true))),
+            &[],
+            "not in the body",
+        ),
+        (
+            "a truncated instance",
+            series_server(1, 1, move || Some(multipart("B", "B", &dicom_like[..100], false))),
+            &[],
+            "cut short",
+        ),
+        (
+            "an answer over the memory ceiling",
+            series_server(1, 1, move || Some(huge.clone())),
+            &["--max-memory", "1MiB"],
+            "larger than the memory ceiling of 1.0 MiB",
+        ),
+        (
+            "fewer instances than announced",
+            series_server(2, 3, || None),
+            &[],
+            "announced 3 instances in this series but lists only 2",
+        ),
+        (
+            "not a DICOM part",
+            series_server(1, 1, || Some(multipart("B", "B", b"hello", true))),
+            &[],
+            "not a DICOM file",
+        ),
+        (
+            "404",
+            fake_server(|_| Some(http("404 Not Found", "text/plain", b""))),
+            &[],
+            "not found on the server (HTTP 404)",
+        ),
+    ];
+    for (what, server, extra, expected) in cases {
+        let cache = tempfile::tempdir().unwrap();
+        let url = format!("{server}{series_path}");
+        let mut args = vec!["info", url.as_str(), "--read-timeout-s", "1", "--connect-timeout-s", "2"];
+        args.extend(extra);
+        let start = Instant::now();
+        let (code, _, err) = penumbra(&args, cache.path(), None);
+        let expected = if expected.is_empty() { "stopped answering for 1 s (--read-timeout-s)" } else { expected };
+        assert_eq!(code, Some(1), "{what}: not a clear error: {err}");
+        assert!(err.contains(expected), "{what}: {err}");
+        assert!(err.contains(&server), "{what}: the URL is not named: {err}");
+        assert!(start.elapsed() < Duration::from_secs(30), "{what}: took {:?}", start.elapsed());
+        assert_cache_empty(cache.path());
+    }
+}
