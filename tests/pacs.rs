@@ -1,11 +1,9 @@
-//! DICOMweb against a real Orthanc (Debian's `orthanc` and
-//! `orthanc-dicomweb`, started here on a free loopback port with its own
-//! storage and authentication on) and against tiny local servers that
-//! answer badly. Without Orthanc the Orthanc tests print SKIPPED; CI
-//! installs it and sets PENUMBRA_REQUIRE_TOOLS, which makes that a failure.
+//! DICOMweb against a real Orthanc (`common::orthanc`) and against tiny
+//! local servers that answer badly.
 
 mod common;
 
+use common::orthanc::{Orthanc, PASSWORD, USER, free_port};
 use penumbra::io::dicomweb::{Cache, Credentials, NetworkOptions};
 use penumbra::io::{self, LoadOptions};
 use penumbra::phantom::PhantomKind;
@@ -13,143 +11,9 @@ use std::ffi::OsStr;
 use std::io::{Read, Write};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-const USER: &str = "radiologist";
-const PASSWORD: &str = "c0rrect-h0rse";
 const LIMIT: Duration = Duration::from_secs(60);
-
-/// An Orthanc child process on 127.0.0.1, stopped when dropped.
-struct Orthanc {
-    child: Child,
-    /// `http://127.0.0.1:PORT`
-    base: String,
-    dir: tempfile::TempDir,
-}
-
-impl Orthanc {
-    fn start(test: &str) -> Option<Orthanc> {
-        let binary = orthanc_binary(test)?;
-        let plugin =
-            ["/usr/share/orthanc/plugins/libOrthancDicomWeb.so", "/usr/lib/orthanc/plugins/libOrthancDicomWeb.so"]
-                .into_iter()
-                .map(PathBuf::from)
-                .find(|p| p.is_file());
-        let Some(plugin) = plugin else {
-            skip(test, "Orthanc's DICOMweb plugin (orthanc-dicomweb)");
-            return None;
-        };
-        let dir = tempfile::tempdir().unwrap();
-        let port = free_port();
-        // Orthanc 1.10 cannot bind one address: "RemoteAccessAllowed": false
-        // makes it refuse every client but this machine, and its DICOM
-        // listener stays off.
-        let config = serde_json::json!({
-            "Name": "penumbra-test",
-            "StorageDirectory": dir.path().join("storage"),
-            "IndexDirectory": dir.path().join("storage"),
-            "HttpPort": port,
-            "DicomServerEnabled": false,
-            "RemoteAccessAllowed": false,
-            "AuthenticationEnabled": true,
-            "RegisteredUsers": { USER: PASSWORD },
-            "HttpThreadsCount": 8,
-            "Plugins": [plugin],
-            "DicomWeb": { "Enable": true, "Root": "/dicom-web/" },
-        });
-        let config_path = dir.path().join("orthanc.json");
-        std::fs::write(&config_path, config.to_string()).unwrap();
-        let log = std::fs::File::create(dir.path().join("orthanc.log")).unwrap();
-        let child = Command::new(binary)
-            .arg(&config_path)
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .spawn()
-            .expect("start Orthanc");
-        let mut orthanc = Orthanc { child, base: format!("http://127.0.0.1:{port}"), dir };
-        orthanc.wait_until_up();
-        Some(orthanc)
-    }
-
-    fn wait_until_up(&mut self) {
-        let start = Instant::now();
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                panic!("Orthanc exited ({status}): {}", self.log());
-            }
-            let answer = agent().get(format!("{}/system", self.base)).header("Authorization", basic()).call();
-            if answer.is_ok_and(|r| r.status() == 200) {
-                return;
-            }
-            assert!(start.elapsed() < Duration::from_secs(30), "Orthanc did not start: {}", self.log());
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(self.dir.path().join("orthanc.log")).unwrap_or_default()
-    }
-
-    fn dicomweb(&self) -> String {
-        format!("{}/dicom-web", self.base)
-    }
-
-    /// Stores every file of `folder` (`POST /instances`).
-    fn store(&self, folder: &Path) {
-        for entry in std::fs::read_dir(folder).unwrap() {
-            let bytes = std::fs::read(entry.unwrap().path()).unwrap();
-            let r = agent()
-                .post(format!("{}/instances", self.base))
-                .header("Authorization", basic())
-                .send(&bytes[..])
-                .expect("store an instance in Orthanc");
-            assert_eq!(r.status(), 200);
-        }
-    }
-}
-
-impl Drop for Orthanc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn orthanc_binary(test: &str) -> Option<PathBuf> {
-    // Debian puts it in /usr/sbin, which is not on every user's PATH.
-    let on_path = std::env::var_os("PATH")
-        .into_iter()
-        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
-        .map(|d| d.join("Orthanc"))
-        .chain([PathBuf::from("/usr/sbin/Orthanc")])
-        .find(|p| p.is_file());
-    if on_path.is_none() {
-        skip(test, "Orthanc (Debian's orthanc package)");
-    }
-    on_path
-}
-
-fn skip(test: &str, what: &str) {
-    assert!(
-        std::env::var_os("PENUMBRA_REQUIRE_TOOLS").is_none(),
-        "{test}: {what} is not installed, and PENUMBRA_REQUIRE_TOOLS is set (see .ci/run for the packages)"
-    );
-    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {what} not found (.ci/run lists the Debian packages)");
-}
-
-fn agent() -> ureq::Agent {
-    ureq::Agent::config_builder().http_status_as_error(false).build().new_agent()
-}
-
-fn basic() -> String {
-    // "radiologist:c0rrect-h0rse"
-    "Basic cmFkaW9sb2dpc3Q6YzBycmVjdC1oMHJzZQ==".to_string()
-}
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
 
 /// A study of one series, written by penumbra and retagged for its patient.
 struct Seeded {

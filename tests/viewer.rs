@@ -1,6 +1,8 @@
 //! The desktop viewer driven through egui_kittest: real widgets, real
 //! clicks and drags, the real render thread (on lavapipe).
 
+mod common;
+
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use penumbra::app::{Viewer, ViewerOptions};
@@ -264,4 +266,62 @@ fn saving_over_a_user_preset_asks_first() {
     );
     let status = h.state().ui.preset_status.clone().unwrap_or_default();
     assert!(status.starts_with("saved"), "{status}");
+}
+
+#[test]
+fn a_study_opens_from_orthanc_through_the_pacs_dialog() {
+    use common::orthanc::{Orthanc, PASSWORD, USER};
+    let test = "a_study_opens_from_orthanc_through_the_pacs_dialog";
+    let Some(orthanc) = Orthanc::start(test) else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("ct");
+    let volume = penumbra::phantom::PhantomKind::SheppLogan.generate([24, 20, 16]);
+    penumbra::io::dicom::write_series(&volume, &folder, &Default::default(), false).unwrap();
+    orthanc.store(&folder);
+    let on_disk = penumbra::io::load(&folder, &Default::default()).unwrap();
+
+    let mut h = harness();
+    step_until(&mut h, "the phantom", |v| v.study.volume.is_some());
+    h.state_mut().network.cache = penumbra::io::dicomweb::Cache::new(tmp.path().join("cache"), 1 << 30);
+    h.get_by_label("File").click();
+    h.run_steps(2);
+    h.get_by_label("Open from PACS…").click();
+    h.run_steps(2);
+    h.get_by_label("Open from PACS");
+    let search = |h: &mut Harness<'static, Viewer>, secret: &str| {
+        let d = &mut h.state_mut().ui.pacs;
+        (d.server, d.user, d.secret) = (orthanc.dicomweb(), USER.into(), secret.into());
+        h.run_steps(1);
+        h.get_by_label("Search").click();
+        // The click lands on the next frame; then the search runs.
+        h.run_steps(1);
+        step_until(h, "the search", |v| !v.ui.pacs.is_searching());
+    };
+
+    // Refused credentials: said in the error window, the password nowhere.
+    search(&mut h, "not-the-password");
+    let error = h.state().ui.error.clone().expect("the refusal is shown");
+    assert!(error.contains("refused the credentials") && !error.contains("not-the-password"), "{error}");
+    h.state_mut().ui.error = None;
+
+    search(&mut h, PASSWORD);
+    assert_eq!(h.state().ui.error, None);
+    assert_eq!(h.state().ui.pacs.studies.len(), 1, "{}", h.state().ui.pacs.status);
+    // The server is saved with its user, never the password.
+    let saved = &h.state().settings.pacs.servers;
+    assert_eq!(saved.len(), 1);
+    assert_eq!((saved[0].url.as_str(), saved[0].user.as_str()), (orthanc.dicomweb().as_str(), USER));
+    let settings = serde_json::to_string(&h.state().settings).unwrap();
+    assert!(!settings.contains(PASSWORD), "the password is in the settings: {settings}");
+
+    h.get_by_label("Open “penumbra export”").click();
+    step_until(&mut h, "the series from Orthanc", |v| {
+        !v.is_loading() && v.study.volume.as_ref().is_some_and(|vol| vol.series_uid() == on_disk.series_uid())
+            || v.ui.error.is_some()
+    });
+    assert_eq!(h.state().ui.error, None);
+    let opened = h.state().study.volume.clone().unwrap();
+    assert_eq!(opened.dims(), on_disk.dims());
+    assert_eq!(opened.world_from_index(), on_disk.world_from_index());
+    assert_eq!(opened.voxels().as_bytes(), on_disk.voxels().as_bytes());
 }

@@ -28,6 +28,10 @@ pub fn top_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                         app.open(vec![dir], None);
                     }
                 }
+                if ui.button("Open from PACS…").clicked() {
+                    ui.close();
+                    app.ui.pacs.show(&app.settings.pacs);
+                }
                 if ui.button("Built-in phantom").clicked() {
                     ui.close();
                     let kind = crate::phantom::PhantomKind::ShadowScene;
@@ -58,7 +62,7 @@ pub fn top_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
             let field = ui
                 .add(
                     egui::TextEdit::singleline(&mut app.ui.open_path)
-                        .hint_text("file or DICOM folder")
+                        .hint_text("file, DICOM folder or DICOMweb series URL")
                         .desired_width(320.0),
                 )
                 .labelled_by(label.id);
@@ -446,6 +450,7 @@ fn export_ui(app: &mut Viewer, ui: &mut egui::Ui) {
 
 pub fn dialogs_ui(app: &mut Viewer, ctx: &egui::Context) {
     replace_dialog_ui(app, ctx);
+    super::pacs::pacs_dialog_ui(app, ctx);
     if let Some(e) = app.ui.error.clone() {
         let mut open = true;
         egui::Window::new("Could not open").open(&mut open).collapsible(false).show(ctx, |ui| {

@@ -28,6 +28,7 @@ impl Loading {
         paths: Vec<PathBuf>,
         series_uid: Option<String>,
         max_bytes: Option<u64>,
+        network: crate::io::dicomweb::NetworkOptions,
         wake: impl Fn() + Send + Sync + 'static,
     ) -> Loading {
         let progress = Arc::new(Mutex::new(None));
@@ -39,6 +40,7 @@ impl Loading {
         let options = LoadOptions {
             series_uid,
             max_bytes,
+            network,
             cancel: Some(cancel.clone()),
             progress: Some(Arc::new(move |p: Progress| {
                 *shared.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);

@@ -13,6 +13,7 @@
 mod controls;
 mod link;
 mod loader;
+mod pacs;
 mod preset_files;
 mod study;
 mod views;
@@ -22,6 +23,7 @@ mod worker;
 pub use widgets::{light_disc_point, set_light_from_disc};
 
 pub use link::{RenderLink, SliceView};
+pub use pacs::{PacsDialog, PacsSettings, SavedServer};
 pub use preset_files::{PendingReplace, PendingWrite, PresetList};
 pub use study::Study;
 
@@ -100,6 +102,8 @@ pub struct Settings {
     pub screenshot_scale: u32,
     /// Which renderer draws the 3D view (auto: the CPU on a software adapter).
     pub backend: BackendChoice,
+    /// PACS servers (URL and user name, never a secret) and timeouts.
+    pub pacs: PacsSettings,
 }
 
 impl Default for Settings {
@@ -114,6 +118,7 @@ impl Default for Settings {
             export_dir: ".".into(),
             screenshot_scale: 1,
             backend: BackendChoice::Auto,
+            pacs: PacsSettings::default(),
         }
     }
 }
@@ -149,6 +154,8 @@ pub struct UiState {
     pub pending_replace: Option<PendingReplace>,
     /// When the user last moved something: frames are fast until it settles.
     last_interaction: Option<Instant>,
+    /// File ▸ Open from PACS.
+    pub pacs: PacsDialog,
 }
 
 /// A `view --screenshot` run: where the picture goes and how many
@@ -171,6 +178,9 @@ pub struct Viewer {
     loading: Option<Loading>,
     /// The ceiling on a decoded volume's size for every load.
     max_memory: Option<u64>,
+    /// For inputs given as URLs: timeouts, the credentials the PACS dialog
+    /// was given (in memory only) or the environment's, the cache.
+    pub network: crate::io::dicomweb::NetworkOptions,
     screenshot: Option<ScreenshotRun>,
     /// Applied to the next volume that loads (from the command line).
     pending_preset: Option<Preset>,
@@ -199,6 +209,7 @@ impl Viewer {
             wake,
             loading: None,
             max_memory: options.max_memory,
+            network: Default::default(),
             screenshot: options.screenshot.map(|path| ScreenshotRun { path, frames: options.frames.max(1), drawn: 0 }),
             pending_preset: options.preset,
         };
@@ -220,7 +231,8 @@ impl Viewer {
         self.ui.error = None;
         self.ui.series_choice = None;
         let wake = self.wake.clone();
-        self.loading = Some(Loading::start(paths, series_uid, self.max_memory, move || wake()));
+        let network = self.network.clone();
+        self.loading = Some(Loading::start(paths, series_uid, self.max_memory, network, move || wake()));
     }
 
     pub fn is_loading(&self) -> bool {

@@ -63,9 +63,8 @@ fn table(studies: &[Study]) -> String {
     let mut out = String::new();
     for s in studies {
         let mut head = format!("{} (ID {})", s.patient_name, s.patient_id);
-        if let [y1, y2, y3, y4, m1, m2, d1, d2] = s.study_date.as_bytes() {
-            let c = |b: &u8| *b as char;
-            head += &format!(", {}{}{}{}-{}{}-{}{}", c(y1), c(y2), c(y3), c(y4), c(m1), c(m2), c(d1), c(d2));
+        if !s.study_date.is_empty() {
+            head += &format!(", {}", dicomweb::display_date(&s.study_date));
         }
         if !s.description.is_empty() {
             head += &format!(", \"{}\"", s.description);

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod dicom_files;
+pub mod orthanc;
 pub mod render;
 
 use std::path::PathBuf;

@@ -7,7 +7,6 @@ use super::{Credentials, NetworkOptions};
 use crate::io::LoadError;
 use std::io::Read;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 pub type Response = ureq::http::Response<ureq::Body>;
 
@@ -78,13 +77,13 @@ impl Client {
     }
 
     /// The whole body of `response`, refused as soon as it passes `limit`
-    /// bytes (the memory ceiling) and stopped when `cancel` is set.
+    /// bytes (the memory ceiling); abandoned as cancelled once `stop` says so.
     pub fn body(
         &self,
         url: &str,
         response: Response,
         limit: u64,
-        cancel: Option<&Arc<AtomicBool>>,
+        stop: &dyn Fn() -> bool,
     ) -> Result<Vec<u8>, LoadError> {
         let too_large = || {
             LoadError::remote(
@@ -102,7 +101,7 @@ impl Client {
         let mut out = Vec::new();
         let mut chunk = vec![0u8; 1 << 20];
         loop {
-            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            if stop() {
                 return Err(LoadError::Cancelled { path: url.into() });
             }
             let n = reader.read(&mut chunk).map_err(|e| self.read_failure(url, e))?;

@@ -16,8 +16,8 @@ pub use cache::{Cache, DEFAULT_MAX_BYTES as DEFAULT_CACHE_BYTES};
 use super::{LoadError, LoadOptions};
 use crate::volume::Volume;
 use json::tag;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// Basic credentials: the user name …
@@ -221,6 +221,16 @@ pub struct Series {
     pub url: String,
 }
 
+/// A DICOM date `YYYYMMDD` as `YYYY-MM-DD` (anything else as it is).
+pub fn display_date(date: &str) -> String {
+    match date.as_bytes() {
+        [_, _, _, _, _, _, _, _] if date.bytes().all(|b| b.is_ascii_digit()) => {
+            format!("{}-{}-{}", &date[..4], &date[4..6], &date[6..])
+        }
+        _ => date.to_string(),
+    }
+}
+
 /// Checks a study date or range (`YYYYMMDD`, `YYYYMMDD-`, `-YYYYMMDD`, `A-B`).
 pub fn parse_study_date(text: &str) -> Result<String, String> {
     let date = |d: &str| d.is_empty() || (d.len() == 8 && d.bytes().all(|b| b.is_ascii_digit()));
@@ -315,7 +325,7 @@ fn series_of(client: &http::Client, root: &str, study: &str) -> Result<Vec<Serie
 fn qido(client: &http::Client, url: &str) -> Result<Vec<serde_json::Map<String, serde_json::Value>>, LoadError> {
     let response = client.get(url, "application/dicom+json")?;
     // Search answers are small; a huge one is a broken server.
-    let body = client.body(url, response, 256 << 20, None)?;
+    let body = client.body(url, response, 256 << 20, &|| false)?;
     json::datasets(&body).map_err(|why| LoadError::remote(url, why))
 }
 
@@ -407,8 +417,8 @@ fn download(
     let (done, bytes) = (AtomicU64::new(0), AtomicU64::new(0));
     let failed = AtomicBool::new(false);
     let first_error: Mutex<Option<LoadError>> = Mutex::new(None);
-    // The load's cancel flag, or ours: a failure stops the other workers' reads.
-    let stop = options.cancel.clone().unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
+    // A failure or the user's cancel stops every worker's read.
+    let stop = || failed.load(Ordering::Relaxed) || options.cancelled();
     let total = uids.len() as u64;
     options.report("downloading", 0, total);
     std::thread::scope(|scope| {
@@ -455,14 +465,14 @@ fn instance(
     series: &SeriesUrl,
     uid: &str,
     limit: u64,
-    cancel: &Arc<AtomicBool>,
+    stop: &dyn Fn() -> bool,
 ) -> Result<Vec<u8>, LoadError> {
     let url = format!("{series}/instances/{uid}");
     let response = client.get(&url, "multipart/related; type=\"application/dicom\"; transfer-syntax=*")?;
     let content_type =
         response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or_default().to_string();
     let boundary = multipart::boundary(&content_type).map_err(|why| LoadError::remote(&url, why))?;
-    let body = client.body(&url, response, limit, Some(cancel))?;
+    let body = client.body(&url, response, limit, stop)?;
     let parts = multipart::parts(&body, &boundary).map_err(|why| LoadError::remote(&url, why))?;
     let mut dicom = parts
         .into_iter()
@@ -525,6 +535,8 @@ mod tests {
         }
         let q = query_string(&[("PatientName", "*Doe^J ane*".into()), ("StudyDate", "20240101-".into())]);
         assert_eq!(q, "PatientName=*Doe^J%20ane*&StudyDate=20240101-");
+        assert_eq!(display_date("20240102"), "2024-01-02");
+        assert_eq!(display_date("2024"), "2024");
     }
 
     #[test]
