@@ -247,8 +247,9 @@ fn orthanc_refusals_are_clear_errors() {
     assert_cache_empty(cache.path());
 }
 
-/// A loopback server answering each request with `answer(path)` (a whole
-/// HTTP response; `None`: accept and never answer), one thread per connection.
+/// A loopback server answering each request with `answer(head)` (given
+/// the request line and headers; a whole HTTP response, or `None`: accept
+/// and never answer), one thread per connection.
 fn fake_server(answer: impl Fn(&str) -> Option<Vec<u8>> + Send + Sync + 'static) -> String {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let port = listener.local_addr().unwrap().port();
@@ -262,9 +263,7 @@ fn fake_server(answer: impl Fn(&str) -> Option<Vec<u8>> + Send + Sync + 'static)
                 while !head.ends_with(b"\r\n\r\n") && stream.read(&mut byte).is_ok_and(|n| n == 1) {
                     head.push(byte[0]);
                 }
-                let head = String::from_utf8_lossy(&head).into_owned();
-                let path = head.split_whitespace().nth(1).unwrap_or("/").to_string();
-                match answer(&path) {
+                match answer(&String::from_utf8_lossy(&head)) {
                     Some(bytes) => {
                         let _ = stream.write_all(&bytes);
                     }
@@ -296,7 +295,8 @@ fn series_server(
     announced: usize,
     instance: impl Fn() -> Option<Vec<u8>> + Send + Sync + 'static,
 ) -> String {
-    fake_server(move |path| {
+    fake_server(move |head| {
+        let path = head.split_whitespace().nth(1).unwrap_or("/");
         let json = "application/dicom+json";
         if path.ends_with(&format!("/series/{SERIES}/instances")) {
             let list: Vec<_> = (0..listed)
@@ -404,4 +404,84 @@ fn bad_servers_get_clear_errors_and_leave_nothing_behind() {
         assert!(start.elapsed() < Duration::from_secs(30), "{what}: took {:?}", start.elapsed());
         assert_cache_empty(cache.path());
     }
+}
+
+#[test]
+fn a_bearer_token_is_sent_as_the_authorization_header() {
+    let server = fake_server(|head| {
+        let authorised = head.lines().any(|l| l.eq_ignore_ascii_case("authorization: Bearer t0ken-abc"));
+        Some(match authorised {
+            true => http("200 OK", "application/dicom+json", b"[]"),
+            false => http("401 Unauthorized", "text/plain", b""),
+        })
+    });
+    let cache = tempfile::tempdir().unwrap();
+    let search = |token: Option<&str>| {
+        let mut cmd = common::penumbra();
+        cmd.args(["pacs", "search", "--server", &server]).env("XDG_CACHE_HOME", cache.path());
+        cmd.env_remove("PENUMBRA_DICOMWEB_USER").env_remove("PENUMBRA_DICOMWEB_PASSWORD");
+        match token {
+            Some(t) => cmd.env("PENUMBRA_DICOMWEB_TOKEN", t),
+            None => cmd.env_remove("PENUMBRA_DICOMWEB_TOKEN"),
+        };
+        common::run_command(&mut cmd, LIMIT)
+    };
+    let (code, _, err) = search(Some("t0ken-abc"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("0 studies found"), "{err}");
+    let (code, _, err) = search(Some("wrong-t0ken"));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("refused the credentials") && !err.contains("wrong-t0ken"), "{err}");
+    let (code, _, err) = search(None);
+    assert!(code == Some(1) && err.contains("asks for credentials"), "{err}");
+}
+
+/// An https server on 127.0.0.1 with a fresh self-signed certificate,
+/// answering every request with an empty QIDO answer.
+fn self_signed_server() -> String {
+    use rustls::pki_types::{PrivateKeyDer, PrivatePkcs8KeyDer};
+    let certified = rcgen::generate_simple_self_signed(vec!["127.0.0.1".to_string()]).unwrap();
+    let key = PrivateKeyDer::Pkcs8(PrivatePkcs8KeyDer::from(certified.signing_key.serialize_der()));
+    #[allow(deprecated)] // ring's provider: aws-lc needs cmake (the build rule)
+    let provider = std::sync::Arc::new(rustls::crypto::ring::default_provider());
+    let config = rustls::ServerConfig::builder_with_provider(provider)
+        .with_safe_default_protocol_versions()
+        .unwrap()
+        .with_no_client_auth()
+        .with_single_cert(vec![certified.cert.der().clone()], key)
+        .unwrap();
+    let config = std::sync::Arc::new(config);
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    std::thread::spawn(move || {
+        for stream in listener.incoming().flatten() {
+            let config = config.clone();
+            std::thread::spawn(move || {
+                let connection = rustls::ServerConnection::new(config).unwrap();
+                let mut tls = rustls::StreamOwned::new(connection, stream);
+                let mut head = Vec::new();
+                let mut byte = [0u8];
+                while !head.ends_with(b"\r\n\r\n") && tls.read(&mut byte).is_ok_and(|n| n == 1) {
+                    head.push(byte[0]);
+                }
+                let _ = tls.write_all(&http("200 OK", "application/dicom+json", b"[]"));
+                let _ = tls.flush();
+                tls.conn.send_close_notify();
+                let _ = tls.flush();
+            });
+        }
+    });
+    format!("https://127.0.0.1:{port}/dicom-web")
+}
+
+#[test]
+fn certificates_are_verified_unless_insecure_is_asked() {
+    let server = self_signed_server();
+    let cache = tempfile::tempdir().unwrap();
+    let (code, _, err) = penumbra(&["pacs", "search", "--server", &server], cache.path(), None);
+    assert_eq!(code, Some(1), "a self-signed certificate is accepted: {err}");
+    assert!(err.contains("TLS failed") && err.contains("--insecure") && err.contains(&server), "{err}");
+    let (code, _, err) = penumbra(&["pacs", "search", "--server", &server, "--insecure"], cache.path(), None);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("0 studies found"), "{err}");
 }

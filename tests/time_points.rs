@@ -116,3 +116,91 @@ fn a_movie_of_every_time_point() {
     assert_ne!(code, Some(0));
     assert!(err.contains("--time needs a 4D input"), "{err}");
 }
+
+/// The same 4D data as `write_4d_nifti` as NRRD: attached raw or gzip, or
+/// detached as one file per time point or per slice of each time point.
+fn write_4d_nrrd(dir: &Path, layout: &str) -> std::path::PathBuf {
+    use std::io::Write;
+    let [nx, ny, nz, nt] = DIMS.map(|d| d as usize);
+    let mut data = Vec::new();
+    for t in 0..nt {
+        for _ in 0..ny * nz {
+            for x in 0..nx {
+                data.extend_from_slice(&((100 * t + x) as i16).to_le_bytes());
+            }
+        }
+    }
+    let encoding = if layout == "gzip" { "gzip" } else { "raw" };
+    let mut header = format!(
+        "NRRD0004\ntype: short\ndimension: 4\nsizes: {nx} {ny} {nz} {nt}\nendian: little\nencoding: {encoding}\n\
+         space: left-posterior-superior\nspace directions: (2,0,0) (0,2,0) (0,0,2) none\n\
+         kinds: domain domain domain time\nspacings: nan nan nan 0.5\nunits: \"mm\" \"mm\" \"mm\" \"s\"\n"
+    );
+    let path = dir.join(format!("cine-{layout}.nhdr"));
+    let chunks = |n: usize| data.chunks(data.len() / n).map(<[u8]>::to_vec).collect::<Vec<_>>();
+    match layout {
+        "raw" | "gzip" => {
+            let bytes = if layout == "gzip" {
+                let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+                e.write_all(&data).unwrap();
+                e.finish().unwrap()
+            } else {
+                data.clone()
+            };
+            let mut file = header.into_bytes();
+            file.push(b'\n');
+            file.extend(bytes);
+            let path = dir.join(format!("cine-{layout}.nrrd"));
+            std::fs::write(&path, file).unwrap();
+            return path;
+        }
+        "per-time-point" | "per-slice" => {
+            let n = if layout == "per-time-point" { nt } else { nt * nz };
+            header += "data file: LIST\n";
+            for (i, chunk) in chunks(n).into_iter().enumerate() {
+                let name = format!("{layout}-{i:03}.raw");
+                std::fs::write(dir.join(&name), chunk).unwrap();
+                header += &format!("{name}\n");
+            }
+        }
+        _ => unreachable!(),
+    }
+    std::fs::write(&path, header).unwrap();
+    path
+}
+
+#[test]
+fn a_4d_nrrd_gives_each_time_point_as_the_nifti_does() {
+    use penumbra::io::{self, LoadOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let nifti = dir.path().join("cine.nii");
+    write_4d_nifti(&nifti);
+    let at = |path: &Path, t: usize| io::load(path, &LoadOptions { time_point: Some(t), ..Default::default() });
+    for layout in ["raw", "gzip", "per-time-point", "per-slice"] {
+        let nrrd = write_4d_nrrd(dir.path(), layout);
+        for t in 0..DIMS[3] as usize {
+            let (a, b) = (at(&nrrd, t).unwrap_or_else(|e| panic!("{layout}, t = {t}: {e}")), at(&nifti, t).unwrap());
+            assert_eq!(a.dims(), b.dims(), "{layout}");
+            assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "{layout}, time point {t}");
+            assert_eq!(a.spacing_mm(), b.spacing_mm(), "{layout}");
+            assert_eq!(a.time().index, t);
+            assert_eq!(a.time().count, 3);
+            assert_eq!(a.time().times_s, Some(vec![0.0, 0.5, 1.0]), "{layout}");
+        }
+        let e = at(&nrrd, 3).unwrap_err().to_string();
+        assert!(e.contains("time point 3 does not exist: the file holds 3"), "{layout}: {e}");
+    }
+    // Voxels with several values and text data are refused by name.
+    let colour = dir.path().join("colour.nrrd");
+    std::fs::write(
+        &colour,
+        "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 3 4 4 4\nencoding: raw\nkinds: RGB-color domain domain domain\n\n",
+    )
+    .unwrap();
+    let e = at(&colour, 0).unwrap_err().to_string();
+    assert!(e.contains("first axis is 'rgb-color'") && e.contains("colour.nrrd"), "{e}");
+    let text = dir.path().join("text.nrrd");
+    std::fs::write(&text, "NRRD0004\ntype: short\ndimension: 4\nsizes: 1 1 1 2\nencoding: text\n\n1 2\n").unwrap();
+    let e = at(&text, 1).unwrap_err().to_string();
+    assert!(e.contains("text-encoded 4D NRRD is not read"), "{e}");
+}

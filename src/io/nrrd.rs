@@ -1,15 +1,16 @@
 //! NRRD (`.nrrd` with attached data, `.nhdr` with detached data files),
 //! following the teem format specification, NRRD0001–NRRD0005.
 //!
-//! Read: dimension 2 or 3; raw, gzip and text encodings; endian; sizes,
+//! Read: dimension 2 or 3, or 4 with time (or a list of volumes) last, one
+//! time point at a time; raw, gzip and text encodings; endian; sizes,
 //! spacings, space directions / origin in LPS, RAS or LAS; detached data as one
 //! file, a `LIST`, or a `%d` pattern (one slice per file); line and byte
 //! skip. Written: attached gzip, LPS, physical values.
 
 use super::samples::{Endian, Layout, SampleType, read_part};
 use super::{LoadError, LoadOptions, limits};
-use crate::volume::Warning;
 use crate::volume::{Modality, Volume, VoxelData, VoxelType};
+use crate::volume::{TimePoint, Warning};
 use glam::{DAffine3, DMat3, DVec3};
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -183,8 +184,8 @@ fn geometry(path: &Path, h: &Header, ndim: usize, warnings: &mut Vec<Warning>) -
                 format!("NRRD 'spacings' has {} entries for dimension {ndim}", s.len()),
             ));
         }
-        for (i, v) in s.iter().enumerate() {
-            axes[i] *= if v.is_finite() && *v > 0.0 { *v } else { 1.0 };
+        for (axis, v) in axes.iter_mut().zip(&s) {
+            *axis *= if v.is_finite() && *v > 0.0 { *v } else { 1.0 };
         }
     } else {
         warnings.push(Warning::NoSpacing);
@@ -264,8 +265,11 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         .ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'dimension'"))?
         .parse()
         .map_err(|_| LoadError::invalid(path, "NRRD 'dimension' is not an integer"))?;
-    if !(2..=3).contains(&ndim) {
-        return Err(LoadError::invalid(path, format!("NRRD dimension {ndim} is not supported (2 or 3)")));
+    if !(2..=4).contains(&ndim) {
+        return Err(LoadError::invalid(
+            path,
+            format!("NRRD dimension {ndim} is not supported (2, 3, or 4 with time last)"),
+        ));
     }
     let sizes = parse_numbers(
         path,
@@ -275,7 +279,11 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     if sizes.len() != ndim {
         return Err(LoadError::invalid(path, format!("NRRD 'sizes' has {} entries for dimension {ndim}", sizes.len())));
     }
-    let dims = limits::whole_dims(path, &sizes, "NRRD 'sizes'")?;
+    let frames = match ndim {
+        4 => time_axis(path, &header, sizes[3])?,
+        _ => 1,
+    };
+    let dims = limits::whole_dims(path, &sizes[..ndim.min(3)], "NRRD 'sizes'")?;
     let sample =
         sample_type(path, header.get("type").ok_or_else(|| LoadError::invalid(path, "NRRD header has no 'type'"))?)?;
     let (dims, count) = limits::check_dims(path, dims, sample.storage(), options)?;
@@ -287,8 +295,16 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         None => Endian::NATIVE,
     };
     let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
+    let t = options.time_point.unwrap_or(0);
+    if t >= frames {
+        return Err(LoadError::invalid(
+            path,
+            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
+        ));
+    }
     let layout = Layout { sample_type: sample, dims, endian, options };
-    let voxels = read_data(path, &header, &mut reader, layout, count, options)?;
+    let wanted = TimeSlab { first: t * count, count, total: frames * count };
+    let voxels = read_data(path, &header, &mut reader, layout, wanted, options)?;
     warnings.extend(sample.conversion_warning());
 
     let mut volume =
@@ -302,7 +318,62 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     for w in warnings {
         volume.push_warning(w);
     }
+    if ndim == 4 {
+        volume = volume.with_time(TimePoint { index: t, count: frames, times_s: times_s(&header, frames) });
+    }
     Ok(volume)
+}
+
+/// The number of time points of a 4D NRRD, whose last axis must be time
+/// (or a list of volumes): voxels with several values (colours, vectors,
+/// tensors — a non-spatial first axis) are refused by name.
+fn time_axis(path: &Path, header: &Header, size: f64) -> Result<usize, LoadError> {
+    let kinds: Vec<String> =
+        header.get("kinds").map(|k| k.split_whitespace().map(str::to_ascii_lowercase).collect()).unwrap_or_default();
+    let spatial = |k: &str| matches!(k, "domain" | "space");
+    if let Some(first) = kinds.first().filter(|k| !spatial(k)) {
+        return Err(LoadError::invalid(
+            path,
+            format!(
+                "NRRD's first axis is '{first}': voxels with several values are not read (a 4D NRRD must have time last)"
+            ),
+        ));
+    }
+    if let Some(last) = kinds.get(3).filter(|k| !matches!(k.as_str(), "time" | "list" | "domain")) {
+        return Err(LoadError::invalid(path, format!("NRRD's fourth axis is '{last}', not time or a list of volumes")));
+    }
+    if kinds.len() > 3 && kinds[..3].iter().any(|k| !spatial(k)) {
+        return Err(LoadError::invalid(path, "a 4D NRRD needs its first three axes spatial (kinds)"));
+    }
+    match size {
+        n if n >= 1.0 && n.fract() == 0.0 && n <= u32::MAX as f64 => Ok(n as usize),
+        n => Err(LoadError::invalid(path, format!("NRRD 'sizes' gives {n} time points"))),
+    }
+}
+
+/// The time of each time point in seconds from the first, where the
+/// header gives the fourth axis a spacing and a time unit.
+fn times_s(header: &Header, frames: usize) -> Option<Vec<f64>> {
+    let spacing: f64 = header.get("spacings")?.split_whitespace().nth(3)?.parse().ok()?;
+    let units = header.get("units")?;
+    let unit = units.split('"').filter(|u| !u.trim().is_empty()).nth(3).or_else(|| units.split_whitespace().nth(3))?;
+    let scale = match unit.trim() {
+        "s" | "sec" | "second" | "seconds" => 1.0,
+        "ms" | "msec" => 1e-3,
+        "us" | "µs" | "usec" => 1e-6,
+        _ => return None,
+    };
+    (frames > 1 && spacing.is_finite() && spacing > 0.0)
+        .then(|| (0..frames).map(|i| i as f64 * spacing * scale).collect())
+}
+
+/// Which voxels of the data to read: `count` from voxel `first` of `total`
+/// (a time point of a 4D file; the whole data of a 3D one).
+#[derive(Clone, Copy)]
+struct TimeSlab {
+    first: usize,
+    count: usize,
+    total: usize,
 }
 
 fn read_data(
@@ -310,9 +381,10 @@ fn read_data(
     header: &Header,
     attached: &mut BufReader<std::fs::File>,
     layout: Layout,
-    count: usize,
+    wanted: TimeSlab,
     options: &LoadOptions,
 ) -> Result<VoxelData, LoadError> {
+    let count = wanted.count;
     let encoding = encoding(path, header)?;
     let line_skip: u64 = parse_skip(path, header, "line skip")?.max(0) as u64;
     let byte_skip = parse_skip(path, header, "byte skip")?;
@@ -330,23 +402,35 @@ fn read_data(
                 actual: 0,
             });
         }
-        let part = Part { first: 0, count, line_skip, byte_skip };
+        let part = Part { first: 0, count, skip: wanted.first, file_voxels: wanted.total, line_skip, byte_skip };
         read_piece(path, attached, &mut data, part, layout, encoding)?;
         return Ok(data);
     };
-    if !count.is_multiple_of(files.len()) {
+    let total = wanted.total;
+    if !total.is_multiple_of(files.len()) {
         return Err(LoadError::invalid(
             path,
-            format!("{} data files cannot share {count} voxels equally", files.len()),
+            format!("{} data files cannot share {total} voxels equally", files.len()),
         ));
     }
-    let per_file = count / files.len();
-    for (n, file_path) in files.iter().enumerate() {
+    // Only the files that hold the wanted voxels are read.
+    let per_file = total / files.len();
+    let needed = wanted.first / per_file..(wanted.first + count).div_ceil(per_file);
+    for n in needed.clone() {
+        let file_path = &files[n];
         options.check_cancelled(file_path)?;
         let file = crate::io::open_source(file_path)?;
-        let part = Part { first: n * per_file, count: per_file, line_skip, byte_skip };
+        let (start, end) = ((n * per_file).max(wanted.first), ((n + 1) * per_file).min(wanted.first + count));
+        let part = Part {
+            first: start - wanted.first,
+            count: end - start,
+            skip: start - n * per_file,
+            file_voxels: per_file,
+            line_skip,
+            byte_skip,
+        };
         read_piece(file_path, &mut BufReader::new(file), &mut data, part, layout, encoding)?;
-        options.report("reading NRRD data files", n as u64 + 1, files.len() as u64);
+        options.report("reading NRRD data files", (n - needed.start) as u64 + 1, needed.len() as u64);
     }
     Ok(data)
 }
@@ -361,8 +445,13 @@ fn parse_skip(path: &Path, header: &Header, field: &str) -> Result<i64, LoadErro
 
 /// Where one data file's voxels go, and what to skip before them.
 struct Part {
+    /// Where in the volume the `count` voxels read go.
     first: usize,
     count: usize,
+    /// Voxels of the file before them (earlier time points).
+    skip: usize,
+    /// The voxels the whole file holds.
+    file_voxels: usize,
     line_skip: u64,
     byte_skip: i64,
 }
@@ -380,13 +469,15 @@ fn read_piece(
         let mut skipped = Vec::new();
         reader.read_until(b'\n', &mut skipped).map_err(|e| LoadError::io(path, e))?;
     }
-    let bytes = (part.count * layout.sample_type.size_bytes()) as u64;
+    let size = layout.sample_type.size_bytes() as u64;
+    let (bytes, skipped) = (part.file_voxels as u64 * size, part.skip as u64 * size);
+    // The file's end must follow the last voxel read only when it is the file's last.
+    let to_the_end = part.skip + part.count == part.file_voxels;
     match encoding {
         Encoding::Raw => {
             let start = reader.stream_position().map_err(|e| LoadError::io(path, e))?;
             let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
             let start = if part.byte_skip == -1 { len.saturating_sub(bytes) } else { start + part.byte_skip as u64 };
-            reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
             if len.saturating_sub(start) != bytes {
                 return Err(LoadError::DataLength {
                     path: path.to_path_buf(),
@@ -396,13 +487,27 @@ fn read_piece(
                     actual: len.saturating_sub(start),
                 });
             }
-            read_part(path, reader, data, part.first, part.count, layout, true)
+            reader.seek(SeekFrom::Start(start + skipped)).map_err(|e| LoadError::io(path, e))?;
+            read_part(path, reader, data, part.first, part.count, layout, to_the_end)
         }
         Encoding::Gzip => {
             let mut decoder = flate2::bufread::MultiGzDecoder::new(reader);
-            let skipped = std::io::copy(&mut (&mut decoder).take(part.byte_skip as u64), &mut std::io::sink());
-            skipped.map_err(|e| LoadError::invalid(path, format!("corrupt gzip data: {e}")))?;
-            read_part(path, &mut decoder, data, part.first, part.count, layout, true)
+            let before = part.byte_skip as u64 + skipped;
+            let stepped = std::io::copy(&mut (&mut decoder).take(before), &mut std::io::sink())
+                .map_err(|e| LoadError::invalid(path, format!("corrupt gzip data: {e}")))?;
+            if stepped < before {
+                return Err(LoadError::DataLength {
+                    path: path.to_path_buf(),
+                    dims: layout.dims,
+                    sample_type: layout.sample_type.name().into(),
+                    expected: bytes,
+                    actual: stepped.saturating_sub(part.byte_skip as u64),
+                });
+            }
+            read_part(path, &mut decoder, data, part.first, part.count, layout, to_the_end)
+        }
+        Encoding::Text if part.skip > 0 || !to_the_end => {
+            Err(LoadError::invalid(path, "a text-encoded 4D NRRD is not read (convert it to raw or gzip)"))
         }
         Encoding::Text => read_text(path, reader, data, part, layout),
     }
