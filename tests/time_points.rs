@@ -204,3 +204,65 @@ fn a_4d_nrrd_gives_each_time_point_as_the_nifti_does() {
     let e = at(&text, 1).unwrap_err().to_string();
     assert!(e.contains("text-encoded 4D NRRD is not read"), "{e}");
 }
+
+/// The same 4D data as MetaImage: `.mha` raw or zlib, or `.mhd` with one
+/// data file per slice of every time point (a `%d` pattern).
+fn write_4d_metaimage(dir: &Path, layout: &str) -> std::path::PathBuf {
+    use std::io::Write;
+    let [nx, ny, nz, nt] = DIMS.map(|d| d as usize);
+    let data: Vec<u8> =
+        (0..nt * ny * nz * nx).flat_map(|i| ((100 * (i / (nx * ny * nz)) + i % nx) as i16).to_le_bytes()).collect();
+    let mut header = format!(
+        "ObjectType = Image\nNDims = 4\nDimSize = {nx} {ny} {nz} {nt}\nElementType = MET_SHORT\n\
+         ElementSpacing = 2 2 2 0.5\nOffset = 0 0 0 0\n\
+         TransformMatrix = 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\nBinaryDataByteOrderMSB = False\n"
+    );
+    match layout {
+        "raw" | "zlib" => {
+            let payload = if layout == "zlib" {
+                let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+                z.write_all(&data).unwrap();
+                header += "CompressedData = True\n";
+                z.finish().unwrap()
+            } else {
+                data
+            };
+            header += "ElementDataFile = LOCAL\n";
+            let path = dir.join(format!("cine-{layout}.mha"));
+            std::fs::write(&path, [header.into_bytes(), payload].concat()).unwrap();
+            path
+        }
+        _ => {
+            let slice = nx * ny * 2;
+            for (i, chunk) in data.chunks(slice).enumerate() {
+                std::fs::write(dir.join(format!("slice{i:03}.raw")), chunk).unwrap();
+            }
+            header += &format!("ElementDataFile = slice%03d.raw 0 {} 1\n", nz * nt - 1);
+            let path = dir.join("cine.mhd");
+            std::fs::write(&path, header).unwrap();
+            path
+        }
+    }
+}
+
+#[test]
+fn a_4d_metaimage_gives_each_time_point_as_the_nifti_does() {
+    use penumbra::io::{self, LoadOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let nifti = dir.path().join("cine.nii");
+    write_4d_nifti(&nifti);
+    let at = |path: &Path, t: usize| io::load(path, &LoadOptions { time_point: Some(t), ..Default::default() });
+    for layout in ["raw", "zlib", "slices"] {
+        let mha = write_4d_metaimage(dir.path(), layout);
+        for t in 0..DIMS[3] as usize {
+            let (a, b) = (at(&mha, t).unwrap_or_else(|e| panic!("{layout}, t = {t}: {e}")), at(&nifti, t).unwrap());
+            assert_eq!(a.dims(), b.dims(), "{layout}");
+            assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "{layout}, time point {t}");
+            assert_eq!(a.spacing_mm(), b.spacing_mm(), "{layout}");
+            assert_eq!((a.time().index, a.time().count), (t, 3));
+            assert_eq!(a.time().times_s, Some(vec![0.0, 0.5, 1.0]), "{layout}");
+        }
+        let e = at(&mha, 3).unwrap_err().to_string();
+        assert!(e.contains("time point 3 does not exist: the file holds 3"), "{layout}: {e}");
+    }
+}

@@ -4,11 +4,12 @@
 //! World coordinates are LPS (ITK's convention). `TransformMatrix` lists the
 //! direction of index axis 0, then 1, then 2 (ITK's MetaImageIO reads it so);
 //! `Offset` is the centre of voxel 0. `AnatomicalOrientation` is informative
-//! only, as in ITK.
+//! only, as in ITK. NDims 4 is a volume per time point (time last; its
+//! matrix and offset's spatial part is the geometry), read one at a time.
 
 use super::samples::{Endian, Layout, SampleType, read_part, read_voxels};
 use super::{LoadError, LoadOptions, limits};
-use crate::volume::{Modality, ValueUnit, Volume, VoxelData, VoxelType};
+use crate::volume::{Modality, TimePoint, ValueUnit, Volume, VoxelData, VoxelType};
 use glam::{DAffine3, DMat3, DVec3};
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -115,12 +116,28 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         .get("NDims")
         .and_then(|v| v.parse::<usize>().ok())
         .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no valid NDims"))?;
-    if !(2..=3).contains(&ndims) {
-        return Err(LoadError::invalid(path, format!("MetaImage NDims {ndims} is not supported (2 or 3)")));
+    if !(2..=4).contains(&ndims) {
+        return Err(LoadError::invalid(
+            path,
+            format!("MetaImage NDims {ndims} is not supported (2, 3, or 4 with time last)"),
+        ));
     }
     let size = numbers(path, &h, "DimSize", ndims)?
         .ok_or_else(|| LoadError::invalid(path, "MetaImage header has no DimSize"))?;
-    let dims = limits::whole_dims(path, &size, "MetaImage DimSize")?;
+    let dims = limits::whole_dims(path, &size[..ndims.min(3)], "MetaImage DimSize")?;
+    // The fourth axis is time: one volume per time point.
+    let frames = match size.get(3) {
+        Some(&n) if n >= 1.0 && n.fract() == 0.0 && n <= u32::MAX as f64 => n as usize,
+        Some(n) => return Err(LoadError::invalid(path, format!("MetaImage DimSize gives {n} time points"))),
+        None => 1,
+    };
+    let t = options.time_point.unwrap_or(0);
+    if t >= frames {
+        return Err(LoadError::invalid(
+            path,
+            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
+        ));
+    }
     if let Some(c) = h.get("ElementNumberOfChannels")
         && c.trim() != "1"
     {
@@ -138,8 +155,9 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let layout = Layout { sample_type: sample, dims, endian, options };
     let compressed = h.flag("CompressedData");
     let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
+    let time = (t, frames);
     let voxels = if data_spec.eq_ignore_ascii_case("LOCAL") {
-        read_payload(path, reader, &h, layout, compressed)?
+        read_payload(path, reader, &h, layout, compressed, time)?
     } else {
         let files = data_files(path, data_spec)?;
         if files.len() == 1 {
@@ -147,9 +165,17 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
             let mut r = BufReader::new(file);
             r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
             let h0 = Header { fields: h.fields.clone(), header_len: 0 };
-            read_payload(&files[0], r, &h0, layout, compressed)?
+            read_payload(&files[0], r, &h0, layout, compressed, time)?
         } else {
-            read_slices(path, &files, layout, count, compressed, options)?
+            // The files of every time point in order: this one's share of them.
+            if !files.len().is_multiple_of(frames) {
+                return Err(LoadError::invalid(
+                    path,
+                    format!("{} MetaImage data files cannot share {frames} time points", files.len()),
+                ));
+            }
+            let per_time_point = files.len() / frames;
+            read_slices(path, &files[t * per_time_point..(t + 1) * per_time_point], layout, count, compressed, options)?
         }
     };
     warnings.extend(sample.conversion_warning());
@@ -171,6 +197,12 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     for w in warnings {
         volume.push_warning(w);
     }
+    if ndims == 4 {
+        let step = numbers(path, &h, "ElementSpacing", 4)?.map(|s| s[3]).filter(|s| s.is_finite() && *s > 0.0);
+        // ITK writes the time axis's spacing in its own unit; seconds is its convention.
+        let times_s = step.filter(|_| frames > 1).map(|d| (0..frames).map(|i| i as f64 * d).collect());
+        volume = volume.with_time(TimePoint { index: t, count: frames, times_s });
+    }
     Ok(volume)
 }
 
@@ -188,10 +220,13 @@ fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError
     let offset =
         ["Offset", "Position", "Origin"].iter().find_map(|k| numbers(path, h, k, ndims).transpose()).transpose()?;
     let mut axes = [DVec3::X, DVec3::Y, DVec3::Z];
+    // A 4D header's matrix and offset include the time axis: the spatial
+    // 3 × 3 block and the first three components are the geometry.
+    let spatial = ndims.min(3);
     if let Some(m) = matrix {
-        for (i, axis) in axes.iter_mut().enumerate().take(ndims) {
+        for (i, axis) in axes.iter_mut().enumerate().take(spatial) {
             let mut v = DVec3::ZERO;
-            for j in 0..ndims {
+            for j in 0..spatial {
                 v[j] = m[i * ndims + j];
             }
             *axis = v;
@@ -202,44 +237,55 @@ fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError
     }
     let mut origin = DVec3::ZERO;
     if let Some(o) = offset {
-        for (i, v) in o.iter().enumerate() {
+        for (i, v) in o.iter().enumerate().take(spatial) {
             origin[i] = *v;
         }
     }
     Ok(DAffine3::from_mat3_translation(DMat3::from_cols(axes[0], axes[1], axes[2]), origin))
 }
 
-/// The data after a header (or a whole separate file), raw or zlib.
+/// The data after a header (or a whole separate file), raw or zlib: time
+/// point `t` of `frames` (the whole data of a 3D file).
 fn read_payload(
     path: &Path,
     mut reader: BufReader<std::fs::File>,
     h: &Header,
     layout: Layout,
     compressed: bool,
+    (t, frames): (usize, usize),
 ) -> Result<VoxelData, LoadError> {
     let header_size: i64 = h.get("HeaderSize").and_then(|v| v.parse().ok()).unwrap_or(0);
     let count = layout.dims.iter().product::<usize>();
     let bytes = (count * layout.sample_type.size_bytes()) as u64;
+    let (before, last) = (t as u64 * bytes, t + 1 == frames);
+    let short = |actual: u64| LoadError::DataLength {
+        path: path.to_path_buf(),
+        dims: layout.dims,
+        sample_type: layout.sample_type.name().into(),
+        expected: bytes * frames as u64,
+        actual,
+    };
     if compressed {
         let skip = header_size.max(0) as u64;
         reader.seek(SeekFrom::Start(h.header_len + skip)).map_err(|e| LoadError::io(path, e))?;
         let mut z = flate2::bufread::ZlibDecoder::new(reader);
-        return read_voxels(path, &mut z, layout, true);
+        // The time points before `t`, stepped over (a zlib stream cannot seek).
+        let stepped = std::io::copy(&mut (&mut z).take(before), &mut std::io::sink())
+            .map_err(|e| LoadError::invalid(path, format!("corrupt zlib data: {e}")))?;
+        if stepped < before {
+            return Err(short(stepped));
+        }
+        return read_voxels(path, &mut z, layout, last);
     }
     let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
+    let all = bytes * frames as u64;
     // HeaderSize = -1: the data are the last bytes of the file.
-    let start = if header_size == -1 { len.saturating_sub(bytes) } else { h.header_len + header_size.max(0) as u64 };
-    if len.saturating_sub(start) != bytes {
-        return Err(LoadError::DataLength {
-            path: path.to_path_buf(),
-            dims: layout.dims,
-            sample_type: layout.sample_type.name().into(),
-            expected: bytes,
-            actual: len.saturating_sub(start),
-        });
+    let start = if header_size == -1 { len.saturating_sub(all) } else { h.header_len + header_size.max(0) as u64 };
+    if len.saturating_sub(start) != all {
+        return Err(short(len.saturating_sub(start)));
     }
-    reader.seek(SeekFrom::Start(start)).map_err(|e| LoadError::io(path, e))?;
-    read_voxels(path, &mut reader, layout, true)
+    reader.seek(SeekFrom::Start(start + before)).map_err(|e| LoadError::io(path, e))?;
+    read_voxels(path, &mut reader, layout, last)
 }
 
 /// `ElementDataFile` as a file name or a `%d` pattern with `min max step`.
