@@ -153,31 +153,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let world_from_index = geometry(path, &h, ndims)?;
 
     let layout = Layout { sample_type: sample, dims, endian, options };
-    let compressed = h.flag("CompressedData");
-    let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
-    let time = (t, frames);
-    let voxels = if data_spec.eq_ignore_ascii_case("LOCAL") {
-        read_payload(path, reader, &h, layout, compressed, time)?
-    } else {
-        let files = data_files(path, data_spec)?;
-        if files.len() == 1 {
-            let file = crate::io::open_source(&files[0])?;
-            let mut r = BufReader::new(file);
-            r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
-            let h0 = Header { fields: h.fields.clone(), header_len: 0 };
-            read_payload(&files[0], r, &h0, layout, compressed, time)?
-        } else {
-            // The files of every time point in order: this one's share of them.
-            if !files.len().is_multiple_of(frames) {
-                return Err(LoadError::invalid(
-                    path,
-                    format!("{} MetaImage data files cannot share {frames} time points", files.len()),
-                ));
-            }
-            let per_time_point = files.len() / frames;
-            read_slices(path, &files[t * per_time_point..(t + 1) * per_time_point], layout, count, compressed, options)?
-        }
-    };
+    let voxels = read_time_point(path, reader, &h, layout, count, (t, frames))?;
     warnings.extend(sample.conversion_warning());
 
     let mut volume =
@@ -204,6 +180,43 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         volume = volume.with_time(TimePoint { index: t, count: frames, times_s });
     }
     Ok(volume)
+}
+
+/// Time point `t` of `frames` (the whole data of a 3D file), from the data
+/// after the header, one separate file, or a file per slice.
+fn read_time_point(
+    path: &Path,
+    reader: BufReader<std::fs::File>,
+    h: &Header,
+    layout: Layout,
+    count: usize,
+    time: (usize, usize),
+) -> Result<VoxelData, LoadError> {
+    let ((t, frames), options) = (time, layout.options);
+    let compressed = h.flag("CompressedData");
+    let data_spec = h.get("ElementDataFile").unwrap_or("LOCAL");
+    Ok(if data_spec.eq_ignore_ascii_case("LOCAL") {
+        read_payload(path, reader, h, layout, compressed, time)?
+    } else {
+        let files = data_files(path, data_spec)?;
+        if files.len() == 1 {
+            let file = crate::io::open_source(&files[0])?;
+            let mut r = BufReader::new(file);
+            r.seek(SeekFrom::Start(0)).map_err(|e| LoadError::io(&files[0], e))?;
+            let h0 = Header { fields: h.fields.clone(), header_len: 0 };
+            read_payload(&files[0], r, &h0, layout, compressed, time)?
+        } else {
+            // The files of every time point in order: this one's share of them.
+            if !files.len().is_multiple_of(frames) {
+                return Err(LoadError::invalid(
+                    path,
+                    format!("{} MetaImage data files cannot share {frames} time points", files.len()),
+                ));
+            }
+            let per_time_point = files.len() / frames;
+            read_slices(path, &files[t * per_time_point..(t + 1) * per_time_point], layout, count, compressed, options)?
+        }
+    })
 }
 
 fn geometry(path: &Path, h: &Header, ndims: usize) -> Result<DAffine3, LoadError> {
