@@ -8,38 +8,8 @@ use std::ffi::OsStr;
 use std::path::Path;
 use std::time::Duration;
 
-const DIMS: [i16; 4] = [8, 6, 4, 3];
-
-/// A little-endian int16 NIfTI-1 file of `DIMS` (x, y, z, t), 2 mm voxels,
-/// time points 0.5 s apart; voxel values 100·t + x, so each time point differs.
-fn write_4d_nifti(path: &Path) {
-    let mut b = vec![0u8; 352];
-    let put_i16 = |b: &mut Vec<u8>, o: usize, v: i16| b[o..o + 2].copy_from_slice(&v.to_le_bytes());
-    let put_f32 = |b: &mut Vec<u8>, o: usize, v: f32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
-    b[0..4].copy_from_slice(&348i32.to_le_bytes());
-    put_i16(&mut b, 40, 4);
-    for (i, d) in DIMS.iter().enumerate() {
-        put_i16(&mut b, 42 + 2 * i, *d);
-    }
-    put_i16(&mut b, 70, 4); // int16
-    put_i16(&mut b, 72, 16);
-    for (i, p) in [1.0f32, 2.0, 2.0, 2.0, 0.5].iter().enumerate() {
-        put_f32(&mut b, 76 + 4 * i, *p);
-    }
-    put_f32(&mut b, 108, 352.0);
-    b[123] = 2 | 8; // mm and seconds
-    put_i16(&mut b, 252, 1); // a qform: no rotation, at the origin
-    b[344..348].copy_from_slice(b"n+1\0");
-    let [nx, ny, nz, nt] = DIMS.map(|d| d as usize);
-    for t in 0..nt {
-        for _ in 0..ny * nz {
-            for x in 0..nx {
-                b.extend_from_slice(&((100 * t + x) as i16).to_le_bytes());
-            }
-        }
-    }
-    std::fs::write(path, b).unwrap();
-}
+const DIMS: [i16; 4] = common::DIMS_4D;
+use common::write_4d_nifti;
 
 fn run(args: &[&OsStr]) -> (Option<i32>, String, String) {
     common::run(args, Duration::from_secs(120))
@@ -265,4 +235,63 @@ fn a_4d_metaimage_gives_each_time_point_as_the_nifti_does() {
         let e = at(&mha, 3).unwrap_err().to_string();
         assert!(e.contains("time point 3 does not exist: the file holds 3"), "{layout}: {e}");
     }
+}
+
+#[test]
+fn the_beating_ultrasound_phantom_follows_its_law() {
+    use penumbra::io::{self, LoadOptions};
+    use penumbra::phantom::ultrasound::beat_scale;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("beat.nrrd");
+    let n = 6;
+    let (code, _, err) = run(&[
+        os("phantom"),
+        os("ultrasound"),
+        os("--size"),
+        os("48"),
+        os("--time-points"),
+        os(&n.to_string()),
+        os("-o"),
+        path.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let scene = penumbra::phantom::UltrasoundScene::default();
+    // Fluid voxels: darker than 15 % of the tissue's mean echo (fluid
+    // echoes at 8 %; under 2 % of tissue speckle is that dark), within
+    // reach of the largest cavity.
+    let cavity_volume = |v: &penumbra::volume::Volume| {
+        let reach = scene.cavity_radii_mm * 1.3 + scene.wall_thickness_mm;
+        let values = v.voxels().as_bytes();
+        let [nx, ny, nz] = v.dims();
+        let mut count = 0;
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let p = v.world_from_index().transform_point3(glam::DVec3::new(i as f64, j as f64, k as f64));
+                    let d = (p - scene.cavity_centre_mm) / reach;
+                    let value = values[(k * ny + j) * nx + i] as f64;
+                    if d.length() < 1.0 && scene.in_fan(p) && value < 0.15 * scene.tissue_mean {
+                        count += 1;
+                    }
+                }
+            }
+        }
+        count as f64
+    };
+    let volumes: Vec<_> =
+        (0..n).map(|t| io::load(&path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap()).collect();
+    assert!(volumes.iter().all(|v| v.time().count == n));
+    let first = cavity_volume(&volumes[0]);
+    for (t, v) in volumes.iter().enumerate() {
+        let expected = beat_scale(t, n).powi(3);
+        let measured = cavity_volume(v) / first;
+        assert!(
+            (measured / expected - 1.0).abs() < 0.15,
+            "time point {t}: cavity × {measured:.3}, the law says × {expected:.3}"
+        );
+    }
+    assert_eq!(volumes[0].time().times_s.as_ref().map(Vec::len), Some(n));
+    // Only the ultrasound phantom beats, and only into NRRD.
+    let (code, _, err) = run(&[os("phantom"), os("shepp-logan"), os("--time-points"), os("4"), os("-o"), os("x.nrrd")]);
+    assert!(code == Some(1) && err.contains("only the ultrasound phantom beats"), "{err}");
 }

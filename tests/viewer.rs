@@ -325,3 +325,38 @@ fn a_study_opens_from_orthanc_through_the_pacs_dialog() {
     assert_eq!(opened.world_from_index(), on_disk.world_from_index());
     assert_eq!(opened.voxels().as_bytes(), on_disk.voxels().as_bytes());
 }
+
+#[test]
+fn the_play_button_steps_through_a_4d_volumes_time_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let cine = dir.path().join("cine.nii");
+    common::write_4d_nifti(&cine);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_eframe(|cc| Viewer::new(cc, ViewerOptions { paths: vec![cine.clone()], ..Default::default() }));
+    step_until(&mut h, "the 4D file", |v| v.timeline.is_some());
+    assert_eq!(h.state().timeline.as_ref().unwrap().count, 3);
+    let camera = h.state().study.params.camera;
+    // Voxel (x, …) of time point t holds 100·t + x.
+    let first_voxel = |v: &Viewer| {
+        let vol = v.study.volume.as_ref().unwrap();
+        i16::from_le_bytes([vol.voxels().as_bytes()[0], vol.voxels().as_bytes()[1]])
+    };
+    assert_eq!(first_voxel(h.state()), 0);
+    h.get_by_label("Play").click();
+    for t in [1, 2, 0] {
+        step_until(&mut h, "the next time point", |v| {
+            v.timeline.as_ref().is_some_and(|tl| tl.current == t) && first_voxel(v) == 100 * t as i16
+        });
+        assert_eq!(h.state().study.volume.as_ref().unwrap().time().index, t);
+    }
+    h.get_by_label("Pause").click();
+    h.run_steps(2);
+    assert!(!h.state().timeline.as_ref().unwrap().playing);
+    // The view is kept from one time point to the next.
+    assert_eq!(h.state().study.params.camera, camera);
+    // `.` steps forward.
+    let before = h.state().timeline.as_ref().unwrap().current;
+    h.key_press(egui::Key::Period);
+    step_until(&mut h, "the step", |v| v.timeline.as_ref().is_some_and(|tl| tl.current == (before + 1) % 3));
+}

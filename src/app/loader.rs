@@ -10,8 +10,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
 use std::sync::{Arc, Mutex};
 
+/// What to load: paths as one input, the series among several, the time
+/// point of a 4D input.
+#[derive(Clone, Debug, Default)]
+pub struct Request {
+    pub paths: Vec<PathBuf>,
+    pub series_uid: Option<String>,
+    pub time_point: Option<usize>,
+}
+
 pub struct Loading {
     pub paths: Vec<PathBuf>,
+    pub series_uid: Option<String>,
     pub progress: Arc<Mutex<Option<Progress>>>,
     result: Receiver<Result<Volume, LoadError>>,
     cancel: Arc<AtomicBool>,
@@ -25,8 +35,7 @@ impl Drop for Loading {
 
 impl Loading {
     pub fn start(
-        paths: Vec<PathBuf>,
-        series_uid: Option<String>,
+        request: Request,
         max_bytes: Option<u64>,
         network: crate::io::dicomweb::NetworkOptions,
         wake: impl Fn() + Send + Sync + 'static,
@@ -37,8 +46,10 @@ impl Loading {
         let wake = Arc::new(wake);
         let wake_on_progress = wake.clone();
         let cancel = Arc::new(AtomicBool::new(false));
+        let Request { paths, series_uid, time_point } = request;
         let options = LoadOptions {
-            series_uid,
+            series_uid: series_uid.clone(),
+            time_point,
             max_bytes,
             network,
             cancel: Some(cancel.clone()),
@@ -56,7 +67,7 @@ impl Loading {
                 wake();
             })
             .expect("spawn a loader thread");
-        Loading { paths, progress, result, cancel }
+        Loading { paths, series_uid, progress, result, cancel }
     }
 
     /// The result once the load has finished.

@@ -16,6 +16,7 @@ mod loader;
 mod pacs;
 mod preset_files;
 mod study;
+mod timeline;
 mod views;
 mod widgets;
 mod worker;
@@ -184,6 +185,8 @@ pub struct Viewer {
     screenshot: Option<ScreenshotRun>,
     /// Applied to the next volume that loads (from the command line).
     pending_preset: Option<Preset>,
+    /// A 4D volume's time points (`None` for a 3D one).
+    pub timeline: Option<timeline::Timeline>,
 }
 
 impl Viewer {
@@ -212,6 +215,7 @@ impl Viewer {
             network: Default::default(),
             screenshot: options.screenshot.map(|path| ScreenshotRun { path, frames: options.frames.max(1), drawn: 0 }),
             pending_preset: options.preset,
+            timeline: None,
         };
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
@@ -231,8 +235,8 @@ impl Viewer {
         self.ui.error = None;
         self.ui.series_choice = None;
         let wake = self.wake.clone();
-        let network = self.network.clone();
-        self.loading = Some(Loading::start(paths, series_uid, self.max_memory, network, move || wake()));
+        let request = loader::Request { paths, series_uid, time_point: None };
+        self.loading = Some(Loading::start(request, self.max_memory, self.network.clone(), move || wake()));
     }
 
     pub fn is_loading(&self) -> bool {
@@ -258,6 +262,7 @@ impl Viewer {
     pub fn set_volume(&mut self, volume: Volume, label: String) {
         let volume = Arc::new(volume);
         self.ui.notes = volume.warnings().iter().map(|w| format!("warning: {w}")).collect();
+        self.timeline = None;
         let study = &mut self.study;
         study.histogram = Some(volume.histogram(256));
         study.cursor = LinkedCursor::centred(volume.dims(), volume.world_from_index());
@@ -337,15 +342,21 @@ impl Viewer {
         if let Some(l) = &self.loading
             && let Some(result) = l.poll()
         {
-            let paths = self.loading.take().map(|l| l.paths.clone()).unwrap_or_default();
+            let (paths, series_uid) =
+                self.loading.take().map(|l| (l.paths.clone(), l.series_uid.clone())).unwrap_or_default();
             match result {
-                Ok(v) => self.set_volume(v, display_paths(&paths)),
+                Ok(v) => {
+                    self.set_volume(v, display_paths(&paths));
+                    let volume = self.study.volume.as_ref().expect("just set");
+                    self.timeline = timeline::Timeline::of(volume, paths, series_uid);
+                }
                 Err(crate::io::LoadError::MultipleSeries { series, .. }) => {
                     self.ui.series_choice = Some((paths, series));
                 }
                 Err(e) => self.ui.error = Some(e.to_string()),
             }
         }
+        timeline::poll(self, ctx);
         let notes = self.link.poll(ctx);
         self.ui.notes.extend(notes);
     }
@@ -430,8 +441,10 @@ impl eframe::App for Viewer {
         self.poll(&ctx);
         self.handle_dropped_files(&ctx);
         self.shortcuts(&ctx);
+        timeline::keys(self, &ctx);
         controls::top_bar_ui(self, ui);
         controls::status_bar_ui(self, ui);
+        timeline::timeline_ui(self, ui);
         controls::side_panel_ui(self, ui);
         views::central_ui(self, ui);
         controls::dialogs_ui(self, &ctx);

@@ -105,7 +105,11 @@ pub fn to_text(name: &str, v: &Volume) -> String {
     line("slices", d[2].to_string());
     let t = v.time();
     if t.count > 1 {
-        let step = t.times_s.as_ref().and_then(|s| s.get(1)).map_or(String::new(), |s| format!(", {s} s apart"));
+        let step = t
+            .times_s
+            .as_ref()
+            .and_then(|s| s.get(1))
+            .map_or(String::new(), |s| format!(", {} s apart", (s * 1e4).round() / 1e4));
         line("time points", format!("{} (this is {}){step}", t.count, t.index));
     }
     if v.warnings().is_empty() {

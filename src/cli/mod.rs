@@ -73,6 +73,10 @@ struct PhantomArgs {
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,
+    /// ultrasound only: N time points of one heartbeat a second (the
+    /// cavity's radii × 1 + 0.2 sin(2π t/N)), written as a 4D NRRD.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(2..=256))]
+    time_points: Option<u16>,
 }
 
 #[derive(Args)]
@@ -191,10 +195,33 @@ fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<Sa
 fn phantom(args: PhantomArgs) -> Result<()> {
     let format = save_format(&args.output, None)?;
     let dims = args.size.unwrap_or(args.kind.default_dims());
+    if let Some(n) = args.time_points {
+        return beating_phantom(&args, dims, n as usize, format);
+    }
     let volume = args.kind.generate(dims);
     io::save(&volume, &args.output, format, args.force)?;
     let [x, y, z] = dims;
     eprintln!("wrote {} ({}, {x}×{y}×{z})", args.output.display(), args.kind.description());
+    Ok(())
+}
+
+/// `phantom ultrasound --time-points N`: a 4D NRRD of one heartbeat.
+fn beating_phantom(args: &PhantomArgs, dims: [usize; 3], n: usize, format: SaveFormat) -> Result<()> {
+    if args.kind != PhantomKind::Ultrasound {
+        anyhow::bail!("--time-points: only the ultrasound phantom beats (its cavity); {} is static", args.kind);
+    }
+    if format != SaveFormat::Nrrd {
+        anyhow::bail!("{}: a 4D phantom is written as NRRD (.nrrd)", args.output.display());
+    }
+    let scene = penumbra::phantom::UltrasoundScene::default();
+    let volumes: Vec<_> = (0..n).map(|t| scene.beating(t, n).generate(dims)).collect();
+    io::save_time_points(&volumes, Some(1.0 / n as f64), &args.output, args.force)?;
+    let [x, y, z] = dims;
+    eprintln!(
+        "wrote {} ({}, {x}×{y}×{z}, {n} time points of a 1 s heartbeat)",
+        args.output.display(),
+        args.kind.description()
+    );
     Ok(())
 }
 

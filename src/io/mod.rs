@@ -21,7 +21,7 @@ pub use error::{LoadError, SaveError, SeriesSummary, error_chain, human_bytes};
 pub use limits::{MAX_MEMORY_VAR, available_memory_bytes, memory_limit, parse_bytes};
 pub use raw::RawOptions;
 pub use samples::Endian;
-pub use save::{SaveFormat, save, write_atomically};
+pub use save::{SaveFormat, save, save_time_points, write_atomically};
 
 use crate::volume::Volume;
 use std::path::{Path, PathBuf};

@@ -356,7 +356,11 @@ fn time_axis(path: &Path, header: &Header, size: f64) -> Result<usize, LoadError
 fn times_s(header: &Header, frames: usize) -> Option<Vec<f64>> {
     let spacing: f64 = header.get("spacings")?.split_whitespace().nth(3)?.parse().ok()?;
     let units = header.get("units")?;
-    let unit = units.split('"').filter(|u| !u.trim().is_empty()).nth(3).or_else(|| units.split_whitespace().nth(3))?;
+    // Quoted ("" "" "" "s": the quoted strings are every other piece) or bare.
+    let unit = match units.contains('"') {
+        true => units.split('"').skip(1).step_by(2).nth(3)?,
+        false => units.split_whitespace().nth(3)?,
+    };
     let scale = match unit.trim() {
         "s" | "sec" | "second" | "seconds" => 1.0,
         "ms" | "msec" => 1e-3,
@@ -567,18 +571,36 @@ fn nrrd_type(t: VoxelType) -> &'static str {
 /// Writes an attached, gzip-compressed NRRD in LPS with the voxels given
 /// (the caller has already mapped them to physical values).
 pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::io::Result<()> {
+    write_time_points(volume, &[voxels], None, out)
+}
+
+/// [`write`] for one volume per time point on `volume`'s geometry: a 4D
+/// NRRD with time last, `step_s` seconds apart where given (3D for one).
+pub fn write_time_points(
+    volume: &Volume,
+    frames: &[&VoxelData],
+    step_s: Option<f64>,
+    out: &mut impl Write,
+) -> std::io::Result<()> {
     let d = volume.dims();
     let m = volume.world_from_index().matrix3;
     let o = volume.origin_mm();
     let vec = |v: DVec3| format!("({},{},{})", v.x, v.y, v.z);
+    let four = frames.len() > 1;
+    let (time_size, time_direction, time_kind) =
+        if four { (format!(" {}", frames.len()), " none", " time") } else { (String::new(), "", "") };
     writeln!(out, "NRRD0004")?;
     writeln!(out, "# written by penumbra {}", env!("CARGO_PKG_VERSION"))?;
-    writeln!(out, "type: {}", nrrd_type(voxels.voxel_type()))?;
-    writeln!(out, "dimension: 3")?;
+    writeln!(out, "type: {}", nrrd_type(frames[0].voxel_type()))?;
+    writeln!(out, "dimension: {}", if four { 4 } else { 3 })?;
     writeln!(out, "space: left-posterior-superior")?;
-    writeln!(out, "sizes: {} {} {}", d[0], d[1], d[2])?;
-    writeln!(out, "space directions: {} {} {}", vec(m.x_axis), vec(m.y_axis), vec(m.z_axis))?;
-    writeln!(out, "kinds: domain domain domain")?;
+    writeln!(out, "sizes: {} {} {}{time_size}", d[0], d[1], d[2])?;
+    writeln!(out, "space directions: {} {} {}{time_direction}", vec(m.x_axis), vec(m.y_axis), vec(m.z_axis))?;
+    writeln!(out, "kinds: domain domain domain{time_kind}")?;
+    if let (true, Some(step)) = (four, step_s) {
+        writeln!(out, "spacings: nan nan nan {step}")?;
+        writeln!(out, "units: \"\" \"\" \"\" \"s\"")?;
+    }
     writeln!(out, "endian: {}", if Endian::NATIVE == Endian::Little { "little" } else { "big" })?;
     writeln!(out, "encoding: gzip")?;
     writeln!(out, "space origin: {}", vec(o))?;
@@ -587,7 +609,9 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     }
     writeln!(out)?;
     let mut gz = flate2::write::GzEncoder::new(out, flate2::Compression::fast());
-    gz.write_all(voxels.as_bytes())?;
+    for voxels in frames {
+        gz.write_all(voxels.as_bytes())?;
+    }
     gz.finish()?;
     Ok(())
 }

@@ -43,6 +43,28 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
     Ok(vec![path.to_path_buf()])
 }
 
+/// Saves one volume per time point (each on the first's geometry) as a 4D
+/// NRRD, `step_s` seconds apart where given.
+pub fn save_time_points(
+    volumes: &[Volume],
+    step_s: Option<f64>,
+    path: &Path,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>, SaveError> {
+    let first = volumes.first().ok_or_else(|| SaveError::io(path, std::io::Error::other("no time points to write")))?;
+    if volumes.iter().any(|v| v.dims() != first.dims() || v.world_from_index() != first.world_from_index()) {
+        return Err(SaveError::io(path, std::io::Error::other("the time points do not share one geometry")));
+    }
+    let physical: Vec<Option<VoxelData>> = volumes.iter().map(physical_voxels).collect();
+    let frames: Vec<&VoxelData> =
+        volumes.iter().zip(&physical).map(|(v, p)| p.as_ref().unwrap_or(v.voxels())).collect();
+    if frames.iter().any(|f| f.voxel_type() != frames[0].voxel_type()) {
+        return Err(SaveError::io(path, std::io::Error::other("the time points do not share one voxel type")));
+    }
+    write_atomically(path, overwrite, |out| super::nrrd::write_time_points(first, &frames, step_s, out))?;
+    Ok(vec![path.to_path_buf()])
+}
+
 /// Writes to a fresh hidden file beside `path` and moves it into place, so a
 /// crash or a full disk leaves no half-written file under the final name.
 /// Without `overwrite` the move is a hard link, which fails if `path` has

@@ -77,6 +77,12 @@ impl UltrasoundScene {
         1.0 * (1.0 - in_outer) + self.wall_echo * wall + self.fluid_echo * in_inner
     }
 
+    /// The scene at time point `t` of `n` of one heartbeat: the cavity's
+    /// radii scaled by [`beat_scale`] (its wall as thick, the speckle the same).
+    pub fn beating(&self, t: usize, n: usize) -> UltrasoundScene {
+        UltrasoundScene { cavity_radii_mm: self.cavity_radii_mm * beat_scale(t, n), ..*self }
+    }
+
     pub fn generate(&self, dims: [usize; 3]) -> Volume {
         let spacing = BOX_MM / dims.iter().copied().max().unwrap_or(1) as f64;
         let origin = -(DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) - 1.0) * spacing / 2.0;
@@ -112,6 +118,12 @@ impl UltrasoundScene {
             .expect("phantom dims and spacing are valid")
             .with_modality(Modality::Us)
     }
+}
+
+/// The beating law: time point `t` of `n` scales the cavity's radii by
+/// 1 + 0.2 · sin(2π t / n) (so its volume by the cube).
+pub fn beat_scale(t: usize, n: usize) -> f64 {
+    1.0 + 0.2 * (std::f64::consts::TAU * t as f64 / n.max(1) as f64).sin()
 }
 
 /// [1/4, 1/2, 1/4] filter along one axis (edges clamped).

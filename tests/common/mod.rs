@@ -100,3 +100,37 @@ pub fn run_tool(tool: &std::path::Path, args: &[&std::ffi::OsStr]) {
     let out = std::process::Command::new(tool).args(args).output().expect("run tool");
     assert!(out.status.success(), "{} {args:?}: {}", tool.display(), String::from_utf8_lossy(&out.stderr));
 }
+
+/// The 4D test volume: x, y, z, t.
+pub const DIMS_4D: [i16; 4] = [8, 6, 4, 3];
+
+/// A little-endian int16 NIfTI-1 file of `DIMS_4D` (x, y, z, t), 2 mm voxels,
+/// time points 0.5 s apart; voxel values 100·t + x, so each time point differs.
+pub fn write_4d_nifti(path: &std::path::Path) {
+    let mut b = vec![0u8; 352];
+    let put_i16 = |b: &mut Vec<u8>, o: usize, v: i16| b[o..o + 2].copy_from_slice(&v.to_le_bytes());
+    let put_f32 = |b: &mut Vec<u8>, o: usize, v: f32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
+    b[0..4].copy_from_slice(&348i32.to_le_bytes());
+    put_i16(&mut b, 40, 4);
+    for (i, d) in DIMS_4D.iter().enumerate() {
+        put_i16(&mut b, 42 + 2 * i, *d);
+    }
+    put_i16(&mut b, 70, 4); // int16
+    put_i16(&mut b, 72, 16);
+    for (i, p) in [1.0f32, 2.0, 2.0, 2.0, 0.5].iter().enumerate() {
+        put_f32(&mut b, 76 + 4 * i, *p);
+    }
+    put_f32(&mut b, 108, 352.0);
+    b[123] = 2 | 8; // mm and seconds
+    put_i16(&mut b, 252, 1); // a qform: no rotation, at the origin
+    b[344..348].copy_from_slice(b"n+1\0");
+    let [nx, ny, nz, nt] = DIMS_4D.map(|d| d as usize);
+    for t in 0..nt {
+        for _ in 0..ny * nz {
+            for x in 0..nx {
+                b.extend_from_slice(&((100 * t + x) as i16).to_le_bytes());
+            }
+        }
+    }
+    std::fs::write(path, b).unwrap();
+}
