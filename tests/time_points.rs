@@ -295,3 +295,59 @@ fn the_beating_ultrasound_phantom_follows_its_law() {
     let (code, _, err) = run(&[os("phantom"), os("shepp-logan"), os("--time-points"), os("4"), os("-o"), os("x.nrrd")]);
     assert!(code == Some(1) && err.contains("only the ultrasound phantom beats"), "{err}");
 }
+
+/// A classic DICOM series whose slices repeat their positions, once per
+/// time point (4D CT, cine MR): each time point a volume of its own values.
+#[test]
+fn a_dicom_series_that_repeats_its_positions_gives_time_points() {
+    use dicom_core::{DataElement, VR, dicom_value};
+    use dicom_dictionary_std::tags;
+    use penumbra::io::{self, LoadOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let series = io::dicom::DicomWriteOptions {
+        series_uid: Some("2.25.4242".into()),
+        study_uid: Some("2.25.4243".into()),
+        series_description: Some("cine".into()),
+    };
+    let phases: Vec<_> = [0.8, 1.0, 1.2]
+        .iter()
+        .map(|s| {
+            let scene = penumbra::phantom::UltrasoundScene::default();
+            let v = penumbra::phantom::UltrasoundScene { cavity_radii_mm: scene.cavity_radii_mm * *s, ..scene };
+            v.generate([24, 20, 10])
+        })
+        .collect();
+    for (t, volume) in phases.iter().enumerate() {
+        let folder = dir.path().join(format!("phase{t}"));
+        io::dicom::write_series(volume, &folder, &series, false).unwrap();
+        for (n, entry) in std::fs::read_dir(&folder).unwrap().enumerate() {
+            common::edit_dicom(&entry.unwrap().path(), |obj| {
+                // The writer derives instance UIDs from the series': each phase's own.
+                let uid = format!("2.25.4242.{t}.{n}");
+                obj.put(DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, dicom_value!(Str, uid.as_str())));
+                obj.put(DataElement::new(
+                    tags::TEMPORAL_POSITION_IDENTIFIER,
+                    VR::IS,
+                    dicom_value!(Str, (t + 1).to_string()),
+                ));
+                obj.put(DataElement::new(tags::TRIGGER_TIME, VR::DS, dicom_value!(Str, (400 * t).to_string())));
+            });
+        }
+    }
+    for t in 0..phases.len() {
+        let v = io::load(dir.path(), &LoadOptions { time_point: Some(t), ..Default::default() })
+            .unwrap_or_else(|e| panic!("time point {t}: {e}"));
+        // Each time point is its phase's files loaded alone.
+        let phase = io::load(&dir.path().join(format!("phase{t}")), &LoadOptions::default()).unwrap();
+        assert_eq!(v.dims(), phase.dims());
+        assert_eq!(v.world_from_index(), phase.world_from_index());
+        assert!(v.voxels().as_bytes() == phase.voxels().as_bytes(), "time point {t}: other values");
+        assert_eq!((v.time().index, v.time().count), (t, 3));
+        assert_eq!(v.time().times_s, Some(vec![0.0, 0.4, 0.8]));
+        assert!(v.warnings().is_empty(), "{:?}", v.warnings());
+    }
+    let (code, out, err) = run(&[os("info"), dir.path().as_os_str(), os("--json"), os("--time-point"), os("2")]);
+    assert_eq!(code, Some(0), "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!((j["time_points"].as_u64(), j["time_point"].as_u64()), (Some(3), Some(2)));
+}

@@ -45,7 +45,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     }
     let (stack, mut warnings) = choose_stack(origin, series::group(slices), options)?;
     warnings.extend(skipped_warning(&skipped));
-    let plan = series::plan(stack, origin)?;
+    let plan = series::plan(stack, origin, options.time_point)?;
     let mut junk: Vec<String> =
         plan.slots.iter().flatten().filter(|s| s.valid_len.is_some()).map(|s| s.path.display().to_string()).collect();
     junk.dedup();
@@ -72,7 +72,7 @@ pub fn load(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, LoadErro
     for w in warnings.into_iter().chain(plan.warnings) {
         volume.push_warning(w);
     }
-    Ok(volume)
+    Ok(volume.with_time(plan.time))
 }
 
 /// Scans headers in parallel; returns every frame found and the files skipped.

@@ -1,7 +1,7 @@
 //! Header scan: reads each file up to (not including) Pixel Data and
 //! extracts what series assembly needs, one [`SliceHeader`] per frame.
 
-use super::series::{PixelFormat, SliceHeader};
+use super::series::{PixelFormat, SliceHeader, SliceTime};
 use crate::io::LoadError;
 use crate::volume::{Rescale, ValueUnit};
 use dicom_core::value::{PrimitiveValue, Value as DicomValue};
@@ -134,6 +134,24 @@ fn floats(obj: &Object, tag: Tag) -> Option<Vec<f64>> {
     (!v.is_empty() && v.iter().all(|x| x.is_finite())).then_some(v)
 }
 
+/// The first value of a decimal attribute, if finite.
+fn number(obj: &Object, tag: Tag) -> Option<f64> {
+    floats(obj, tag)?.first().copied().filter(|v| v.is_finite())
+}
+
+/// Acquisition Time (TM, `HHMMSS.ffffff`, parts may be left off) in
+/// seconds since midnight.
+fn acquisition_time_s(obj: &Object) -> Option<f64> {
+    let tm = text(obj, tags::ACQUISITION_TIME)?;
+    let (whole, fraction) = tm.split_once('.').unwrap_or((&tm, ""));
+    if whole.len() < 2 || whole.len() % 2 != 0 || whole.len() > 6 || !whole.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let part = |i: usize| whole.get(2 * i..2 * i + 2).map_or(Some(0.0), |p| p.parse::<f64>().ok());
+    let fraction: f64 = if fraction.is_empty() { 0.0 } else { format!("0.{fraction}").parse().ok()? };
+    Some(part(0)? * 3600.0 + part(1)? * 60.0 + part(2)? + fraction)
+}
+
 fn vec3(obj: &Object, tag: Tag) -> Option<DVec3> {
     match floats(obj, tag)?.as_slice() {
         [x, y, z] => Some(DVec3::new(*x, *y, *z)),
@@ -184,6 +202,8 @@ struct FrameGroups {
     spacing_between: Option<f64>,
     thickness: Option<f64>,
     rescale: Option<Rescale>,
+    /// Frame Content's Temporal Position Index; the cardiac trigger delay.
+    time: SliceTime,
 }
 
 fn frame_groups(item: Option<&Object>) -> FrameGroups {
@@ -194,6 +214,11 @@ fn frame_groups(item: Option<&Object>) -> FrameGroups {
     let orientation = first_item(item, tags::PLANE_ORIENTATION_SEQUENCE).and_then(orientation);
     let measures = first_item(item, tags::PIXEL_MEASURES_SEQUENCE);
     let rescale = first_item(item, tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE).and_then(rescale);
+    let cardiac = first_item(item, tags::CARDIAC_SYNCHRONIZATION_SEQUENCE);
+    let time = SliceTime {
+        index: first_item(item, tags::FRAME_CONTENT_SEQUENCE).and_then(|c| int(c, tags::TEMPORAL_POSITION_INDEX)),
+        seconds: cardiac.and_then(|c| number(c, tags::NOMINAL_CARDIAC_TRIGGER_DELAY_TIME)).map(|ms| ms / 1e3),
+    };
     FrameGroups {
         position,
         orientation,
@@ -201,6 +226,7 @@ fn frame_groups(item: Option<&Object>) -> FrameGroups {
         spacing_between: measures.and_then(|m| positive(m, tags::SPACING_BETWEEN_SLICES)),
         thickness: measures.and_then(|m| positive(m, tags::SLICE_THICKNESS)),
         rescale,
+        time,
     }
 }
 
@@ -213,6 +239,10 @@ impl FrameGroups {
             spacing_between: self.spacing_between.or(other.spacing_between),
             thickness: self.thickness.or(other.thickness),
             rescale: self.rescale.or(other.rescale),
+            time: SliceTime {
+                index: self.time.index.or(other.time.index),
+                seconds: self.time.seconds.or(other.time.seconds),
+            },
         }
     }
 }
@@ -285,14 +315,29 @@ fn headers(
         rescale: rescale(obj).or_else(|| dose_grid_scaling(obj)),
         unit: unit(obj),
         valid_len: None,
+        time: slice_time(obj),
     };
     if frames == 1 && obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).is_none() {
         return Ok(vec![base]);
     }
+    frame_headers(obj, &base, frames as u32).map_err(failed)
+}
+
+/// A classic image's place in time.
+fn slice_time(obj: &Object) -> SliceTime {
+    SliceTime {
+        index: int(obj, tags::TEMPORAL_POSITION_IDENTIFIER),
+        seconds: number(obj, tags::TRIGGER_TIME).map(|ms| ms / 1e3).or_else(|| acquisition_time_s(obj)),
+    }
+}
+
+/// One header per frame of a multi-frame image: functional groups per
+/// frame, else shared, else the top level's (`base`).
+fn frame_headers(obj: &Object, base: &SliceHeader, frames: u32) -> Result<Vec<SliceHeader>, String> {
     let shared = frame_groups(first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE));
     let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
-    let grid = grid_frame_positions(obj, &base, frames as usize).map_err(failed)?;
-    Ok((0..frames as u32)
+    let grid = grid_frame_positions(obj, base, frames as usize)?;
+    Ok((0..frames)
         .map(|f| {
             let own = frame_groups(per_frame.and_then(|items| items.get(f as usize)));
             let g = own.or(&shared);
@@ -305,6 +350,10 @@ fn headers(
                 spacing_between_slices_mm: g.spacing_between.or(base.spacing_between_slices_mm),
                 slice_thickness_mm: g.thickness.or(base.slice_thickness_mm),
                 rescale: g.rescale.or(base.rescale),
+                time: SliceTime {
+                    index: g.time.index.or(base.time.index),
+                    seconds: g.time.seconds.or(base.time.seconds),
+                },
                 ..base.clone()
             }
         })

@@ -4,8 +4,7 @@
 //! No I/O here; [`super::decode`] fills the planned volume.
 
 use super::super::{LoadError, SeriesSummary};
-use crate::volume::Warning;
-use crate::volume::{Rescale, ValueUnit, VoxelType};
+use crate::volume::{Rescale, TimePoint, ValueUnit, VoxelType, Warning};
 use glam::{DAffine3, DMat3, DVec3};
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -92,6 +91,19 @@ pub struct SliceHeader {
     pub unit: ValueUnit,
     /// Set when junk follows the data set: the bytes of DICOM to read.
     pub valid_len: Option<u64>,
+    /// Where the slice lies in time, for series that repeat their positions.
+    pub time: SliceTime,
+}
+
+/// A slice's place in time (4D series): what orders the repeats of one
+/// position into time points.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SliceTime {
+    /// Temporal Position Identifier, or an enhanced frame's Temporal Position Index.
+    pub index: Option<i64>,
+    /// Trigger Time (or Nominal Cardiac Trigger Delay Time), else
+    /// Acquisition Time, in seconds.
+    pub seconds: Option<f64>,
 }
 
 /// Slices of one series sharing one orientation: one candidate volume.
@@ -153,6 +165,8 @@ pub struct SeriesPlan {
     pub modality: String,
     pub series_uid: String,
     pub warnings: Vec<Warning>,
+    /// Which time point of a 4D series this is.
+    pub time: TimePoint,
 }
 
 /// Relative spacing error tolerated before a gap counts as uneven.
@@ -164,8 +178,9 @@ fn name(p: &Path) -> String {
     p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
 }
 
-/// Sorts and checks a stack; `origin` names the input in errors.
-pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
+/// Sorts and checks a stack (of a 4D series: time point `time_point`, by
+/// default the first); `origin` names the input in errors.
+pub fn plan(stack: Stack, origin: &Path, time_point: Option<usize>) -> Result<SeriesPlan, LoadError> {
     let mut warnings = Vec::new();
     let slices = dedupe(stack.slices, &mut warnings);
     check_uniform(&slices, origin)?;
@@ -184,6 +199,7 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
         }
     };
     let normal = row_dir.cross(col_dir).normalize();
+    let (slices, time) = time_point_of(slices, normal, time_point, origin)?;
     let pixel_spacing = first.pixel_spacing_mm.unwrap_or_else(|| {
         warnings.push(Warning::NoPixelSpacing);
         [1.0, 1.0]
@@ -215,7 +231,76 @@ pub fn plan(stack: Stack, origin: &Path) -> Result<SeriesPlan, LoadError> {
         modality: first.modality.clone(),
         series_uid: stack.series_uid,
         warnings,
+        time,
     })
+}
+
+/// A 4D series repeats each slice position once per time point: the
+/// repeats at every position, put in time order (by index, then time),
+/// make the time points — the n-th of each position is time point n. A
+/// series whose positions do not repeat is one time point; one that
+/// repeats them without saying when is left to the duplicate check.
+fn time_point_of(
+    slices: Vec<SliceHeader>,
+    normal: DVec3,
+    wanted: Option<usize>,
+    origin: &Path,
+) -> Result<(Vec<SliceHeader>, TimePoint), LoadError> {
+    let at = |s: &SliceHeader| s.position_mm.map(|p| (p.dot(normal) * 1e3).round() as i64);
+    let timed = slices.iter().all(|s| s.time.index.is_some() || s.time.seconds.is_some());
+    let mut by_position: BTreeMap<i64, Vec<SliceHeader>> = BTreeMap::new();
+    let mut untimed = slices.len() < 2 || !timed;
+    for s in &slices {
+        match at(s) {
+            Some(key) => by_position.entry(key).or_default().push(s.clone()),
+            None => untimed = true,
+        }
+    }
+    let count = by_position.values().map(Vec::len).max().unwrap_or(1);
+    if untimed || count == 1 {
+        return match wanted.unwrap_or(0) {
+            0 => Ok((slices, TimePoint::default())),
+            t => Err(LoadError::invalid(origin, format!("time point {t} does not exist: the series holds 1 (0–0)"))),
+        };
+    }
+    let series = &slices[0].series_uid;
+    if let Some((_, odd)) = by_position.iter().find(|(_, v)| v.len() != count) {
+        return Err(LoadError::invalid(
+            origin,
+            format!(
+                "series {series} repeats its slice positions as time points, but {} holds {} of them where others hold {count}",
+                describe(&odd[0]),
+                odd.len()
+            ),
+        ));
+    }
+    let t = wanted.unwrap_or(0);
+    if t >= count {
+        return Err(LoadError::invalid(
+            origin,
+            format!("time point {t} does not exist: the series holds {count} (0–{})", count - 1),
+        ));
+    }
+    let order = |s: &SliceHeader| (s.time.index.unwrap_or(i64::MIN), s.time.seconds.unwrap_or(f64::NEG_INFINITY));
+    let earlier =
+        |a: &SliceHeader, b: &SliceHeader| order(a).0.cmp(&order(b).0).then(order(a).1.total_cmp(&order(b).1));
+    let mut points: Vec<Vec<SliceHeader>> = vec![Vec::new(); count];
+    for mut repeats in by_position.into_values() {
+        repeats.sort_by(earlier);
+        // Repeats the times do not tell apart: not time points (the
+        // duplicate check names them).
+        if repeats.windows(2).any(|w| earlier(&w[0], &w[1]).is_eq()) {
+            return Ok((slices, TimePoint::default()));
+        }
+        for (n, s) in repeats.into_iter().enumerate() {
+            points[n].push(s);
+        }
+    }
+    // Each time point's time: its earliest slice's, from the first's.
+    let start = |p: &Vec<SliceHeader>| p.iter().map(|s| s.time.seconds).try_fold(f64::INFINITY, |m, v| Some(m.min(v?)));
+    let starts: Option<Vec<f64>> = points.iter().map(start).collect();
+    let times_s = starts.map(|s| s.iter().map(|v| v - s[0]).collect());
+    Ok((points.swap_remove(t), TimePoint { index: t, count, times_s }))
 }
 
 /// Drops repeated SOP Instance UIDs (the same image loaded twice, e.g. from
@@ -470,6 +555,7 @@ mod tests {
             rescale: Some(Rescale { slope: 1.0, intercept: -1000.0 }),
             unit: ValueUnit::Hounsfield,
             valid_len: None,
+            time: SliceTime::default(),
         }
     }
 
@@ -481,7 +567,7 @@ mod tests {
     fn sorts_by_position_not_instance_number() {
         // Instance numbers increase as z decreases, as in the Philips series.
         let slices = vec![slice(1, 9.0), slice(3, 3.0), slice(2, 6.0), slice(4, 0.0)];
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         let order: Vec<i64> = p.slots.iter().map(|s| s.as_ref().unwrap().instance_number.unwrap()).collect();
         assert_eq!(order, vec![4, 3, 2, 1]);
         assert_eq!(p.dims, [5, 4, 4]);
@@ -497,7 +583,7 @@ mod tests {
     #[test]
     fn missing_slices_are_filled_and_reported() {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), slice(5, 12.0), slice(6, 15.0)];
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         assert_eq!(p.dims[2], 6);
         assert_eq!(p.slots.iter().filter(|s| s.is_none()).count(), 2);
         assert!(p.slots[2].is_none() && p.slots[3].is_none());
@@ -511,7 +597,7 @@ mod tests {
     #[test]
     fn uneven_spacing_is_reported() {
         let slices = vec![slice(1, 0.0), slice(2, 3.0), slice(3, 7.0), slice(4, 10.0)];
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         assert_eq!(p.dims[2], 4);
         assert!(
             p.warnings.iter().any(|w| matches!(w, Warning::UnevenSpacing { min_mm: 3.0, max_mm: 4.0, .. })),
@@ -525,7 +611,7 @@ mod tests {
         let mut copy = slice(2, 3.0);
         copy.path = PathBuf::from("copy/s2.dcm");
         let slices = vec![slice(1, 0.0), slice(2, 3.0), copy, slice(3, 6.0)];
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         assert_eq!(p.dims[2], 3);
         assert!(
             p.warnings.iter().any(|w| matches!(w, Warning::DuplicateInstances { count: 1, .. })),
@@ -535,10 +621,40 @@ mod tests {
     }
 
     #[test]
+    fn repeated_positions_with_times_are_time_points() {
+        use super::SliceTime;
+        // Three positions at three times, shuffled; each time point's slices
+        // acquired 0.1 s apart, time points 0.5 s apart.
+        let mut slices = Vec::new();
+        for t in [2, 0, 1] {
+            for k in [1, 0, 2] {
+                let mut s = slice(10 * t + k, k as f64 * 2.5);
+                s.time = SliceTime { index: None, seconds: Some(36_000.0 + 0.5 * t as f64 + 0.1 * k as f64) };
+                slices.push(s);
+            }
+        }
+        for t in 0..3 {
+            let p = plan(stack(slices.clone()), Path::new("cine"), Some(t)).unwrap();
+            let numbers: Vec<i64> = p.slots.iter().flatten().map(|s| s.instance_number.unwrap()).collect();
+            assert_eq!(numbers, [0, 1, 2].map(|k| 10 * t as i64 + k), "time point {t}");
+            assert_eq!((p.time.index, p.time.count), (t, 3));
+            let times = p.time.times_s.unwrap();
+            assert!(times.iter().zip([0.0, 0.5, 1.0]).all(|(a, b)| (a - b).abs() < 1e-9), "{times:?}");
+        }
+        let e = plan(stack(slices.clone()), Path::new("cine"), Some(3)).unwrap_err().to_string();
+        assert!(e.contains("time point 3 does not exist: the series holds 3"), "{e}");
+        // Repeats with the same time are not time points.
+        for s in &mut slices {
+            s.time.seconds = Some(1.0);
+        }
+        assert!(plan(stack(slices), Path::new("cine"), None).unwrap_err().to_string().contains("mixes acquisitions"));
+    }
+
+    #[test]
     fn same_position_twice_is_an_error() {
         let mut other = slice(9, 3.0);
         other.sop_instance_uid = "9.9.9".into();
-        let e = plan(stack(vec![slice(1, 0.0), slice(2, 3.0), other]), Path::new("dir")).unwrap_err();
+        let e = plan(stack(vec![slice(1, 0.0), slice(2, 3.0), other]), Path::new("dir"), None).unwrap_err();
         assert!(e.to_string().contains("mixes acquisitions"), "{e}");
     }
 
@@ -546,7 +662,7 @@ mod tests {
     fn mismatched_rows_columns_name_both_files() {
         let mut odd = slice(2, 3.0);
         odd.rows = 8;
-        let e = plan(stack(vec![slice(1, 0.0), odd]), Path::new("dir")).unwrap_err();
+        let e = plan(stack(vec![slice(1, 0.0), odd]), Path::new("dir"), None).unwrap_err();
         let s = e.to_string();
         assert!(s.contains("mismatched Rows/Columns") && s.contains("s1.dcm") && s.contains("s2.dcm"), "{s}");
     }
@@ -561,7 +677,7 @@ mod tests {
                 s
             })
             .collect();
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.5, 3.0)).length() < 1e-12);
         assert!(
             p.warnings.iter().any(|w| matches!(w, Warning::Sheared { tilt_deg } if (tilt_deg - 9.46).abs() < 0.005)),
@@ -574,12 +690,12 @@ mod tests {
     fn differing_rescales_convert_to_physical() {
         let mut b = slice(2, 3.0);
         b.rescale = Some(Rescale { slope: 2.0, intercept: -1024.0 });
-        let p = plan(stack(vec![slice(1, 0.0), b]), Path::new("dir")).unwrap();
+        let p = plan(stack(vec![slice(1, 0.0), b]), Path::new("dir"), None).unwrap();
         // 12-bit unsigned × 2 − 1024 reaches 7166: fits i16.
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::I16));
         let mut c = slice(3, 6.0);
         c.rescale = Some(Rescale { slope: 0.5, intercept: 0.0 });
-        let p = plan(stack(vec![slice(1, 0.0), c]), Path::new("dir")).unwrap();
+        let p = plan(stack(vec![slice(1, 0.0), c]), Path::new("dir"), None).unwrap();
         assert_eq!(p.rescale, RescalePlan::PerSlice(VoxelType::F32));
     }
 
@@ -604,7 +720,7 @@ mod tests {
                 s
             })
             .collect();
-        let p = plan(stack(slices), Path::new("dir")).unwrap();
+        let p = plan(stack(slices), Path::new("dir"), None).unwrap();
         assert!((p.world_from_index.matrix3.z_axis - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-12);
         assert!(
             p.warnings.contains(&Warning::PositionsUnknown { spacing_mm: 1.2, source: "SpacingBetweenSlices" }),
