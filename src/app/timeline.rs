@@ -224,6 +224,7 @@ pub fn timeline_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 timeline.shown_at = Instant::now();
             }
             let mut t = timeline.current;
+            ui.spacing_mut().slider_width = 320.0;
             let slider = egui::Slider::new(&mut t, 0..=timeline.count - 1).text("time point").integer();
             if ui.add(slider).changed() {
                 chosen = Some(t);
