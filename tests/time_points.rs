@@ -351,3 +351,59 @@ fn a_dicom_series_that_repeats_its_positions_gives_time_points() {
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!((j["time_points"].as_u64(), j["time_point"].as_u64()), (Some(3), Some(2)));
 }
+
+#[test]
+fn convert_writes_every_time_point_or_a_range_as_a_4d_nrrd() {
+    use penumbra::io::{self, LoadOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let nifti = dir.path().join("cine.nii");
+    write_4d_nifti(&nifti);
+    let at =
+        |path: &Path, t: usize| io::load(path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap();
+    let all = dir.path().join("all.nrrd");
+    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), all.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    for t in 0..3 {
+        let (a, b) = (at(&all, t), at(&nifti, t));
+        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
+        assert_eq!(a.world_from_index(), b.world_from_index());
+        assert_eq!(a.time().times_s, b.time().times_s);
+    }
+    let part = dir.path().join("part.nrrd");
+    let (code, _, err) =
+        run(&[os("convert"), nifti.as_os_str(), os("--time-range"), os("1..2"), os("-o"), part.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(at(&part, 0).time().count, 2);
+    assert_eq!(at(&part, 0).voxels().as_bytes(), at(&nifti, 1).voxels().as_bytes());
+    // A range past the end, and 4D into a format without time, are refused.
+    let (code, _, err) =
+        run(&[os("convert"), nifti.as_os_str(), os("--time-range"), os("1..5"), os("-o"), os("x.nrrd")]);
+    assert!(code == Some(1) && err.contains("holds 3 time points"), "{err}");
+    let mha = dir.path().join("x.mha");
+    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), mha.as_os_str()]);
+    assert!(code == Some(1) && err.contains("written as NRRD") && err.contains("--time-point"), "{err}");
+    let (code, _, err) =
+        run(&[os("convert"), nifti.as_os_str(), os("--time-point"), os("2"), os("-o"), mha.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    // movie --time over a range.
+    let gif = dir.path().join("part.gif");
+    let (code, _, err) = run(&[
+        os("movie"),
+        nifti.as_os_str(),
+        os("--time"),
+        os("--time-range"),
+        os("1..2"),
+        os("--size"),
+        os("32x24"),
+        os("--backend"),
+        os("cpu"),
+        os("-o"),
+        gif.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(&gif).unwrap()))
+        .unwrap()
+        .into_frames()
+        .count();
+    assert_eq!(frames, 2);
+}

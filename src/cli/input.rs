@@ -71,6 +71,56 @@ impl NetworkArgs {
     }
 }
 
+/// `--time-range A..B`: time points A to B of a 4D input, both included (0-based).
+pub fn parse_time_range(s: &str) -> Result<std::ops::RangeInclusive<usize>, String> {
+    let bad = || format!("'{s}': give A..B, the first and last time point (0-based, B ≥ A)");
+    let (a, b) = s.split_once("..").ok_or_else(bad)?;
+    let (a, b): (usize, usize) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if b < a {
+        return Err(bad());
+    }
+    Ok(a..=b)
+}
+
+/// The time points of a 4D input that `range` asks for (all without one),
+/// refused when it reaches past the last or when together they would pass
+/// the memory ceiling (each the size of `first`).
+pub fn time_points(
+    input: &InputArgs,
+    first: &Volume,
+    range: Option<&std::ops::RangeInclusive<usize>>,
+) -> anyhow::Result<std::ops::RangeInclusive<usize>> {
+    let count = first.time().count;
+    let range = range.cloned().unwrap_or(0..=count - 1);
+    if *range.end() >= count {
+        anyhow::bail!(
+            "--time-range {}..{}: the input holds {count} time points (0–{})",
+            range.start(),
+            range.end(),
+            count - 1
+        );
+    }
+    let each = first.voxels().as_bytes().len() as u64;
+    let n = (range.end() - range.start() + 1) as u64;
+    let (ceiling, source) = io::memory_limit(&input.options());
+    if each * n > ceiling {
+        anyhow::bail!(
+            "{n} time points of {} need {} together, over the {} ceiling ({source}); pass --max-memory or a --time-range",
+            io::human_bytes(each),
+            io::human_bytes(each * n),
+            io::human_bytes(ceiling)
+        );
+    }
+    Ok(range)
+}
+
+/// Time point `t` of the input.
+pub fn load_time_point(input: &InputArgs, t: usize) -> anyhow::Result<Volume> {
+    let mut input = input.clone();
+    input.time_point = Some(t);
+    input.load()
+}
+
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 && v <= 86_400.0 => Ok(v),

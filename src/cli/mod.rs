@@ -92,6 +92,10 @@ struct ConvertArgs {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
+    /// A 4D input's time points A to B into a 4D NRRD (default all of them;
+    /// --time-point writes one as 3D).
+    #[arg(long, value_name = "A..B", conflicts_with = "time_point", value_parser = input::parse_time_range)]
+    time_range: Option<std::ops::RangeInclusive<usize>>,
 }
 
 pub fn main() -> ExitCode {
@@ -205,6 +209,21 @@ fn phantom(args: PhantomArgs) -> Result<()> {
     Ok(())
 }
 
+/// Every time point of a 4D input asked for (`--time-range`) into one 4D NRRD.
+fn convert_time_points(args: &ConvertArgs, first: penumbra::volume::Volume) -> Result<Vec<PathBuf>> {
+    let range = input::time_points(&args.input, &first, args.time_range.as_ref())?;
+    // A time step where the times are evenly spaced (NRRD has one spacing).
+    let step = first.time().times_s.as_ref().and_then(|t| {
+        let step = t.get(1)? - t.first()?;
+        t.windows(2).all(|w| ((w[1] - w[0]) - step).abs() <= 1e-6 * step.abs().max(1.0)).then_some(step)
+    });
+    let mut volumes = Vec::new();
+    for t in range {
+        volumes.push(if t == first.time().index { first.clone() } else { input::load_time_point(&args.input, t)? });
+    }
+    Ok(io::save_time_points(&volumes, step, &args.output, args.force)?)
+}
+
 /// `phantom ultrasound --time-points N`: a 4D NRRD of one heartbeat.
 fn beating_phantom(args: &PhantomArgs, dims: [usize; 3], n: usize, format: SaveFormat) -> Result<()> {
     if args.kind != PhantomKind::Ultrasound {
@@ -228,7 +247,16 @@ fn beating_phantom(args: &PhantomArgs, dims: [usize; 3], n: usize, format: SaveF
 fn convert(args: ConvertArgs) -> Result<()> {
     let format = save_format(&args.output, args.format)?;
     let volume = args.input.load()?;
-    let files = io::save(&volume, &args.output, format, args.force)?;
+    let four_d = volume.time().count > 1 && args.input.time_point.is_none();
+    let files = match (four_d, format) {
+        (true, SaveFormat::Nrrd) => convert_time_points(&args, volume.clone())?,
+        (true, _) => anyhow::bail!(
+            "{}: the input holds {} time points; a 4D volume is written as NRRD (.nrrd), or pass --time-point T for one",
+            args.output.display(),
+            volume.time().count
+        ),
+        (false, _) => io::save(&volume, &args.output, format, args.force)?,
+    };
     for w in volume.warnings() {
         eprintln!("warning: {w}");
     }

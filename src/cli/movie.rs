@@ -23,6 +23,9 @@ pub struct MovieArgs {
     /// A frame per time point of a 4D input, in the file's order.
     #[arg(long, group = "motion", conflicts_with = "time_point")]
     time: bool,
+    /// With --time: only time points A to B (0-based, both included).
+    #[arg(long, value_name = "A..B", requires = "time", value_parser = super::input::parse_time_range)]
+    time_range: Option<std::ops::RangeInclusive<usize>>,
     /// Frames per second, 0.1–100.
     #[arg(long, default_value_t = 10.0, value_parser = fps)]
     fps: f64,
@@ -107,23 +110,13 @@ fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, 
     if !matches!(motion, Motion::Time) {
         return Ok((motion, vec![first]));
     }
-    let count = first.time().count;
-    if count < 2 {
+    if first.time().count < 2 {
         bail!("--time needs a 4D input: this one holds a single time point");
     }
-    let each = first.voxels().as_bytes().len() as u64;
-    let (ceiling, source) = penumbra::io::memory_limit(&args.render.input_options());
-    if each * count as u64 > ceiling {
-        bail!(
-            "{count} time points of {} need {} together, over the {} ceiling ({source}); pass --max-memory",
-            penumbra::io::human_bytes(each),
-            penumbra::io::human_bytes(each * count as u64),
-            penumbra::io::human_bytes(ceiling)
-        );
-    }
-    let mut volumes = vec![first];
-    for t in 1..count {
-        volumes.push(args.render.volume_at(t)?);
+    let range = super::input::time_points(args.render.input(), &first, args.time_range.as_ref())?;
+    let mut volumes = Vec::new();
+    for t in range {
+        volumes.push(if t == first.time().index { first.clone() } else { args.render.volume_at(t)? });
     }
     Ok((Motion::Time, volumes))
 }

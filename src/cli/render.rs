@@ -265,8 +265,8 @@ impl RenderArgs {
     }
 
     /// How the input is loaded (the memory ceiling among it).
-    pub(super) fn input_options(&self) -> penumbra::io::LoadOptions {
-        self.input.inner.options()
+    pub(super) fn input(&self) -> &InputArgs {
+        &self.input.inner
     }
 
     /// Time point `t` of the input (a 4D file), as `--time-point t` loads it.
@@ -274,9 +274,7 @@ impl RenderArgs {
         if self.phantom.is_some() {
             bail!("--time needs a 4D input file: a phantom has one time point");
         }
-        let mut input = self.input.inner.clone();
-        input.time_point = Some(t);
-        input.load()
+        super::input::load_time_point(&self.input.inner, t)
     }
 }
 
