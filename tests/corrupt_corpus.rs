@@ -263,6 +263,27 @@ fn phantom_variants(out: &Path) -> (Vec<Variant>, PathBuf) {
             ("NDims = 3", "NDims = 2"),
         ],
     ));
+    // 4D: a NRRD with three time points, a NIfTI with three; their time
+    // dimension lies, the files are cut and flipped.
+    let nrrd4 = out.join("base4d.nrrd");
+    let phases: Vec<_> = (0..3).map(|_| phantom.clone()).collect();
+    penumbra::io::save_time_points(&phases, Some(0.5), &nrrd4, false).unwrap();
+    variants.extend(file_variants(&nrrd4, out, "nrrd-4d"));
+    variants.extend(lying_headers(
+        &nrrd4,
+        out,
+        "nrrd-4d",
+        &[
+            ("sizes: 24 20 16 3", "sizes: 24 20 16 0"),
+            ("sizes: 24 20 16 3", "sizes: 24 20 16 18446744073709551615"),
+            ("sizes: 24 20 16 3", "sizes: 24 20 16 3000000"),
+            ("kinds: domain domain domain time", "kinds: 3-vector domain domain time"),
+            ("dimension: 4", "dimension: 3"),
+        ],
+    ));
+    let nii4 = out.join("base4d.nii");
+    common::write_4d_nifti(&nii4);
+    variants.extend(file_variants(&nii4, out, "nifti-4d"));
     let series_dir = out.join("series");
     let other_dir = out.join("other");
     save(&phantom, &series_dir, SaveFormat::Dicom, false).unwrap();

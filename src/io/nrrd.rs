@@ -574,7 +574,7 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     write_time_points(volume, &[voxels], None, out)
 }
 
-/// [`write`] for one volume per time point on `volume`'s geometry: a 4D
+/// [`write()`] for one volume per time point on `volume`'s geometry: a 4D
 /// NRRD with time last, `step_s` seconds apart where given (3D for one).
 pub fn write_time_points(
     volume: &Volume,
