@@ -8,6 +8,7 @@ pub mod bench;
 pub mod frame;
 pub mod geometry;
 pub mod io;
+pub mod movie;
 pub mod mpr;
 pub mod oracle;
 pub mod panics;

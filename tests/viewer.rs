@@ -289,13 +289,13 @@ fn a_study_opens_from_orthanc_through_the_pacs_dialog() {
     h.run_steps(2);
     h.get_by_label("Open from PACS");
     let search = |h: &mut Harness<'static, Viewer>, secret: &str| {
-        let d = &mut h.state_mut().ui.pacs;
+        let d = &mut h.state_mut().pacs;
         (d.server, d.user, d.secret) = (orthanc.dicomweb(), USER.into(), secret.into());
         h.run_steps(1);
         h.get_by_label("Search").click();
         // The click lands on the next frame; then the search runs.
         h.run_steps(1);
-        step_until(h, "the search", |v| !v.ui.pacs.is_searching());
+        step_until(h, "the search", |v| !v.pacs.is_searching());
     };
 
     // Refused credentials: said in the error window, the password nowhere.
@@ -306,7 +306,7 @@ fn a_study_opens_from_orthanc_through_the_pacs_dialog() {
 
     search(&mut h, PASSWORD);
     assert_eq!(h.state().ui.error, None);
-    assert_eq!(h.state().ui.pacs.studies.len(), 1, "{}", h.state().ui.pacs.status);
+    assert_eq!(h.state().pacs.studies.len(), 1, "{}", h.state().pacs.status);
     // The server is saved with its user, never the password.
     let saved = &h.state().settings.pacs.servers;
     assert_eq!(saved.len(), 1);
@@ -345,10 +345,12 @@ fn the_play_button_steps_through_a_4d_volumes_time_points() {
     assert_eq!(first_voxel(h.state()), 0);
     h.get_by_label("Play").click();
     for t in [1, 2, 0] {
+        // Playback goes on meanwhile: the time point and the volume shown are checked together.
         step_until(&mut h, "the next time point", |v| {
-            v.timeline.as_ref().is_some_and(|tl| tl.current == t) && first_voxel(v) == 100 * t as i16
+            v.timeline.as_ref().is_some_and(|tl| tl.current == t)
+                && first_voxel(v) == 100 * t as i16
+                && v.study.volume.as_ref().is_some_and(|vol| vol.time().index == t)
         });
-        assert_eq!(h.state().study.volume.as_ref().unwrap().time().index, t);
     }
     h.get_by_label("Pause").click();
     h.run_steps(2);
@@ -359,4 +361,39 @@ fn the_play_button_steps_through_a_4d_volumes_time_points() {
     let before = h.state().timeline.as_ref().unwrap().current;
     h.key_press(egui::Key::Period);
     step_until(&mut h, "the step", |v| v.timeline.as_ref().is_some_and(|tl| tl.current == (before + 1) % 3));
+}
+
+#[test]
+fn the_screenshots_panel_saves_a_turntable_movie_of_the_3d_view() {
+    use image::AnimationDecoder;
+    let dir = tempfile::tempdir().unwrap();
+    // Tall enough that the open Screenshots panel shows its buttons.
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 1500.0))
+        .build_eframe(|cc| Viewer::new(cc, ViewerOptions::default()));
+    step_until(&mut h, "the first frame", |v| v.requested_frame_params().is_some() && v.link.frame_ms.is_some());
+    h.state_mut().settings.export_dir = dir.path().display().to_string();
+    h.state_mut().movie.motion = penumbra::movie::Motion::Turntable(3);
+    h.get_by_label("Screenshots").click();
+    h.run_steps(2);
+    // At the 3D view's full resolution, whatever the frame budget drew.
+    let view = h.get_by_label("3D view").rect();
+    let ppp = h.ctx.pixels_per_point();
+    let full = ((view.width() * ppp).round() as u32, (view.height() * ppp).round() as u32);
+    h.get_by_label("Save movie").click();
+    h.run_steps(1);
+    assert!(h.state().movie.is_running(), "the movie starts");
+    step_until(&mut h, "the movie", |v| !v.movie.is_running() && v.ui.notes.iter().any(|n| n.contains("movie")));
+    let note = h.state().ui.notes.iter().find(|n| n.contains("movie")).cloned().unwrap();
+    assert!(note.starts_with("saved "), "{note}");
+    let path = std::path::PathBuf::from(note.trim_start_matches("saved "));
+    assert_eq!(path.parent(), Some(dir.path()));
+    let decoder =
+        image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap())).unwrap();
+    let frames: Vec<_> = decoder.into_frames().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), 3);
+    let (fw, fh) = frames[0].buffer().dimensions();
+    assert!(fw.abs_diff(full.0) <= 2 && fh.abs_diff(full.1) <= 2, "{fw}×{fh}, the view {full:?}");
+    // The turntable turns: the frames differ.
+    assert_ne!(frames[0].buffer(), frames[1].buffer());
 }

@@ -30,7 +30,7 @@ pub fn top_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
                 if ui.button("Open from PACS…").clicked() {
                     ui.close();
-                    app.ui.pacs.show(&app.settings.pacs);
+                    app.pacs.show(&app.settings.pacs);
                 }
                 if ui.button("Built-in phantom").clicked() {
                     ui.close();
@@ -435,7 +435,7 @@ fn export_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 }
             }
             if ui.button("Window (1×)").clicked() {
-                let path = super::views::export_path(app, "window");
+                let path = super::views::export_path(app, "window", "png");
                 let ctx = ui.ctx().clone();
                 ctx.request_screenshot(move |image| {
                     // export_path never names an existing file.
@@ -445,6 +445,7 @@ fn export_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 });
             }
         });
+        super::movie_export::movie_ui(app, ui);
     });
 }
 

@@ -13,6 +13,7 @@
 mod controls;
 mod link;
 mod loader;
+mod movie_export;
 mod pacs;
 mod preset_files;
 mod study;
@@ -155,8 +156,6 @@ pub struct UiState {
     pub pending_replace: Option<PendingReplace>,
     /// When the user last moved something: frames are fast until it settles.
     last_interaction: Option<Instant>,
-    /// File ▸ Open from PACS.
-    pub pacs: PacsDialog,
 }
 
 /// A `view --screenshot` run: where the picture goes and how many
@@ -187,6 +186,10 @@ pub struct Viewer {
     pending_preset: Option<Preset>,
     /// A 4D volume's time points (`None` for a 3D one).
     pub timeline: Option<timeline::Timeline>,
+    /// File ▸ Open from PACS.
+    pub pacs: PacsDialog,
+    /// The Screenshots panel's movie.
+    pub movie: movie_export::MovieExport,
 }
 
 impl Viewer {
@@ -216,6 +219,8 @@ impl Viewer {
             screenshot: options.screenshot.map(|path| ScreenshotRun { path, frames: options.frames.max(1), drawn: 0 }),
             pending_preset: options.preset,
             timeline: None,
+            pacs: PacsDialog::default(),
+            movie: Default::default(),
         };
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
@@ -357,6 +362,7 @@ impl Viewer {
             }
         }
         timeline::poll(self, ctx);
+        movie_export::poll(self);
         let notes = self.link.poll(ctx);
         self.ui.notes.extend(notes);
     }

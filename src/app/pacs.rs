@@ -102,7 +102,7 @@ fn network_of(dialog: &PacsDialog, settings: &PacsSettings, base: &NetworkOption
 
 /// Starts a search with the dialog's fields.
 fn start_search(app: &mut Viewer) {
-    let d = &app.ui.pacs;
+    let d = &app.pacs;
     let field = |s: &str| Some(s.trim().to_string()).filter(|s| !s.is_empty());
     let study_date = match field(&d.study_date).map(|t| dicomweb::parse_study_date(&t)).transpose() {
         Ok(date) => date,
@@ -123,34 +123,31 @@ fn start_search(app: &mut Viewer) {
             wake();
         })
         .expect("spawn a search thread");
-    app.ui.pacs.searching = Some(rx);
-    app.ui.pacs.status = "searching…".into();
+    app.pacs.searching = Some(rx);
+    app.pacs.status = "searching…".into();
 }
 
 /// Collects a finished search: the studies, the server remembered (URL and
 /// user), or the error in the error window.
 fn poll_search(app: &mut Viewer) {
-    let Some(rx) = &app.ui.pacs.searching else { return };
+    let Some(rx) = &app.pacs.searching else { return };
     let result = match rx.try_recv() {
         Ok(r) => r,
         Err(TryRecvError::Empty) => return,
-        Err(TryRecvError::Disconnected) => {
-            Err(LoadError::remote(&app.ui.pacs.server, "the search stopped unexpectedly"))
-        }
+        Err(TryRecvError::Disconnected) => Err(LoadError::remote(&app.pacs.server, "the search stopped unexpectedly")),
     };
-    app.ui.pacs.searching = None;
+    app.pacs.searching = None;
     match result {
         Ok(studies) => {
             let n = studies.len();
-            app.ui.pacs.status = format!("{n} stud{} found", if n == 1 { "y" } else { "ies" });
-            app.ui.pacs.studies = studies;
-            let saved =
-                SavedServer { url: app.ui.pacs.server.trim().to_string(), user: app.ui.pacs.user.trim().to_string() };
+            app.pacs.status = format!("{n} stud{} found", if n == 1 { "y" } else { "ies" });
+            app.pacs.studies = studies;
+            let saved = SavedServer { url: app.pacs.server.trim().to_string(), user: app.pacs.user.trim().to_string() };
             app.settings.pacs.servers.retain(|s| s.url != saved.url);
             app.settings.pacs.servers.insert(0, saved);
         }
         Err(e) => {
-            app.ui.pacs.status = "the search failed".into();
+            app.pacs.status = "the search failed".into();
             app.ui.error = Some(e.to_string());
         }
     }
@@ -158,14 +155,14 @@ fn poll_search(app: &mut Viewer) {
 
 /// Opens a series by its URL with the dialog's credentials.
 fn open_series(app: &mut Viewer, url: &str) {
-    app.network = network_of(&app.ui.pacs, &app.settings.pacs, &app.network);
-    app.ui.pacs.open = false;
+    app.network = network_of(&app.pacs, &app.settings.pacs, &app.network);
+    app.pacs.open = false;
     app.open(vec![PathBuf::from(url)], None);
 }
 
 pub fn pacs_dialog_ui(app: &mut Viewer, ctx: &egui::Context) {
     poll_search(app);
-    if !app.ui.pacs.open {
+    if !app.pacs.open {
         return;
     }
     let mut open = true;
@@ -176,7 +173,7 @@ pub fn pacs_dialog_ui(app: &mut Viewer, ctx: &egui::Context) {
         ui.separator();
         let mut chosen = None;
         egui::ScrollArea::vertical().max_height(320.0).show(ui, |ui| {
-            for s in &app.ui.pacs.studies {
+            for s in &app.pacs.studies {
                 let date = dicomweb::display_date(&s.study_date);
                 let head = format!("{} (ID {})  {date}  {}", s.patient_name, s.patient_id, s.description);
                 ui.label(egui::RichText::new(head).strong());
@@ -197,13 +194,13 @@ pub fn pacs_dialog_ui(app: &mut Viewer, ctx: &egui::Context) {
         }
     });
     if !open {
-        app.ui.pacs.open = false;
+        app.pacs.open = false;
     }
 }
 
 /// The server, its credentials and timeouts; saved servers to pick.
 fn server_ui(app: &mut Viewer, ui: &mut egui::Ui) {
-    let (d, settings) = (&mut app.ui.pacs, &mut app.settings.pacs);
+    let (d, settings) = (&mut app.pacs, &mut app.settings.pacs);
     egui::Grid::new("pacs-server").num_columns(2).show(ui, |ui| {
         let label = ui.label("Server");
         ui.horizontal(|ui| {
@@ -253,7 +250,7 @@ fn server_ui(app: &mut Viewer, ui: &mut egui::Ui) {
 
 /// The filters and the Search button.
 fn search_ui(app: &mut Viewer, ui: &mut egui::Ui) {
-    let d = &mut app.ui.pacs;
+    let d = &mut app.pacs;
     ui.horizontal(|ui| {
         for (name, field, hint, width) in [
             ("Patient", &mut d.patient, "name or ID", 140.0),

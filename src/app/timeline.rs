@@ -54,6 +54,21 @@ impl Timeline {
         })
     }
 
+    /// The input the time points load from, with the options to load them.
+    pub fn source(
+        &self,
+        max_bytes: Option<u64>,
+        network: &crate::io::dicomweb::NetworkOptions,
+    ) -> (Vec<PathBuf>, crate::io::LoadOptions) {
+        let options = crate::io::LoadOptions {
+            series_uid: self.series_uid.clone(),
+            max_bytes,
+            network: network.clone(),
+            ..Default::default()
+        };
+        (self.paths.clone(), options)
+    }
+
     /// How many time points of this size fit the budget (at least two).
     fn capacity(&self) -> usize {
         let bytes = self.loaded.first().map_or(1, |(_, v)| v.voxels().as_bytes().len().max(1));

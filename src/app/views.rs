@@ -3,6 +3,7 @@
 //! scrolling, window/level, readout, measurement, orientation letters).
 
 use super::{VIEW_NAMES, Viewer};
+use crate::frame::FrameParams;
 use crate::mpr::{ResliceRequest, Slab, SliceGeometry, annotate, colourize, plane_outline, value_at};
 use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Vec2};
 use std::path::PathBuf;
@@ -337,13 +338,17 @@ fn draw_measurement(measure: &[glam::DVec3], painter: &egui::Painter, screen: &S
 }
 
 /// A fresh file name in the export folder (never an existing file).
-pub fn export_path(app: &Viewer, what: &str) -> PathBuf {
+/// A new file in the export folder, `penumbra-<what>-<time>[-n].<ext>`.
+pub fn export_path(app: &Viewer, what: &str, ext: &str) -> PathBuf {
     let dir = PathBuf::from(&app.settings.export_dir);
     let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     let mut n = 0;
     loop {
-        let name =
-            if n == 0 { format!("penumbra-{what}-{stamp}.png") } else { format!("penumbra-{what}-{stamp}-{n}.png") };
+        let name = if n == 0 {
+            format!("penumbra-{what}-{stamp}.{ext}")
+        } else {
+            format!("penumbra-{what}-{stamp}-{n}.{ext}")
+        };
         let path = dir.join(name);
         if !path.exists() {
             return path;
@@ -352,15 +357,25 @@ pub fn export_path(app: &Viewer, what: &str) -> PathBuf {
     }
 }
 
+/// The 3D view's frame as an export draws it: at the view's full
+/// resolution (not the frame budget's), times the screenshot scale, the
+/// slices as far apart as when idle.
+pub fn export_frame_params(app: &Viewer) -> Option<FrameParams> {
+    let mut params = app.link.requested_frame_params()?;
+    let budget = app.link.frame_scale.clamp(0.05, 1.0);
+    let scale = app.settings.screenshot_scale.max(1) as f32;
+    let size = |n: u32| ((n as f32 / budget).round() * scale).max(1.0) as u32;
+    (params.width, params.height) = (size(params.width), size(params.height));
+    params.slice_spacing_mm = app.study.params.slice_spacing_mm;
+    Some(params)
+}
+
 /// Renders view `i` offscreen at the chosen scale (not upscaled) and saves it.
 pub fn export_view(app: &mut Viewer, i: usize) {
     let scale = app.settings.screenshot_scale.max(1);
-    let path = export_path(app, &VIEW_NAMES[i].to_ascii_lowercase());
+    let path = export_path(app, &VIEW_NAMES[i].to_ascii_lowercase(), "png");
     if i == 0 {
-        let Some(mut params) = app.link.requested_frame_params() else { return };
-        params.width *= scale;
-        params.height *= scale;
-        params.slice_spacing_mm = app.study.params.slice_spacing_mm;
+        let Some(params) = export_frame_params(app) else { return };
         app.link.export_frame(params, path);
         return;
     }

@@ -2,12 +2,10 @@
 //! PNG, every frame drawn as `render` draws one, at exactly the size asked.
 
 use super::render::{RenderArgs, gpu_or_cpu};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use penumbra::frame::{FrameParams, FramePlan};
-use penumbra::geometry::{Light, LightFrame};
-use std::f64::consts::TAU;
-use std::path::Path;
+use penumbra::movie::{Container, Motion};
 
 #[derive(Args)]
 #[command(group(clap::ArgGroup::new("motion").required(true)))]
@@ -38,66 +36,6 @@ fn fps(s: &str) -> Result<f64, String> {
     }
 }
 
-/// What the file's extension asks for.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Container {
-    Gif,
-    Apng,
-}
-
-fn container(path: &Path) -> Result<Container> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("gif") => Ok(Container::Gif),
-        Some("png" | "apng") => Ok(Container::Apng),
-        other => bail!(
-            "{}: movies are written as .gif or .png (animated PNG){}",
-            path.display(),
-            if other == Some("mp4") { "; .mp4 needs a video encoder this build does not have" } else { "" }
-        ),
-    }
-}
-
-/// What changes from frame to frame.
-#[derive(Clone, Copy)]
-enum Motion {
-    Turntable(u32),
-    LightSweep(u32),
-    /// Every time point of a 4D input.
-    Time,
-}
-
-impl Motion {
-    fn name(self) -> &'static str {
-        match self {
-            Motion::Turntable(_) => "turntable",
-            Motion::LightSweep(_) => "light sweep",
-            Motion::Time => "time points",
-        }
-    }
-
-    /// How many frames, with `volumes` volumes to draw.
-    fn frame_count(self, volumes: usize) -> u32 {
-        match self {
-            Motion::Turntable(n) | Motion::LightSweep(n) => n,
-            Motion::Time => volumes as u32,
-        }
-    }
-
-    /// Frame `i` of `n`: which volume it draws, with the camera
-    /// (turntable) or the light (sweep) turned by i/n of a turn.
-    fn frame(self, base: &FrameParams, i: u32, n: u32) -> (usize, FrameParams) {
-        let turn = TAU * i as f64 / n as f64;
-        let mut p = *base;
-        match self {
-            Motion::Turntable(_) => p.camera.azimuth_rad += turn,
-            Motion::LightSweep(_) => p.light = swept(base.light, turn),
-            Motion::Time => return (i as usize, p),
-        }
-        (0, p)
-    }
-}
-
 /// The motion asked for and the volumes it draws: the one given, or every
 /// time point of a 4D input (all within the memory ceiling together).
 fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, Vec<penumbra::volume::Volume>)> {
@@ -121,22 +59,9 @@ fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, 
     Ok((Motion::Time, volumes))
 }
 
-/// The light turned by `turn` on screen; one fixed to the patient turns
-/// as it would in the anterior view it was set in.
-fn swept(light: Light, turn: f64) -> Light {
-    let rotation_rad = light.rotation_rad + turn;
-    let frame = match light.frame {
-        LightFrame::Camera => LightFrame::Camera,
-        LightFrame::Patient { .. } => LightFrame::Patient {
-            direction_in_world: Light::patient_direction_from_anterior(light.tilt_rad, rotation_rad),
-        },
-    };
-    Light { rotation_rad, frame, ..light }
-}
-
 pub fn run(args: MovieArgs) -> Result<()> {
     let out = args.render.output();
-    let kind = container(&out.output)?;
+    Container::of(&out.output).map_err(anyhow::Error::msg)?;
     out.check_free()?;
     let (volume, params, tf) = args.render.scene()?;
     let (motion, volumes) = motion(&args, volume)?;
@@ -190,70 +115,7 @@ pub fn run(args: MovieArgs) -> Result<()> {
         motion.name(),
         start.elapsed().as_secs_f64()
     );
-    penumbra::io::write_atomically(&out.output, out.force, |w| match kind {
-        Container::Gif => write_gif(w, images, args.fps),
-        Container::Apng => write_apng(w, &images, args.fps),
-    })
-    .with_context(|| format!("writing {}", out.output.display()))?;
+    penumbra::movie::write(&out.output, out.force, images, args.fps).map_err(anyhow::Error::msg)?;
     eprintln!("wrote {}", out.output.display());
     Ok(())
-}
-
-/// A looping GIF (each frame quantised to its own 256 colours; delays in
-/// whole hundredths of a second, as GIF counts them).
-fn write_gif(w: &mut impl std::io::Write, images: Vec<image::RgbaImage>, fps: f64) -> std::io::Result<()> {
-    use image::codecs::gif::{GifEncoder, Repeat};
-    let mut encoder = GifEncoder::new_with_speed(w, 10);
-    encoder.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
-    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(1.0) as u32, 1);
-    for image in images {
-        encoder.encode_frame(image::Frame::from_parts(image, 0, 0, delay)).map_err(std::io::Error::other)?;
-    }
-    Ok(())
-}
-
-/// A looping animated PNG: lossless, straight alpha.
-fn write_apng(w: &mut impl std::io::Write, images: &[image::RgbaImage], fps: f64) -> std::io::Result<()> {
-    let (width, height) = images[0].dimensions();
-    let mut encoder = png::Encoder::new(w, width, height);
-    encoder.set_color(png::ColorType::Rgba);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_animated(images.len() as u32, 0).map_err(std::io::Error::other)?;
-    // The delay as a fraction of a second: 1000 / fps ms.
-    encoder.set_frame_delay((1000.0 / fps).round().clamp(1.0, 10_000.0) as u16, 1000).map_err(std::io::Error::other)?;
-    let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-    for image in images {
-        writer.write_image_data(image.as_raw()).map_err(std::io::Error::other)?;
-    }
-    writer.finish().map_err(std::io::Error::other)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn frames_turn_the_camera_or_the_light_once_round() {
-        let base = FrameParams::default();
-        let (_, quarter) = Motion::Turntable(4).frame(&base, 1, 4);
-        assert!((quarter.camera.azimuth_rad - base.camera.azimuth_rad - TAU / 4.0).abs() < 1e-12);
-        assert_eq!(quarter.light, base.light);
-        let (_, half) = Motion::LightSweep(4).frame(&base, 2, 4);
-        assert!((half.light.rotation_rad - base.light.rotation_rad - TAU / 2.0).abs() < 1e-12);
-        assert_eq!(half.camera, base.camera);
-        // A patient-fixed light turns as the anterior view would show it.
-        let fixed = Light { frame: LightFrame::Patient { direction_in_world: glam::DVec3::X }, ..Light::default() };
-        let turned = swept(fixed, TAU / 4.0);
-        let expected = Light::patient_direction_from_anterior(fixed.tilt_rad, fixed.rotation_rad + TAU / 4.0);
-        assert_eq!(turned.frame, LightFrame::Patient { direction_in_world: expected });
-    }
-
-    #[test]
-    fn the_extension_chooses_the_container_and_mp4_is_refused_by_name() {
-        assert_eq!(container(Path::new("a.GIF")).unwrap(), Container::Gif);
-        assert_eq!(container(Path::new("a.png")).unwrap(), Container::Apng);
-        let e = container(Path::new("a.mp4")).unwrap_err().to_string();
-        assert!(e.contains(".gif or .png") && e.contains(".mp4"), "{e}");
-        assert!(container(Path::new("a")).is_err());
-    }
 }
