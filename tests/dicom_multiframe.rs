@@ -30,16 +30,41 @@ fn sequence(tag: dicom_core::Tag, items: Vec<InMemDicomObject>) -> DataElement<I
 
 /// Three 4×2 frames stored out of order (z = 6, 0, 3); frame f holds value 10·(f+1).
 fn enhanced_ct(path: &Path) {
-    let positions = [6.0, 0.0, 3.0];
-    let per_frame = positions
+    enhanced(path, &[(6.0, None), (0.0, None), (3.0, None)]);
+}
+
+/// 4×2 frames at z, each with its Temporal Position Index and cardiac
+/// trigger delay (ms) where given; frame f holds value 10·(f+1).
+fn enhanced(path: &Path, frames: &[(f64, Option<(u32, f64)>)]) {
+    let per_frame = frames
         .iter()
-        .map(|z| {
-            item(vec![sequence(
+        .map(|(z, time)| {
+            let mut groups = vec![sequence(
                 tags::PLANE_POSITION_SEQUENCE,
                 vec![item(vec![DataElement::new(tags::IMAGE_POSITION_PATIENT, VR::DS, ds(&[-5.0, -6.0, *z]))])],
-            )])
+            )];
+            if let Some((index, delay_ms)) = time {
+                groups.push(sequence(
+                    tags::FRAME_CONTENT_SEQUENCE,
+                    vec![item(vec![DataElement::new(
+                        tags::TEMPORAL_POSITION_INDEX,
+                        VR::UL,
+                        PrimitiveValue::from(*index),
+                    )])],
+                ));
+                groups.push(sequence(
+                    tags::CARDIAC_SYNCHRONIZATION_SEQUENCE,
+                    vec![item(vec![DataElement::new(
+                        tags::NOMINAL_CARDIAC_TRIGGER_DELAY_TIME,
+                        VR::FD,
+                        PrimitiveValue::from(*delay_ms),
+                    )])],
+                ));
+            }
+            item(groups)
         })
         .collect();
+    let n = frames.len() as u16;
     let shared = item(vec![
         sequence(
             tags::PIXEL_MEASURES_SEQUENCE,
@@ -64,13 +89,13 @@ fn enhanced_ct(path: &Path) {
             ])],
         ),
     ]);
-    let pixels: dicom_core::value::C<u16> = (0..3u16).flat_map(|f| std::iter::repeat_n(10 * (f + 1), 8)).collect();
+    let pixels: dicom_core::value::C<u16> = (0..n).flat_map(|f| std::iter::repeat_n(10 * (f + 1), 8)).collect();
     let obj = InMemDicomObject::from_element_iter([
         DataElement::new(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(uids::ENHANCED_CT_IMAGE_STORAGE)),
         DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77.1")),
         DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
         DataElement::new(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from("2.25.77")),
-        DataElement::new(tags::NUMBER_OF_FRAMES, VR::IS, PrimitiveValue::from("3")),
+        DataElement::new(tags::NUMBER_OF_FRAMES, VR::IS, PrimitiveValue::from(n.to_string())),
         sequence(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared]),
         sequence(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame),
         DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
@@ -104,6 +129,25 @@ fn enhanced_ct_geometry_comes_from_functional_groups() {
     assert_eq!([v.stored(0, 0, 0), v.stored(0, 0, 1), v.stored(3, 1, 2)], [20.0, 30.0, 10.0]);
     assert_eq!(v.value(0, 0, 0), -60.0);
     assert!(v.warnings().is_empty(), "{:?}", v.warnings());
+}
+
+/// An enhanced multi-frame image of two time points (Frame Content's
+/// Temporal Position Index), its frames interleaved and out of order.
+#[test]
+fn enhanced_frames_with_temporal_positions_are_time_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("enhanced-4d.dcm");
+    // Frames 1–6: (z, time point, delay): values 10 … 60.
+    let frames = [(3.0, 2, 350.0), (0.0, 1, 0.0), (6.0, 1, 0.0), (0.0, 2, 350.0), (3.0, 1, 0.0), (6.0, 2, 350.0)];
+    enhanced(&path, &frames.map(|(z, t, d)| (z, Some((t, d)))));
+    for (t, expected) in [(0, [20.0, 50.0, 30.0]), (1, [40.0, 10.0, 60.0])] {
+        let v = io::load(&path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap();
+        assert_eq!(v.dims(), [4, 2, 3]);
+        assert_eq!([v.stored(0, 0, 0), v.stored(0, 0, 1), v.stored(0, 0, 2)], expected, "time point {t}");
+        assert_eq!((v.time().index, v.time().count), (t, 2));
+        assert_eq!(v.time().times_s, Some(vec![0.0, 0.35]));
+        assert!(v.warnings().is_empty(), "{:?}", v.warnings());
+    }
 }
 
 #[test]
