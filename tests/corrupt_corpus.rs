@@ -267,7 +267,7 @@ fn phantom_variants(out: &Path) -> (Vec<Variant>, PathBuf) {
     // dimension lies, the files are cut and flipped.
     let nrrd4 = out.join("base4d.nrrd");
     let phases: Vec<_> = (0..3).map(|_| phantom.clone()).collect();
-    penumbra::io::save_time_points(&phases, Some(0.5), &nrrd4, false).unwrap();
+    penumbra::io::save_time_points(&phases, Some(0.5), &nrrd4, SaveFormat::Nrrd, false).unwrap();
     variants.extend(file_variants(&nrrd4, out, "nrrd-4d"));
     variants.extend(lying_headers(
         &nrrd4,

@@ -353,7 +353,7 @@ fn a_dicom_series_that_repeats_its_positions_gives_time_points() {
 }
 
 #[test]
-fn convert_writes_every_time_point_or_a_range_as_a_4d_nrrd() {
+fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_or_metaimage() {
     use penumbra::io::{self, LoadOptions};
     let dir = tempfile::tempdir().unwrap();
     let nifti = dir.path().join("cine.nii");
@@ -379,11 +379,30 @@ fn convert_writes_every_time_point_or_a_range_as_a_4d_nrrd() {
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--time-range"), os("1..5"), os("-o"), os("x.nrrd")]);
     assert!(code == Some(1) && err.contains("holds 3 time points"), "{err}");
-    let mha = dir.path().join("x.mha");
+    // 4D MetaImage too; a DICOM series takes one time point.
+    let mha = dir.path().join("all.mha");
     let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), mha.as_os_str()]);
-    assert!(code == Some(1) && err.contains("written as NRRD") && err.contains("--time-point"), "{err}");
+    assert_eq!(code, Some(0), "{err}");
+    for t in 0..3 {
+        let (a, b) = (at(&mha, t), at(&nifti, t));
+        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
+        assert_eq!(a.world_from_index(), b.world_from_index());
+        assert_eq!(a.time().times_s, b.time().times_s);
+    }
+    let series = dir.path().join("series");
     let (code, _, err) =
-        run(&[os("convert"), nifti.as_os_str(), os("--time-point"), os("2"), os("-o"), mha.as_os_str()]);
+        run(&[os("convert"), nifti.as_os_str(), os("--format"), os("dicom"), os("-o"), series.as_os_str()]);
+    assert!(code == Some(1) && err.contains("written as NRRD or MetaImage") && err.contains("--time-point"), "{err}");
+    let (code, _, err) = run(&[
+        os("convert"),
+        nifti.as_os_str(),
+        os("--time-point"),
+        os("2"),
+        os("--format"),
+        os("dicom"),
+        os("-o"),
+        series.as_os_str(),
+    ]);
     assert_eq!(code, Some(0), "{err}");
     // movie --time over a range.
     let gif = dir.path().join("part.gif");

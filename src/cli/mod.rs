@@ -74,7 +74,7 @@ struct PhantomArgs {
     #[arg(long)]
     force: bool,
     /// ultrasound only: N time points of one heartbeat a second (the
-    /// cavity's radii × 1 + 0.2 sin(2π t/N)), written as a 4D NRRD.
+    /// cavity's radii × 1 + 0.2 sin(2π t/N)), a 4D NRRD or MetaImage.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(2..=256))]
     time_points: Option<u16>,
 }
@@ -92,8 +92,8 @@ struct ConvertArgs {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
-    /// A 4D input's time points A to B into a 4D NRRD (default all of them;
-    /// --time-point writes one as 3D).
+    /// A 4D input's time points A to B into a 4D NRRD or MetaImage (default
+    /// all of them; --time-point writes one as 3D).
     #[arg(long, value_name = "A..B", conflicts_with = "time_point", value_parser = input::parse_time_range)]
     time_range: Option<std::ops::RangeInclusive<usize>>,
 }
@@ -209,8 +209,13 @@ fn phantom(args: PhantomArgs) -> Result<()> {
     Ok(())
 }
 
-/// Every time point of a 4D input asked for (`--time-range`) into one 4D NRRD.
-fn convert_time_points(args: &ConvertArgs, first: penumbra::volume::Volume) -> Result<Vec<PathBuf>> {
+/// Every time point of a 4D input asked for (`--time-range`) into one 4D
+/// NRRD or MetaImage.
+fn convert_time_points(
+    args: &ConvertArgs,
+    first: penumbra::volume::Volume,
+    format: SaveFormat,
+) -> Result<Vec<PathBuf>> {
     let range = input::time_points(&args.input, &first, args.time_range.as_ref())?;
     // A time step where the times are evenly spaced (NRRD has one spacing).
     let step = first.time().times_s.as_ref().and_then(|t| {
@@ -221,20 +226,17 @@ fn convert_time_points(args: &ConvertArgs, first: penumbra::volume::Volume) -> R
     for t in range {
         volumes.push(if t == first.time().index { first.clone() } else { input::load_time_point(&args.input, t)? });
     }
-    Ok(io::save_time_points(&volumes, step, &args.output, args.force)?)
+    Ok(io::save_time_points(&volumes, step, &args.output, format, args.force)?)
 }
 
-/// `phantom ultrasound --time-points N`: a 4D NRRD of one heartbeat.
+/// `phantom ultrasound --time-points N`: a 4D NRRD or MetaImage of one heartbeat.
 fn beating_phantom(args: &PhantomArgs, dims: [usize; 3], n: usize, format: SaveFormat) -> Result<()> {
     if args.kind != PhantomKind::Ultrasound {
         anyhow::bail!("--time-points: only the ultrasound phantom beats (its cavity); {} is static", args.kind);
     }
-    if format != SaveFormat::Nrrd {
-        anyhow::bail!("{}: a 4D phantom is written as NRRD (.nrrd)", args.output.display());
-    }
     let scene = penumbra::phantom::UltrasoundScene::default();
     let volumes: Vec<_> = (0..n).map(|t| scene.beating(t, n).generate(dims)).collect();
-    io::save_time_points(&volumes, Some(1.0 / n as f64), &args.output, args.force)?;
+    io::save_time_points(&volumes, Some(1.0 / n as f64), &args.output, format, args.force)?;
     let [x, y, z] = dims;
     eprintln!(
         "wrote {} ({}, {x}×{y}×{z}, {n} time points of a 1 s heartbeat)",
@@ -249,9 +251,9 @@ fn convert(args: ConvertArgs) -> Result<()> {
     let volume = args.input.load()?;
     let four_d = volume.time().count > 1 && args.input.time_point.is_none();
     let files = match (four_d, format) {
-        (true, SaveFormat::Nrrd) => convert_time_points(&args, volume.clone())?,
-        (true, _) => anyhow::bail!(
-            "{}: the input holds {} time points; a 4D volume is written as NRRD (.nrrd), or pass --time-point T for one",
+        (true, SaveFormat::Nrrd | SaveFormat::MetaImage) => convert_time_points(&args, volume.clone(), format)?,
+        (true, SaveFormat::Dicom) => anyhow::bail!(
+            "{}: the input holds {} time points; a 4D volume is written as NRRD or MetaImage, or pass --time-point T for one",
             args.output.display(),
             volume.time().count
         ),

@@ -375,6 +375,18 @@ pub fn anatomical_orientation(direction: DMat3) -> String {
 
 /// Writes a single-file `.mha`, zlib-compressed.
 pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::io::Result<()> {
+    write_time_points(volume, &[voxels], None, out)
+}
+
+/// [`write()`] for one volume per time point on `volume`'s geometry:
+/// NDims 4 with time last, `step_s` seconds apart (1 when not given; 3D
+/// for one time point).
+pub fn write_time_points(
+    volume: &Volume,
+    frames: &[&VoxelData],
+    step_s: Option<f64>,
+    out: &mut impl Write,
+) -> std::io::Result<()> {
     let d = volume.dims();
     let s = volume.spacing_mm();
     let dir = volume.direction();
@@ -382,30 +394,45 @@ pub fn write(volume: &Volume, voxels: &VoxelData, out: &mut impl Write) -> std::
     let mut compressed = Vec::new();
     {
         let mut z = flate2::write::ZlibEncoder::new(&mut compressed, flate2::Compression::fast());
-        z.write_all(voxels.as_bytes())?;
+        for voxels in frames {
+            z.write_all(voxels.as_bytes())?;
+        }
         z.finish()?;
     }
     let axes = [dir.x_axis, dir.y_axis, dir.z_axis];
-    let matrix: Vec<String> = axes.iter().flat_map(|a| a.to_array()).map(|v| v.to_string()).collect();
+    let four = frames.len() > 1;
+    // A 4D matrix holds the spatial one and the time axis's own direction.
+    let matrix: Vec<String> = match four {
+        false => axes.iter().flat_map(|a| a.to_array()).map(|v| v.to_string()).collect(),
+        true => {
+            axes.iter().flat_map(|a| [a.x, a.y, a.z, 0.0]).chain([0.0, 0.0, 0.0, 1.0]).map(|v| v.to_string()).collect()
+        }
+    };
+    let (ndims, time_origin, time_spacing, time_size) = match four {
+        true => ("4", " 0".to_string(), format!(" {}", step_s.unwrap_or(1.0)), format!(" {}", frames.len())),
+        false => ("3", String::new(), String::new(), String::new()),
+    };
     writeln!(out, "ObjectType = Image")?;
-    writeln!(out, "NDims = 3")?;
+    writeln!(out, "NDims = {ndims}")?;
     writeln!(out, "BinaryData = True")?;
     writeln!(out, "BinaryDataByteOrderMSB = {}", if Endian::NATIVE == Endian::Big { "True" } else { "False" })?;
     writeln!(out, "CompressedData = True")?;
     writeln!(out, "CompressedDataSize = {}", compressed.len())?;
     writeln!(out, "TransformMatrix = {}", matrix.join(" "))?;
-    writeln!(out, "Offset = {} {} {}", o.x, o.y, o.z)?;
-    writeln!(out, "CenterOfRotation = 0 0 0")?;
-    writeln!(out, "AnatomicalOrientation = {}", anatomical_orientation(dir))?;
-    writeln!(out, "ElementSpacing = {} {} {}", s.x, s.y, s.z)?;
-    writeln!(out, "DimSize = {} {} {}", d[0], d[1], d[2])?;
+    writeln!(out, "Offset = {} {} {}{time_origin}", o.x, o.y, o.z)?;
+    if !four {
+        writeln!(out, "CenterOfRotation = 0 0 0")?;
+        writeln!(out, "AnatomicalOrientation = {}", anatomical_orientation(dir))?;
+    }
+    writeln!(out, "ElementSpacing = {} {} {}{time_spacing}", s.x, s.y, s.z)?;
+    writeln!(out, "DimSize = {} {} {}{time_size}", d[0], d[1], d[2])?;
     match volume.modality() {
         Modality::Ct => writeln!(out, "Modality = MET_MOD_CT")?,
         Modality::Mr => writeln!(out, "Modality = MET_MOD_MR")?,
         Modality::Us => writeln!(out, "Modality = MET_MOD_US")?,
         Modality::RtDose | Modality::Other => {}
     }
-    writeln!(out, "ElementType = {}", element_type_name(voxels.voxel_type()))?;
+    writeln!(out, "ElementType = {}", element_type_name(frames[0].voxel_type()))?;
     writeln!(out, "ElementDataFile = LOCAL")?;
     out.write_all(&compressed)
 }

@@ -44,11 +44,12 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
 }
 
 /// Saves one volume per time point (each on the first's geometry) as a 4D
-/// NRRD, `step_s` seconds apart where given.
+/// NRRD or MetaImage, `step_s` seconds apart where given.
 pub fn save_time_points(
     volumes: &[Volume],
     step_s: Option<f64>,
     path: &Path,
+    format: SaveFormat,
     overwrite: bool,
 ) -> Result<Vec<PathBuf>, SaveError> {
     let first = volumes.first().ok_or_else(|| SaveError::io(path, std::io::Error::other("no time points to write")))?;
@@ -61,7 +62,11 @@ pub fn save_time_points(
     if frames.iter().any(|f| f.voxel_type() != frames[0].voxel_type()) {
         return Err(SaveError::io(path, std::io::Error::other("the time points do not share one voxel type")));
     }
-    write_atomically(path, overwrite, |out| super::nrrd::write_time_points(first, &frames, step_s, out))?;
+    write_atomically(path, overwrite, |out| match format {
+        SaveFormat::Nrrd => super::nrrd::write_time_points(first, &frames, step_s, out),
+        SaveFormat::MetaImage => super::metaimage::write_time_points(first, &frames, step_s, out),
+        SaveFormat::Dicom => Err(std::io::Error::other("a 4D volume is written as NRRD or MetaImage")),
+    })?;
     Ok(vec![path.to_path_buf()])
 }
 
