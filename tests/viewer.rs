@@ -369,7 +369,7 @@ fn the_screenshots_panel_saves_a_turntable_movie_of_the_3d_view() {
     let dir = tempfile::tempdir().unwrap();
     // Tall enough that the open Screenshots panel shows its buttons.
     let mut h = Harness::builder()
-        .with_size(egui::vec2(1400.0, 1500.0))
+        .with_size(egui::vec2(1000.0, 1500.0))
         .build_eframe(|cc| Viewer::new(cc, ViewerOptions::default()));
     step_until(&mut h, "the first frame", |v| v.requested_frame_params().is_some() && v.link.frame_ms.is_some());
     h.state_mut().settings.export_dir = dir.path().display().to_string();
@@ -383,7 +383,14 @@ fn the_screenshots_panel_saves_a_turntable_movie_of_the_3d_view() {
     h.get_by_label("Save movie").click();
     h.run_steps(1);
     assert!(h.state().movie.is_running(), "the movie starts");
-    step_until(&mut h, "the movie", |v| !v.movie.is_running() && v.ui.notes.iter().any(|n| n.contains("movie")));
+    // The CPU renderer draws it beside the other tests: more time than a step_until gives.
+    let start = Instant::now();
+    while h.state().movie.is_running() {
+        assert!(start.elapsed() < Duration::from_secs(300), "timed out waiting for the movie");
+        h.step();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    h.run_steps(2);
     let note = h.state().ui.notes.iter().find(|n| n.contains("movie")).cloned().unwrap();
     assert!(note.starts_with("saved "), "{note}");
     let path = std::path::PathBuf::from(note.trim_start_matches("saved "));

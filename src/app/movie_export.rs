@@ -69,6 +69,19 @@ pub fn start(app: &mut Viewer) {
         (Motion::Time, None) => return,
         (m, _) => (Frames::Shown(volume), m.frame_count(1)),
     };
+    // Every frame is kept until the file is written: within the ceiling.
+    let bytes = count as u64 * params.width as u64 * params.height as u64 * 4;
+    let (ceiling, source) = crate::io::memory_limit(&LoadOptions { max_bytes: app.max_memory, ..Default::default() });
+    if bytes > ceiling {
+        app.ui.notes.push(format!(
+            "a movie of {count} frames of {}×{} needs {}, over the {} ceiling ({source}): fewer frames or a smaller scale",
+            params.width,
+            params.height,
+            crate::io::human_bytes(bytes),
+            crate::io::human_bytes(ceiling)
+        ));
+        return;
+    }
     let ext = if movie.apng { "png" } else { "gif" };
     let path = super::views::export_path(app, "movie", ext);
     let (motion, fps, tf) = (movie.motion, movie.fps, app.study.tf.clone());

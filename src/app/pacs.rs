@@ -47,8 +47,12 @@ pub struct PacsDialog {
     pub studies: Vec<Study>,
     /// What the last search found, or that one is running.
     pub status: String,
-    searching: Option<Receiver<Result<Vec<Study>, LoadError>>>,
+    /// The search running: the server and user it was started with, its answer.
+    searching: Option<(SavedServer, SearchAnswer)>,
 }
+
+/// Where a search thread sends the studies it found.
+type SearchAnswer = Receiver<Result<Vec<Study>, LoadError>>;
 
 impl PacsDialog {
     /// Opens the dialog on the last saved server, the secret from the
@@ -96,6 +100,8 @@ fn network_of(dialog: &PacsDialog, settings: &PacsSettings, base: &NetworkOption
         connect_timeout: Duration::from_secs_f64(settings.connect_timeout_s.clamp(1.0, 600.0)),
         read_timeout: Duration::from_secs_f64(settings.read_timeout_s.clamp(1.0, 3600.0)),
         credentials: dialog.credentials(),
+        // The dialog's secret goes to its server only, not to the next URL opened.
+        credentials_for: crate::io::dicomweb::origin(dialog.server.trim()),
         ..base.clone()
     }
 }
@@ -114,6 +120,7 @@ fn start_search(app: &mut Viewer) {
     let query = StudyQuery { patient: field(&d.patient), modality: field(&d.modality), study_date };
     let network = network_of(d, &app.settings.pacs, &app.network);
     let server = d.server.trim().to_string();
+    let asked = SavedServer { url: server.clone(), user: d.user.trim().to_string() };
     let (tx, rx) = channel();
     let wake = app.wake.clone();
     std::thread::Builder::new()
@@ -123,26 +130,26 @@ fn start_search(app: &mut Viewer) {
             wake();
         })
         .expect("spawn a search thread");
-    app.pacs.searching = Some(rx);
+    app.pacs.searching = Some((asked, rx));
     app.pacs.status = "searching…".into();
 }
 
 /// Collects a finished search: the studies, the server remembered (URL and
 /// user), or the error in the error window.
 fn poll_search(app: &mut Viewer) {
-    let Some(rx) = &app.pacs.searching else { return };
+    let Some((asked, rx)) = &app.pacs.searching else { return };
     let result = match rx.try_recv() {
         Ok(r) => r,
         Err(TryRecvError::Empty) => return,
-        Err(TryRecvError::Disconnected) => Err(LoadError::remote(&app.pacs.server, "the search stopped unexpectedly")),
+        Err(TryRecvError::Disconnected) => Err(LoadError::remote(&asked.url, "the search stopped unexpectedly")),
     };
-    app.pacs.searching = None;
+    let Some((saved, _)) = app.pacs.searching.take() else { return };
     match result {
         Ok(studies) => {
             let n = studies.len();
             app.pacs.status = format!("{n} stud{} found", if n == 1 { "y" } else { "ies" });
             app.pacs.studies = studies;
-            let saved = SavedServer { url: app.pacs.server.trim().to_string(), user: app.pacs.user.trim().to_string() };
+            // The server searched (checked: no credentials in it), not the field's text now.
             app.settings.pacs.servers.retain(|s| s.url != saved.url);
             app.settings.pacs.servers.insert(0, saved);
         }

@@ -176,6 +176,10 @@ pub fn poll(app: &mut Viewer, ctx: &egui::Context) {
         Some((_, Err(e))) => {
             if let Some(timeline) = &mut app.timeline {
                 timeline.playing = false;
+                // Back on the time point still shown (the most recent kept).
+                if let Some((shown, _)) = timeline.loaded.last() {
+                    timeline.current = *shown;
+                }
             }
             app.ui.error = Some(e.to_string());
         }

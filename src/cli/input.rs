@@ -103,11 +103,11 @@ pub fn time_points(
     let each = first.voxels().as_bytes().len() as u64;
     let n = (range.end() - range.start() + 1) as u64;
     let (ceiling, source) = io::memory_limit(&input.options());
-    if each * n > ceiling {
+    if each.saturating_mul(n) > ceiling {
         anyhow::bail!(
             "{n} time points of {} need {} together, over the {} ceiling ({source}); pass --max-memory or a --time-range",
             io::human_bytes(each),
-            io::human_bytes(each * n),
+            io::human_bytes(each.saturating_mul(n)),
             io::human_bytes(ceiling)
         );
     }

@@ -214,7 +214,14 @@ fn read_time_point(
                 ));
             }
             let per_time_point = files.len() / frames;
-            read_slices(path, &files[t * per_time_point..(t + 1) * per_time_point], layout, count, compressed, options)?
+            let own = &files[t * per_time_point..(t + 1) * per_time_point];
+            if let [one] = own {
+                // A file per time point: raw or zlib, as a single data file.
+                let r = BufReader::new(crate::io::open_source(one)?);
+                let h0 = Header { fields: h.fields.clone(), header_len: 0 };
+                return read_payload(one, r, &h0, layout, compressed, (0, 1));
+            }
+            read_slices(path, own, layout, count, compressed, options)?
         }
     })
 }
@@ -275,7 +282,7 @@ fn read_payload(
         path: path.to_path_buf(),
         dims: layout.dims,
         sample_type: layout.sample_type.name().into(),
-        expected: bytes * frames as u64,
+        expected: bytes.saturating_mul(frames as u64),
         actual,
     };
     if compressed {
@@ -291,7 +298,9 @@ fn read_payload(
         return read_voxels(path, &mut z, layout, last);
     }
     let len = reader.get_ref().metadata().map_err(|e| LoadError::io(path, e))?.len();
-    let all = bytes * frames as u64;
+    let all = bytes.checked_mul(frames as u64).ok_or_else(|| {
+        LoadError::invalid(path, format!("MetaImage DimSize: {frames} time points of {bytes} bytes overflow"))
+    })?;
     // HeaderSize = -1: the data are the last bytes of the file.
     let start = if header_size == -1 { len.saturating_sub(all) } else { h.header_len + header_size.max(0) as u64 };
     if len.saturating_sub(start) != all {

@@ -303,7 +303,10 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         ));
     }
     let layout = Layout { sample_type: sample, dims, endian, options };
-    let wanted = TimeSlab { first: t * count, count, total: frames * count };
+    let total = frames.checked_mul(count).ok_or_else(|| {
+        LoadError::invalid(path, format!("NRRD 'sizes': {frames} time points of {count} voxels overflow"))
+    })?;
+    let wanted = TimeSlab { first: t * count, count, total };
     let voxels = read_data(path, &header, &mut reader, layout, wanted, options)?;
     warnings.extend(sample.conversion_warning());
 

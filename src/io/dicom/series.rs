@@ -264,6 +264,12 @@ fn time_point_of(
         };
     }
     let series = &slices[0].series_uid;
+    // A few repeated slices in a 3D series (most positions once) are
+    // duplicates, for the duplicate check to name, not time points.
+    let repeated = by_position.values().filter(|v| v.len() == count).count();
+    if 2 * repeated < by_position.len() {
+        return Ok((slices, TimePoint::default()));
+    }
     if let Some((_, odd)) = by_position.iter().find(|(_, v)| v.len() != count) {
         return Err(LoadError::invalid(
             origin,
@@ -643,6 +649,20 @@ mod tests {
         }
         let e = plan(stack(slices.clone()), Path::new("cine"), Some(3)).unwrap_err().to_string();
         assert!(e.contains("time point 3 does not exist: the series holds 3"), "{e}");
+        // One slice twice in a 3D series whose slices all carry a time:
+        // a duplicate, named as such, not a broken 4D series.
+        let mut single: Vec<SliceHeader> = (0..5)
+            .map(|k| {
+                let mut s = slice(k, k as f64 * 2.5);
+                s.time.seconds = Some(100.0 + k as f64);
+                s
+            })
+            .collect();
+        let mut again = slice(9, 5.0);
+        again.time.seconds = Some(109.0);
+        single.push(again);
+        let e = plan(stack(single), Path::new("ct"), None).unwrap_err().to_string();
+        assert!(e.contains("mixes acquisitions"), "{e}");
         // Repeats with the same time are not time points.
         for s in &mut slices {
             s.time.seconds = Some(1.0);

@@ -70,8 +70,12 @@ impl Cache {
     pub fn commit(&self, mut partial: Partial, study: &str, series: &str) -> std::io::Result<PathBuf> {
         let from = partial.dir.take().expect("a partial folder is committed once");
         let to = self.series_dir(study, series);
-        std::fs::create_dir_all(to.parent().expect("a series folder has a study folder"))?;
-        if let Err(e) = std::fs::rename(&from, &to) {
+        let parent = to.parent().expect("a series folder has a study folder");
+        std::fs::create_dir_all(parent)?;
+        // Another process's trim may remove the study folder, emptied, in between: once more.
+        let moved = std::fs::rename(&from, &to)
+            .or_else(|_| std::fs::create_dir_all(parent).and_then(|()| std::fs::rename(&from, &to)));
+        if let Err(e) = moved {
             let _ = std::fs::remove_dir_all(&from);
             if !to.is_dir() {
                 return Err(e);
@@ -106,7 +110,7 @@ impl Cache {
             if total <= self.max_bytes {
                 break;
             }
-            if path != keep && std::fs::remove_dir_all(&path).is_ok() {
+            if path != keep && remove(&self.root, &path) {
                 total -= bytes;
                 // The study's folder goes with its last series.
                 if let Some(study) = path.parent() {
@@ -114,6 +118,17 @@ impl Cache {
                 }
             }
         }
+    }
+}
+
+/// Moves a series folder out of its UIDs' place first, so no reader finds
+/// it half removed, then removes it.
+fn remove(root: &Path, series: &Path) -> bool {
+    let nanos = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default().as_nanos();
+    let trash = root.join(format!(".partial-removed-{}-{nanos}", std::process::id()));
+    std::fs::rename(series, &trash).is_ok() && {
+        let _ = std::fs::remove_dir_all(&trash);
+        true
     }
 }
 

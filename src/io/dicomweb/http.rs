@@ -35,6 +35,8 @@ impl Client {
             .timeout_resolve(Some(options.connect_timeout))
             .timeout_recv_response(Some(options.read_timeout))
             .timeout_per_read(Some(options.read_timeout))
+            // Credentials follow a redirect on the same host (http → https).
+            .redirect_auth_headers(ureq::config::RedirectAuthHeaders::SameHost)
             .user_agent(concat!("penumbra/", env!("CARGO_PKG_VERSION")))
             .build();
         let authorization = match &options.credentials {
@@ -49,7 +51,10 @@ impl Client {
     /// saying what it means here.
     pub fn get(&self, url: &str, accept: &str) -> Result<Response, LoadError> {
         let mut request = self.agent.get(url).header("Accept", accept);
-        if let Some(a) = &self.authorization {
+        // Credentials given for one server go to that server only.
+        let ours = self.options.credentials_for.as_ref().is_none_or(|o| super::origin(url).as_ref() == Some(o));
+        let authorization = self.authorization.as_ref().filter(|_| ours);
+        if let Some(a) = authorization {
             request = request.header("Authorization", a);
         }
         let response = request.call().map_err(|e| self.failure(url, &e))?;
@@ -58,7 +63,7 @@ impl Client {
             return Ok(response);
         }
         let reason = match status {
-            401 | 403 if self.authorization.is_some() => format!(
+            401 | 403 if authorization.is_some() => format!(
                 "the server refused the credentials (HTTP {status}): check {} and {}, or {}",
                 super::USER_VAR,
                 super::PASSWORD_VAR,
@@ -76,29 +81,37 @@ impl Client {
         Err(LoadError::remote(url, reason.trim_end()))
     }
 
-    /// The whole body of `response`, refused as soon as it passes `limit`
-    /// bytes (the memory ceiling); abandoned as cancelled once `stop` says so.
+    /// The whole body of `response`, each chunk taken from `budget` as it
+    /// arrives (the caller gives the body's bytes back once it has written
+    /// them; a failed read gives back what it took); abandoned as cancelled
+    /// once `stop` says so.
     pub fn body(
         &self,
         url: &str,
         response: Response,
-        limit: u64,
+        budget: &Budget,
         stop: &dyn Fn() -> bool,
     ) -> Result<Vec<u8>, LoadError> {
-        let too_large = || {
-            LoadError::remote(
-                url,
-                format!(
-                    "the answer is larger than the memory ceiling of {} (--max-memory or PENUMBRA_MAX_MEMORY raise it)",
-                    crate::io::human_bytes(limit)
-                ),
-            )
-        };
-        if response.body().content_length().is_some_and(|n| n > limit) {
-            return Err(too_large());
+        if let Some(n) = response.body().content_length() {
+            budget.check(url, n)?;
         }
-        let mut reader = response.into_body().into_reader();
         let mut out = Vec::new();
+        let result = self.read_into(url, response, budget, stop, &mut out);
+        if result.is_err() {
+            budget.release(out.len() as u64);
+        }
+        result.map(|()| out)
+    }
+
+    fn read_into(
+        &self,
+        url: &str,
+        response: Response,
+        budget: &Budget,
+        stop: &dyn Fn() -> bool,
+        out: &mut Vec<u8>,
+    ) -> Result<(), LoadError> {
+        let mut reader = response.into_body().into_reader();
         let mut chunk = vec![0u8; 1 << 20];
         loop {
             if stop() {
@@ -106,10 +119,12 @@ impl Client {
             }
             let n = reader.read(&mut chunk).map_err(|e| self.read_failure(url, e))?;
             if n == 0 {
-                return Ok(out);
+                return Ok(());
             }
-            if out.len() as u64 + n as u64 > limit {
-                return Err(too_large());
+            // Taken before it is kept, so a refusal gives back exactly `out`.
+            if !budget.take(n as u64) {
+                budget.release(n as u64);
+                return Err(budget.too_large(url));
             }
             out.extend_from_slice(&chunk[..n]);
         }
@@ -155,6 +170,45 @@ impl Client {
             other => crate::io::error_chain(other),
         };
         LoadError::remote(url, reason)
+    }
+}
+
+/// Memory that answers may hold at once: the load's ceiling, shared by
+/// the downloads in flight (each gives back what it took once written).
+pub struct Budget {
+    ceiling: u64,
+    held: std::sync::atomic::AtomicU64,
+}
+
+impl Budget {
+    pub fn new(ceiling: u64) -> Budget {
+        Budget { ceiling, held: std::sync::atomic::AtomicU64::new(0) }
+    }
+
+    fn too_large(&self, url: &str) -> LoadError {
+        LoadError::remote(
+            url,
+            format!(
+                "the answer is larger than the memory ceiling of {} (--max-memory or PENUMBRA_MAX_MEMORY raise it)",
+                crate::io::human_bytes(self.ceiling)
+            ),
+        )
+    }
+
+    /// Whether `bytes` more could fit beside what is held.
+    fn check(&self, url: &str, bytes: u64) -> Result<(), LoadError> {
+        let held = self.held.load(std::sync::atomic::Ordering::Relaxed);
+        if held.saturating_add(bytes) > self.ceiling { Err(self.too_large(url)) } else { Ok(()) }
+    }
+
+    /// Takes `bytes`; false (still taken) when that passes the ceiling.
+    fn take(&self, bytes: u64) -> bool {
+        self.held.fetch_add(bytes, std::sync::atomic::Ordering::Relaxed).saturating_add(bytes) <= self.ceiling
+    }
+
+    /// Gives back `bytes` taken before.
+    pub fn release(&self, bytes: u64) {
+        self.held.fetch_sub(bytes, std::sync::atomic::Ordering::Relaxed);
     }
 }
 

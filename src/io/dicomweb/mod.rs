@@ -41,6 +41,9 @@ pub struct NetworkOptions {
     /// Skip TLS certificate verification (only when asked).
     pub insecure: bool,
     pub credentials: Credentials,
+    /// The server (`scheme://host[:port]`, see [`origin`]) the credentials
+    /// were given for: no other receives them. `None`: any (the environment's).
+    pub credentials_for: Option<String>,
     pub cache: Cache,
 }
 
@@ -57,6 +60,7 @@ impl Default for NetworkOptions {
             read_timeout: Duration::from_secs(60),
             insecure: false,
             credentials: Credentials::from_env(),
+            credentials_for: None,
             cache: Cache::new(Cache::default_root(), max),
         }
     }
@@ -113,7 +117,8 @@ fn server_root(url: &str) -> Result<String, String> {
     }
     let after_scheme = &url[url.find("://").expect("an http(s) URL") + 3..];
     let authority = after_scheme.split(['/', '?', '#']).next().unwrap_or("");
-    if authority.contains('@') {
+    // Anywhere: a password may itself hold '/' or '@' (UIDs never do).
+    if url.contains('@') {
         return Err(format!(
             "credentials in the URL are refused: set {USER_VAR} and {PASSWORD_VAR}, or {TOKEN_VAR}, instead"
         ));
@@ -127,12 +132,20 @@ fn server_root(url: &str) -> Result<String, String> {
     Ok(url.trim_end_matches('/').to_string())
 }
 
+/// A URL's `scheme://host[:port]`, lower case: who would receive a request.
+pub fn origin(url: &str) -> Option<String> {
+    let scheme_end = url.find("://")?;
+    let rest = &url[scheme_end + 3..];
+    let authority = rest.split(['/', '?', '#']).next()?;
+    let host = authority.rsplit('@').next()?;
+    Some(format!("{}://{}", &url[..scheme_end], host).to_ascii_lowercase())
+}
+
 /// The URL as messages show it: without credentials.
 fn shown(url: &str) -> String {
-    match (url.find("://"), url.find('@')) {
-        (Some(s), Some(at)) if at > s && !url[s + 3..at].contains('/') => {
-            format!("{}{}", &url[..s + 3], &url[at + 1..])
-        }
+    // Up to the last '@': a password may itself hold '/' or '@'.
+    match (url.find("://"), url.rfind('@')) {
+        (Some(s), Some(at)) if at > s => format!("{}{}", &url[..s + 3], &url[at + 1..]),
         _ => url.to_string(),
     }
 }
@@ -325,7 +338,7 @@ fn series_of(client: &http::Client, root: &str, study: &str) -> Result<Vec<Serie
 fn qido(client: &http::Client, url: &str) -> Result<Vec<serde_json::Map<String, serde_json::Value>>, LoadError> {
     let response = client.get(url, "application/dicom+json")?;
     // Search answers are small; a huge one is a broken server.
-    let body = client.body(url, response, 256 << 20, &|| false)?;
+    let body = client.body(url, response, &http::Budget::new(256 << 20), &|| false)?;
     json::datasets(&body).map_err(|why| LoadError::remote(url, why))
 }
 
@@ -412,9 +425,11 @@ fn download(
     dir: &std::path::Path,
     options: &LoadOptions,
 ) -> Result<(), LoadError> {
-    let (ceiling, _) = super::memory_limit(options);
+    // The answers held in memory at once stay within the ceiling; each
+    // goes to disk as it arrives (the cache, not memory, holds the series).
+    let budget = http::Budget::new(super::memory_limit(options).0);
     let next = AtomicUsize::new(0);
-    let (done, bytes) = (AtomicU64::new(0), AtomicU64::new(0));
+    let done = AtomicU64::new(0);
     let failed = AtomicBool::new(false);
     let first_error: Mutex<Option<LoadError>> = Mutex::new(None);
     // A failure or the user's cancel stops every worker's read.
@@ -427,21 +442,8 @@ fn download(
                 while !failed.load(Ordering::Relaxed) {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(uid) = uids.get(i) else { break };
-                    let left = ceiling.saturating_sub(bytes.load(Ordering::Relaxed));
-                    let result = instance(client, series, uid, left, &stop).and_then(|data| {
-                        if bytes.fetch_add(data.len() as u64, Ordering::Relaxed) + data.len() as u64 > ceiling {
-                            return Err(LoadError::remote(
-                                &series.url(),
-                                format!(
-                                    "the series is larger than the memory ceiling of {} (--max-memory or PENUMBRA_MAX_MEMORY raise it)",
-                                    super::human_bytes(ceiling)
-                                ),
-                            ));
-                        }
-                        let path = dir.join(format!("{uid}.dcm"));
-                        std::fs::write(&path, &data).map_err(|e| LoadError::io(&path, e))
-                    });
-                    if let Err(e) = result {
+                    let path = dir.join(format!("{uid}.dcm"));
+                    if let Err(e) = instance(client, series, uid, &budget, &stop, &path) {
                         if !failed.swap(true, Ordering::Relaxed) {
                             *first_error.lock().expect("no worker panics holding it") = Some(e);
                         }
@@ -459,32 +461,41 @@ fn download(
     }
 }
 
-/// One instance's DICOM bytes (WADO-RS, as stored: `transfer-syntax=*`).
+/// One instance (WADO-RS, as stored: `transfer-syntax=*`) written to `path`.
 fn instance(
     client: &http::Client,
     series: &SeriesUrl,
     uid: &str,
-    limit: u64,
+    budget: &http::Budget,
     stop: &dyn Fn() -> bool,
-) -> Result<Vec<u8>, LoadError> {
+    path: &std::path::Path,
+) -> Result<(), LoadError> {
     let url = format!("{series}/instances/{uid}");
     let response = client.get(&url, "multipart/related; type=\"application/dicom\"; transfer-syntax=*")?;
     let content_type =
         response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or_default().to_string();
     let boundary = multipart::boundary(&content_type).map_err(|why| LoadError::remote(&url, why))?;
-    let body = client.body(&url, response, limit, stop)?;
-    let parts = multipart::parts(&body, &boundary).map_err(|why| LoadError::remote(&url, why))?;
+    let body = client.body(&url, response, budget, stop)?;
+    let written = dicom_part(&url, &body, &boundary)
+        .and_then(|part| std::fs::write(path, part).map_err(|e| LoadError::io(path, e)));
+    budget.release(body.len() as u64);
+    written
+}
+
+/// The one DICOM file of a multipart answer.
+fn dicom_part<'a>(url: &str, body: &'a [u8], boundary: &str) -> Result<&'a [u8], LoadError> {
+    let parts = multipart::parts(body, boundary).map_err(|why| LoadError::remote(url, why))?;
     let mut dicom = parts
         .into_iter()
         .filter(|p| p.content_type.as_deref().is_none_or(|t| t.to_ascii_lowercase().starts_with("application/dicom")));
     let (Some(part), None) = (dicom.next(), dicom.next()) else {
-        return Err(LoadError::remote(&url, "the answer does not hold exactly one DICOM instance"));
+        return Err(LoadError::remote(url, "the answer does not hold exactly one DICOM instance"));
     };
     // Part 10 files start with a 128-byte preamble and "DICM".
     if part.body.len() < 132 || &part.body[128..132] != b"DICM" {
-        return Err(LoadError::remote(&url, "the instance sent is not a DICOM file (no DICM after the preamble)"));
+        return Err(LoadError::remote(url, "the instance sent is not a DICOM file (no DICM after the preamble)"));
     }
-    Ok(part.body.to_vec())
+    Ok(part.body)
 }
 
 /// `key=value&…`, values percent-encoded but for `*` and `?` (QIDO's
@@ -522,7 +533,15 @@ mod tests {
         assert!(why.contains("refused") && !why.contains("hunter2"), "{why}");
         let e = LoadError::remote(with_password, "x").to_string();
         assert!(!e.contains("hunter2") && e.contains("https://pacs/studies"), "{e}");
+        // Passwords holding '/' or '@' are refused and never shown either.
+        for url in ["https://alice:pa/ss@pacs/studies/1.2/series/1.3", "https://alice:p@ss@pacs/studies/1.2/series/1.3"]
+        {
+            assert!(SeriesUrl::parse(url).unwrap_err().contains("refused"), "{url}");
+            let e = LoadError::remote(url, "x").to_string();
+            assert!(!e.contains("ss@") && !e.contains("pa/ss") && e.contains("https://pacs/studies"), "{e}");
+        }
         assert!(is_url("HTTPS://x") && !is_url("/data/http:/x") && !is_url("ht"));
+        assert_eq!(origin("HTTPS://Pacs:8443/dicom-web/studies").as_deref(), Some("https://pacs:8443"));
     }
 
     #[test]
