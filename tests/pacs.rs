@@ -485,3 +485,38 @@ fn certificates_are_verified_unless_insecure_is_asked() {
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("0 studies found"), "{err}");
 }
+
+/// A real CT (the shared data's Philips pancreas series, JPEG-LS lossless)
+/// stored in Orthanc comes back over DICOMweb compressed as stored and
+/// loads exactly as the files on disk.
+#[test]
+fn a_real_jpeg_ls_ct_over_dicomweb_is_the_ct_on_disk() {
+    let test = "a_real_jpeg_ls_ct_over_dicomweb_is_the_ct_on_disk";
+    let Some(data) = common::shared_data(test) else { return };
+    let Some(orthanc) = Orthanc::start(test) else { return };
+    let folder = data.join("ct_pancreas_philips/jpegls_lossless");
+    let tmp = tempfile::tempdir().unwrap();
+    // Only the DICOM files (the folder also holds notes).
+    let files = tmp.path().join("ct");
+    std::fs::create_dir(&files).unwrap();
+    for entry in std::fs::read_dir(&folder).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "dcm") {
+            std::fs::copy(&path, files.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    orthanc.store(&files);
+    let on_disk = io::load(&folder, &LoadOptions::default()).unwrap();
+    let cache = tempfile::tempdir().unwrap();
+    let url = series_url(&orthanc, &on_disk, cache.path());
+    let options = LoadOptions { network: network(cache.path()), ..Default::default() };
+    let remote = io::load(Path::new(&url), &options).unwrap();
+    assert_same_volume(&remote, &on_disk, "the pancreas CT");
+    assert_eq!(remote.warnings().len(), on_disk.warnings().len(), "{:?}", remote.warnings());
+    // As stored: the cached files are JPEG-LS, not transcoded.
+    let first = |dir: &Path| std::fs::read_dir(dir).unwrap().next().unwrap().unwrap().path();
+    let study = first(&cache.path().join("penumbra/dicomweb"));
+    let one = first(&first(&study));
+    let meta = dicom_object::open_file(&one).unwrap();
+    assert_eq!(meta.meta().transfer_syntax().trim_end_matches('\0'), "1.2.840.10008.1.2.4.80");
+}
