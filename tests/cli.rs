@@ -107,8 +107,10 @@ fn convert_round_trips_through_every_format() {
     ok(&[os("phantom"), os("gecko-like"), os("--size"), os("32,32,8"), os("-o"), nrrd.as_os_str()]);
     let mha = dir.path().join("b.mha");
     ok(&[os("convert"), nrrd.as_os_str(), os("-o"), mha.as_os_str()]);
+    let nii = dir.path().join("b.nii");
+    ok(&[os("convert"), mha.as_os_str(), os("-o"), nii.as_os_str()]);
     let series = dir.path().join("series");
-    ok(&[os("convert"), mha.as_os_str(), os("-o"), series.as_os_str(), os("--format"), os("dicom")]);
+    ok(&[os("convert"), nii.as_os_str(), os("-o"), series.as_os_str(), os("--format"), os("dicom")]);
     let back = dir.path().join("c.nrrd");
     ok(&[os("convert"), series.as_os_str(), os("-o"), back.as_os_str()]);
     let (a, c) = (info_json(&nrrd), info_json(&back));
@@ -193,10 +195,10 @@ fn a_misspelt_choice_is_refused_with_the_choices() {
     let nrrd = dir.path().join("p.nrrd");
     ok(&[os("phantom"), os("shepp-logan"), os("--size"), os("8"), os("-o"), nrrd.as_os_str()]);
     let (code, _, err) = common::run(
-        &[os("convert"), nrrd.as_os_str(), os("--format"), os("nifti"), os("-o"), dir.path().join("q").as_os_str()],
+        &[os("convert"), nrrd.as_os_str(), os("--format"), os("vtk"), os("-o"), dir.path().join("q").as_os_str()],
         Duration::from_secs(60),
     );
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("nrrd, mha, dicom"), "{err}");
+    assert!(err.contains("nrrd, mha, nifti, dicom"), "{err}");
     assert!(!out.exists(), "nothing written");
 }

@@ -353,7 +353,7 @@ fn a_dicom_series_that_repeats_its_positions_gives_time_points() {
 }
 
 #[test]
-fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_or_metaimage() {
+fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_or_nifti() {
     use penumbra::io::{self, LoadOptions};
     let dir = tempfile::tempdir().unwrap();
     let nifti = dir.path().join("cine.nii");
@@ -389,10 +389,25 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_or_metaimage() {
         assert_eq!(a.world_from_index(), b.world_from_index());
         assert_eq!(a.time().times_s, b.time().times_s);
     }
+    // And NIfTI, gzip-compressed: the same values and times, the geometry
+    // within NIfTI's f32 sform.
+    let nii = dir.path().join("all.nii.gz");
+    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), nii.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    for t in 0..3 {
+        let (a, b) = (at(&nii, t), at(&nifti, t));
+        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
+        assert!(a.world_from_index().abs_diff_eq(b.world_from_index(), 1e-5));
+        assert_eq!(a.time().times_s, b.time().times_s);
+        assert!(a.warnings().is_empty(), "{:?}", a.warnings());
+    }
     let series = dir.path().join("series");
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--format"), os("dicom"), os("-o"), series.as_os_str()]);
-    assert!(code == Some(1) && err.contains("written as NRRD or MetaImage") && err.contains("--time-point"), "{err}");
+    assert!(
+        code == Some(1) && err.contains("written as NRRD, MetaImage or NIfTI") && err.contains("--time-point"),
+        "{err}"
+    );
     let (code, _, err) = run(&[
         os("convert"),
         nifti.as_os_str(),

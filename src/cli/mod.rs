@@ -40,9 +40,9 @@ enum Command {
     View(ViewArgs),
     /// Print a volume's geometry, voxel type, value range and warnings.
     Info(info::InfoArgs),
-    /// Write a synthetic volume (NRRD or MetaImage).
+    /// Write a synthetic volume (NRRD, MetaImage or NIfTI).
     Phantom(PhantomArgs),
-    /// Convert any loadable input to NRRD, MetaImage or a DICOM series.
+    /// Convert any loadable input to NRRD, MetaImage, NIfTI or a DICOM series.
     Convert(ConvertArgs),
     /// Render one frame headless to PNG.
     Render(Box<render::RenderArgs>),
@@ -67,14 +67,14 @@ struct PhantomArgs {
     /// Voxels per axis: N (a cube) or X,Y,Z. Default 128³ (gecko-like: 512×512×88).
     #[arg(long, value_parser = input::parse_size)]
     size: Option<[usize; 3]>,
-    /// Output file: .nrrd (gzip) or .mha (zlib).
+    /// Output file: .nrrd (gzip), .mha (zlib), .nii or .nii.gz.
     #[arg(short, long)]
     output: PathBuf,
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,
     /// ultrasound only: N time points of one heartbeat a second (the
-    /// cavity's radii × 1 + 0.2 sin(2π t/N)), a 4D NRRD or MetaImage.
+    /// cavity's radii × 1 + 0.2 sin(2π t/N)), a 4D NRRD, MetaImage or NIfTI.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(2..=256))]
     time_points: Option<u16>,
 }
@@ -83,7 +83,7 @@ struct PhantomArgs {
 struct ConvertArgs {
     #[command(flatten)]
     input: input::InputArgs,
-    /// Output: a .nrrd or .mha file, or a folder with --format dicom.
+    /// Output: a .nrrd, .mha, .nii or .nii.gz file, or a folder with --format dicom.
     #[arg(short, long)]
     output: PathBuf,
     /// Output format; by default from the output's extension.
@@ -92,8 +92,8 @@ struct ConvertArgs {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
-    /// A 4D input's time points A to B into a 4D NRRD or MetaImage (default
-    /// all of them; --time-point writes one as 3D).
+    /// A 4D input's time points A to B into a 4D NRRD, MetaImage or NIfTI
+    /// (default all of them; --time-point writes one as 3D).
     #[arg(long, value_name = "A..B", conflicts_with = "time_point", value_parser = input::parse_time_range)]
     time_range: Option<std::ops::RangeInclusive<usize>>,
 }
@@ -179,6 +179,7 @@ fn view(args: ViewArgs) -> Result<()> {
 enum FormatArg {
     Nrrd,
     Mha,
+    Nifti,
     Dicom,
 }
 
@@ -186,10 +187,11 @@ fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<Sa
     match explicit {
         Some(FormatArg::Nrrd) => Ok(SaveFormat::Nrrd),
         Some(FormatArg::Mha) => Ok(SaveFormat::MetaImage),
+        Some(FormatArg::Nifti) => Ok(SaveFormat::Nifti),
         Some(FormatArg::Dicom) => Ok(SaveFormat::Dicom),
         None => SaveFormat::from_path(path).with_context(|| {
             format!(
-                "{}: cannot tell the output format; use .nrrd or .mha, or --format dicom for a folder",
+                "{}: cannot tell the output format; use .nrrd, .mha, .nii or .nii.gz, or --format dicom for a folder",
                 path.display()
             )
         }),
@@ -251,9 +253,11 @@ fn convert(args: ConvertArgs) -> Result<()> {
     let volume = args.input.load()?;
     let four_d = volume.time().count > 1 && args.input.time_point.is_none();
     let files = match (four_d, format) {
-        (true, SaveFormat::Nrrd | SaveFormat::MetaImage) => convert_time_points(&args, volume.clone(), format)?,
+        (true, SaveFormat::Nrrd | SaveFormat::MetaImage | SaveFormat::Nifti) => {
+            convert_time_points(&args, volume.clone(), format)?
+        }
         (true, SaveFormat::Dicom) => anyhow::bail!(
-            "{}: the input holds {} time points; a 4D volume is written as NRRD or MetaImage, or pass --time-point T for one",
+            "{}: the input holds {} time points; a 4D volume is written as NRRD, MetaImage or NIfTI, or pass --time-point T for one",
             args.output.display(),
             volume.time().count
         ),

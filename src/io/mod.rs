@@ -1,5 +1,6 @@
 //! Loaders: DICOM series, raw, NRRD, MetaImage and NIfTI, behind one
-//! [`load`] entry; writers for NRRD, MetaImage and DICOM series.
+//! [`load`] entry (and DICOMweb series by URL, [`dicomweb`]); writers for
+//! NRRD, MetaImage, NIfTI (3D and 4D) and DICOM series.
 //!
 //! Every loader checks the header's dims against the memory limit before it
 //! allocates ([`limits`]), reads samples straight into typed storage

@@ -1,4 +1,6 @@
-//! NIfTI-1 (`.nii`, `.nii.gz`, and `.hdr`/`.img` pairs), either byte order.
+//! NIfTI-1 (`.nii`, `.nii.gz`, and `.hdr`/`.img` pairs), either byte order;
+//! written as one `.nii` (3D, or 4D with dim[4] time points), the sform in
+//! RAS, penumbra's modality noted in `descrip`.
 //!
 //! NIfTI world space is RAS+; penumbra's is LPS, so the x and y rows of the
 //! affine are negated. The affine is the sform when `sform_code > 0`, else the
@@ -32,6 +34,8 @@ struct Header {
     qoffset: [f32; 3],
     srow: [[f32; 4]; 3],
     single_file: bool,
+    /// The free-text description (`descrip`), where penumbra notes the modality.
+    descrip: String,
 }
 
 fn parse_header(path: &Path, b: &[u8; HEADER_BYTES]) -> Result<Header, LoadError> {
@@ -75,6 +79,7 @@ fn parse_header(path: &Path, b: &[u8; HEADER_BYTES]) -> Result<Header, LoadError
         qoffset: [f32_at(268), f32_at(272), f32_at(276)],
         srow: std::array::from_fn(|r| std::array::from_fn(|c| f32_at(280 + 16 * r + 4 * c))),
         single_file,
+        descrip: String::from_utf8_lossy(&b[148..228]).trim_end_matches('\0').to_string(),
     })
 }
 
@@ -215,6 +220,13 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     if slope != 0.0 && slope.is_finite() && h.scl_inter.is_finite() {
         volume = volume.with_rescale(Rescale { slope, intercept: h.scl_inter as f64 });
     }
+    // NIfTI has no modality field: penumbra writes one into `descrip`.
+    if let Some(m) = h.descrip.split_whitespace().find_map(|w| w.strip_prefix("modality=")) {
+        volume = volume.with_modality(crate::volume::Modality::from_dicom(m));
+        if volume.modality() == crate::volume::Modality::Ct {
+            volume = volume.with_unit(crate::volume::ValueUnit::Hounsfield);
+        }
+    }
     for w in warnings {
         volume.push_warning(w);
     }
@@ -254,6 +266,82 @@ fn image_path(header: &Path) -> std::path::PathBuf {
         format!("{name}.img")
     };
     header.with_file_name(img)
+}
+
+/// The NIfTI-1 datatype code and bits per voxel of a voxel type.
+fn datatype_of(t: crate::volume::VoxelType) -> (i16, i16) {
+    use crate::volume::VoxelType;
+    match t {
+        VoxelType::U8 => (2, 8),
+        VoxelType::I16 => (4, 16),
+        VoxelType::I32 => (8, 32),
+        VoxelType::F32 => (16, 32),
+        VoxelType::I8 => (256, 8),
+        VoxelType::U16 => (512, 16),
+        VoxelType::U32 => (768, 32),
+    }
+}
+
+/// Writes a single-file NIfTI-1 (`.nii`) of the voxels given (physical
+/// values), one volume per time point on `volume`'s geometry (dim[4],
+/// `step_s` seconds apart where given; 3D for one). The geometry is the
+/// sform in RAS (as NIfTI has it: LPS with x and y negated), in mm.
+pub fn write_time_points(
+    volume: &Volume,
+    frames: &[&crate::volume::VoxelData],
+    step_s: Option<f64>,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    let d = volume.dims();
+    let too_large = |n: usize| n > i16::MAX as usize;
+    if d.iter().any(|&n| too_large(n)) || too_large(frames.len()) {
+        return Err(std::io::Error::other(format!(
+            "NIfTI-1 holds at most {} voxels per axis and time points; {:?} × {} do not fit",
+            i16::MAX,
+            d,
+            frames.len()
+        )));
+    }
+    let mut h = [0u8; HEADER_BYTES];
+    let mut put = |at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
+    put(0, &(HEADER_BYTES as i32).to_ne_bytes());
+    let four = frames.len() > 1;
+    let dims = [if four { 4 } else { 3 }, d[0] as i16, d[1] as i16, d[2] as i16, frames.len() as i16, 1, 1, 1];
+    for (i, v) in dims.iter().enumerate() {
+        put(40 + 2 * i, &v.to_ne_bytes());
+    }
+    let (datatype, bitpix) = datatype_of(frames[0].voxel_type());
+    put(70, &datatype.to_ne_bytes());
+    put(72, &bitpix.to_ne_bytes());
+    let m = volume.world_from_index();
+    let spacing = [m.matrix3.x_axis.length(), m.matrix3.y_axis.length(), m.matrix3.z_axis.length()];
+    let pixdim = [1.0, spacing[0], spacing[1], spacing[2], step_s.unwrap_or(0.0), 0.0, 0.0, 0.0];
+    for (i, v) in pixdim.iter().enumerate() {
+        put(76 + 4 * i, &(*v as f32).to_ne_bytes());
+    }
+    put(108, &352f32.to_ne_bytes()); // vox_offset: the header and an empty extension flag
+    put(112, &1f32.to_ne_bytes()); // scl_slope: the values are physical already
+    put(123, &[2 | 8]); // xyzt_units: mm and seconds
+    put(254, &1i16.to_ne_bytes()); // sform_code: scanner coordinates
+    // RAS = LPS with x and y negated; srow r = row r of [matrix | origin].
+    for (r, flip) in [-1.0, -1.0, 1.0].into_iter().enumerate() {
+        let row = [m.matrix3.x_axis[r], m.matrix3.y_axis[r], m.matrix3.z_axis[r], m.translation[r]];
+        for (c, v) in row.iter().enumerate() {
+            put(280 + 16 * r + 4 * c, &((flip * v) as f32).to_ne_bytes());
+        }
+    }
+    // NIfTI has no modality field: noted in `descrip` for penumbra to read back.
+    if volume.modality() != crate::volume::Modality::Other {
+        let descrip = format!("penumbra modality={}", volume.modality());
+        put(148, &descrip.as_bytes()[..descrip.len().min(79)]);
+    }
+    put(344, b"n+1\0");
+    out.write_all(&h)?;
+    out.write_all(&[0; 4])?; // no extensions
+    for voxels in frames {
+        out.write_all(voxels.as_bytes())?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

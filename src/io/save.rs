@@ -11,17 +11,22 @@ use std::path::{Path, PathBuf};
 pub enum SaveFormat {
     Nrrd,
     MetaImage,
+    /// NIfTI-1, one file (`.nii`, or gzip-compressed `.nii.gz`).
+    Nifti,
     /// A folder of single-frame DICOM files, one per slice.
     Dicom,
 }
 
 impl SaveFormat {
-    /// From the output path: `.nrrd`, `.mha`; anything else is `None`.
+    /// From the output path: `.nrrd`, `.mha`, `.nii`, `.nii.gz`; anything else is `None`.
     pub fn from_path(path: &Path) -> Option<SaveFormat> {
+        let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
         let ext = path.extension()?.to_string_lossy().to_ascii_lowercase();
         match ext.as_str() {
             "nrrd" => Some(SaveFormat::Nrrd),
             "mha" => Some(SaveFormat::MetaImage),
+            "nii" => Some(SaveFormat::Nifti),
+            "gz" if name.ends_with(".nii.gz") => Some(SaveFormat::Nifti),
             _ => None,
         }
     }
@@ -38,13 +43,14 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
     write_atomically(path, overwrite, |out| match format {
         SaveFormat::Nrrd => super::nrrd::write(volume, voxels, out),
         SaveFormat::MetaImage => super::metaimage::write(volume, voxels, out),
+        SaveFormat::Nifti => write_nifti(path, volume, &[voxels], None, out),
         SaveFormat::Dicom => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }
 
 /// Saves one volume per time point (each on the first's geometry) as a 4D
-/// NRRD or MetaImage, `step_s` seconds apart where given.
+/// NRRD, MetaImage or NIfTI, `step_s` seconds apart where given.
 pub fn save_time_points(
     volumes: &[Volume],
     step_s: Option<f64>,
@@ -65,9 +71,26 @@ pub fn save_time_points(
     write_atomically(path, overwrite, |out| match format {
         SaveFormat::Nrrd => super::nrrd::write_time_points(first, &frames, step_s, out),
         SaveFormat::MetaImage => super::metaimage::write_time_points(first, &frames, step_s, out),
-        SaveFormat::Dicom => Err(std::io::Error::other("a 4D volume is written as NRRD or MetaImage")),
+        SaveFormat::Nifti => write_nifti(path, first, &frames, step_s, out),
+        SaveFormat::Dicom => Err(std::io::Error::other("a 4D volume is written as NRRD, MetaImage or NIfTI")),
     })?;
     Ok(vec![path.to_path_buf()])
+}
+
+/// NIfTI, gzip-compressed when `path` ends in `.gz`.
+fn write_nifti(
+    path: &Path,
+    volume: &Volume,
+    frames: &[&VoxelData],
+    step_s: Option<f64>,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    if !path.to_string_lossy().to_ascii_lowercase().ends_with(".gz") {
+        return super::nifti::write_time_points(volume, frames, step_s, out);
+    }
+    let mut gz = flate2::write::GzEncoder::new(out, flate2::Compression::fast());
+    super::nifti::write_time_points(volume, frames, step_s, &mut gz)?;
+    gz.finish().map(|_| ())
 }
 
 /// Writes to a fresh hidden file beside `path` and moves it into place, so a
