@@ -419,7 +419,13 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_or_nifti() {
         series.as_os_str(),
     ]);
     assert_eq!(code, Some(0), "{err}");
-    // movie --time over a range.
+}
+
+#[test]
+fn movie_time_draws_a_range_of_time_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let nifti = dir.path().join("cine.nii");
+    write_4d_nifti(&nifti);
     let gif = dir.path().join("part.gif");
     let (code, _, err) = run(&[
         os("movie"),
