@@ -1,5 +1,5 @@
 //! NIfTI-1 (`.nii`, `.nii.gz`, and `.hdr`/`.img` pairs), either byte order;
-//! written as one `.nii` (3D, or 4D with dim[4] time points), the sform in
+//! written as one `.nii` (3D, or 4D with `dim[4]` time points), the sform in
 //! RAS, penumbra's modality noted in `descrip`.
 //!
 //! NIfTI world space is RAS+; penumbra's is LPS, so the x and y rows of the
@@ -283,7 +283,7 @@ fn datatype_of(t: crate::volume::VoxelType) -> (i16, i16) {
 }
 
 /// Writes a single-file NIfTI-1 (`.nii`) of the voxels given (physical
-/// values), one volume per time point on `volume`'s geometry (dim[4],
+/// values), one volume per time point on `volume`'s geometry (`dim[4]`,
 /// `step_s` seconds apart where given; 3D for one). The geometry is the
 /// sform in RAS (as NIfTI has it: LPS with x and y negated), in mm.
 pub fn write_time_points(
