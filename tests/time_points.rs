@@ -237,61 +237,66 @@ fn a_4d_metaimage_gives_each_time_point_as_the_nifti_does() {
     }
 }
 
-#[test]
-fn the_beating_ultrasound_phantom_follows_its_law() {
-    use penumbra::io::{self, LoadOptions};
-    use penumbra::phantom::ultrasound::beat_scale;
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("beat.nrrd");
-    let n = 6;
-    let (code, _, err) = run(&[
-        os("phantom"),
-        os("ultrasound"),
-        os("--size"),
-        os("48"),
-        os("--time-points"),
-        os(&n.to_string()),
-        os("-o"),
-        path.as_os_str(),
-    ]);
-    assert_eq!(code, Some(0), "{err}");
-    let scene = penumbra::phantom::UltrasoundScene::default();
-    // Fluid voxels: darker than 15 % of the tissue's mean echo (fluid
-    // echoes at 8 %; under 2 % of tissue speckle is that dark), within
-    // reach of the largest cavity.
-    let cavity_volume = |v: &penumbra::volume::Volume| {
-        let reach = scene.cavity_radii_mm * 1.3 + scene.wall_thickness_mm;
-        let values = v.voxels().as_bytes();
-        let [nx, ny, nz] = v.dims();
-        let mut count = 0;
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
-                    let p = v.world_from_index().transform_point3(glam::DVec3::new(i as f64, j as f64, k as f64));
-                    let d = (p - scene.cavity_centre_mm) / reach;
-                    let value = values[(k * ny + j) * nx + i] as f64;
-                    if d.length() < 1.0 && scene.in_fan(p) && value < 0.15 * scene.tissue_mean {
-                        count += 1;
-                    }
+/// Fluid voxels of `v`: darker than 15 % of the tissue's mean echo (fluid
+/// echoes at 8 %; under 2 % of tissue speckle is that dark), within reach
+/// of the largest cavity.
+fn fluid_voxels(v: &penumbra::volume::Volume, scene: &penumbra::phantom::UltrasoundScene) -> f64 {
+    let reach = scene.cavity_radii_mm * 1.3 + scene.wall_thickness_mm;
+    let values = v.voxels().as_bytes();
+    let [nx, ny, nz] = v.dims();
+    let mut count = 0;
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = v.world_from_index().transform_point3(glam::DVec3::new(i as f64, j as f64, k as f64));
+                let d = (p - scene.cavity_centre_mm) / reach;
+                let value = values[(k * ny + j) * nx + i] as f64;
+                if d.length() < 1.0 && scene.in_fan(p) && value < 0.15 * scene.tissue_mean {
+                    count += 1;
                 }
             }
         }
-        count as f64
-    };
-    let volumes: Vec<_> =
-        (0..n).map(|t| io::load(&path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap()).collect();
-    assert!(volumes.iter().all(|v| v.time().count == n));
-    let first = cavity_volume(&volumes[0]);
-    for (t, v) in volumes.iter().enumerate() {
-        let expected = beat_scale(t, n).powi(3);
-        let measured = cavity_volume(v) / first;
-        assert!(
-            (measured / expected - 1.0).abs() < 0.15,
-            "time point {t}: cavity × {measured:.3}, the law says × {expected:.3}"
-        );
     }
-    assert_eq!(volumes[0].time().times_s.as_ref().map(Vec::len), Some(n));
-    // Only the ultrasound phantom beats, and only into NRRD.
+    count as f64
+}
+
+#[test]
+fn the_beating_ultrasound_phantom_follows_its_law_in_every_4d_format() {
+    use penumbra::io::{self, LoadOptions};
+    use penumbra::phantom::ultrasound::beat_scale;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = penumbra::phantom::UltrasoundScene::default();
+    let n = 6;
+    for name in ["beat.nrrd", "beat.mha", "beat.nii.gz"] {
+        let path = dir.path().join(name);
+        let (code, _, err) = run(&[
+            os("phantom"),
+            os("ultrasound"),
+            os("--size"),
+            os("48"),
+            os("--time-points"),
+            os(&n.to_string()),
+            os("-o"),
+            path.as_os_str(),
+        ]);
+        assert_eq!(code, Some(0), "{name}: {err}");
+        let volumes: Vec<_> = (0..n)
+            .map(|t| io::load(&path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap())
+            .collect();
+        assert!(volumes.iter().all(|v| v.time().count == n), "{name}");
+        let first = fluid_voxels(&volumes[0], &scene);
+        for (t, v) in volumes.iter().enumerate() {
+            let expected = beat_scale(t, n).powi(3);
+            let measured = fluid_voxels(v, &scene) / first;
+            assert!(
+                (measured / expected - 1.0).abs() < 0.15,
+                "{name}, time point {t}: cavity × {measured:.3}, the law says × {expected:.3}"
+            );
+        }
+        let times = volumes[0].time().times_s.clone().unwrap();
+        assert!((times[1] - 1.0 / n as f64).abs() < 1e-6, "{name}: {times:?}");
+    }
+    // Only the ultrasound phantom beats.
     let (code, _, err) = run(&[os("phantom"), os("shepp-logan"), os("--time-points"), os("4"), os("-o"), os("x.nrrd")]);
     assert!(code == Some(1) && err.contains("only the ultrasound phantom beats"), "{err}");
 }
