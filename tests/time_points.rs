@@ -242,7 +242,6 @@ fn a_4d_metaimage_gives_each_time_point_as_the_nifti_does() {
 /// of the largest cavity.
 fn fluid_voxels(v: &penumbra::volume::Volume, scene: &penumbra::phantom::UltrasoundScene) -> f64 {
     let reach = scene.cavity_radii_mm * 1.3 + scene.wall_thickness_mm;
-    let values = v.voxels().as_bytes();
     let [nx, ny, nz] = v.dims();
     let mut count = 0;
     for k in 0..nz {
@@ -250,7 +249,7 @@ fn fluid_voxels(v: &penumbra::volume::Volume, scene: &penumbra::phantom::Ultraso
             for i in 0..nx {
                 let p = v.world_from_index().transform_point3(glam::DVec3::new(i as f64, j as f64, k as f64));
                 let d = (p - scene.cavity_centre_mm) / reach;
-                let value = values[(k * ny + j) * nx + i] as f64;
+                let value = v.value(i, j, k);
                 if d.length() < 1.0 && scene.in_fan(p) && value < 0.15 * scene.tissue_mean {
                     count += 1;
                 }
@@ -261,24 +260,31 @@ fn fluid_voxels(v: &penumbra::volume::Volume, scene: &penumbra::phantom::Ultraso
 }
 
 #[test]
-fn the_beating_ultrasound_phantom_follows_its_law_in_every_4d_format() {
+fn the_beating_ultrasound_phantom_follows_its_law_in_every_4d_format_and_dicom() {
     use penumbra::io::{self, LoadOptions};
     use penumbra::phantom::ultrasound::beat_scale;
     let dir = tempfile::tempdir().unwrap();
     let scene = penumbra::phantom::UltrasoundScene::default();
     let n = 6;
-    for name in ["beat.nrrd", "beat.mha", "beat.nii.gz"] {
+    for name in ["beat.nrrd", "beat.mha", "beat.nii.gz", "beat-dicom"] {
         let path = dir.path().join(name);
-        let (code, _, err) = run(&[
-            os("phantom"),
-            os("ultrasound"),
-            os("--size"),
-            os("48"),
-            os("--time-points"),
-            os(&n.to_string()),
-            os("-o"),
-            path.as_os_str(),
-        ]);
+        let (code, _, err) = match name.strip_suffix("-dicom") {
+            // The NRRD converted into a DICOM series repeating its positions.
+            Some(_) => {
+                let nrrd = dir.path().join("beat.nrrd");
+                run(&[os("convert"), nrrd.as_os_str(), os("--format"), os("dicom"), os("-o"), path.as_os_str()])
+            }
+            None => run(&[
+                os("phantom"),
+                os("ultrasound"),
+                os("--size"),
+                os("48"),
+                os("--time-points"),
+                os(&n.to_string()),
+                os("-o"),
+                path.as_os_str(),
+            ]),
+        };
         assert_eq!(code, Some(0), "{name}: {err}");
         let volumes: Vec<_> = (0..n)
             .map(|t| io::load(&path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap())
@@ -406,24 +412,20 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_or_nifti() {
         assert_eq!(a.time().times_s, b.time().times_s);
         assert!(a.warnings().is_empty(), "{:?}", a.warnings());
     }
+    // A DICOM series repeating its positions, a time point per repeat.
     let series = dir.path().join("series");
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--format"), os("dicom"), os("-o"), series.as_os_str()]);
-    assert!(
-        code == Some(1) && err.contains("written as NRRD, MetaImage or NIfTI") && err.contains("--time-point"),
-        "{err}"
-    );
-    let (code, _, err) = run(&[
-        os("convert"),
-        nifti.as_os_str(),
-        os("--time-point"),
-        os("2"),
-        os("--format"),
-        os("dicom"),
-        os("-o"),
-        series.as_os_str(),
-    ]);
     assert_eq!(code, Some(0), "{err}");
+    for t in 0..3 {
+        let (a, b) = (at(&series, t), at(&nifti, t));
+        let [nx, ny, nz] = b.dims();
+        assert_eq!(a.dims(), b.dims());
+        let same = (0..nz).all(|k| (0..ny).all(|j| (0..nx).all(|i| a.value(i, j, k) == b.value(i, j, k))));
+        assert!(same, "time point {t}: other values");
+        assert_eq!((a.time().index, a.time().count), (t, 3));
+        assert_eq!(a.time().times_s, b.time().times_s);
+    }
 }
 
 #[test]

@@ -92,7 +92,7 @@ struct ConvertArgs {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
-    /// A 4D input's time points A to B into a 4D NRRD, MetaImage or NIfTI
+    /// A 4D input's time points A to B into a 4D file or DICOM series
     /// (default all of them; --time-point writes one as 3D).
     #[arg(long, value_name = "A..B", conflicts_with = "time_point", value_parser = input::parse_time_range)]
     time_range: Option<std::ops::RangeInclusive<usize>>,
@@ -212,7 +212,7 @@ fn phantom(args: PhantomArgs) -> Result<()> {
 }
 
 /// Every time point of a 4D input asked for (`--time-range`) into one 4D
-/// NRRD or MetaImage.
+/// file or DICOM series.
 fn convert_time_points(
     args: &ConvertArgs,
     first: penumbra::volume::Volume,
@@ -252,16 +252,9 @@ fn convert(args: ConvertArgs) -> Result<()> {
     let format = save_format(&args.output, args.format)?;
     let volume = args.input.load()?;
     let four_d = volume.time().count > 1 && args.input.time_point.is_none();
-    let files = match (four_d, format) {
-        (true, SaveFormat::Nrrd | SaveFormat::MetaImage | SaveFormat::Nifti) => {
-            convert_time_points(&args, volume.clone(), format)?
-        }
-        (true, SaveFormat::Dicom) => anyhow::bail!(
-            "{}: the input holds {} time points; a 4D volume is written as NRRD, MetaImage or NIfTI, or pass --time-point T for one",
-            args.output.display(),
-            volume.time().count
-        ),
-        (false, _) => io::save(&volume, &args.output, format, args.force)?,
+    let files = match four_d {
+        true => convert_time_points(&args, volume.clone(), format)?,
+        false => io::save(&volume, &args.output, format, args.force)?,
     };
     for w in volume.warnings() {
         eprintln!("warning: {w}");

@@ -50,7 +50,8 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
 }
 
 /// Saves one volume per time point (each on the first's geometry) as a 4D
-/// NRRD, MetaImage or NIfTI, `step_s` seconds apart where given.
+/// NRRD, MetaImage or NIfTI, or a DICOM series repeating its positions,
+/// `step_s` seconds apart where given.
 pub fn save_time_points(
     volumes: &[Volume],
     step_s: Option<f64>,
@@ -62,6 +63,9 @@ pub fn save_time_points(
     if volumes.iter().any(|v| v.dims() != first.dims() || v.world_from_index() != first.world_from_index()) {
         return Err(SaveError::io(path, std::io::Error::other("the time points do not share one geometry")));
     }
+    if format == SaveFormat::Dicom {
+        return super::dicom::write_time_points(volumes, step_s, path, &Default::default(), overwrite);
+    }
     let physical: Vec<Option<VoxelData>> = volumes.iter().map(physical_voxels).collect();
     let frames: Vec<&VoxelData> =
         volumes.iter().zip(&physical).map(|(v, p)| p.as_ref().unwrap_or(v.voxels())).collect();
@@ -72,7 +76,7 @@ pub fn save_time_points(
         SaveFormat::Nrrd => super::nrrd::write_time_points(first, &frames, step_s, out),
         SaveFormat::MetaImage => super::metaimage::write_time_points(first, &frames, step_s, out),
         SaveFormat::Nifti => write_nifti(path, first, &frames, step_s, out),
-        SaveFormat::Dicom => Err(std::io::Error::other("a 4D volume is written as NRRD, MetaImage or NIfTI")),
+        SaveFormat::Dicom => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }

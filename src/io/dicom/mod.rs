@@ -13,7 +13,7 @@ mod structure;
 mod write;
 
 pub use scan::describe_sop_class;
-pub use write::{DicomWriteOptions, write_series};
+pub use write::{DicomWriteOptions, write_series, write_time_points};
 
 use super::{LoadError, LoadOptions, limits};
 use crate::volume::Warning;

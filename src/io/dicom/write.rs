@@ -97,7 +97,20 @@ pub fn write_series(
     options: &DicomWriteOptions,
     overwrite: bool,
 ) -> Result<Vec<PathBuf>, SaveError> {
-    let samples = samples_u16(volume, dir)?;
+    write_time_points(std::slice::from_ref(volume), None, dir, options, overwrite)
+}
+
+/// [`write_series`] for one volume per time point on the first's geometry:
+/// one classic series whose slices repeat their positions, each with its
+/// Temporal Position Identifier and (with `step_s`) Trigger Time.
+pub fn write_time_points(
+    volumes: &[Volume],
+    step_s: Option<f64>,
+    dir: &Path,
+    options: &DicomWriteOptions,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>, SaveError> {
+    let volume = volumes.first().ok_or_else(|| SaveError::io(dir, std::io::Error::other("no time points to write")))?;
     let signed = matches!(volume.voxels(), VoxelData::I8(_) | VoxelData::I16(_));
     if dir.exists() && !overwrite && std::fs::read_dir(dir).map_err(|e| SaveError::io(dir, e))?.next().is_some() {
         return Err(SaveError::Exists { path: dir.to_path_buf() });
@@ -113,58 +126,76 @@ pub fn write_series(
     let spacing = volume.spacing_mm();
     let thickness = affine.matrix3.z_axis.dot(dir_cos.x_axis.cross(dir_cos.y_axis)).abs();
     let (sop_class, modality) = storage_class(volume.modality());
-    let rescale = volume.rescale();
-    let mut written = Vec::with_capacity(nz);
-    for k in 0..nz {
-        let position = affine.transform_point3(glam::DVec3::new(0.0, 0.0, k as f64));
-        let sop_uid = format!("{series_uid}.{}", k + 1);
-        let pixels: C<u16> = samples[k * nx * ny..(k + 1) * nx * ny].iter().copied().collect();
-        let obj = InMemDicomObject::from_element_iter([
-            element(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(sop_class)),
-            element(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_uid.as_str())),
-            element(tags::MODALITY, VR::CS, PrimitiveValue::from(modality)),
-            element(
-                tags::SERIES_DESCRIPTION,
-                VR::LO,
-                PrimitiveValue::from(options.series_description.as_deref().unwrap_or("penumbra export")),
-            ),
-            element(tags::PATIENT_NAME, VR::PN, PrimitiveValue::from("PENUMBRA^EXPORT")),
-            element(tags::PATIENT_ID, VR::LO, PrimitiveValue::from("PENUMBRA")),
-            element(tags::STUDY_INSTANCE_UID, VR::UI, PrimitiveValue::from(study_uid.as_str())),
-            element(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(series_uid.as_str())),
-            element(tags::SERIES_NUMBER, VR::IS, PrimitiveValue::from("1")),
-            element(tags::INSTANCE_NUMBER, VR::IS, PrimitiveValue::from((k + 1).to_string())),
-            element(tags::IMAGE_POSITION_PATIENT, VR::DS, strs(position.to_array().map(ds))),
-            element(
-                tags::IMAGE_ORIENTATION_PATIENT,
-                VR::DS,
-                strs(dir_cos.x_axis.to_array().into_iter().chain(dir_cos.y_axis.to_array()).map(ds)),
-            ),
-            element(tags::FRAME_OF_REFERENCE_UID, VR::UI, PrimitiveValue::from(frame_uid.as_str())),
-            element(tags::SLICE_THICKNESS, VR::DS, PrimitiveValue::from(ds(thickness))),
-            element(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
-            element(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
-            element(tags::ROWS, VR::US, PrimitiveValue::from(ny as u16)),
-            element(tags::COLUMNS, VR::US, PrimitiveValue::from(nx as u16)),
-            element(tags::PIXEL_SPACING, VR::DS, strs([ds(spacing.y), ds(spacing.x)])),
-            element(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
-            element(tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16)),
-            element(tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16)),
-            element(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(signed as u16)),
-            element(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(ds(rescale.intercept))),
-            element(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from(ds(rescale.slope))),
-            element(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(pixels)),
-        ]);
-        let file = obj
-            .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
-            .map_err(|e| SaveError::Unsupported { path: dir.to_path_buf(), reason: crate::io::error_chain(&e) })?;
-        let path = dir.join(format!("IM{:05}.dcm", k + 1));
-        write_atomically(&path, overwrite, |out| {
-            file.write_all(out).map_err(|e| std::io::Error::other(crate::io::error_chain(&e)))
-        })?;
-        written.push(path);
+    let mut written = Vec::with_capacity(nz * volumes.len());
+    for (t, frame) in volumes.iter().enumerate() {
+        let samples = samples_u16(frame, dir)?;
+        let rescale = frame.rescale();
+        for k in 0..nz {
+            let n = t * nz + k + 1;
+            let position = affine.transform_point3(glam::DVec3::new(0.0, 0.0, k as f64));
+            let sop_uid = format!("{series_uid}.{n}");
+            let pixels: C<u16> = samples[k * nx * ny..(k + 1) * nx * ny].iter().copied().collect();
+            let mut obj = InMemDicomObject::from_element_iter([
+                element(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(sop_class)),
+                element(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_uid.as_str())),
+                element(tags::MODALITY, VR::CS, PrimitiveValue::from(modality)),
+                element(
+                    tags::SERIES_DESCRIPTION,
+                    VR::LO,
+                    PrimitiveValue::from(options.series_description.as_deref().unwrap_or("penumbra export")),
+                ),
+                element(tags::PATIENT_NAME, VR::PN, PrimitiveValue::from("PENUMBRA^EXPORT")),
+                element(tags::PATIENT_ID, VR::LO, PrimitiveValue::from("PENUMBRA")),
+                element(tags::STUDY_INSTANCE_UID, VR::UI, PrimitiveValue::from(study_uid.as_str())),
+                element(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(series_uid.as_str())),
+                element(tags::SERIES_NUMBER, VR::IS, PrimitiveValue::from("1")),
+                element(tags::INSTANCE_NUMBER, VR::IS, PrimitiveValue::from(n.to_string())),
+                element(tags::IMAGE_POSITION_PATIENT, VR::DS, strs(position.to_array().map(ds))),
+                element(
+                    tags::IMAGE_ORIENTATION_PATIENT,
+                    VR::DS,
+                    strs(dir_cos.x_axis.to_array().into_iter().chain(dir_cos.y_axis.to_array()).map(ds)),
+                ),
+                element(tags::FRAME_OF_REFERENCE_UID, VR::UI, PrimitiveValue::from(frame_uid.as_str())),
+                element(tags::SLICE_THICKNESS, VR::DS, PrimitiveValue::from(ds(thickness))),
+                element(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+                element(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
+                element(tags::ROWS, VR::US, PrimitiveValue::from(ny as u16)),
+                element(tags::COLUMNS, VR::US, PrimitiveValue::from(nx as u16)),
+                element(tags::PIXEL_SPACING, VR::DS, strs([ds(spacing.y), ds(spacing.x)])),
+                element(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+                element(tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16)),
+                element(tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16)),
+                element(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(signed as u16)),
+                element(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(ds(rescale.intercept))),
+                element(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from(ds(rescale.slope))),
+                element(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(pixels)),
+            ]);
+            put_time_point(&mut obj, t, volumes.len(), step_s);
+            let file = obj
+                .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
+                .map_err(|e| SaveError::Unsupported { path: dir.to_path_buf(), reason: crate::io::error_chain(&e) })?;
+            let path = dir.join(format!("IM{n:05}.dcm"));
+            write_atomically(&path, overwrite, |out| {
+                file.write_all(out).map_err(|e| std::io::Error::other(crate::io::error_chain(&e)))
+            })?;
+            written.push(path);
+        }
     }
     Ok(written)
+}
+
+/// Time point `t` of `count` (none for one): its Temporal Position
+/// Identifier, the count, and its Trigger Time `step_s` apart.
+fn put_time_point(obj: &mut InMemDicomObject, t: usize, count: usize, step_s: Option<f64>) {
+    if count < 2 {
+        return;
+    }
+    obj.put(element(tags::TEMPORAL_POSITION_IDENTIFIER, VR::IS, PrimitiveValue::from((t + 1).to_string())));
+    obj.put(element(tags::NUMBER_OF_TEMPORAL_POSITIONS, VR::IS, PrimitiveValue::from(count.to_string())));
+    if let Some(step) = step_s {
+        obj.put(element(tags::TRIGGER_TIME, VR::DS, PrimitiveValue::from(ds(t as f64 * step * 1e3))));
+    }
 }
 
 #[cfg(test)]
