@@ -69,6 +69,18 @@ pub fn parse_bytes(text: &str) -> Result<u64, String> {
     Ok(bytes as u64)
 }
 
+/// The time point `wanted` asks for (by default the first), refused when
+/// the input at `path` (`holder`: "file", "series") holds only `count`.
+pub(crate) fn time_point(path: &Path, wanted: Option<usize>, count: usize, holder: &str) -> Result<usize, LoadError> {
+    match wanted.unwrap_or(0) {
+        t if t < count => Ok(t),
+        t => Err(LoadError::invalid(
+            path,
+            format!("time point {t} does not exist: the {holder} holds {count} (0–{})", count.saturating_sub(1)),
+        )),
+    }
+}
+
 /// `MemAvailable` from /proc/meminfo.
 pub fn available_memory_bytes() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;

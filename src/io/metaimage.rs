@@ -131,13 +131,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         Some(n) => return Err(LoadError::invalid(path, format!("MetaImage DimSize gives {n} time points"))),
         None => 1,
     };
-    let t = options.time_point.unwrap_or(0);
-    if t >= frames {
-        return Err(LoadError::invalid(
-            path,
-            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
-        ));
-    }
+    let t = limits::time_point(path, options.time_point, frames, "file")?;
     if let Some(c) = h.get("ElementNumberOfChannels")
         && c.trim() != "1"
     {

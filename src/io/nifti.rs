@@ -187,13 +187,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     let sample = sample_type(path, h.datatype)?;
     let (dims, _) = limits::check_dims(path, dims, sample.storage(), options)?;
     let layout = Layout { sample_type: sample, dims, endian: h.endian, options };
-    let t = options.time_point.unwrap_or(0) as u64;
-    if t >= frames {
-        return Err(LoadError::invalid(
-            path,
-            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
-        ));
-    }
+    let t = limits::time_point(path, options.time_point, frames as usize, "file")? as u64;
     // The time points before `t`, stepped over (a .gz stream cannot seek).
     let before = t * dims.iter().product::<usize>() as u64 * sample.size_bytes() as u64;
     let last = t + 1 == frames && extra == 1;

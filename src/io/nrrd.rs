@@ -295,13 +295,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         None => Endian::NATIVE,
     };
     let world_from_index = geometry(path, &header, ndim, &mut warnings)?;
-    let t = options.time_point.unwrap_or(0);
-    if t >= frames {
-        return Err(LoadError::invalid(
-            path,
-            format!("time point {t} does not exist: the file holds {frames} (0–{})", frames - 1),
-        ));
-    }
+    let t = limits::time_point(path, options.time_point, frames, "file")?;
     let layout = Layout { sample_type: sample, dims, endian, options };
     let total = frames.checked_mul(count).ok_or_else(|| {
         LoadError::invalid(path, format!("NRRD 'sizes': {frames} time points of {count} voxels overflow"))

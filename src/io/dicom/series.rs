@@ -3,7 +3,7 @@
 //! wrong with the stack (duplicates, gaps, uneven spacing, tilt, mixed sizes).
 //! No I/O here; [`super::decode`] fills the planned volume.
 
-use super::super::{LoadError, SeriesSummary};
+use super::super::{LoadError, SeriesSummary, limits};
 use crate::volume::{Rescale, TimePoint, ValueUnit, VoxelType, Warning};
 use glam::{DAffine3, DMat3, DVec3};
 use std::collections::{BTreeMap, HashSet};
@@ -258,10 +258,8 @@ fn time_point_of(
     }
     let count = by_position.values().map(Vec::len).max().unwrap_or(1);
     if untimed || count == 1 {
-        return match wanted.unwrap_or(0) {
-            0 => Ok((slices, TimePoint::default())),
-            t => Err(LoadError::invalid(origin, format!("time point {t} does not exist: the series holds 1 (0–0)"))),
-        };
+        limits::time_point(origin, wanted, 1, "series")?;
+        return Ok((slices, TimePoint::default()));
     }
     let series = &slices[0].series_uid;
     // A few repeated slices in a 3D series (most positions once) are
@@ -280,13 +278,7 @@ fn time_point_of(
             ),
         ));
     }
-    let t = wanted.unwrap_or(0);
-    if t >= count {
-        return Err(LoadError::invalid(
-            origin,
-            format!("time point {t} does not exist: the series holds {count} (0–{})", count - 1),
-        ));
-    }
+    let t = limits::time_point(origin, wanted, count, "series")?;
     let order = |s: &SliceHeader| (s.time.index.unwrap_or(i64::MIN), s.time.seconds.unwrap_or(f64::NEG_INFINITY));
     let earlier =
         |a: &SliceHeader, b: &SliceHeader| order(a).0.cmp(&order(b).0).then(order(a).1.total_cmp(&order(b).1));
