@@ -83,13 +83,14 @@ pub fn parse_time_range(s: &str) -> Result<std::ops::RangeInclusive<usize>, Stri
 }
 
 /// The time points of a 4D input that `range` asks for (all without one),
-/// refused when it reaches past the last or when together they would pass
-/// the memory ceiling (each the size of `first`).
-pub fn time_points(
+/// `first` (already loaded) among them where it falls in the range, the
+/// others loaded; refused when the range reaches past the last or when
+/// together they would pass the memory ceiling (each the size of `first`).
+pub fn load_time_points(
     input: &InputArgs,
-    first: &Volume,
+    first: Volume,
     range: Option<&std::ops::RangeInclusive<usize>>,
-) -> anyhow::Result<std::ops::RangeInclusive<usize>> {
+) -> anyhow::Result<Vec<Volume>> {
     let count = first.time().count;
     let range = range.cloned().unwrap_or(0..=count - 1);
     if *range.end() >= count {
@@ -111,7 +112,14 @@ pub fn time_points(
             io::human_bytes(ceiling)
         );
     }
-    Ok(range)
+    let index = first.time().index;
+    let mut first = Some(first);
+    range
+        .map(|t| match first.take_if(|_| t == index) {
+            Some(v) => Ok(v),
+            None => load_time_point(input, t),
+        })
+        .collect()
 }
 
 /// Time point `t` of the input.

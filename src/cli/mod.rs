@@ -218,16 +218,12 @@ fn convert_time_points(
     first: penumbra::volume::Volume,
     format: SaveFormat,
 ) -> Result<Vec<PathBuf>> {
-    let range = input::time_points(&args.input, &first, args.time_range.as_ref())?;
     // A time step where the times are evenly spaced (NRRD has one spacing).
     let step = first.time().times_s.as_ref().and_then(|t| {
         let step = t.get(1)? - t.first()?;
         t.windows(2).all(|w| ((w[1] - w[0]) - step).abs() <= 1e-6 * step.abs().max(1.0)).then_some(step)
     });
-    let mut volumes = Vec::new();
-    for t in range {
-        volumes.push(if t == first.time().index { first.clone() } else { input::load_time_point(&args.input, t)? });
-    }
+    let volumes = input::load_time_points(&args.input, first, args.time_range.as_ref())?;
     Ok(io::save_time_points(&volumes, step, &args.output, format, args.force)?)
 }
 

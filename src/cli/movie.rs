@@ -51,11 +51,7 @@ fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, 
     if first.time().count < 2 {
         bail!("--time needs a 4D input: this one holds a single time point");
     }
-    let range = super::input::time_points(args.render.input(), &first, args.time_range.as_ref())?;
-    let mut volumes = Vec::new();
-    for t in range {
-        volumes.push(if t == first.time().index { first.clone() } else { args.render.volume_at(t)? });
-    }
+    let volumes = super::input::load_time_points(args.render.input(), first, args.time_range.as_ref())?;
     Ok((Motion::Time, volumes))
 }
 

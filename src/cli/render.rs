@@ -268,14 +268,6 @@ impl RenderArgs {
     pub(super) fn input(&self) -> &InputArgs {
         &self.input.inner
     }
-
-    /// Time point `t` of the input (a 4D file), as `--time-point t` loads it.
-    pub(super) fn volume_at(&self, t: usize) -> Result<Volume> {
-        if self.phantom.is_some() {
-            bail!("--time needs a 4D input file: a phantom has one time point");
-        }
-        super::input::load_time_point(&self.input.inner, t)
-    }
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
