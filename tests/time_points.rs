@@ -266,7 +266,7 @@ fn the_beating_ultrasound_phantom_follows_its_law_in_every_4d_format_and_dicom()
     let dir = tempfile::tempdir().unwrap();
     let scene = penumbra::phantom::UltrasoundScene::default();
     let n = 6;
-    for name in ["beat.nrrd", "beat.mha", "beat.nii.gz", "beat-dicom"] {
+    for name in ["beat.nrrd", "beat.mha", "beat.nii.gz", "beat.dcm", "beat-dicom"] {
         let path = dir.path().join(name);
         let (code, _, err) = match name.strip_suffix("-dicom") {
             // The NRRD converted into a DICOM series repeating its positions.
@@ -364,7 +364,7 @@ fn a_dicom_series_that_repeats_its_positions_gives_time_points() {
 }
 
 #[test]
-fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_or_nifti() {
+fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_nifti_or_dicom() {
     use penumbra::io::{self, LoadOptions};
     let dir = tempfile::tempdir().unwrap();
     let nifti = dir.path().join("cine.nii");
@@ -412,13 +412,22 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_or_nifti() {
         assert_eq!(a.time().times_s, b.time().times_s);
         assert!(a.warnings().is_empty(), "{:?}", a.warnings());
     }
-    // A DICOM series repeating its positions, a time point per repeat.
+    // A DICOM series repeating its positions, a time point per repeat, and
+    // one enhanced multi-frame image (`.dcm`) holding every frame.
     let series = dir.path().join("series");
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--format"), os("dicom"), os("-o"), series.as_os_str()]);
     assert_eq!(code, Some(0), "{err}");
-    for t in 0..3 {
-        let (a, b) = (at(&series, t), at(&nifti, t));
+    let enhanced = dir.path().join("cine.dcm");
+    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), enhanced.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    let obj = dicom_object::open_file(&enhanced).unwrap();
+    let frames = obj.element(dicom_dictionary_std::tags::NUMBER_OF_FRAMES).unwrap().to_int::<u32>().unwrap();
+    assert_eq!(frames, 3 * 4, "one file, every slice of every time point");
+    for (t, path) in (0..3).flat_map(|t| [(t, &series), (t, &enhanced)]) {
+        let (a, b) = (at(path, t), at(&nifti, t));
+        assert!(a.world_from_index().abs_diff_eq(b.world_from_index(), 1e-9), "{}", path.display());
+        assert!(a.warnings().is_empty(), "{}: {:?}", path.display(), a.warnings());
         let [nx, ny, nz] = b.dims();
         assert_eq!(a.dims(), b.dims());
         let same = (0..nz).all(|k| (0..ny).all(|j| (0..nx).all(|i| a.value(i, j, k) == b.value(i, j, k))));
@@ -453,4 +462,84 @@ fn movie_time_draws_a_range_of_time_points() {
         .into_frames()
         .count();
     assert_eq!(frames, 2);
+}
+
+/// `render --time-point`: the beating phantom's images follow its law. The
+/// cavity's radius is × 1, 1.2, 1, 0.8 at time points 0–3 of 4 and nothing
+/// else moves, so time points 0 and 2 draw the same image, and the images
+/// of different radii differ only within the silhouette of the largest
+/// cavity and its wall (plus the reach of interpolation and gradients).
+#[test]
+fn render_time_points_differ_only_where_the_cavity_beats() {
+    use penumbra::frame::{FrameParams, FramePlan, VolumeGeometry};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("beat.nrrd");
+    let (code, _, err) = run(&[
+        os("phantom"),
+        os("ultrasound"),
+        os("--size"),
+        os("48"),
+        os("--time-points"),
+        os("4"),
+        os("-o"),
+        path.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let (w, h) = (96u32, 80u32);
+    let images: Vec<image::RgbaImage> = (0..4)
+        .map(|t| {
+            let png = dir.path().join(format!("t{t}.png"));
+            let (code, _, err) = run(&[
+                os("render"),
+                path.as_os_str(),
+                os("--time-point"),
+                os(&t.to_string()),
+                os("--mode"),
+                os("raycast"),
+                os("--backend"),
+                os("cpu"),
+                os("--size"),
+                os(&format!("{w}x{h}")),
+                os("-o"),
+                png.as_os_str(),
+            ]);
+            assert_eq!(code, Some(0), "time point {t}: {err}");
+            image::open(&png).unwrap().to_rgba8()
+        })
+        .collect();
+    assert!(images[0] == images[2], "time points 0 and 2 share the cavity's radius: the same image");
+
+    // The silhouette's bounding rectangle: the box around the largest cavity
+    // and its wall, three voxels wider, in the render's view.
+    let volume = penumbra::io::load(&path, &Default::default()).unwrap();
+    let scene = penumbra::phantom::UltrasoundScene::default();
+    let view =
+        FramePlan::view_of(&VolumeGeometry::of(&volume), &FrameParams { width: w, height: h, ..Default::default() });
+    let reach = scene.cavity_radii_mm * 1.2 + scene.wall_thickness_mm + 3.0 * volume.spacing_mm().max_element();
+    let corners = (0..8).map(|c| {
+        let sign = glam::DVec3::new([-1.0, 1.0][c & 1], [-1.0, 1.0][c >> 1 & 1], [-1.0, 1.0][c >> 2 & 1]);
+        view.pixel_of(view.view_from_world.transform_point3(scene.cavity_centre_mm + sign * reach))
+    });
+    let (lo, hi) = corners
+        .fold((glam::DVec2::splat(f64::MAX), glam::DVec2::splat(f64::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let inside = |x: u32, y: u32| {
+        let p = glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+        p.cmpge(lo).all() && p.cmple(hi).all()
+    };
+    let area = ((hi - lo).x * (hi - lo).y).max(1.0);
+    assert!(area < 0.6 * (w * h) as f64, "the silhouette is a part of the view: {lo} … {hi}");
+    for (a, b) in [(0, 1), (0, 3), (1, 3)] {
+        let differing: Vec<(u32, u32)> = images[a]
+            .enumerate_pixels()
+            .filter(|&(x, y, p)| images[b].get_pixel(x, y) != p)
+            .map(|(x, y, _)| (x, y))
+            .collect();
+        let outside: Vec<_> = differing.iter().filter(|&&(x, y)| !inside(x, y)).collect();
+        assert!(outside.is_empty(), "time points {a} and {b} differ outside the cavity's reach at {outside:?}");
+        assert!(
+            differing.len() as f64 > 0.1 * area,
+            "time points {a} and {b}: other radii, yet only {} pixels differ",
+            differing.len()
+        );
+    }
 }

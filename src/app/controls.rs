@@ -35,7 +35,10 @@ pub fn top_bar_ui(app: &mut Viewer, ui: &mut egui::Ui) {
                 if ui.button("Built-in phantom").clicked() {
                     ui.close();
                     let kind = crate::phantom::PhantomKind::ShadowScene;
-                    app.set_volume(kind.generate([96, 96, 96]), "phantom: shadow scene".into());
+                    app.set_volume(
+                        super::loader::Loaded::new(kind.generate([96, 96, 96])),
+                        "phantom: shadow scene".into(),
+                    );
                 }
             });
             ui.menu_button("View", |ui| {

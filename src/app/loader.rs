@@ -4,7 +4,7 @@
 //! thread stops at its next file and frees what it had read.
 
 use crate::io::{LoadError, LoadOptions, Progress, load_paths};
-use crate::volume::Volume;
+use crate::volume::{Histogram, Volume};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
@@ -19,11 +19,28 @@ pub struct Request {
     pub time_point: Option<usize>,
 }
 
+/// A loaded volume with its histogram, computed on the loader's thread so
+/// that showing it (a 4D volume's next time point, say) costs the UI nothing.
+pub struct Loaded {
+    pub volume: Volume,
+    pub histogram: Histogram,
+}
+
+impl Loaded {
+    /// Bins of the transfer-function editor's histogram.
+    const BINS: usize = 256;
+
+    pub fn new(volume: Volume) -> Loaded {
+        let histogram = volume.histogram(Loaded::BINS);
+        Loaded { volume, histogram }
+    }
+}
+
 pub struct Loading {
     pub paths: Vec<PathBuf>,
     pub series_uid: Option<String>,
     pub progress: Arc<Mutex<Option<Progress>>>,
-    result: Receiver<Result<Volume, LoadError>>,
+    result: Receiver<Result<Loaded, LoadError>>,
     cancel: Arc<AtomicBool>,
 }
 
@@ -63,7 +80,7 @@ impl Loading {
         std::thread::Builder::new()
             .name("penumbra-load".into())
             .spawn(move || {
-                let _ = tx.send(load_paths(&to_load, &options));
+                let _ = tx.send(load_paths(&to_load, &options).map(Loaded::new));
                 wake();
             })
             .expect("spawn a loader thread");
@@ -71,7 +88,7 @@ impl Loading {
     }
 
     /// The result once the load has finished.
-    pub fn poll(&self) -> Option<Result<Volume, LoadError>> {
+    pub fn poll(&self) -> Option<Result<Loaded, LoadError>> {
         match self.result.try_recv() {
             Ok(r) => Some(r),
             Err(TryRecvError::Empty) => None,

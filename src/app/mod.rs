@@ -34,8 +34,8 @@ use crate::mpr::{LinkedCursor, SlabMode, SliceColouring, default_window};
 use crate::preset::Preset;
 use crate::render::BackendChoice;
 use crate::transfer::TransferFunction;
-use crate::volume::{Modality, Volume};
-use loader::Loading;
+use crate::volume::Modality;
+use loader::{Loaded, Loading};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -225,7 +225,10 @@ impl Viewer {
         if options.paths.is_empty() {
             let first_run = viewer.settings.look.is_none();
             let phantom = crate::phantom::PhantomKind::ShadowScene;
-            viewer.set_volume(phantom.generate([96, 96, 96]), "phantom: shadow scene (sphere over a plate)".into());
+            viewer.set_volume(
+                Loaded::new(phantom.generate([96, 96, 96])),
+                "phantom: shadow scene (sphere over a plate)".into(),
+            );
             if first_run && let Ok(p) = crate::preset::find("CT Bone (soft tissue clear)", None) {
                 viewer.apply_preset(&p);
             }
@@ -264,12 +267,12 @@ impl Viewer {
     }
 
     /// Makes `volume` current: views re-centred, a look for its modality.
-    pub fn set_volume(&mut self, volume: Volume, label: String) {
-        let volume = Arc::new(volume);
+    pub fn set_volume(&mut self, loaded: Loaded, label: String) {
+        let volume = Arc::new(loaded.volume);
         self.ui.notes = volume.warnings().iter().map(|w| format!("warning: {w}")).collect();
         self.timeline = None;
         let study = &mut self.study;
-        study.histogram = Some(volume.histogram(256));
+        study.histogram = Some(loaded.histogram);
         study.cursor = LinkedCursor::centred(volume.dims(), volume.world_from_index());
         study.measure.clear();
         study.label = label;
@@ -350,10 +353,11 @@ impl Viewer {
             let (paths, series_uid) =
                 self.loading.take().map(|l| (l.paths.clone(), l.series_uid.clone())).unwrap_or_default();
             match result {
-                Ok(v) => {
-                    self.set_volume(v, display_paths(&paths));
-                    let volume = self.study.volume.as_ref().expect("just set");
-                    self.timeline = timeline::Timeline::of(volume, paths, series_uid);
+                Ok(loaded) => {
+                    self.set_volume(loaded, display_paths(&paths));
+                    let (volume, histogram) = (&self.study.volume, &self.study.histogram);
+                    let shown = volume.as_ref().zip(histogram.as_ref()).expect("just set");
+                    self.timeline = timeline::Timeline::of(shown, paths, series_uid);
                 }
                 Err(crate::io::LoadError::MultipleSeries { series, .. }) => {
                     self.ui.series_choice = Some((paths, series));

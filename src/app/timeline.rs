@@ -6,14 +6,17 @@
 //! crosshair and clipping from one time point to the next.
 
 use super::Viewer;
-use super::loader::Loading;
-use crate::volume::Volume;
+use super::loader::{Loaded, Loading};
+use crate::volume::{Histogram, Volume};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Memory the loaded time points may take together (at least two are kept).
 const BUDGET_BYTES: usize = 1 << 30;
+
+/// A time point as the views show it.
+type Shown = (Arc<Volume>, Histogram);
 
 pub struct Timeline {
     /// The input the volume came from: its other time points load from it.
@@ -29,15 +32,19 @@ pub struct Timeline {
     times_s: Option<Vec<f64>>,
     /// When the shown time point changed during playback.
     shown_at: Instant,
-    /// Loaded time points, the most recently shown last.
-    loaded: Vec<(usize, Arc<Volume>)>,
+    /// Loaded time points with their histograms, the most recently shown last.
+    loaded: Vec<(usize, Shown)>,
     /// The time point being loaded.
     pending: Option<(usize, Loading)>,
 }
 
 impl Timeline {
     /// A timeline for `volume` when it is one time point of several.
-    pub fn of(volume: &Arc<Volume>, paths: Vec<PathBuf>, series_uid: Option<String>) -> Option<Timeline> {
+    pub fn of(
+        (volume, histogram): (&Arc<Volume>, &Histogram),
+        paths: Vec<PathBuf>,
+        series_uid: Option<String>,
+    ) -> Option<Timeline> {
         let time = volume.time();
         (time.count > 1).then(|| Timeline {
             paths,
@@ -49,7 +56,7 @@ impl Timeline {
             fps: 10.0,
             times_s: time.times_s.clone(),
             shown_at: Instant::now(),
-            loaded: vec![(time.index, volume.clone())],
+            loaded: vec![(time.index, (volume.clone(), histogram.clone()))],
             pending: None,
         })
     }
@@ -71,12 +78,12 @@ impl Timeline {
 
     /// How many time points of this size fit the budget (at least two).
     fn capacity(&self) -> usize {
-        let bytes = self.loaded.first().map_or(1, |(_, v)| v.voxels().as_bytes().len().max(1));
+        let bytes = self.loaded.first().map_or(1, |(_, (v, _))| v.voxels().as_bytes().len().max(1));
         (BUDGET_BYTES / bytes).clamp(2, self.count)
     }
 
-    fn loaded(&self, t: usize) -> Option<Arc<Volume>> {
-        self.loaded.iter().find(|(i, _)| *i == t).map(|(_, v)| v.clone())
+    fn loaded(&self, t: usize) -> Option<Shown> {
+        self.loaded.iter().find(|(i, _)| *i == t).map(|(_, shown)| shown.clone())
     }
 
     /// The time point after `t` in playback (`None` at the end without loop).
@@ -98,9 +105,9 @@ impl Timeline {
     }
 
     /// Marks `t` as just shown, keeping the most recent within the capacity.
-    fn keep(&mut self, t: usize, volume: Arc<Volume>) {
+    fn keep(&mut self, t: usize, shown: Shown) {
         self.loaded.retain(|(i, _)| *i != t);
-        self.loaded.push((t, volume));
+        self.loaded.push((t, shown));
         let capacity = self.capacity();
         if self.loaded.len() > capacity {
             self.loaded.drain(..self.loaded.len() - capacity);
@@ -113,7 +120,7 @@ pub fn go_to(app: &mut Viewer, t: usize) {
     let Some(timeline) = &mut app.timeline else { return };
     let t = t.min(timeline.count - 1);
     match timeline.loaded(t) {
-        Some(volume) => show(app, t, volume),
+        Some(shown) => show(app, t, shown),
         None => {
             timeline.current = t;
             load(app, t);
@@ -123,12 +130,12 @@ pub fn go_to(app: &mut Viewer, t: usize) {
 
 /// Makes a loaded time point the shown volume; the views ask again, keeping
 /// what they show until the new images arrive.
-fn show(app: &mut Viewer, t: usize, volume: Arc<Volume>) {
+fn show(app: &mut Viewer, t: usize, (volume, histogram): Shown) {
     let Some(timeline) = &mut app.timeline else { return };
     timeline.current = t;
     timeline.shown_at = Instant::now();
-    timeline.keep(t, volume.clone());
-    app.study.histogram = Some(volume.histogram(256));
+    timeline.keep(t, (volume.clone(), histogram.clone()));
+    app.study.histogram = Some(histogram);
     app.study.volume = Some(volume.clone());
     app.link.send_volume(volume);
     app.link.forget_requests();
@@ -172,7 +179,7 @@ pub fn poll(app: &mut Viewer, ctx: &egui::Context) {
         timeline.pending.take().map(|(t, _)| (t, result))
     });
     match finished {
-        Some((t, Ok(volume))) => collect(app, t, Arc::new(volume)),
+        Some((t, Ok(Loaded { volume, histogram }))) => collect(app, t, (Arc::new(volume), histogram)),
         Some((_, Err(e))) => {
             if let Some(timeline) = &mut app.timeline {
                 timeline.playing = false;
@@ -204,12 +211,12 @@ pub fn poll(app: &mut Viewer, ctx: &egui::Context) {
 
 /// A loaded time point: shown if it is the one asked for, else kept for
 /// later (the shown one staying the most recent).
-fn collect(app: &mut Viewer, t: usize, volume: Arc<Volume>) {
+fn collect(app: &mut Viewer, t: usize, shown: Shown) {
     let Some(timeline) = &mut app.timeline else { return };
     if t == timeline.current {
-        return show(app, t, volume);
+        return show(app, t, shown);
     }
-    timeline.keep(t, volume);
+    timeline.keep(t, shown);
     let current = timeline.current;
     if let Some(v) = timeline.loaded(current) {
         timeline.keep(current, v);

@@ -67,7 +67,8 @@ struct PhantomArgs {
     /// Voxels per axis: N (a cube) or X,Y,Z. Default 128³ (gecko-like: 512×512×88).
     #[arg(long, value_parser = input::parse_size)]
     size: Option<[usize; 3]>,
-    /// Output file: .nrrd (gzip), .mha (zlib), .nii or .nii.gz.
+    /// Output file: .nrrd (gzip), .mha (zlib), .nii, .nii.gz or .dcm (one
+    /// enhanced multi-frame DICOM image).
     #[arg(short, long)]
     output: PathBuf,
     /// Replace an existing output file.
@@ -83,7 +84,8 @@ struct PhantomArgs {
 struct ConvertArgs {
     #[command(flatten)]
     input: input::InputArgs,
-    /// Output: a .nrrd, .mha, .nii or .nii.gz file, or a folder with --format dicom.
+    /// Output: a .nrrd, .mha, .nii, .nii.gz or .dcm (enhanced multi-frame
+    /// DICOM) file, or a folder of DICOM slices with --format dicom.
     #[arg(short, long)]
     output: PathBuf,
     /// Output format; by default from the output's extension.
@@ -180,7 +182,10 @@ enum FormatArg {
     Nrrd,
     Mha,
     Nifti,
+    /// A folder of single-frame DICOM files.
     Dicom,
+    /// One enhanced multi-frame DICOM file.
+    DicomMultiframe,
 }
 
 fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<SaveFormat> {
@@ -189,9 +194,10 @@ fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<Sa
         Some(FormatArg::Mha) => Ok(SaveFormat::MetaImage),
         Some(FormatArg::Nifti) => Ok(SaveFormat::Nifti),
         Some(FormatArg::Dicom) => Ok(SaveFormat::Dicom),
+        Some(FormatArg::DicomMultiframe) => Ok(SaveFormat::DicomMultiframe),
         None => SaveFormat::from_path(path).with_context(|| {
             format!(
-                "{}: cannot tell the output format; use .nrrd, .mha, .nii or .nii.gz, or --format dicom for a folder",
+                "{}: cannot tell the output format; use .nrrd, .mha, .nii, .nii.gz or .dcm, or --format dicom for a folder",
                 path.display()
             )
         }),

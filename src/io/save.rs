@@ -1,4 +1,5 @@
-//! Writing volumes: NRRD, MetaImage or a DICOM series, always through a
+//! Writing volumes: NRRD, MetaImage, NIfTI, a DICOM series or one
+//! enhanced multi-frame DICOM image, always through a
 //! temporary file renamed into place, never over an existing file unless asked.
 
 use super::SaveError;
@@ -15,10 +16,12 @@ pub enum SaveFormat {
     Nifti,
     /// A folder of single-frame DICOM files, one per slice.
     Dicom,
+    /// One enhanced multi-frame DICOM file (`.dcm`) holding every slice.
+    DicomMultiframe,
 }
 
 impl SaveFormat {
-    /// From the output path: `.nrrd`, `.mha`, `.nii`, `.nii.gz`; anything else is `None`.
+    /// From the output path: `.nrrd`, `.mha`, `.nii`, `.nii.gz`, `.dcm`; anything else is `None`.
     pub fn from_path(path: &Path) -> Option<SaveFormat> {
         let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
         let ext = path.extension()?.to_string_lossy().to_ascii_lowercase();
@@ -27,6 +30,7 @@ impl SaveFormat {
             "mha" => Some(SaveFormat::MetaImage),
             "nii" => Some(SaveFormat::Nifti),
             "gz" if name.ends_with(".nii.gz") => Some(SaveFormat::Nifti),
+            "dcm" => Some(SaveFormat::DicomMultiframe),
             _ => None,
         }
     }
@@ -35,8 +39,8 @@ impl SaveFormat {
 /// Saves `volume` to `path`. Files hold physical values (HU for CT), so
 /// other tools read them right without knowing the rescale.
 pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -> Result<Vec<PathBuf>, SaveError> {
-    if format == SaveFormat::Dicom {
-        return super::dicom::write_series(volume, path, &Default::default(), overwrite);
+    if matches!(format, SaveFormat::Dicom | SaveFormat::DicomMultiframe) {
+        return save_time_points(std::slice::from_ref(volume), None, path, format, overwrite);
     }
     let physical = physical_voxels(volume);
     let voxels = physical.as_ref().unwrap_or(volume.voxels());
@@ -44,14 +48,14 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
         SaveFormat::Nrrd => super::nrrd::write(volume, voxels, out),
         SaveFormat::MetaImage => super::metaimage::write(volume, voxels, out),
         SaveFormat::Nifti => write_nifti(path, volume, &[voxels], None, out),
-        SaveFormat::Dicom => unreachable!("handled above"),
+        SaveFormat::Dicom | SaveFormat::DicomMultiframe => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }
 
 /// Saves one volume per time point (each on the first's geometry) as a 4D
-/// NRRD, MetaImage or NIfTI, or a DICOM series repeating its positions,
-/// `step_s` seconds apart where given.
+/// NRRD, MetaImage or NIfTI, a DICOM series repeating its positions or an
+/// enhanced multi-frame DICOM image, `step_s` seconds apart where given.
 pub fn save_time_points(
     volumes: &[Volume],
     step_s: Option<f64>,
@@ -63,8 +67,14 @@ pub fn save_time_points(
     if volumes.iter().any(|v| v.dims() != first.dims() || v.world_from_index() != first.world_from_index()) {
         return Err(SaveError::io(path, std::io::Error::other("the time points do not share one geometry")));
     }
-    if format == SaveFormat::Dicom {
-        return super::dicom::write_time_points(volumes, step_s, path, &Default::default(), overwrite);
+    match format {
+        SaveFormat::Dicom => {
+            return super::dicom::write_time_points(volumes, step_s, path, &Default::default(), overwrite);
+        }
+        SaveFormat::DicomMultiframe => {
+            return super::dicom::write_enhanced(volumes, step_s, path, &Default::default(), overwrite);
+        }
+        _ => {}
     }
     let physical: Vec<Option<VoxelData>> = volumes.iter().map(physical_voxels).collect();
     let frames: Vec<&VoxelData> =
@@ -76,7 +86,7 @@ pub fn save_time_points(
         SaveFormat::Nrrd => super::nrrd::write_time_points(first, &frames, step_s, out),
         SaveFormat::MetaImage => super::metaimage::write_time_points(first, &frames, step_s, out),
         SaveFormat::Nifti => write_nifti(path, first, &frames, step_s, out),
-        SaveFormat::Dicom => unreachable!("handled above"),
+        SaveFormat::Dicom | SaveFormat::DicomMultiframe => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }

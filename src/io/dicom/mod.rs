@@ -3,7 +3,8 @@
 //! Three steps, each its own module: [`scan`] reads headers only (up to
 //! Pixel Data), [`series`] groups, sorts and checks them without I/O, and
 //! [`decode`] decodes pixel data in parallel into the planned volume.
-//! [`write`](mod@write) writes a volume as a series (for tests and export).
+//! [`write`](mod@write) writes a volume as a series or one enhanced
+//! multi-frame image (for tests and export).
 
 mod codec;
 mod decode;
@@ -13,7 +14,7 @@ mod structure;
 mod write;
 
 pub use scan::describe_sop_class;
-pub use write::{DicomWriteOptions, write_series, write_time_points};
+pub use write::{DicomWriteOptions, write_enhanced, write_series, write_time_points};
 
 use super::{LoadError, LoadOptions, limits};
 use crate::volume::Warning;
