@@ -13,7 +13,8 @@
 //! non-zero (the region it has reached, grown by the kernel's reach each
 //! slice) and never copied to move it ([`LightFrame`]), and pixels whose
 //! colour is saturated take no more samples where nothing else reads them
-//! (every mode but mdos and dos).
+//! and, in mdos and dos, where only the opacity buffer reads them, a new
+//! one every other slice for the buffer alone ([`Sampling`]).
 
 mod occupancy;
 mod sampler;
@@ -80,6 +81,24 @@ impl Accumulation {
     }
 }
 
+/// Which samples the CPU renderer takes behind a saturated pixel (one
+/// whose accumulated opacity is within half an 8-bit level of 1, drawn
+/// front to back), where no later sample can show.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sampling {
+    /// None without occlusion; with it (mdos, dos) only what they add to
+    /// the opacity buffer — hidden material still shadows what shows beside
+    /// it — taken every `HIDDEN_STRIDE` slices and held in between (each
+    /// slice still adds its part, so the buffer keeps its depth profile to
+    /// within the stride). Within mean 0.5/255 and p99.9 4/255 of
+    /// [`Sampling::Every`] (`tests/hidden_samples.rs`).
+    #[default]
+    Skipping,
+    /// Every sample of every slice, composited: the unoptimised path the
+    /// skipping is measured against.
+    Every,
+}
+
 /// Renders `plan` of `volume` with `tf`; returns the straight-alpha RGBA8 image.
 pub fn render(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> image::RgbaImage {
     render_prepared(volume, &Prepared::of(volume), tf, plan)
@@ -92,12 +111,23 @@ pub fn render_prepared(
     tf: &TransferFunction,
     plan: &FramePlan,
 ) -> image::RgbaImage {
+    render_with(volume, prepared, tf, plan, Sampling::Skipping)
+}
+
+/// [`render_prepared`] taking the samples `sampling` says.
+pub fn render_with(
+    volume: &Volume,
+    prepared: &Prepared,
+    tf: &TransferFunction,
+    plan: &FramePlan,
+    sampling: Sampling,
+) -> image::RgbaImage {
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
     let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
     let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
     let surface = plan.params.gradient_specular.then(|| prepared.surface(volume));
     let acc = crate::with_voxels!(volume.voxels(), |values| {
-        accumulate(plan, |model| {
+        accumulate(plan, sampling, |model| {
             Sampler::new(values, &lut, gradient_opacity.as_ref(), surface, &occupancy, plan, model)
         })
     });
@@ -108,6 +138,7 @@ pub fn render_prepared(
 /// occlusion model (none in the modes without occlusion).
 fn accumulate<'a, T: Voxel>(
     plan: &FramePlan,
+    sampling: Sampling,
     sampler: impl Fn(Option<crate::shading::Occlusion>) -> Sampler<'a, T>,
 ) -> Accumulation {
     match plan.params.mode {
@@ -115,13 +146,13 @@ fn accumulate<'a, T: Voxel>(
         Mode::Mdos | Mode::Dos => plan
             .passes
             .iter()
-            .map(|pass| slices(&sampler(Some(plan.occlusion_model(pass))), plan, pass, true))
+            .map(|pass| slices(&sampler(Some(plan.occlusion_model(pass))), plan, pass, true, sampling))
             .reduce(Accumulation::plus)
             .expect("a frame has a pass"),
         // A ray that stops once opaque takes exactly the samples that
         // slicing takes before its pixel saturates (the same threshold),
         // so the ray caster's image is Phong slicing's.
-        Mode::Slicing | Mode::Phong | Mode::Raycast => slices(&sampler(None), plan, &plan.passes[0], false),
+        Mode::Slicing | Mode::Phong | Mode::Raycast => slices(&sampler(None), plan, &plan.passes[0], false, sampling),
         Mode::Mip => mip(&sampler(None), plan),
     }
 }
@@ -130,7 +161,13 @@ fn accumulate<'a, T: Voxel>(
 /// the opacity buffer is blurred and carried (eq. 13, 14), and the colour
 /// scaled by the pass's share of the light. Mirrors `slice.wgsl` and
 /// `occlusion.wgsl`.
-fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusion: bool) -> Accumulation {
+fn slices<T: Voxel>(
+    s: &Sampler<T>,
+    plan: &FramePlan,
+    pass: &LightPass,
+    occlusion: bool,
+    sampling: Sampling,
+) -> Accumulation {
     let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
@@ -138,6 +175,12 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusio
     let visible = visible_rects(plan, s.occupancy());
     let mut buffer = occlusion.then(|| LightFrame::new(plan, pass));
     let (traversal, share) = (pass.traversal, pass.share);
+    // Pixels saturate drawn front to back only: back to front, a
+    // saturated pixel's later samples lie in front of it.
+    let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
+    // Per pixel, its last sample's contribution to the buffer and the step
+    // it was taken at (`Held`).
+    let mut held = if occlusion { vec![Held::default(); w * h] } else { Vec::new() };
     for step in 0..plan.slice_count {
         let i = pass.slice_of_step(step, plan.slice_count);
         // Row y's samples on this slice, its visible runs in `scratch`.
@@ -155,7 +198,8 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusio
         let Some(buffer) = &mut buffer else {
             rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
                 let row = row_of(scratch, y);
-                let row_pass = Pass { occlusion: Occlusion::None, model, traversal, share };
+                let row_pass =
+                    Pass { occlusion: Occlusion::None, model, traversal, share, skipping, step, held: &mut [] };
                 row_pass.row(s, &row, scratch, rgba_row);
             });
             continue;
@@ -173,9 +217,11 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusio
             }
         };
         let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
+        let held_rows = held.par_chunks_mut(w).skip(rect.y0 as usize);
         let lit = rgba_rows
             .zip(stored_rows)
-            .map_init(Scratch::default, |scratch, ((y, rgba_row), stored_row)| {
+            .zip(held_rows)
+            .map_init(Scratch::default, |scratch, (((y, rgba_row), stored_row), held)| {
                 let row = row_of(scratch, y);
                 let occlusion = match &blur {
                     Some((source, blur, blurred)) => {
@@ -183,7 +229,8 @@ fn slices<T: Voxel>(s: &Sampler<T>, plan: &FramePlan, pass: &LightPass, occlusio
                     }
                     None => Occlusion::InPlace { row: stored_row, x0: origin.x as usize },
                 };
-                Pass { occlusion, model, traversal, share }.row(s, &row, scratch, rgba_row)
+                let held = if skipping { held } else { &mut [] };
+                Pass { occlusion, model, traversal, share, skipping, step, held }.row(s, &row, scratch, rgba_row)
             })
             .reduce(Lit::default, Lit::union);
         buffer.finish(update, lit);
@@ -414,6 +461,13 @@ struct Pass<'a> {
     traversal: Traversal,
     /// The light pass's share of the light (`LightPass::share`).
     share: f32,
+    /// Whether samples behind saturated pixels are skipped ([`Sampling`]).
+    skipping: bool,
+    /// The pass's step (the slice's place in its traversal).
+    step: u32,
+    /// The row's pixels' last contributions to the buffer (with occlusion
+    /// and skipping; else empty).
+    held: &'a mut [Held],
 }
 
 impl Pass<'_> {
@@ -423,17 +477,33 @@ impl Pass<'_> {
     fn row<T: Voxel>(self, s: &Sampler<T>, row: &sampler::Row, scratch: &mut Scratch, rgba_row: &mut [Vec4]) -> Lit {
         let runs = &scratch.runs;
         let y = row.y();
-        let (model, traversal, share) = (self.model, self.traversal, self.share);
+        let (model, traversal, share, skipping, step) =
+            (self.model, self.traversal, self.share, self.skipping, self.step);
+        let held = self.held;
         let with_occlusion = !matches!(self.occlusion, Occlusion::None);
         // The lit pixels' extent along the row.
         let (mut lo, mut hi) = (u32::MAX, 0u32);
         // Composites pixel x's sample; returns what it adds to the occlusion.
         let mut sample = |x: usize, blurred: f32| {
-            // Nothing reads a saturated pixel's later samples but the occlusion.
-            if !with_occlusion && rgba_row[x].w >= SATURATED {
-                return 0.0;
+            // Nothing shows a saturated pixel's later samples: without
+            // occlusion they are not taken; with it only what they add to
+            // the buffer, a new one every `HIDDEN_STRIDE` slices and the
+            // last one held in between.
+            if skipping && rgba_row[x].w >= SATURATED {
+                let Some(last) = held.get_mut(x) else { return 0.0 };
+                if step.wrapping_sub(last.step) >= HIDDEN_STRIDE {
+                    *last = Held { own: s.row_own(row, x as u32, HIDDEN_AHEAD), step };
+                }
+                if last.own > 0.0 {
+                    lo = lo.min(x as u32);
+                    hi = hi.max(x as u32 + 1);
+                }
+                return last.own;
             }
             let sampler::Sample { colour, alpha, own } = s.row_sample(row, x as u32);
+            if let Some(last) = held.get_mut(x) {
+                *last = Held { own, step };
+            }
             if alpha <= 0.0 {
                 return 0.0;
             }
@@ -490,6 +560,33 @@ impl Pass<'_> {
 /// sample: they add at most half an 8-bit level. The ray caster's
 /// threshold, so that its rays and the slices take the same samples.
 const SATURATED: f32 = EARLY_TERMINATION_ALPHA;
+
+/// Behind a saturated pixel a new sample is taken every this many slices
+/// (`Sampling::Skipping`). Measured against every sample
+/// (BENCHMARKS.md): 2 stays within 1 level on the bench views and within
+/// the GPU = CPU bound on opaque bone; 4 was 10 % faster on the foot but
+/// put the hidden ends of opaque objects up to 2 slices off, which showed
+/// as contact shadows 10 levels off where they meet what lies below.
+const HIDDEN_STRIDE: u32 = 2;
+
+/// How many slices deeper than the slice it is taken on a hidden sample
+/// lies: the middle of the slices it is held for, so that the buffer's
+/// depth profile is not delayed.
+const HIDDEN_AHEAD: f32 = (HIDDEN_STRIDE - 1) as f32 / 2.0;
+
+/// A pixel's last sample's contribution to the opacity buffer, and the
+/// step it was taken at (`u32::MAX`: none yet).
+#[derive(Clone, Copy)]
+struct Held {
+    own: f32,
+    step: u32,
+}
+
+impl Default for Held {
+    fn default() -> Self {
+        Held { own: 0.0, step: u32::MAX }
+    }
+}
 
 /// The smallest range holding both (contiguous, so it may hold more).
 fn union(a: &std::ops::Range<u32>, b: &std::ops::Range<u32>) -> std::ops::Range<u32> {
@@ -765,14 +862,14 @@ mod tests {
         })
     }
 
-    fn optimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan) -> Vec<Vec4> {
+    fn optimised(volume: &Volume, tf: &TransferFunction, plan: &FramePlan, sampling: Sampling) -> Vec<Vec4> {
         let lut = tf.bake(volume.value_range(), LUT_SIZE);
         let prepared = Prepared::of(volume);
         let occupancy = prepared.bricks.classify(&lut, &plan.value_map);
         let surface = prepared.surface(volume);
         crate::with_voxels!(volume.voxels(), |values| {
             let gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
-            accumulate(plan, |model| {
+            accumulate(plan, sampling, |model| {
                 Sampler::new(values, &lut, gradient_opacity.as_ref(), Some(surface), &occupancy, plan, model)
             })
             .rgba
@@ -782,8 +879,9 @@ mod tests {
     /// Skipping transparent bricks, rows outside the volume and the blur
     /// where the occlusion buffer is still zero changes nothing; the row's
     /// index points (start + step · x, not a transform per pixel) round
-    /// differently by ~1e-4 of a level's worth; saturated pixels in modes
-    /// without occlusion take no more samples, which adds < 0.5/255.
+    /// differently by ~1e-4 of a level's worth. Skipping behind saturated
+    /// pixels in modes without occlusion adds < 0.5/255 (with occlusion it
+    /// is measured in `tests/hidden_samples.rs`).
     #[test]
     fn skipping_changes_nothing_but_saturated_pixels() {
         let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
@@ -806,11 +904,16 @@ mod tests {
                 FrameParams { mode, ..clipped },
             ] {
                 let plan = FramePlan::for_volume(&v, &params);
-                let (a, b) = (unoptimised(&v, &tf, &plan), optimised(&v, &tf, &plan));
-                let worst = a.iter().zip(&b).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f32::max);
+                let a = unoptimised(&v, &tf, &plan);
+                let worst =
+                    |b: Vec<Vec4>| a.iter().zip(&b).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f32::max);
                 let rounding = 0.25 / 255.0;
-                let bound = if mode.occlusion() { rounding } else { rounding + 0.5 / 255.0 };
-                assert!(worst <= bound, "{mode}: differs by {worst}");
+                let every = worst(optimised(&v, &tf, &plan, Sampling::Every));
+                assert!(every <= rounding, "{mode}: differs by {every}");
+                if !mode.occlusion() {
+                    let skipping = worst(optimised(&v, &tf, &plan, Sampling::Skipping));
+                    assert!(skipping <= rounding + 0.5 / 255.0, "{mode}, skipping: differs by {skipping}");
+                }
                 assert!(a.iter().filter(|p| p.w > 0.5).count() > 50, "{mode}: the test image is nearly empty");
             }
         }

@@ -46,12 +46,15 @@ pub struct Sample {
     pub own: f32,
 }
 
-/// One row of pixels on one slice: index point = start + step · x.
+/// One row of pixels on one slice: index point = start + step · x; one
+/// slice deeper, it moves by deeper_start + deeper_step · x.
 pub struct Row {
     y: u32,
     slice: u32,
     start: Vec3,
     step: Vec3,
+    deeper_start: Vec3,
+    deeper_step: Vec3,
 }
 
 impl Row {
@@ -95,10 +98,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// index point is affine in x along a row (in perspective too: a slice
     /// is one depth), so a row costs one transform, not one per pixel.
     pub fn row(&self, y: u32, i: u32) -> Row {
-        let depth = self.plan.slice_depth(i);
-        let at = |x: f32| self.index_point(self.view_point(Vec2::new(x, y as f32 + 0.5), depth));
-        let start = at(0.5);
-        Row { y, slice: i, start, step: at(1.5) - start }
+        let at = |x: f32, depth: f32| self.index_point(self.view_point(Vec2::new(x, y as f32 + 0.5), depth));
+        let (depth, deeper) = (self.plan.slice_depth(i), self.plan.slice_depth(i + 1));
+        let (start, next) = (at(0.5, depth), at(0.5, deeper));
+        let step = at(1.5, depth) - start;
+        Row { y, slice: i, start, step, deeper_start: next - start, deeper_step: at(1.5, deeper) - next - step }
     }
 
     /// The pixels of `row` within `rect` whose sample may lie inside the
@@ -153,6 +157,28 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
         let pixel = Vec2::new(x as f32 + 0.5, row.y as f32 + 0.5);
         self.classified_sample(idx, pixel, row.slice)
+    }
+
+    /// What pixel x's sample `deeper` slices beyond `row` adds to the
+    /// opacity buffer, without its colour: [`Sampler::row_sample`]'s `own`
+    /// there, for a pixel whose colour is saturated (nothing shows its
+    /// later samples, but their occlusion still reaches its neighbours).
+    #[inline]
+    pub fn row_own(&self, row: &Row, x: u32, deeper: f32) -> f32 {
+        let x_f = x as f32;
+        let idx = row.start + row.step * x_f + (row.deeper_start + row.deeper_step * x_f) * deeper;
+        if !self.inside(idx) || self.clipped(idx) {
+            return 0.0;
+        }
+        match (&self.corrected, &self.own_occlusion) {
+            (Some(lut), Some(own)) => {
+                let m = &self.plan.value_map;
+                let (i0, i1, f) =
+                    crate::transfer::table_position((self.physical(idx) - m.lut_min) * m.lut_scale, lut.len());
+                own[i0] * (1.0 - f) + own[i1] * f
+            }
+            _ => self.classified_sample(idx, Vec2::new(x as f32 + 0.5, row.y as f32 + 0.5), row.slice).own,
+        }
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
