@@ -490,15 +490,12 @@ impl Pass<'_> {
             // the buffer, a new one every `HIDDEN_STRIDE` slices and the
             // last one held in between.
             if skipping && rgba_row[x].w >= SATURATED {
-                let Some(last) = held.get_mut(x) else { return 0.0 };
-                if step.wrapping_sub(last.step) >= HIDDEN_STRIDE {
-                    *last = Held { own: s.row_own(row, x as u32, HIDDEN_AHEAD), step };
-                }
-                if last.own > 0.0 {
+                let own = held.get_mut(x).map_or(0.0, |last| last.renewed(s, row, x as u32, step));
+                if own > 0.0 {
                     lo = lo.min(x as u32);
                     hi = hi.max(x as u32 + 1);
                 }
-                return last.own;
+                return own;
             }
             let sampler::Sample { colour, alpha, own } = s.row_sample(row, x as u32);
             if let Some(last) = held.get_mut(x) {
@@ -580,6 +577,20 @@ const HIDDEN_AHEAD: f32 = (HIDDEN_STRIDE - 1) as f32 / 2.0;
 struct Held {
     own: f32,
     step: u32,
+}
+
+impl Held {
+    /// What pixel x adds to the buffer on `step` behind its saturated
+    /// colour: the held sample, or a new one `HIDDEN_STRIDE` steps after
+    /// it. Kept out of line: the loop that calls it stays small enough to
+    /// be inlined for the pixels that show.
+    #[inline(never)]
+    fn renewed<T: Voxel>(&mut self, s: &Sampler<T>, row: &sampler::Row, x: u32, step: u32) -> f32 {
+        if step.wrapping_sub(self.step) >= HIDDEN_STRIDE {
+            *self = Held { own: s.row_own(row, x, HIDDEN_AHEAD), step };
+        }
+        self.own
+    }
 }
 
 impl Default for Held {
