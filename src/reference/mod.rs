@@ -178,9 +178,9 @@ fn slices<T: Voxel>(
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
-    // Per pixel, its last sample's contribution to the buffer and the step
-    // it was taken at (`Held`).
-    let mut held = if occlusion { vec![Held::default(); w * h] } else { Vec::new() };
+    // Per footprint pixel, its last sample's contribution to the buffer
+    // and the step it was taken at (`Held`).
+    let mut held = if occlusion { vec![Held::default(); w * rect.height() as usize] } else { Vec::new() };
     for step in 0..plan.slice_count {
         let i = pass.slice_of_step(step, plan.slice_count);
         // Row y's samples on this slice, its visible runs in `scratch`.
@@ -217,7 +217,7 @@ fn slices<T: Voxel>(
             }
         };
         let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
-        let held_rows = held.par_chunks_mut(w).skip(rect.y0 as usize);
+        let held_rows = held.par_chunks_mut(w);
         let lit = rgba_rows
             .zip(stored_rows)
             .zip(held_rows)
