@@ -729,9 +729,11 @@ fn mip<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Accumulation {
     let (w, h) = (plan.canvas.width as usize, plan.canvas.height as usize);
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
+    let m = &plan.value_map;
+    let ceiling = s.occupancy().max_value() * m.slope + m.intercept;
     rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize).for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate().take(rect.x1 as usize).skip(rect.x0 as usize) {
-            let best = s.ray_maximum(x as u32, y as u32);
+            let best = s.ray_maximum(x as u32, y as u32, ceiling);
             *out = if best == f32::NEG_INFINITY { Vec4::ZERO } else { s.mip_colour(best) };
         }
     });

@@ -145,6 +145,11 @@ impl Occupancy<'_> {
         self.values.ranges[brick].1
     }
 
+    /// The largest stored value of any brick: no sample exceeds it.
+    pub fn max_value(&self) -> f32 {
+        self.values.ranges.iter().map(|r| r.1).fold(f32::NEG_INFINITY, f32::max)
+    }
+
     /// Walks the line start + step · t for t in `span` from brick to brick
     /// (Amanatides–Woo), calling `visit(brick, run)` with the whole t of
     /// each brick it crosses, in order, until `visit` says stop. Each run is

@@ -348,8 +348,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// The largest physical value of the samples of pixel (x, y) that are
     /// inside and kept, over all slices (−∞ for none): a walk through the
-    /// bricks along the ray, sampling only those that could raise it.
-    pub fn ray_maximum(&self, x: u32, y: u32) -> f32 {
+    /// bricks along the ray, sampling only those that could raise it, and
+    /// stopping once it reaches `ceiling` (the volume's largest physical
+    /// value, which no sample exceeds).
+    pub fn ray_maximum(&self, x: u32, y: u32, ceiling: f32) -> f32 {
         let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
         let at = |i: u32| self.index_point(self.view_point(pixel, self.plan.slice_depth(i)));
         // The index point is affine in the slice number (a ray is a line).
@@ -369,7 +371,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                     best = best.max(self.physical(idx));
                 }
             }
-            true
+            !(leaping && best >= ceiling)
         });
         best
     }
