@@ -543,3 +543,44 @@ fn render_time_points_differ_only_where_the_cavity_beats() {
         );
     }
 }
+
+/// Loading several time points checks the memory ceiling over all of them
+/// before loading any but the first, naming the numbers; `convert` to an
+/// output written from a copy of each (one multi-frame DICOM image) counts
+/// the copies too.
+#[test]
+fn time_points_together_over_the_memory_ceiling_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let nifti = dir.path().join("cine.nii");
+    write_4d_nifti(&nifti); // 3 time points of 8×6×4 int16: 384 B each
+    let out = |name: &str| dir.path().join(name);
+    let convert = |output: &Path, extra: &[&str]| {
+        let mut args =
+            vec![os("convert"), nifti.as_os_str(), os("-o"), output.as_os_str(), os("--max-memory"), os("1KiB")];
+        args.extend(extra.iter().map(|a| os(a)));
+        run(&args)
+    };
+    let (code, _, err) = convert(&out("all.nrrd"), &[]);
+    assert_eq!(code, Some(1), "{err}");
+    for part in ["3 time points of 384 bytes", "1.1 KiB together", "1.0 KiB ceiling", "--time-range"] {
+        assert!(err.contains(part), "missing {part:?}: {err}");
+    }
+    assert!(!out("all.nrrd").exists(), "nothing written");
+    let (code, _, err) = convert(&out("two.nrrd"), &["--time-range", "0..1"]);
+    assert_eq!(code, Some(0), "two time points fit: {err}");
+    let (code, _, err) = convert(&out("two.dcm"), &["--time-range", "0..1"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("with the copy the output is written from") && err.contains("1.5 KiB together"), "{err}");
+    let (code, _, err) = run(&[
+        os("movie"),
+        nifti.as_os_str(),
+        os("--time"),
+        os("--max-memory"),
+        os("1KiB"),
+        os("--size"),
+        os("16x12"),
+        os("-o"),
+        out("cine.gif").as_os_str(),
+    ]);
+    assert!(code == Some(1) && err.contains("3 time points of 384 bytes"), "{err}");
+}

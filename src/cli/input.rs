@@ -85,11 +85,13 @@ pub fn parse_time_range(s: &str) -> Result<std::ops::RangeInclusive<usize>, Stri
 /// The time points of a 4D input that `range` asks for (all without one),
 /// `first` (already loaded) among them where it falls in the range, the
 /// others loaded; refused when the range reaches past the last or when
-/// together they would pass the memory ceiling (each the size of `first`).
+/// together they would pass the memory ceiling (each the size of `first`,
+/// twice that when the caller makes a copy of each: `copied`).
 pub fn load_time_points(
     input: &InputArgs,
     first: Volume,
     range: Option<&std::ops::RangeInclusive<usize>>,
+    copied: bool,
 ) -> anyhow::Result<Vec<Volume>> {
     let count = first.time().count;
     let range = range.cloned().unwrap_or(0..=count - 1);
@@ -101,12 +103,14 @@ pub fn load_time_points(
             count - 1
         );
     }
-    let each = first.voxels().as_bytes().len() as u64;
+    // A copy beside each (`copied`) is counted as large as the time point.
+    let each = first.voxels().as_bytes().len() as u64 * if copied { 2 } else { 1 };
     let n = (range.end() - range.start() + 1) as u64;
     let (ceiling, source) = io::memory_limit(&input.options());
     if each.saturating_mul(n) > ceiling {
+        let with_copy = if copied { " with the copy the output is written from" } else { "" };
         anyhow::bail!(
-            "{n} time points of {} need {} together, over the {} ceiling ({source}); pass --max-memory or a --time-range",
+            "{n} time points of {}{with_copy} need {} together, over the {} ceiling ({source}); pass --max-memory or a --time-range",
             io::human_bytes(each),
             io::human_bytes(each.saturating_mul(n)),
             io::human_bytes(ceiling)

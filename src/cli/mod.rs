@@ -229,7 +229,14 @@ fn convert_time_points(
         let step = t.get(1)? - t.first()?;
         t.windows(2).all(|w| ((w[1] - w[0]) - step).abs() <= 1e-6 * step.abs().max(1.0)).then_some(step)
     });
-    let volumes = input::load_time_points(&args.input, first, args.time_range.as_ref())?;
+    // Written from a copy of every time point: physical values (rescaled
+    // input into a format without a rescale) or one multi-frame image.
+    let copied = match format {
+        SaveFormat::Dicom => false,
+        SaveFormat::DicomMultiframe => true,
+        SaveFormat::Nrrd | SaveFormat::MetaImage | SaveFormat::Nifti => !first.rescale().is_identity(),
+    };
+    let volumes = input::load_time_points(&args.input, first, args.time_range.as_ref(), copied)?;
     Ok(io::save_time_points(&volumes, step, &args.output, format, args.force)?)
 }
 
@@ -254,13 +261,14 @@ fn convert(args: ConvertArgs) -> Result<()> {
     let format = save_format(&args.output, args.format)?;
     let volume = args.input.load()?;
     let four_d = volume.time().count > 1 && args.input.time_point.is_none();
-    let files = match four_d {
-        true => convert_time_points(&args, volume.clone(), format)?,
-        false => io::save(&volume, &args.output, format, args.force)?,
-    };
     for w in volume.warnings() {
         eprintln!("warning: {w}");
     }
+    // The loaded time point moves into the 4D output's, not copied.
+    let files = match four_d {
+        true => convert_time_points(&args, volume, format)?,
+        false => io::save(&volume, &args.output, format, args.force)?,
+    };
     match files.as_slice() {
         [one] => eprintln!("wrote {}", one.display()),
         many => eprintln!("wrote {} files to {}", many.len(), args.output.display()),

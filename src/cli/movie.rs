@@ -51,7 +51,7 @@ fn motion(args: &MovieArgs, first: penumbra::volume::Volume) -> Result<(Motion, 
     if first.time().count < 2 {
         bail!("--time needs a 4D input: this one holds a single time point");
     }
-    let volumes = super::input::load_time_points(args.render.input(), first, args.time_range.as_ref())?;
+    let volumes = super::input::load_time_points(args.render.input(), first, args.time_range.as_ref(), false)?;
     Ok((Motion::Time, volumes))
 }
 
