@@ -371,15 +371,21 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_nifti_or_dico
     write_4d_nifti(&nifti);
     let at =
         |path: &Path, t: usize| io::load(path, &LoadOptions { time_point: Some(t), ..Default::default() }).unwrap();
-    let all = dir.path().join("all.nrrd");
-    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), all.as_os_str()]);
-    assert_eq!(code, Some(0), "{err}");
-    for t in 0..3 {
-        let (a, b) = (at(&all, t), at(&nifti, t));
-        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
-        assert_eq!(a.world_from_index(), b.world_from_index());
-        assert_eq!(a.time().times_s, b.time().times_s);
-    }
+    // Converted into `name`: every time point's stored values and times the
+    // NIfTI's, its geometry within `tolerance` mm (0: exactly).
+    let converted_alike = |name: &str, tolerance: f64| {
+        let path = dir.path().join(name);
+        let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), path.as_os_str()]);
+        assert_eq!(code, Some(0), "{name}: {err}");
+        for t in 0..3 {
+            let (a, b) = (at(&path, t), at(&nifti, t));
+            assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "{name}, time point {t}");
+            assert!(a.world_from_index().abs_diff_eq(b.world_from_index(), tolerance), "{name}");
+            assert_eq!(a.time().times_s, b.time().times_s, "{name}");
+            assert!(a.warnings().is_empty(), "{name}: {:?}", a.warnings());
+        }
+    };
+    converted_alike("all.nrrd", 0.0);
     let part = dir.path().join("part.nrrd");
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--time-range"), os("1..2"), os("-o"), part.as_os_str()]);
@@ -390,28 +396,10 @@ fn convert_writes_every_time_point_or_a_range_as_4d_nrrd_metaimage_nifti_or_dico
     let (code, _, err) =
         run(&[os("convert"), nifti.as_os_str(), os("--time-range"), os("1..5"), os("-o"), os("x.nrrd")]);
     assert!(code == Some(1) && err.contains("holds 3 time points"), "{err}");
-    // 4D MetaImage too; a DICOM series takes one time point.
-    let mha = dir.path().join("all.mha");
-    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), mha.as_os_str()]);
-    assert_eq!(code, Some(0), "{err}");
-    for t in 0..3 {
-        let (a, b) = (at(&mha, t), at(&nifti, t));
-        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
-        assert_eq!(a.world_from_index(), b.world_from_index());
-        assert_eq!(a.time().times_s, b.time().times_s);
-    }
-    // And NIfTI, gzip-compressed: the same values and times, the geometry
-    // within NIfTI's f32 sform.
-    let nii = dir.path().join("all.nii.gz");
-    let (code, _, err) = run(&[os("convert"), nifti.as_os_str(), os("-o"), nii.as_os_str()]);
-    assert_eq!(code, Some(0), "{err}");
-    for t in 0..3 {
-        let (a, b) = (at(&nii, t), at(&nifti, t));
-        assert_eq!(a.voxels().as_bytes(), b.voxels().as_bytes(), "time point {t}");
-        assert!(a.world_from_index().abs_diff_eq(b.world_from_index(), 1e-5));
-        assert_eq!(a.time().times_s, b.time().times_s);
-        assert!(a.warnings().is_empty(), "{:?}", a.warnings());
-    }
+    // 4D MetaImage too, and NIfTI, gzip-compressed (the geometry within
+    // NIfTI's f32 sform).
+    converted_alike("all.mha", 0.0);
+    converted_alike("all.nii.gz", 1e-5);
     // A DICOM series repeating its positions, a time point per repeat, and
     // one enhanced multi-frame image (`.dcm`) holding every frame.
     let series = dir.path().join("series");

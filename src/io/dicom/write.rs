@@ -77,17 +77,22 @@ fn samples_u16(volume: &Volume, dir: &Path) -> Result<Vec<u16>, SaveError> {
     })
 }
 
-/// The SOP class and Modality a volume of `modality` is written with.
-fn storage_class(modality: Modality) -> (&'static str, &'static str) {
+/// The SOP class and Modality a volume of `modality` is written with: one
+/// image per slice, or one enhanced multi-frame image (PS3.3 A.38 Enhanced
+/// CT, A.36 Enhanced MR, A.59 Enhanced US Volume).
+fn storage_class(modality: Modality, multiframe: bool) -> (&'static str, &'static str) {
+    let pick = |single, multi| if multiframe { multi } else { single };
     match modality {
-        Modality::Ct => (uids::CT_IMAGE_STORAGE, "CT"),
-        Modality::Mr => (uids::MR_IMAGE_STORAGE, "MR"),
-        Modality::Us => (uids::ULTRASOUND_IMAGE_STORAGE, "US"),
-        // A dose grid is written as slices, not as an RT Dose object.
-        Modality::RtDose => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "RTDOSE"),
-        Modality::Other => (uids::SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
+        Modality::Ct => (pick(uids::CT_IMAGE_STORAGE, uids::ENHANCED_CT_IMAGE_STORAGE), "CT"),
+        Modality::Mr => (pick(uids::MR_IMAGE_STORAGE, uids::ENHANCED_MR_IMAGE_STORAGE), "MR"),
+        Modality::Us => (pick(uids::ULTRASOUND_IMAGE_STORAGE, uids::ENHANCED_US_VOLUME_STORAGE), "US"),
+        // A dose grid is written as images, not as an RT Dose object.
+        Modality::RtDose => (pick(uids::SECONDARY_CAPTURE_IMAGE_STORAGE, MULTI_FRAME_SC), "RTDOSE"),
+        Modality::Other => (pick(uids::SECONDARY_CAPTURE_IMAGE_STORAGE, MULTI_FRAME_SC), "OT"),
     }
 }
+
+const MULTI_FRAME_SC: &str = uids::MULTI_FRAME_GRAYSCALE_WORD_SECONDARY_CAPTURE_IMAGE_STORAGE;
 
 /// Writes `volume` into `dir` as `IM00001.dcm` … and returns the files.
 /// `dir` is created; an existing non-empty folder needs `overwrite`.
@@ -199,7 +204,7 @@ pub fn write_time_points(
 
     let common = Common::new(volume, options);
     let [nx, ny, nz] = volume.dims();
-    let (sop_class, modality) = storage_class(volume.modality());
+    let (sop_class, modality) = storage_class(volume.modality(), false);
     let mut written = Vec::with_capacity(nz * volumes.len());
     for (t, frame) in volumes.iter().enumerate() {
         let samples = samples_u16(frame, dir)?;
@@ -229,18 +234,6 @@ pub fn write_time_points(
         }
     }
     Ok(written)
-}
-
-/// The enhanced multi-frame SOP class a volume of `modality` is written
-/// with (PS3.3 A.38 Enhanced CT, A.36 Enhanced MR, A.59 Enhanced US Volume).
-fn enhanced_storage_class(modality: Modality) -> (&'static str, &'static str) {
-    match modality {
-        Modality::Ct => (uids::ENHANCED_CT_IMAGE_STORAGE, "CT"),
-        Modality::Mr => (uids::ENHANCED_MR_IMAGE_STORAGE, "MR"),
-        Modality::Us => (uids::ENHANCED_US_VOLUME_STORAGE, "US"),
-        Modality::RtDose => (uids::MULTI_FRAME_GRAYSCALE_WORD_SECONDARY_CAPTURE_IMAGE_STORAGE, "RTDOSE"),
-        Modality::Other => (uids::MULTI_FRAME_GRAYSCALE_WORD_SECONDARY_CAPTURE_IMAGE_STORAGE, "OT"),
-    }
 }
 
 fn sequence(tag: Tag, items: Vec<InMemDicomObject>) -> DataElement<InMemDicomObject> {
@@ -332,7 +325,7 @@ pub fn write_enhanced(
             item(groups)
         })
         .collect();
-    let (sop_class, modality) = enhanced_storage_class(volume.modality());
+    let (sop_class, modality) = storage_class(volume.modality(), true);
     let mut obj = InMemDicomObject::from_element_iter(common.elements(sop_class, modality));
     for e in [
         element(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(format!("{}.1", common.series_uid))),
