@@ -45,6 +45,7 @@ pub fn to_json(name: &str, v: &Volume) -> serde_json::Value {
     let range = v.value_range();
     let stored = v.stored_range();
     let r = v.rescale();
+    let (levels, loaded) = v.levels();
     json!({
         "path": name,
         "dims": v.dims(),
@@ -67,6 +68,10 @@ pub fn to_json(name: &str, v: &Volume) -> serde_json::Value {
         "time_points": v.time().count,
         "time_point": v.time().index,
         "time_s": v.time().times_s,
+        // A multiscale source's resolution levels, finest first (the volume
+        // itself for a single-resolution file), and the one loaded.
+        "levels": levels.iter().map(|l| json!({"dims": l.dims, "spacing_mm": l.spacing_mm})).collect::<Vec<_>>(),
+        "level": loaded,
         "memory_bytes": v.voxels().as_bytes().len(),
         "warnings": v.warnings().iter().map(ToString::to_string).collect::<Vec<_>>(),
     })
@@ -103,6 +108,15 @@ pub fn to_text(name: &str, v: &Volume) -> String {
         line("series UID", uid.to_string());
     }
     line("slices", d[2].to_string());
+    let (levels, loaded) = v.levels();
+    if levels.len() > 1 {
+        for (i, l) in levels.iter().enumerate() {
+            let [x, y, z] = l.dims;
+            let this = if i == loaded { " (loaded)" } else { "" };
+            let text = format!("{i}: {x} × {y} × {z} at {} mm{this}", fmt_vec(l.spacing_mm, 4));
+            line(if i == 0 { "levels" } else { "" }, text);
+        }
+    }
     let t = v.time();
     if t.count > 1 {
         let step = t

@@ -8,8 +8,9 @@ use std::path::PathBuf;
 
 #[derive(Args, Clone)]
 pub struct InputArgs {
-    /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, or raw data,
-    /// or a DICOMweb series URL (http(s)://…/studies/<uid>/series/<uid>).
+    /// A DICOM folder or files, or a .nrrd/.nhdr/.mha/.mhd/.nii/.nii.gz file, an OME-Zarr
+    /// store (a .zarr folder), or raw data; or a URL: a DICOMweb series
+    /// (http(s)://…/studies/<uid>/series/<uid>) or an OME-Zarr store.
     pub paths: Vec<PathBuf>,
     /// With several DICOM series in the input, the one to load.
     #[arg(long, value_name = "UID")]
@@ -40,6 +41,13 @@ pub struct InputArgs {
     /// default the first). `info` says how many there are.
     #[arg(long, value_name = "T")]
     pub time_point: Option<usize>,
+    /// The channel of a multi-channel image (OME-Zarr; 0-based).
+    #[arg(long, value_name = "C")]
+    pub channel: Option<usize>,
+    /// The resolution level of a multiscale image (OME-Zarr; 0 = finest;
+    /// default the finest that fits --max-memory). `info` lists them.
+    #[arg(long, value_name = "L")]
+    pub level: Option<usize>,
     #[command(flatten)]
     pub network: NetworkArgs,
 }
@@ -154,6 +162,8 @@ impl InputArgs {
             modality: None,
             max_memory: None,
             time_point: None,
+            channel: None,
+            level: None,
             network: NetworkArgs { connect_timeout_s: 10.0, read_timeout_s: 60.0, insecure: false },
         }
     }
@@ -174,13 +184,15 @@ impl InputArgs {
             progress: progress::bar(),
             cancel: None,
             time_point: self.time_point,
+            channel: self.channel,
+            level: self.level,
             network: self.network.options(),
         }
     }
 
     pub fn load(&self) -> anyhow::Result<Volume> {
         if self.paths.is_empty() {
-            anyhow::bail!("no input given: pass a DICOM folder or files, a volume file, or a DICOMweb series URL");
+            anyhow::bail!("no input given: pass a DICOM folder or files, a volume file, an OME-Zarr store, or a URL");
         }
         let options = self.options();
         let result = io::load_paths(&self.paths, &options);

@@ -186,6 +186,8 @@ enum FormatArg {
     Dicom,
     /// One enhanced multi-frame DICOM file.
     DicomMultiframe,
+    /// An OME-Zarr 0.5 store (a folder) with a pyramid.
+    OmeZarr,
 }
 
 fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<SaveFormat> {
@@ -195,9 +197,10 @@ fn save_format(path: &std::path::Path, explicit: Option<FormatArg>) -> Result<Sa
         Some(FormatArg::Nifti) => Ok(SaveFormat::Nifti),
         Some(FormatArg::Dicom) => Ok(SaveFormat::Dicom),
         Some(FormatArg::DicomMultiframe) => Ok(SaveFormat::DicomMultiframe),
+        Some(FormatArg::OmeZarr) => Ok(SaveFormat::OmeZarr),
         None => SaveFormat::from_path(path).with_context(|| {
             format!(
-                "{}: cannot tell the output format; use .nrrd, .mha, .nii, .nii.gz or .dcm, or --format dicom for a folder",
+                "{}: cannot tell the output format; use .nrrd, .mha, .nii, .nii.gz, .dcm or .ome.zarr, or --format dicom for a folder",
                 path.display()
             )
         }),
@@ -234,6 +237,9 @@ fn convert_time_points(
     let copied = match format {
         SaveFormat::Dicom => false,
         SaveFormat::DicomMultiframe => true,
+        // Physical values of a rescaled input, and the coarser levels (an
+        // eighth and less of the finest).
+        SaveFormat::OmeZarr => !first.rescale().is_identity(),
         SaveFormat::Nrrd | SaveFormat::MetaImage | SaveFormat::Nifti => !first.rescale().is_identity(),
     };
     let volumes = input::load_time_points(&args.input, first, args.time_range.as_ref(), copied)?;

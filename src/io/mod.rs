@@ -1,6 +1,7 @@
-//! Loaders: DICOM series, raw, NRRD, MetaImage and NIfTI, behind one
-//! [`load`] entry (and DICOMweb series by URL, [`dicomweb`]); writers for
-//! NRRD, MetaImage, NIfTI (3D and 4D) and DICOM series.
+//! Loaders: DICOM series, raw, NRRD, MetaImage, NIfTI and OME-Zarr, behind
+//! one [`load`] entry (and DICOMweb series or OME-Zarr stores by URL,
+//! [`dicomweb`], [`omezarr`]); writers for
+//! NRRD, MetaImage, NIfTI (3D and 4D), DICOM series and OME-Zarr.
 //!
 //! Every loader checks the header's dims against the memory limit before it
 //! allocates ([`limits`]), reads samples straight into typed storage
@@ -9,10 +10,12 @@
 pub mod dicom;
 pub mod dicomweb;
 mod error;
+mod http;
 mod limits;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
+pub mod omezarr;
 mod pattern;
 pub mod raw;
 mod samples;
@@ -55,6 +58,12 @@ pub struct LoadOptions {
     /// The time point of a 4D file to load (0-based, in the file's own
     /// numbering; `None`: the first).
     pub time_point: Option<usize>,
+    /// The channel of a multi-channel image (OME-Zarr `c` axis); required
+    /// where there are several.
+    pub channel: Option<usize>,
+    /// The resolution level of a multiscale image (0 = finest; `None`: the
+    /// finest that fits the memory ceiling).
+    pub level: Option<usize>,
     /// Timeouts, credentials and cache for inputs given as URLs.
     pub network: dicomweb::NetworkOptions,
 }
@@ -86,12 +95,14 @@ pub enum Format {
     Nrrd,
     MetaImage,
     Nifti,
+    OmeZarr,
     Raw,
 }
 
 /// Loads the volume at `path`: a DICOM folder (searched recursively) or file,
-/// a `.nrrd`/`.nhdr`, `.mha`/`.mhd`, `.nii`/`.nii.gz`, or raw data when
-/// `options.raw` is set.
+/// a `.nrrd`/`.nhdr`, `.mha`/`.mhd`, `.nii`/`.nii.gz`, an OME-Zarr store
+/// (a `*.zarr` folder), or raw data when `options.raw` is set; a URL is a
+/// DICOMweb series or an OME-Zarr store.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     if let Some(url) = path.to_str().filter(|p| dicomweb::is_url(p)) {
         return load_url(url, options);
@@ -101,6 +112,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
         Format::Nrrd => nrrd::load(path, options),
         Format::MetaImage => metaimage::load(path, options),
         Format::Nifti => nifti::load(path, options),
+        Format::OmeZarr => omezarr::load(&omezarr::Location::Folder(path.to_path_buf()), options),
         Format::Raw => {
             let raw = options
                 .raw
@@ -111,15 +123,14 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
     }
 }
 
-/// An http(s) input: a DICOMweb series; any other URL would be an
-/// OME-Zarr store, which is not read yet.
+/// An http(s) input: a DICOMweb series (`…/studies/<uid>/series/<uid>`);
+/// any other URL, an OME-Zarr store.
 fn load_url(url: &str, options: &LoadOptions) -> Result<Volume, LoadError> {
     match dicomweb::SeriesUrl::parse(url) {
         Ok(_) => dicomweb::load(url, options),
-        Err(why) if why.starts_with("not a DICOMweb series URL") => Err(LoadError::remote(
-            url,
-            "not a DICOMweb series URL (…/studies/<study UID>/series/<series UID>); OME-Zarr stores over HTTP are not read yet",
-        )),
+        Err(why) if why.starts_with("not a DICOMweb series URL") => {
+            omezarr::load(&omezarr::Location::Url(url.to_string()), options)
+        }
         Err(why) => Err(LoadError::remote(url, why)),
     }
 }
@@ -160,7 +171,7 @@ pub fn load_paths(paths: &[PathBuf], options: &LoadOptions) -> Result<Volume, Lo
 pub fn detect_format(path: &Path, options: &LoadOptions) -> Result<Format, LoadError> {
     let meta = std::fs::metadata(path).map_err(|e| LoadError::io(path, e))?;
     if meta.is_dir() {
-        return Ok(Format::Dicom);
+        return Ok(if omezarr::is_store(path) { Format::OmeZarr } else { Format::Dicom });
     }
     if options.raw.is_some() {
         return Ok(Format::Raw);

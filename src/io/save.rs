@@ -1,5 +1,5 @@
-//! Writing volumes: NRRD, MetaImage, NIfTI, a DICOM series or one
-//! enhanced multi-frame DICOM image, always through a
+//! Writing volumes: NRRD, MetaImage, NIfTI, a DICOM series, one
+//! enhanced multi-frame DICOM image or an OME-Zarr store, always through a
 //! temporary file renamed into place, never over an existing file unless asked.
 
 use super::SaveError;
@@ -18,10 +18,13 @@ pub enum SaveFormat {
     Dicom,
     /// One enhanced multi-frame DICOM file (`.dcm`) holding every slice.
     DicomMultiframe,
+    /// An OME-Zarr 0.5 store (a `.zarr` / `.ome.zarr` folder) with a pyramid.
+    OmeZarr,
 }
 
 impl SaveFormat {
-    /// From the output path: `.nrrd`, `.mha`, `.nii`, `.nii.gz`, `.dcm`; anything else is `None`.
+    /// From the output path: `.nrrd`, `.mha`, `.nii`, `.nii.gz`, `.dcm`,
+    /// `.zarr` (`.ome.zarr`); anything else is `None`.
     pub fn from_path(path: &Path) -> Option<SaveFormat> {
         let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
         let ext = path.extension()?.to_string_lossy().to_ascii_lowercase();
@@ -31,6 +34,7 @@ impl SaveFormat {
             "nii" => Some(SaveFormat::Nifti),
             "gz" if name.ends_with(".nii.gz") => Some(SaveFormat::Nifti),
             "dcm" => Some(SaveFormat::DicomMultiframe),
+            "zarr" => Some(SaveFormat::OmeZarr),
             _ => None,
         }
     }
@@ -39,7 +43,7 @@ impl SaveFormat {
 /// Saves `volume` to `path`. Files hold physical values (HU for CT), so
 /// other tools read them right without knowing the rescale.
 pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -> Result<Vec<PathBuf>, SaveError> {
-    if matches!(format, SaveFormat::Dicom | SaveFormat::DicomMultiframe) {
+    if matches!(format, SaveFormat::Dicom | SaveFormat::DicomMultiframe | SaveFormat::OmeZarr) {
         return save_time_points(std::slice::from_ref(volume), None, path, format, overwrite);
     }
     let physical = physical_voxels(volume);
@@ -48,14 +52,15 @@ pub fn save(volume: &Volume, path: &Path, format: SaveFormat, overwrite: bool) -
         SaveFormat::Nrrd => super::nrrd::write(volume, voxels, out),
         SaveFormat::MetaImage => super::metaimage::write(volume, voxels, out),
         SaveFormat::Nifti => write_nifti(path, volume, &[voxels], None, out),
-        SaveFormat::Dicom | SaveFormat::DicomMultiframe => unreachable!("handled above"),
+        SaveFormat::Dicom | SaveFormat::DicomMultiframe | SaveFormat::OmeZarr => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }
 
 /// Saves one volume per time point (each on the first's geometry) as a 4D
-/// NRRD, MetaImage or NIfTI, a DICOM series repeating its positions or an
-/// enhanced multi-frame DICOM image, `step_s` seconds apart where given.
+/// NRRD, MetaImage or NIfTI, a DICOM series repeating its positions, an
+/// enhanced multi-frame DICOM image or an OME-Zarr store with a `t` axis,
+/// `step_s` seconds apart where given.
 pub fn save_time_points(
     volumes: &[Volume],
     step_s: Option<f64>,
@@ -82,11 +87,14 @@ pub fn save_time_points(
     if frames.iter().any(|f| f.voxel_type() != frames[0].voxel_type()) {
         return Err(SaveError::io(path, std::io::Error::other("the time points do not share one voxel type")));
     }
+    if format == SaveFormat::OmeZarr {
+        return super::omezarr::write(first, &frames, step_s, path, overwrite);
+    }
     write_atomically(path, overwrite, |out| match format {
         SaveFormat::Nrrd => super::nrrd::write_time_points(first, &frames, step_s, out),
         SaveFormat::MetaImage => super::metaimage::write_time_points(first, &frames, step_s, out),
         SaveFormat::Nifti => write_nifti(path, first, &frames, step_s, out),
-        SaveFormat::Dicom | SaveFormat::DicomMultiframe => unreachable!("handled above"),
+        SaveFormat::Dicom | SaveFormat::DicomMultiframe | SaveFormat::OmeZarr => unreachable!("handled above"),
     })?;
     Ok(vec![path.to_path_buf()])
 }

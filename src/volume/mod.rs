@@ -119,6 +119,7 @@ pub struct Volume {
     modality: Modality,
     series_uid: Option<String>,
     time: TimePoint,
+    levels: Levels,
     warnings: Vec<Warning>,
 }
 
@@ -133,6 +134,22 @@ pub struct TimePoint {
     /// Each time point's time in seconds from the first, where the file
     /// says (NIfTI `pixdim[4]` with its time unit).
     pub times_s: Option<Vec<f64>>,
+}
+
+/// One resolution level of a multiscale source (an OME-Zarr pyramid).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Level {
+    /// Voxels per axis, x y z.
+    pub dims: [usize; 3],
+    pub spacing_mm: [f64; 3],
+}
+
+/// The levels of the source a volume was read from, finest first, and
+/// which one it is; none for a single-resolution file.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Levels {
+    all: Vec<Level>,
+    loaded: usize,
 }
 
 impl Default for TimePoint {
@@ -178,6 +195,7 @@ impl Volume {
             modality: Modality::Other,
             series_uid: None,
             time: TimePoint::default(),
+            levels: Levels::default(),
             warnings: Vec::new(),
         })
     }
@@ -216,6 +234,21 @@ impl Volume {
     pub fn with_time(mut self, time: TimePoint) -> Self {
         self.time = time;
         self
+    }
+
+    /// Marks the volume as level `loaded` of a source with these `levels`.
+    pub fn with_levels(mut self, levels: Vec<Level>, loaded: usize) -> Self {
+        self.levels = Levels { all: levels, loaded };
+        self
+    }
+
+    /// The source's resolution levels, finest first (this volume's alone
+    /// for a single-resolution file), and which of them this volume is.
+    pub fn levels(&self) -> (Vec<Level>, usize) {
+        match self.levels.all.is_empty() {
+            true => (vec![Level { dims: self.dims, spacing_mm: self.spacing_mm().to_array() }], 0),
+            false => (self.levels.all.clone(), self.levels.loaded),
+        }
     }
 
     pub fn time(&self) -> &TimePoint {

@@ -47,6 +47,11 @@ pub enum Warning {
     NarrowedToF32,
     /// Raw data: no orientation (axis-aligned LPS, origin 0).
     RawOrientation,
+    /// OME-Zarr: space axes without a unit (millimetres assumed).
+    NoUnit { axes: Vec<String> },
+    /// OME-Zarr: the finest level does not fit the memory ceiling; a
+    /// coarser one was loaded.
+    CoarserLevel { level: usize, dims: [usize; 3], finest: [usize; 3] },
 }
 
 fn plural(n: usize) -> &'static str {
@@ -127,6 +132,26 @@ impl fmt::Display for Warning {
             Warning::RawOrientation => {
                 f.write_str("raw data: orientation unknown, assumed axis-aligned LPS with origin 0")
             }
+            Warning::NoUnit { .. } | Warning::CoarserLevel { .. } => self.fmt_multiscale(f),
+        }
+    }
+}
+
+impl Warning {
+    /// The multiscale stores' (OME-Zarr) warnings.
+    fn fmt_multiscale(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::NoUnit { axes } => {
+                write!(f, "axes {} have no unit: millimetres assumed", axes.join(", "))
+            }
+            Warning::CoarserLevel { level, dims, finest } => write!(
+                f,
+                "the finest level ({} voxels) does not fit the memory ceiling: level {level} ({} voxels) loaded \
+                     (--max-memory raises the ceiling, --level chooses a level)",
+                finest.map(|n| n.to_string()).join(" × "),
+                dims.map(|n| n.to_string()).join(" × ")
+            ),
+            _ => unreachable!("only the multiscale warnings"),
         }
     }
 }

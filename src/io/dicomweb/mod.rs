@@ -7,13 +7,12 @@
 //! as `multipart/related` in the transfer syntax it is stored in.
 
 mod cache;
-mod http;
 mod json;
 mod multipart;
 
 pub use cache::{Cache, DEFAULT_MAX_BYTES as DEFAULT_CACHE_BYTES};
 
-use super::{LoadError, LoadOptions};
+use super::{LoadError, LoadOptions, http};
 use crate::volume::Volume;
 use json::tag;
 use std::sync::Mutex;

@@ -1,9 +1,9 @@
-//! HTTP for DICOMweb: ureq over rustls with the `ring` provider and
-//! Mozilla's roots, the configured timeouts, credentials as a header, and
-//! every failure turned into a sentence that names the URL (never the
-//! credentials).
+//! HTTP for DICOMweb and OME-Zarr stores: ureq over rustls with the `ring`
+//! provider and Mozilla's roots, the configured timeouts, credentials as a
+//! header, and every failure turned into a sentence that names the URL
+//! (never the credentials).
 
-use super::{Credentials, NetworkOptions};
+use super::dicomweb::{self, Credentials, NetworkOptions};
 use crate::io::LoadError;
 use std::io::Read;
 use std::sync::Arc;
@@ -50,9 +50,20 @@ impl Client {
     /// GET `url` asking for `accept`; a status other than 2xx is an error
     /// saying what it means here.
     pub fn get(&self, url: &str, accept: &str) -> Result<Response, LoadError> {
+        self.get_if_found(url, accept, None)?
+            .ok_or_else(|| LoadError::remote(url, "not found on the server (HTTP 404)"))
+    }
+
+    /// [`Client::get`] with `None` for HTTP 404 (a key a store does not
+    /// hold) and `range` (`bytes=…`) sent as a Range header: a 206 answer
+    /// holds that range, a 200 the whole value (servers may ignore it).
+    pub fn get_if_found(&self, url: &str, accept: &str, range: Option<&str>) -> Result<Option<Response>, LoadError> {
         let mut request = self.agent.get(url).header("Accept", accept);
+        if let Some(range) = range {
+            request = request.header("Range", range);
+        }
         // Credentials given for one server go to that server only.
-        let ours = self.options.credentials_for.as_ref().is_none_or(|o| super::origin(url).as_ref() == Some(o));
+        let ours = self.options.credentials_for.as_ref().is_none_or(|o| dicomweb::origin(url).as_ref() == Some(o));
         let authorization = self.authorization.as_ref().filter(|_| ours);
         if let Some(a) = authorization {
             request = request.header("Authorization", a);
@@ -60,22 +71,24 @@ impl Client {
         let response = request.call().map_err(|e| self.failure(url, &e))?;
         let status = response.status().as_u16();
         if (200..300).contains(&status) {
-            return Ok(response);
+            return Ok(Some(response));
+        }
+        if status == 404 {
+            return Ok(None);
         }
         let reason = match status {
             401 | 403 if authorization.is_some() => format!(
                 "the server refused the credentials (HTTP {status}): check {} and {}, or {}",
-                super::USER_VAR,
-                super::PASSWORD_VAR,
-                super::TOKEN_VAR
+                dicomweb::USER_VAR,
+                dicomweb::PASSWORD_VAR,
+                dicomweb::TOKEN_VAR
             ),
             401 | 403 => format!(
                 "the server asks for credentials (HTTP {status}): set {} and {}, or {}",
-                super::USER_VAR,
-                super::PASSWORD_VAR,
-                super::TOKEN_VAR
+                dicomweb::USER_VAR,
+                dicomweb::PASSWORD_VAR,
+                dicomweb::TOKEN_VAR
             ),
-            404 => "not found on the server (HTTP 404)".to_string(),
             _ => format!("the server answered HTTP {status} {}", response.status().canonical_reason().unwrap_or("")),
         };
         Err(LoadError::remote(url, reason.trim_end()))

@@ -1,0 +1,382 @@
+//! OME-Zarr (NGFF 0.4 on Zarr v2, 0.5 on Zarr v3) multiscale images, from
+//! a folder (`*.zarr`, `*.ome.zarr`) or over HTTP(S) ([`http_store`]);
+//! written by [`write`] as 0.5 with a pyramid.
+//!
+//! The arrays are read with `zarrs` (every codec ome-zarr-py, ngff-zarr and
+//! tensorstore write: blosc, zstd, gzip, sharding); the NGFF metadata is
+//! parsed by [`metadata`]. A load takes one time point and one channel of
+//! one level: the finest that fits the memory ceiling unless a level is
+//! asked for, read slab by slab (progress, cancel). The space axes (z, y,
+//! x) become penumbra's (k, j, i); `scale` and `translation` in the axes'
+//! units become spacing and origin in mm, axis-aligned in LPS unless the
+//! store carries penumbra's patient frame.
+
+mod http_store;
+pub mod metadata;
+mod write;
+
+pub use write::write;
+
+use super::{LoadError, LoadOptions, limits};
+use crate::volume::{Level, Modality, TimePoint, ValueUnit, Volume, VoxelData, VoxelType, Warning};
+use glam::{DAffine3, DMat3, DVec3};
+use metadata::{AxisKind, Multiscale};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use zarrs::array::{Array, ArrayBytes, data_type};
+use zarrs::storage::ReadableStorageTraits;
+
+/// The largest chunk (or shard) accepted: decoding one allocates it whole.
+const CHUNK_CEILING_BYTES: u64 = 2 << 30;
+
+/// Where a store lies: a folder or a URL (errors name it).
+#[derive(Clone, Debug)]
+pub enum Location {
+    Folder(PathBuf),
+    Url(String),
+}
+
+impl Location {
+    fn error(&self, reason: impl Into<String>) -> LoadError {
+        match self {
+            Location::Folder(path) => LoadError::invalid(path, reason),
+            Location::Url(url) => LoadError::remote(url, reason),
+        }
+    }
+
+    fn path(&self) -> PathBuf {
+        match self {
+            Location::Folder(path) => path.clone(),
+            Location::Url(url) => PathBuf::from(url),
+        }
+    }
+}
+
+/// Whether the folder at `path` is a Zarr store: named `*.zarr` or holding
+/// Zarr metadata at its root.
+pub fn is_store(path: &Path) -> bool {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    name.ends_with(".zarr") || ["zarr.json", ".zgroup", ".zattrs"].iter().any(|f| path.join(f).is_file())
+}
+
+type Storage = Arc<dyn ReadableStorageTraits>;
+
+fn open_storage(location: &Location, options: &LoadOptions) -> Result<Storage, LoadError> {
+    match location {
+        Location::Folder(path) => {
+            let store = zarrs::filesystem::FilesystemStore::new(path)
+                .map_err(|e| location.error(format!("cannot open the store: {e}")))?;
+            Ok(Arc::new(store))
+        }
+        Location::Url(url) => {
+            let ceiling = limits::memory_limit(options).0;
+            Ok(Arc::new(http_store::HttpStore::new(url, &options.network, ceiling)))
+        }
+    }
+}
+
+/// An opened image: its metadata and each level's array.
+struct Image {
+    multiscale: Multiscale,
+    arrays: Vec<Array<dyn ReadableStorageTraits>>,
+    voxel_type: SourceType,
+}
+
+/// The arrays' element type as read, and as penumbra keeps it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SourceType {
+    Stored(VoxelType),
+    /// Narrowed to f32 with a warning.
+    F64,
+}
+
+fn source_type(array: &Array<dyn ReadableStorageTraits>) -> Option<SourceType> {
+    let t = array.data_type();
+    let table = [
+        (data_type::uint8(), VoxelType::U8),
+        (data_type::int8(), VoxelType::I8),
+        (data_type::uint16(), VoxelType::U16),
+        (data_type::int16(), VoxelType::I16),
+        (data_type::uint32(), VoxelType::U32),
+        (data_type::int32(), VoxelType::I32),
+        (data_type::float32(), VoxelType::F32),
+    ];
+    if *t == data_type::float64() {
+        return Some(SourceType::F64);
+    }
+    table.into_iter().find(|(d, _)| d == t).map(|(_, v)| SourceType::Stored(v))
+}
+
+fn open_image(location: &Location, storage: Storage) -> Result<Image, LoadError> {
+    let group = zarrs::group::Group::open(storage.clone(), "/")
+        .map_err(|e| location.error(format!("not a Zarr group at the store's root: {e}")))?;
+    let attributes = serde_json::Value::Object(group.attributes().clone());
+    let multiscale = metadata::parse(&attributes).map_err(|e| location.error(e))?;
+    let mut arrays = Vec::with_capacity(multiscale.datasets.len());
+    let mut voxel_type = None;
+    for dataset in &multiscale.datasets {
+        let fail = |why: String| location.error(format!("level '{}': {why}", dataset.path));
+        let array = Array::open(storage.clone(), &format!("/{}", dataset.path)).map_err(|e| fail(e.to_string()))?;
+        if array.dimensionality() != multiscale.axes.len() {
+            return Err(fail(format!(
+                "the array has {} dimensions but the metadata names {} axes",
+                array.dimensionality(),
+                multiscale.axes.len()
+            )));
+        }
+        let t = source_type(&array).ok_or_else(|| {
+            fail(format!(
+                "data type {} is not read (u8, i8, u16, i16, u32, i32, f32 and f64 are)",
+                array.data_type().name_v3().unwrap_or_default()
+            ))
+        })?;
+        if voxel_type.is_some_and(|v| v != t) {
+            return Err(fail("its data type differs from the finer levels'".to_string()));
+        }
+        voxel_type = Some(t);
+        let chunk = array.chunk_shape(&vec![0; array.dimensionality()]).map_err(|e| fail(e.to_string()))?;
+        let bytes = chunk.iter().try_fold(bytes_per_voxel(t), |n, d| n.checked_mul(d.get()));
+        if bytes.is_none_or(|b| b > CHUNK_CEILING_BYTES) {
+            let shape: Vec<u64> = chunk.iter().map(|d| d.get()).collect();
+            return Err(fail(format!(
+                "chunks of {shape:?} voxels are too large to decode (over {}): rewrite the store with smaller chunks",
+                crate::io::human_bytes(CHUNK_CEILING_BYTES)
+            )));
+        }
+        arrays.push(array);
+    }
+    let voxel_type = voxel_type.expect("the metadata has at least one level");
+    Ok(Image { multiscale, arrays, voxel_type })
+}
+
+fn bytes_per_voxel(t: SourceType) -> u64 {
+    match t {
+        SourceType::Stored(v) => v.size_bytes() as u64,
+        SourceType::F64 => 8,
+    }
+}
+
+/// Index of the axes of a kind (at most one time and one channel axis).
+fn axis_of(m: &Multiscale, kind: AxisKind) -> Option<usize> {
+    m.axes.iter().position(|a| a.kind == kind)
+}
+
+/// A level's dims as penumbra's (x, y, z) (1 for a 2D image's z).
+fn spatial_dims(m: &Multiscale, shape: &[u64]) -> [u64; 3] {
+    let space: Vec<u64> =
+        m.axes.iter().zip(shape).filter(|(a, _)| a.kind == AxisKind::Space).map(|(_, n)| *n).collect();
+    let mut dims = [1u64; 3];
+    for (d, n) in dims.iter_mut().zip(space.iter().rev()) {
+        *d = *n;
+    }
+    dims
+}
+
+/// Per-axis values of the space axes as (x, y, z), in mm where the axis has
+/// a unit (else as given: mm assumed); `missing` fills a 2D image's z.
+fn spatial(m: &Multiscale, values: &[f64], missing: f64) -> DVec3 {
+    let space: Vec<f64> = m
+        .axes
+        .iter()
+        .zip(values)
+        .filter(|(a, _)| a.kind == AxisKind::Space)
+        .map(|(a, v)| v * a.to_mm_or_s.unwrap_or(1.0))
+        .collect();
+    let mut xyz = [missing; 3];
+    for (d, v) in xyz.iter_mut().zip(space.iter().rev()) {
+        *d = *v;
+    }
+    DVec3::from_array(xyz)
+}
+
+/// Every level's dims and spacing, finest first.
+fn levels(image: &Image) -> Vec<Level> {
+    let m = &image.multiscale;
+    image
+        .arrays
+        .iter()
+        .zip(&m.datasets)
+        .map(|(a, d)| Level {
+            dims: spatial_dims(m, a.shape()).map(|n| n as usize),
+            spacing_mm: spatial(m, &d.scale, 1.0).to_array(),
+        })
+        .collect()
+}
+
+/// World-from-index of `level`: NGFF's scale and translation on LPS axes,
+/// or penumbra's patient frame moved by the level's translation.
+fn geometry(m: &Multiscale, level: usize) -> DAffine3 {
+    let d = &m.datasets[level];
+    let spacing = spatial(m, &d.scale, 1.0);
+    let translation = spatial(m, &d.translation, 0.0);
+    match &m.patient {
+        None => DAffine3::from_mat3_translation(DMat3::from_diagonal(spacing), translation),
+        Some(p) => {
+            let direction = DMat3::from_cols_array_2d(&p.direction);
+            let shift = translation - spatial(m, &m.datasets[0].translation, 0.0);
+            let origin = DVec3::from_array(p.origin_mm) + direction * shift;
+            DAffine3::from_mat3_translation(direction * DMat3::from_diagonal(spacing), origin)
+        }
+    }
+}
+
+/// The level to load: the one asked for (refused when it does not fit),
+/// else the finest that fits the memory ceiling.
+fn choose_level(image: &Image, location: &Location, options: &LoadOptions) -> Result<usize, LoadError> {
+    let m = &image.multiscale;
+    let levels = image.arrays.len();
+    let stored = match image.voxel_type {
+        SourceType::Stored(v) => v,
+        SourceType::F64 => VoxelType::F32,
+    };
+    let fits =
+        |l: usize| limits::check_dims(&location.path(), spatial_dims(m, image.arrays[l].shape()), stored, options);
+    if let Some(l) = options.level {
+        if l >= levels {
+            return Err(location.error(format!("level {l} does not exist: the store has {levels} (0–{})", levels - 1)));
+        }
+        return fits(l).map(|_| l);
+    }
+    let mut refusal = None;
+    for l in 0..levels {
+        match fits(l) {
+            Ok(_) => return Ok(l),
+            Err(e) => refusal = Some(e),
+        }
+    }
+    Err(refusal.expect("at least one level"))
+}
+
+/// Loads one time point and channel of one level of the OME-Zarr image at
+/// `location`.
+pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadError> {
+    let storage = open_storage(location, options)?;
+    let image = open_image(location, storage)?;
+    let m = &image.multiscale;
+    let level = choose_level(&image, location, options)?;
+    let array = &image.arrays[level];
+    let shape = array.shape().to_vec();
+
+    let mut warnings = Vec::new();
+    if level > 0 && options.level.is_none() {
+        warnings.push(Warning::CoarserLevel {
+            level,
+            dims: spatial_dims(m, &shape).map(|n| n as usize),
+            finest: spatial_dims(m, image.arrays[0].shape()).map(|n| n as usize),
+        });
+    }
+    let no_unit: Vec<String> =
+        m.axes.iter().filter(|a| a.kind == AxisKind::Space && a.to_mm_or_s.is_none()).map(|a| a.name.clone()).collect();
+    if !no_unit.is_empty() {
+        warnings.push(Warning::NoUnit { axes: no_unit });
+    }
+
+    let time_axis = axis_of(m, AxisKind::Time);
+    let count = time_axis.map_or(1, |a| shape[a] as usize);
+    let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
+    let channel = match axis_of(m, AxisKind::Channel).map(|a| shape[a]) {
+        None | Some(1) => options
+            .channel
+            .filter(|c| *c > 0)
+            .map_or(Ok(0), |c| Err(location.error(format!("channel {c} does not exist: the image has one"))))?,
+        Some(n) => match options.channel {
+            Some(c) if (c as u64) < n => c,
+            Some(c) => {
+                return Err(location.error(format!("channel {c} does not exist: the image has {n} (0–{})", n - 1)));
+            }
+            None => {
+                return Err(
+                    location.error(format!("the image has {n} channels: choose one with --channel (0–{})", n - 1))
+                );
+            }
+        },
+    };
+    let fixed = |axis: usize| match m.axes[axis].kind {
+        AxisKind::Time => Some(t as u64),
+        AxisKind::Channel => Some(channel as u64),
+        AxisKind::Space => None,
+    };
+    let voxels = read_level(location, array, &shape, &fixed, image.voxel_type, options)?;
+    if image.voxel_type == SourceType::F64 {
+        warnings.push(Warning::NarrowedToF32);
+    }
+
+    let dims = spatial_dims(m, &shape).map(|n| n as usize);
+    let mut volume = Volume::new(dims, voxels, geometry(m, level)).map_err(|e| location.error(e.to_string()))?;
+    if let Some(modality) = m.patient.as_ref().and_then(|p| p.modality.as_deref()) {
+        volume = volume.with_modality(Modality::from_dicom(modality));
+        if volume.modality() == Modality::Ct {
+            volume = volume.with_unit(ValueUnit::Hounsfield);
+        }
+    }
+    let times_s = time_axis.and_then(|a| {
+        let step = m.datasets[level].scale[a] * m.axes[a].to_mm_or_s?;
+        (count > 1).then(|| (0..count).map(|i| i as f64 * step).collect())
+    });
+    for w in warnings {
+        volume.push_warning(w);
+    }
+    Ok(volume.with_time(TimePoint { index: t, count, times_s }).with_levels(levels(&image), level))
+}
+
+/// The level's voxels at the fixed time point and channel, read a slab of
+/// chunks along z at a time (progress and cancel between slabs).
+fn read_level(
+    location: &Location,
+    array: &Array<dyn ReadableStorageTraits>,
+    shape: &[u64],
+    fixed: &dyn Fn(usize) -> Option<u64>,
+    source: SourceType,
+    options: &LoadOptions,
+) -> Result<VoxelData, LoadError> {
+    let n = shape.len();
+    let spatial: Vec<usize> = (0..n).filter(|&a| fixed(a).is_none()).collect();
+    // The slowest space axis (z, or y of a 2D image), cut in chunk-high slabs.
+    let slow = spatial[0];
+    let chunk = array.chunk_shape(&vec![0; n]).map_err(|e| location.error(e.to_string()))?;
+    let slab = chunk[slow].get();
+    let total = shape[slow];
+    let per_slab: u64 = spatial[1..].iter().map(|&a| shape[a]).product();
+    let stored = match source {
+        SourceType::Stored(v) => v,
+        SourceType::F64 => VoxelType::F32,
+    };
+    let mut voxels = VoxelData::zeroed(stored, (total * per_slab) as usize);
+    let mut done = 0;
+    while done < total {
+        if options.cancelled() {
+            return Err(LoadError::Cancelled { path: location.path() });
+        }
+        let end = (done + slab).min(total);
+        let subset: Vec<std::ops::Range<u64>> = (0..n)
+            .map(|a| match fixed(a) {
+                Some(i) => i..i + 1,
+                None if a == slow => done..end,
+                None => 0..shape[a],
+            })
+            .collect();
+        let decoded: ArrayBytes = array
+            .retrieve_array_subset(&subset)
+            .map_err(|e| location.error(format!("reading {subset:?}: {}", crate::io::error_chain(&e))))?;
+        let bytes = decoded.into_fixed().map_err(|_| location.error("the array's elements are not of a fixed size"))?;
+        let (from, to) = ((done * per_slab) as usize, (end * per_slab) as usize);
+        let expected = (to - from) * bytes_per_voxel(source) as usize;
+        if bytes.len() != expected {
+            return Err(location.error(format!("{subset:?} decoded to {} bytes, not {expected}", bytes.len())));
+        }
+        // zarrs decodes to native byte order.
+        match (&mut voxels, source) {
+            (VoxelData::F32(out), SourceType::F64) => {
+                let wide: Vec<f64> = bytemuck::pod_collect_to_vec(&bytes);
+                out[from..to].iter_mut().zip(wide).for_each(|(o, v)| *o = v as f32);
+            }
+            (out, _) => {
+                let size = stored.size_bytes();
+                out.as_bytes_mut()[from * size..to * size].copy_from_slice(&bytes);
+            }
+        }
+        done = end;
+        options.report("reading chunks", done, total);
+    }
+    Ok(voxels)
+}
