@@ -296,7 +296,8 @@ pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadEr
         AxisKind::Channel => Some(channel as u64),
         AxisKind::Space => None,
     };
-    let voxels = read_level(location, array, &shape, &fixed, image.voxel_type, options)?;
+    let name = &m.datasets[level].path;
+    let voxels = read_level(location, name, array, &shape, &fixed, image.voxel_type, options)?;
     if image.voxel_type == SourceType::F64 {
         warnings.push(Warning::NarrowedToF32);
     }
@@ -323,6 +324,7 @@ pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadEr
 /// chunks along z at a time (progress and cancel between slabs).
 fn read_level(
     location: &Location,
+    name: &str,
     array: &Array<dyn ReadableStorageTraits>,
     shape: &[u64],
     fixed: &dyn Fn(usize) -> Option<u64>,
@@ -355,9 +357,9 @@ fn read_level(
                 None => 0..shape[a],
             })
             .collect();
-        let decoded: ArrayBytes = array
-            .retrieve_array_subset(&subset)
-            .map_err(|e| location.error(format!("reading {subset:?}: {}", crate::io::error_chain(&e))))?;
+        let decoded: ArrayBytes = array.retrieve_array_subset(&subset).map_err(|e| {
+            location.error(format!("level '{name}', voxels {subset:?}: {}", crate::io::error_chain(&e)))
+        })?;
         let bytes = decoded.into_fixed().map_err(|_| location.error("the array's elements are not of a fixed size"))?;
         let (from, to) = ((done * per_slab) as usize, (end * per_slab) as usize);
         let expected = (to - from) * bytes_per_voxel(source) as usize;

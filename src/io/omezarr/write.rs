@@ -315,4 +315,20 @@ mod tests {
         let (grid, inner) = layout(&[100, 600, 600], 64);
         assert_eq!((grid, inner), (vec![128, 256, 256], Some(vec![64, 64, 64])));
     }
+
+    #[test]
+    fn a_sharded_store_reads_back_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let dims = [100, 70, 66];
+        let values: Vec<i16> = (0..100 * 70 * 66).map(|i| (i % 6007) as i16 - 3000).collect();
+        let v = Volume::axis_aligned(dims, VoxelData::I16(values), glam::DVec3::new(0.5, 0.6, 0.7), glam::DVec3::ONE)
+            .unwrap();
+        let path = dir.path().join("s.ome.zarr");
+        write_with(&v, &[v.voxels()], None, &path, false, 4).unwrap();
+        let meta = std::fs::read_to_string(path.join("s0/zarr.json")).unwrap();
+        assert!(meta.contains("sharding_indexed"), "{meta}");
+        let back = crate::io::load(&path, &Default::default()).unwrap();
+        assert_eq!((back.voxels(), back.world_from_index()), (v.voxels(), v.world_from_index()));
+        assert_eq!(back.levels().0.len(), pyramid_dims(dims).len());
+    }
 }
