@@ -13,6 +13,7 @@ mod warning;
 use glam::{DAffine3, DMat3, DVec3};
 use std::fmt;
 
+pub use resample::downsample_voxels;
 pub use stats::{Histogram, ValueRange};
 pub use trilinear::{Trilinear, mix};
 pub use voxels::{Voxel, VoxelData, VoxelType};

@@ -11,8 +11,7 @@ impl Volume {
     pub fn downsampled(&self, factors: [usize; 3]) -> Volume {
         let f = factors.map(|x| x.max(1));
         let d = self.dims();
-        let out_dims = [d[0].div_ceil(f[0]), d[1].div_ceil(f[1]), d[2].div_ceil(f[2])];
-        let voxels = crate::with_voxels!(self.voxels(), |values| average(values, d, out_dims, f));
+        let (voxels, out_dims) = downsample_voxels(self.voxels(), d, f);
         let scale = DVec3::new(f[0] as f64, f[1] as f64, f[2] as f64);
         let index_of_new = DAffine3::from_mat3_translation(DMat3::from_diagonal(scale), (scale - 1.0) / 2.0);
         let mut v = Volume::new(out_dims, voxels, self.world_from_index() * index_of_new)
@@ -29,6 +28,13 @@ impl Volume {
         }
         v
     }
+}
+
+/// The voxels of a `dims` grid averaged in blocks of `factors` (each at
+/// least 1), and the dims they make.
+pub fn downsample_voxels(data: &VoxelData, dims: [usize; 3], factors: [usize; 3]) -> (VoxelData, [usize; 3]) {
+    let out: [usize; 3] = std::array::from_fn(|a| dims[a].div_ceil(factors[a]));
+    (crate::with_voxels!(data, |values| average(values, dims, out, factors)), out)
 }
 
 fn average<T: Voxel>(values: &[T], d: [usize; 3], out: [usize; 3], f: [usize; 3]) -> VoxelData {

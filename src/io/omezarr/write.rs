@@ -8,8 +8,7 @@
 //! into place.
 
 use crate::io::SaveError;
-use crate::volume::{Volume, Voxel, VoxelData, VoxelType};
-use rayon::prelude::*;
+use crate::volume::{Volume, VoxelData, VoxelType, downsample_voxels};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -26,8 +25,8 @@ const SHARD_ABOVE_CHUNKS: u64 = 512;
 const SHARD_CHUNKS: u64 = 4;
 const ZSTD_LEVEL: i32 = 3;
 
-/// One level's voxels per time point, and its dims and the factor each axis
-/// has been shrunk by from the finest.
+/// A coarser level's voxels per time point, its dims and the factor each
+/// axis has been shrunk by from the finest.
 struct LevelData {
     frames: Vec<VoxelData>,
     dims: [usize; 3],
@@ -44,47 +43,19 @@ pub fn pyramid_dims(dims: [usize; 3]) -> Vec<[usize; 3]> {
     levels
 }
 
-/// The mean over 2 voxels along each axis in `halve` (one at an odd end).
-fn halved<T: Voxel>(src: &[T], dims: [usize; 3], halve: [bool; 3]) -> Vec<T> {
-    let out_dims: [usize; 3] = std::array::from_fn(|a| if halve[a] { dims[a].div_ceil(2) } else { dims[a] });
-    let [nx, ny, _] = dims;
-    let [ox, oy, oz] = out_dims;
-    let span = |a: usize, o: usize| {
-        let f = if halve[a] { 2 } else { 1 };
-        (o * f)..((o * f + f).min(dims[a]))
-    };
-    let integral = T::TYPE != VoxelType::F32;
-    let mut out = vec![T::from_f64(0.0); ox * oy * oz];
-    out.par_chunks_mut(ox * oy).enumerate().for_each(|(z, plane)| {
-        for y in 0..oy {
-            for x in 0..ox {
-                let (mut sum, mut count) = (0.0f64, 0u32);
-                for k in span(2, z) {
-                    for j in span(1, y) {
-                        for i in span(0, x) {
-                            sum += src[(k * ny + j) * nx + i].to_f64();
-                            count += 1;
-                        }
-                    }
-                }
-                let mean = sum / f64::from(count);
-                plane[y * ox + x] = T::from_f64(if integral { mean.round() } else { mean });
-            }
-        }
-    });
-    out
-}
-
-fn levels(frames: &[&VoxelData], dims: [usize; 3]) -> Vec<LevelData> {
+/// The coarser levels (level 0 is the frames themselves), each halving
+/// the previous one's long axes by the mean.
+fn coarser_levels(frames: &[&VoxelData], dims: [usize; 3]) -> Vec<LevelData> {
     let all = pyramid_dims(dims);
-    let mut out = vec![LevelData { frames: frames.iter().map(|f| (*f).clone()).collect(), dims, factor: [1; 3] }];
-    for next in &all[1..] {
-        let prev = out.last().expect("level 0");
-        let halve: [bool; 3] = std::array::from_fn(|a| next[a] != prev.dims[a]);
-        let frames =
-            prev.frames.iter().map(|f| crate::with_voxels!(f, |s| Voxel::wrap(halved(s, prev.dims, halve)))).collect();
-        let factor = std::array::from_fn(|a| prev.factor[a] * if halve[a] { 2 } else { 1 });
-        out.push(LevelData { frames, dims: *next, factor });
+    let mut out: Vec<LevelData> = Vec::new();
+    for pair in all.windows(2) {
+        let halve: [usize; 3] = std::array::from_fn(|a| if pair[1][a] != pair[0][a] { 2 } else { 1 });
+        let frames = match out.last() {
+            None => frames.iter().map(|f| downsample_voxels(f, pair[0], halve).0).collect(),
+            Some(prev) => prev.frames.iter().map(|f| downsample_voxels(f, pair[0], halve).0).collect(),
+        };
+        let factor = std::array::from_fn(|a| out.last().map_or(1, |p: &LevelData| p.factor[a]) * halve[a]);
+        out.push(LevelData { frames, dims: pair[1], factor });
     }
     out
 }
@@ -117,7 +88,7 @@ fn layout(shape: &[u64], shard_above: u64) -> (Vec<u64>, Option<Vec<u64>>) {
 
 /// The NGFF metadata: axes, each level's scale and translation (z y x in
 /// mm, t in s), and penumbra's patient frame.
-fn attributes(volume: &Volume, levels: &[LevelData], times: usize, step_s: Option<f64>, name: &str) -> Value {
+fn attributes(volume: &Volume, factors: &[[usize; 3]], times: usize, step_s: Option<f64>, name: &str) -> Value {
     let spacing = volume.spacing_mm();
     let origin = volume.origin_mm();
     let mut axes = Vec::new();
@@ -130,14 +101,14 @@ fn attributes(volume: &Volume, levels: &[LevelData], times: usize, step_s: Optio
     for a in ["z", "y", "x"] {
         axes.push(json!({"name": a, "type": "space", "unit": "millimeter"}));
     }
-    let datasets: Vec<Value> = levels
+    let datasets: Vec<Value> = factors
         .iter()
         .enumerate()
-        .map(|(l, level)| {
+        .map(|(l, factor)| {
             // z y x: the coarse voxel's centre is the mean of the fine voxels it covers.
-            let mut scale: Vec<f64> = (0..3).rev().map(|a| spacing[a] * level.factor[a] as f64).collect();
+            let mut scale: Vec<f64> = (0..3).rev().map(|a| spacing[a] * factor[a] as f64).collect();
             let mut translation: Vec<f64> =
-                (0..3).rev().map(|a| origin[a] + 0.5 * (level.factor[a] as f64 - 1.0) * spacing[a]).collect();
+                (0..3).rev().map(|a| origin[a] + 0.5 * (factor[a] as f64 - 1.0) * spacing[a]).collect();
             if times > 1 {
                 scale.insert(0, step_s.unwrap_or(1.0));
                 translation.insert(0, 0.0);
@@ -206,16 +177,19 @@ fn write_store(
 ) -> Result<(), SaveError> {
     let fail = |e: &dyn std::error::Error| SaveError::io(path, std::io::Error::other(crate::io::error_chain(e)));
     let store = Arc::new(zarrs::filesystem::FilesystemStore::new(dir).map_err(|e| fail(&e))?);
-    let levels = levels(frames, volume.dims());
+    let coarser = coarser_levels(frames, volume.dims());
+    let finest = std::iter::once((frames.to_vec(), volume.dims()));
+    let levels = finest.chain(coarser.iter().map(|l| (l.frames.iter().collect(), l.dims)));
     let times = frames.len();
     let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let name = name.trim_end_matches(".zarr").trim_end_matches(".ome").to_string();
-    for (l, level) in levels.iter().enumerate() {
-        let [nx, ny, nz] = level.dims.map(|n| n as u64);
+    for (l, (level_frames, dims)) in levels.enumerate() {
+        let level_frames: Vec<&VoxelData> = level_frames;
+        let [nx, ny, nz] = dims.map(|n| n as u64);
         let shape: Vec<u64> = if times > 1 { vec![times as u64, nz, ny, nx] } else { vec![nz, ny, nx] };
         let (grid, inner) = layout(&shape, shard_above);
         let names: Vec<&str> = if times > 1 { vec!["t", "z", "y", "x"] } else { vec!["z", "y", "x"] };
-        let voxel_type = level.frames[0].voxel_type();
+        let voxel_type = level_frames[0].voxel_type();
         let array = ArrayBuilder::new(shape.clone(), grid, zarr_type(voxel_type), zero(voxel_type))
             .subchunk_shape(inner)
             .bytes_to_bytes_codecs(vec![Arc::new(ZstdCodec::new(ZSTD_LEVEL, false))])
@@ -223,7 +197,7 @@ fn write_store(
             .build(store.clone(), &format!("/s{l}"))
             .map_err(|e| fail(&e))?;
         array.store_metadata().map_err(|e| fail(&e))?;
-        for (t, frame) in level.frames.iter().enumerate() {
+        for (t, frame) in level_frames.iter().enumerate() {
             let mut subset: Vec<std::ops::Range<u64>> = vec![0..nz, 0..ny, 0..nx];
             if times > 1 {
                 subset.insert(0, t as u64..t as u64 + 1);
@@ -232,7 +206,8 @@ fn write_store(
             stored.map_err(|e| fail(&e))?;
         }
     }
-    let attributes = attributes(volume, &levels, times, step_s, &name);
+    let factors: Vec<[usize; 3]> = std::iter::once([1; 3]).chain(coarser.iter().map(|l| l.factor)).collect();
+    let attributes = attributes(volume, &factors, times, step_s, &name);
     let Value::Object(attributes) = attributes else { unreachable!("an object") };
     zarrs::group::GroupBuilder::new()
         .attributes(attributes)
@@ -296,15 +271,6 @@ mod tests {
     fn the_pyramid_halves_long_axes_until_none_passes_64() {
         assert_eq!(pyramid_dims([64, 10, 1]), [[64, 10, 1]]);
         assert_eq!(pyramid_dims([512, 300, 65]), [[512, 300, 65], [256, 150, 33], [128, 75, 33], [64, 38, 33]]);
-    }
-
-    #[test]
-    fn halving_takes_the_mean_and_keeps_an_odd_end() {
-        let src: Vec<u16> = vec![1, 2, 3, 10, 20, 30];
-        assert_eq!(halved(&src, [3, 2, 1], [true, false, false]), [2, 3, 15, 30]);
-        assert_eq!(halved(&src, [3, 2, 1], [true, true, false]), [8, 17]);
-        let f: Vec<f32> = vec![1.0, 2.0];
-        assert_eq!(halved(&f, [2, 1, 1], [true, false, false]), [1.5]);
     }
 
     #[test]
