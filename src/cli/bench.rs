@@ -35,6 +35,10 @@ pub struct BenchArgs {
     /// Benchmark a file instead (768×407, anterior view).
     #[arg(long = "input", num_args = 1.., value_name = "PATH")]
     input: Vec<std::path::PathBuf>,
+    /// The GPU memory the volume may take (as `render --gpu-memory`):
+    /// frame times and `gpu_memory_bytes` within that budget.
+    #[arg(long, value_name = "SIZE", value_parser = penumbra::io::parse_bytes)]
+    gpu_memory: Option<u64>,
 }
 
 /// `bench --config`: one of the built-in configurations.
@@ -98,6 +102,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
         None => Vec::new(),
     };
     let mut renderer = ctx.map(Renderer::new);
+    if let Some(r) = renderer.as_mut() {
+        r.set_volume_budget(args.gpu_memory);
+    }
     let cpu = args.backend != BackendChoice::Gpu;
     let opts = BenchOptions { warmup: args.warmup, frames: args.frames.max(1), only: args.only.clone(), auto_uses_gpu };
     let jobs = jobs(&args)?;

@@ -70,6 +70,7 @@ pub fn run(args: MovieArgs) -> Result<()> {
     let start = std::time::Instant::now();
     let images = gpu_or_cpu(
         out.backend,
+        out.gpu_memory,
         &volumes[0],
         |renderer| {
             renderer.set_transfer_function(&tf, volumes[0].value_range());

@@ -13,6 +13,11 @@ pub struct ImageOutput {
     /// The CPU finishes the job if the GPU fails.
     #[arg(long, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
+    /// The GPU memory the volume may take (e.g. 512MiB; its texture and
+    /// surface field): a larger volume is drawn from a copy downsampled by
+    /// the mean that fits. Default: what the adapter allows.
+    #[arg(long, value_name = "SIZE", value_parser = penumbra::io::parse_bytes)]
+    pub gpu_memory: Option<u64>,
     /// Output file: a PNG (`movie`: .gif, or .png for an animated PNG).
     #[arg(short, long)]
     pub output: PathBuf,

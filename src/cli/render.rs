@@ -6,6 +6,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use penumbra::frame::{FrameParams, FramePlan, Mode};
 use penumbra::geometry::{Camera, Projection};
+use penumbra::io::human_bytes;
 use penumbra::phantom::PhantomKind;
 use penumbra::preset::Preset;
 use penumbra::render::{BackendChoice, Chosen, GpuContext, RenderError, Renderer};
@@ -203,6 +204,7 @@ impl RenderArgs {
 /// way, and stderr says which renderer did it and why.
 pub fn gpu_or_cpu<T>(
     backend: BackendChoice,
+    gpu_memory: Option<u64>,
     volume: &Volume,
     gpu: impl FnOnce(&mut Renderer) -> Result<T, RenderError>,
     cpu: impl FnOnce() -> T,
@@ -210,7 +212,8 @@ pub fn gpu_or_cpu<T>(
     match penumbra::render::choose(backend) {
         Chosen::Gpu(ctx) => {
             eprintln!("backend: GPU, {}", ctx.describe());
-            match penumbra::render::contained(|| gpu_renderer(*ctx, volume).and_then(|mut r| gpu(&mut r))) {
+            let run = || gpu_renderer(*ctx, volume, gpu_memory).and_then(|mut r| gpu(&mut r));
+            match penumbra::render::contained(run) {
                 Ok(done) => return done,
                 Err(e) => {
                     eprintln!("warning: the GPU failed ({e}); finishing on the CPU");
@@ -223,8 +226,9 @@ pub fn gpu_or_cpu<T>(
     cpu()
 }
 
-fn gpu_renderer(ctx: GpuContext, volume: &Volume) -> Result<Renderer, RenderError> {
+fn gpu_renderer(ctx: GpuContext, volume: &Volume, gpu_memory: Option<u64>) -> Result<Renderer, RenderError> {
     let mut renderer = Renderer::new(ctx);
+    renderer.set_volume_budget(gpu_memory);
     for w in renderer.set_volume(volume)? {
         eprintln!("warning: {w}");
     }
@@ -279,10 +283,19 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let (image, elapsed) = gpu_or_cpu(
         args.out.backend,
+        args.out.gpu_memory,
         &volume,
         |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());
-            renderer.render(&params).map(|frame| (frame.image, frame.gpu_time))
+            let frame = renderer.render(&params)?;
+            let budget = args.out.gpu_memory.map_or(String::new(), |b| format!(" of the {} budget", human_bytes(b)));
+            eprintln!(
+                "GPU memory: {} (the volume {}{budget}; targets and tables {})",
+                human_bytes(renderer.gpu_bytes()),
+                human_bytes(renderer.volume_bytes()),
+                human_bytes(renderer.gpu_bytes() - renderer.volume_bytes())
+            );
+            Ok((frame.image, frame.gpu_time))
         },
         || cpu(&volume, &tf, &plan),
     );

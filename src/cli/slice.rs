@@ -152,6 +152,7 @@ pub fn run(args: SliceArgs) -> Result<()> {
     };
     let values = super::render::gpu_or_cpu(
         args.out.backend,
+        args.out.gpu_memory,
         &volume,
         |renderer| renderer.reslice(&request),
         || reslice(&volume, &request),

@@ -52,6 +52,9 @@ pub struct Renderer {
     reslicer: Reslicer,
     /// Pipelines specialised per kind of frame (else the general ones).
     specialised: bool,
+    /// The most bytes the volume's textures may take (`--gpu-memory`);
+    /// `None`: as much as the adapter allows.
+    volume_budget: Option<u64>,
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -127,6 +130,7 @@ impl Renderer {
             gradient_opacity: None,
             reslicer: Reslicer::default(),
             specialised: true,
+            volume_budget: None,
             ctx,
         }
     }
@@ -149,13 +153,25 @@ impl Renderer {
         volume + targets + self.lut.size() + self.taps.size() + self.ranges.size()
     }
 
+    /// Limits the GPU memory the volumes uploaded from now on take (the
+    /// volume and its surface field): a larger one is drawn from a copy
+    /// downsampled by the mean until it fits.
+    pub fn set_volume_budget(&mut self, bytes: Option<u64>) {
+        self.volume_budget = bytes;
+    }
+
+    /// Bytes the uploaded volume's textures take.
+    pub fn volume_bytes(&self) -> u64 {
+        self.volume.as_ref().map_or(0, |v| v.bytes)
+    }
+
     /// Uploads a volume (replacing the previous one); returns warnings such
-    /// as a downsampling to fit the adapter.
+    /// as a downsampling to fit the adapter or the budget.
     pub fn set_volume(&mut self, volume: &Volume) -> Result<Vec<String>, RenderError> {
         self.volume = None;
         self.frame_bind_group = None;
         self.ctx.check()?;
-        let (gpu, warnings) = upload(&self.ctx, volume)?;
+        let (gpu, warnings) = upload(&self.ctx, volume, self.volume_budget)?;
         let kind = gpu.kind;
         if !self.pipelines.contains_key(&kind) {
             let p = VolumePipelines::new(

@@ -59,12 +59,57 @@ const SLAB_BYTES: usize = 64 << 20;
 /// Do not shrink below this many voxels per axis while retrying after out-of-memory.
 const MIN_DIM: usize = 16;
 
-/// Uploads `volume`; returns the texture and what had to be given up.
-pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<String>), RenderError> {
+/// Bytes the textures of a `dims` volume take: its texels and the surface
+/// field at half resolution.
+fn texture_bytes(dims: [usize; 3], layout: TexelLayout) -> u64 {
+    let texel = layout.format.block_copy_size(None).unwrap_or(4) as u64;
+    let voxels: u64 = dims.iter().map(|&d| d as u64).product();
+    let surface: u64 = dims.iter().map(|&d| d.div_ceil(2) as u64).product();
+    voxels * texel + surface
+}
+
+/// Downsampling factors (powers of 2 per axis) for textures within
+/// `budget` bytes: the axes longer than [`MIN_DIM`] halve together, as in
+/// a pyramid, until it fits or none can.
+fn budget_factors(dims: [usize; 3], start: [usize; 3], layout: TexelLayout, budget: u64) -> [usize; 3] {
+    let mut factors = start;
+    loop {
+        let d: [usize; 3] = std::array::from_fn(|a| dims[a].div_ceil(factors[a]));
+        if texture_bytes(d, layout) <= budget || d.iter().all(|&n| n <= MIN_DIM) {
+            return factors;
+        }
+        factors = std::array::from_fn(|a| if d[a] > MIN_DIM { factors[a] * 2 } else { factors[a] });
+    }
+}
+
+/// Uploads `volume`, within `budget` bytes of textures where given;
+/// returns the texture and what had to be given up.
+pub fn upload(ctx: &GpuContext, volume: &Volume, budget: Option<u64>) -> Result<(GpuVolume, Vec<String>), RenderError> {
     let mut warnings = Vec::new();
     let max = ctx.limits.max_texture_dimension_3d as usize;
     let dims = volume.dims();
     let mut factors = dims.map(|d| d.div_ceil(max).max(1));
+    if let Some(budget) = budget {
+        let layout = texel_layout(volume.voxel_type(), ctx.features);
+        let fitted = budget_factors(dims, factors, layout, budget);
+        if fitted != factors {
+            let d: [usize; 3] = std::array::from_fn(|a| dims[a].div_ceil(fitted[a]));
+            warnings.push(format!(
+                "volume {}×{}×{} needs {} of GPU memory, over the --gpu-memory budget of {}: rendering a {}×{}×{} copy \
+                 downsampled by the mean ({})",
+                dims[0],
+                dims[1],
+                dims[2],
+                crate::io::human_bytes(texture_bytes(dims, layout)),
+                crate::io::human_bytes(budget),
+                d[0],
+                d[1],
+                d[2],
+                crate::io::human_bytes(texture_bytes(d, layout))
+            ));
+            factors = fitted;
+        }
+    }
     loop {
         let shrunk;
         let v = if factors == [1, 1, 1] {
@@ -74,7 +119,7 @@ pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<(GpuVolume, Vec<Strin
             &shrunk
         };
         let d = v.dims();
-        if factors != [1, 1, 1] && warnings.is_empty() && dims.iter().any(|&x| x > max) {
+        if dims.iter().any(|&x| x > max) && !warnings.iter().any(|w| w.contains("texture limit")) {
             warnings.push(format!(
                 "volume {}×{}×{} exceeds the adapter's 3D texture limit of {max}: rendering a {}×{}×{} downsampled copy",
                 dims[0], dims[1], dims[2], d[0], d[1], d[2]
