@@ -27,6 +27,16 @@ fn load(path: &Path, options: LoadOptions) -> Result<Volume, LoadError> {
     io::load(path, &options)
 }
 
+/// Options loading resolution level `l`.
+fn level(l: usize) -> LoadOptions {
+    LoadOptions { part: io::Part { level: Some(l), ..Default::default() }, ..Default::default() }
+}
+
+/// Options loading channel `c`.
+fn channel(c: usize) -> LoadOptions {
+    LoadOptions { part: io::Part { channel: Some(c), ..Default::default() }, ..Default::default() }
+}
+
 fn every_voxel(v: &Volume, value: impl Fn(usize, usize, usize) -> f64, what: &str) {
     let [nx, ny, nz] = v.dims();
     for z in 0..nz {
@@ -61,13 +71,13 @@ fn ome_zarr_py_stores_read_with_their_dims_spacing_levels_and_values() {
         assert_eq!((dims, loaded), (vec![[40, 30, 20], [20, 15, 10], [10, 7, 5], [5, 3, 2]], 0), "{name}");
 
         // A level asked for: its dims, spacing and translation (µm → mm).
-        let l2 = load(&fixture(name), LoadOptions { level: Some(2), ..Default::default() }).unwrap();
+        let l2 = load(&fixture(name), level(2)).unwrap();
         assert_eq!(l2.dims(), [10, 7, 5], "{name}");
         assert_close(l2.spacing_mm(), DVec3::new(2.0, 3.0, 10.0), name);
         assert_close(l2.origin_mm(), DVec3::new(0.75, 1.15, 3.75), name);
         let (lo, hi) = (v.stored_range(), l2.stored_range());
         assert!(hi.min >= lo.min && hi.max <= lo.max, "{name}: level 2's values come from level 0's");
-        let e = load(&fixture(name), LoadOptions { level: Some(4), ..Default::default() }).unwrap_err();
+        let e = load(&fixture(name), level(4)).unwrap_err();
         assert!(e.to_string().contains("level 4 does not exist: the store has 4 (0–3)"), "{e}");
 
         // The finest level that fits the memory ceiling, with a warning;
@@ -100,11 +110,11 @@ fn ome_zarr_py_stores_read_with_their_dims_spacing_levels_and_values() {
     let e = load(&channels, LoadOptions::default()).unwrap_err();
     assert!(e.to_string().contains("has 2 channels: choose one with --channel (0–1)"), "{e}");
     assert!(e.to_string().contains("channels-no-unit-v05.ome.zarr"), "the error names the store: {e}");
-    let v = load(&channels, LoadOptions { channel: Some(1), ..Default::default() }).unwrap();
+    let v = load(&channels, channel(1)).unwrap();
     assert_eq!(v.dims(), [12, 10, 8]);
     every_voxel(&v, |x, y, z| expected(0, 1, z, y, x) + 1000.0, "channel 1");
     assert_eq!(v.warnings(), [Warning::NoUnit { axes: vec!["z".into(), "y".into(), "x".into()] }]);
-    let e = load(&channels, LoadOptions { channel: Some(2), ..Default::default() }).unwrap_err();
+    let e = load(&channels, channel(2)).unwrap_err();
     assert!(e.to_string().contains("channel 2 does not exist"), "{e}");
 }
 
@@ -145,7 +155,7 @@ fn penumbras_stores_round_trip_exactly_with_a_mean_pyramid() {
 
     // Level 2: x halved twice, y once; each voxel the mean of those it
     // covers, placed at their centre.
-    let l2 = load(&path, LoadOptions { level: Some(2), ..Default::default() }).unwrap();
+    let l2 = load(&path, level(2)).unwrap();
     let mean = |x: usize, y: usize, z: usize| {
         let xs = (4 * x)..(4 * x + 4).min(150);
         let ys = (2 * y)..(2 * y + 2);

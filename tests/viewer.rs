@@ -404,3 +404,25 @@ fn the_screenshots_panel_saves_a_turntable_movie_of_the_3d_view() {
     // The turntable turns: the frames differ.
     assert_ne!(frames[0].buffer(), frames[1].buffer());
 }
+
+#[test]
+fn an_ome_zarr_store_opens_with_its_time_points_and_the_channel_asked() {
+    let store = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/omezarr/us-time-v04.ome.zarr");
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_eframe(|cc| Viewer::new(cc, ViewerOptions { paths: vec![store.clone()], ..Default::default() }));
+    step_until(&mut h, "the 4D store", |v| v.timeline.is_some());
+    assert_eq!(h.state().timeline.as_ref().unwrap().count, 3);
+    assert_eq!(h.state().study.volume.as_ref().unwrap().dims(), [20, 16, 12]);
+
+    // Two channels: the one asked for on the command line.
+    let channels =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/omezarr/channels-no-unit-v05.ome.zarr");
+    let part = penumbra::io::Part { channel: Some(1), level: None };
+    let mut h = Harness::builder().with_size(egui::vec2(1400.0, 900.0)).build_eframe(|cc| {
+        Viewer::new(cc, ViewerOptions { paths: vec![channels.clone()], part, ..Default::default() })
+    });
+    step_until(&mut h, "the channel", |v| v.study.volume.is_some());
+    let on_disk = penumbra::io::load(&channels, &penumbra::io::LoadOptions { part, ..Default::default() }).unwrap();
+    assert_eq!(h.state().study.volume.as_ref().unwrap().voxels(), on_disk.voxels());
+}

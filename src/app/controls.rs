@@ -158,7 +158,7 @@ fn volume_ui(app: &mut Viewer, ui: &mut egui::Ui) {
             ui.end_row();
         });
         for w in v.warnings() {
-            ui.colored_label(egui::Color32::from_rgb(230, 180, 80), format!("⚠ {w}"));
+            ui.colored_label(egui::Color32::from_rgb(230, 180, 80), format!("warning: {w}"));
         }
     });
 }

@@ -17,6 +17,8 @@ pub struct Request {
     pub paths: Vec<PathBuf>,
     pub series_uid: Option<String>,
     pub time_point: Option<usize>,
+    /// The channel and level of a multiscale store.
+    pub part: crate::io::Part,
 }
 
 /// A loaded volume with its histogram, computed on the loader's thread so
@@ -63,10 +65,11 @@ impl Loading {
         let wake = Arc::new(wake);
         let wake_on_progress = wake.clone();
         let cancel = Arc::new(AtomicBool::new(false));
-        let Request { paths, series_uid, time_point } = request;
+        let Request { paths, series_uid, time_point, part } = request;
         let options = LoadOptions {
             series_uid: series_uid.clone(),
             time_point,
+            part,
             max_bytes,
             network,
             cancel: Some(cancel.clone()),

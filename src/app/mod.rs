@@ -55,6 +55,8 @@ pub struct ViewerOptions {
     pub max_memory: Option<u64>,
     /// The renderer to use, over the saved setting (`None`: the setting).
     pub backend: Option<BackendChoice>,
+    /// The channel and level of a multiscale store (OME-Zarr).
+    pub part: crate::io::Part,
 }
 
 /// Whether a window can be opened at all.
@@ -178,6 +180,8 @@ pub struct Viewer {
     loading: Option<Loading>,
     /// The ceiling on a decoded volume's size for every load.
     max_memory: Option<u64>,
+    /// The channel and level of a multiscale store, for every load.
+    part: crate::io::Part,
     /// For inputs given as URLs: timeouts, the credentials the PACS dialog
     /// was given (in memory only) or the environment's, the cache.
     pub network: crate::io::dicomweb::NetworkOptions,
@@ -215,6 +219,7 @@ impl Viewer {
             wake,
             loading: None,
             max_memory: options.max_memory,
+            part: options.part,
             network: Default::default(),
             screenshot: options.screenshot.map(|path| ScreenshotRun { path, frames: options.frames.max(1), drawn: 0 }),
             pending_preset: options.preset,
@@ -243,7 +248,7 @@ impl Viewer {
         self.ui.error = None;
         self.ui.series_choice = None;
         let wake = self.wake.clone();
-        let request = loader::Request { paths, series_uid, time_point: None };
+        let request = loader::Request { paths, series_uid, time_point: None, part: self.part };
         self.loading = Some(Loading::start(request, self.max_memory, self.network.clone(), move || wake()));
     }
 

@@ -63,7 +63,7 @@ pub fn start(app: &mut Viewer) {
     let movie = &app.movie;
     let (frames, count) = match (movie.motion, &app.timeline) {
         (Motion::Time, Some(timeline)) => {
-            let (paths, options) = timeline.source(app.max_memory, &app.network);
+            let (paths, options) = timeline.source(app.max_memory, app.part, &app.network);
             (Frames::TimePoints { paths, options: Box::new(options) }, timeline.count as u32)
         }
         (Motion::Time, None) => return,

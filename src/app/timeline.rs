@@ -65,11 +65,13 @@ impl Timeline {
     pub fn source(
         &self,
         max_bytes: Option<u64>,
+        part: crate::io::Part,
         network: &crate::io::dicomweb::NetworkOptions,
     ) -> (Vec<PathBuf>, crate::io::LoadOptions) {
         let options = crate::io::LoadOptions {
             series_uid: self.series_uid.clone(),
             max_bytes,
+            part,
             network: network.clone(),
             ..Default::default()
         };
@@ -157,6 +159,7 @@ fn load(app: &mut Viewer, t: usize) {
         paths: timeline.paths.clone(),
         series_uid: timeline.series_uid.clone(),
         time_point: Some(t),
+        part: app.part,
     };
     timeline.pending = Some((t, Loading::start(request, app.max_memory, app.network.clone(), move || wake())));
 }

@@ -184,8 +184,7 @@ impl InputArgs {
             progress: progress::bar(),
             cancel: None,
             time_point: self.time_point,
-            channel: self.channel,
-            level: self.level,
+            part: io::Part { channel: self.channel, level: self.level },
             network: self.network.options(),
         }
     }

@@ -126,7 +126,8 @@ pub fn main() -> ExitCode {
 
 #[derive(Args, Default)]
 struct ViewArgs {
-    /// A DICOM folder or files, or a volume file.
+    /// A DICOM folder or files, a volume file, an OME-Zarr store, or a URL
+    /// (a DICOMweb series or an OME-Zarr store).
     paths: Vec<PathBuf>,
     /// Save a screenshot of the whole window to FILE once the views are drawn, and exit.
     #[arg(long, value_name = "FILE")]
@@ -148,6 +149,13 @@ struct ViewArgs {
     /// the CPU renderer, faster than a software rasteriser).
     #[arg(long)]
     backend: Option<penumbra::render::BackendChoice>,
+    /// The channel of a multi-channel image (OME-Zarr; 0-based).
+    #[arg(long, value_name = "C")]
+    channel: Option<usize>,
+    /// The resolution level of a multiscale image (OME-Zarr; 0 = finest;
+    /// default the finest that fits --max-memory).
+    #[arg(long, value_name = "L")]
+    level: Option<usize>,
 }
 
 #[cfg(not(feature = "viewer"))]
@@ -173,6 +181,7 @@ fn view(args: ViewArgs) -> Result<()> {
         preset,
         max_memory: args.max_memory,
         backend: args.backend,
+        part: io::Part { channel: args.channel, level: args.level },
     })
 }
 

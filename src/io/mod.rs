@@ -58,14 +58,20 @@ pub struct LoadOptions {
     /// The time point of a 4D file to load (0-based, in the file's own
     /// numbering; `None`: the first).
     pub time_point: Option<usize>,
-    /// The channel of a multi-channel image (OME-Zarr `c` axis); required
-    /// where there are several.
-    pub channel: Option<usize>,
-    /// The resolution level of a multiscale image (0 = finest; `None`: the
-    /// finest that fits the memory ceiling).
-    pub level: Option<usize>,
+    /// The channel and resolution level of a multiscale image.
+    pub part: Part,
     /// Timeouts, credentials and cache for inputs given as URLs.
     pub network: dicomweb::NetworkOptions,
+}
+
+/// Which image of a multi-channel, multiscale store (OME-Zarr) to load.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Part {
+    /// The channel (`c` axis); required where there are several.
+    pub channel: Option<usize>,
+    /// The resolution level (0 = finest; `None`: the finest that fits the
+    /// memory ceiling).
+    pub level: Option<usize>,
 }
 
 impl LoadOptions {

@@ -231,7 +231,7 @@ fn choose_level(image: &Image, location: &Location, options: &LoadOptions) -> Re
     };
     let fits =
         |l: usize| limits::check_dims(&location.path(), spatial_dims(m, image.arrays[l].shape()), stored, options);
-    if let Some(l) = options.level {
+    if let Some(l) = options.part.level {
         if l >= levels {
             return Err(location.error(format!("level {l} does not exist: the store has {levels} (0–{})", levels - 1)));
         }
@@ -258,7 +258,7 @@ pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadEr
     let shape = array.shape().to_vec();
 
     let mut warnings = Vec::new();
-    if level > 0 && options.level.is_none() {
+    if level > 0 && options.part.level.is_none() {
         warnings.push(Warning::CoarserLevel {
             level,
             dims: spatial_dims(m, &shape).map(|n| n as usize),
@@ -276,10 +276,11 @@ pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadEr
     let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
     let channel = match axis_of(m, AxisKind::Channel).map(|a| shape[a]) {
         None | Some(1) => options
+            .part
             .channel
             .filter(|c| *c > 0)
             .map_or(Ok(0), |c| Err(location.error(format!("channel {c} does not exist: the image has one"))))?,
-        Some(n) => match options.channel {
+        Some(n) => match options.part.channel {
             Some(c) if (c as u64) < n => c,
             Some(c) => {
                 return Err(location.error(format!("channel {c} does not exist: the image has {n} (0–{})", n - 1)));
