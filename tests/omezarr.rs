@@ -533,3 +533,46 @@ fn the_commands_take_and_write_stores() {
     assert_eq!((a.dims(), a.world_from_index()), (b.dims(), b.world_from_index()));
     every_voxel(&b, |x, y, z| a.value(x, y, z), "NRRD → OME-Zarr → NRRD");
 }
+
+#[test]
+fn a_slice_of_a_store_reads_only_the_chunks_the_plane_crosses() {
+    let dir = tempfile::tempdir().unwrap();
+    let volume = oblique_ct([150, 90, 200]);
+    let store = dir.path().join("ct.ome.zarr");
+    io::save(&volume, &store, SaveFormat::OmeZarr, false).unwrap();
+    let nrrd = dir.path().join("ct.nrrd");
+    io::save(&volume, &nrrd, SaveFormat::Nrrd, false).unwrap();
+    let limit = std::time::Duration::from_secs(120);
+    let slice = |input: &str, extra: &[&str], out: &str| {
+        let out = dir.path().join(out);
+        let mut args = vec!["slice", input, "-o", out.to_str().unwrap(), "--size", "200x160", "--backend", "cpu"];
+        args.extend_from_slice(extra);
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
+        let (code, _, err) = common::run(&args, limit);
+        assert_eq!(code, Some(0), "{err}");
+        (image::open(&out).unwrap().to_rgba8(), err)
+    };
+    let planes: [&[&str]; 4] = [
+        &["--window", "400/40"],
+        &["--plane", "sagittal", "--index", "10", "--window", "400/40"],
+        &["--plane", "oblique:1,1,1", "--slab-mm", "6", "--window", "400/40"],
+        &["--plane", "coronal", "--at-mm", "-500", "--window", "400/40"],
+    ];
+    for (i, plane) in planes.iter().enumerate() {
+        let (lazy, said) = slice(store.to_str().unwrap(), plane, &format!("lazy{i}.png"));
+        let (whole, _) = slice(nrrd.to_str().unwrap(), plane, &format!("whole{i}.png"));
+        assert!(said.contains("the plane's chunks"), "{said}");
+        assert_eq!(lazy, whole, "{plane:?}: the store's slice is the whole volume's");
+    }
+
+    // Over HTTP: an axial slice through the middle asks for one row of chunks.
+    let (base, log) = range_server(dir.path().to_path_buf());
+    let url = format!("{base}/ct.ome.zarr");
+    let (remote, _) = slice(&url, planes[0], "remote.png");
+    assert_eq!(remote, slice(nrrd.to_str().unwrap(), planes[0], "whole-again.png").0);
+    let chunks: std::collections::BTreeSet<String> =
+        log.lock().unwrap().iter().map(|(p, _)| p.clone()).filter(|p| p.contains("/s0/c/")).collect();
+    // Level 0 has 3 × 2 × 4 chunks of 64³; the plane lies in z chunk 1.
+    assert_eq!(chunks.len(), 6, "{chunks:?}");
+    assert!(chunks.iter().all(|c| c.contains("/s0/c/1/")), "{chunks:?}");
+}

@@ -5,10 +5,11 @@ use super::clipping::ClipArgs;
 use super::input::{InputArgs, parse_image_size, parse_size};
 use anyhow::{Result, bail};
 use clap::Args;
-use glam::DVec3;
+use glam::{DAffine3, DVec3};
+use penumbra::io::omezarr::{Location, Store};
 use penumbra::mpr::{
     Orientation, ResliceRequest, Slab, SlabMode, SliceColouring, SliceGeometry, annotate, colourize,
-    nearest_index_axis, reslice, slice_step_mm,
+    nearest_index_axis, plane_region, reslice, slice_step_mm,
 };
 use penumbra::phantom::PhantomKind;
 use penumbra::transfer::{CT_WINDOWS, WindowLevel};
@@ -61,10 +62,9 @@ pub struct SliceArgs {
     out: super::output::ImageOutput,
 }
 
-/// The patient point the plane passes through.
-fn through_point(args: &SliceArgs, v: &Volume) -> Result<DVec3> {
-    let d = v.dims();
-    let w = v.world_from_index();
+/// The patient point the plane passes through, in a volume of `d` voxels
+/// placed by `w`.
+fn through_point(args: &SliceArgs, d: [usize; 3], w: DAffine3) -> Result<DVec3> {
     let mid = DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0) / 2.0;
     let centre = w.transform_point3(mid);
     let normal = args.plane.normal();
@@ -127,6 +127,48 @@ fn colouring(args: &SliceArgs, v: &Volume) -> Result<SliceColouring> {
     Ok(SliceColouring::Window(penumbra::mpr::default_window(v)))
 }
 
+/// A volume loaded whole, with its own dims and geometry.
+fn whole(volume: Volume) -> (Volume, [usize; 3], DAffine3) {
+    let (dims, world) = (volume.dims(), volume.world_from_index());
+    (volume, dims, world)
+}
+
+/// The input as an OME-Zarr store (a folder or a URL) when it is one and
+/// no crop box (in the whole volume's indices) is asked for.
+fn store_input(args: &SliceArgs) -> Option<Location> {
+    match args.input.paths.as_slice() {
+        [one] if args.clipping.crop.is_none() => penumbra::io::store_location(one),
+        _ => None,
+    }
+}
+
+/// The voxels of a store's level (the finest unless --level says) that the
+/// plane samples, read alone, with the level's dims and geometry: a slice
+/// of a store larger than memory reads the chunks it crosses.
+fn plane_of_store(args: &SliceArgs, location: &Location) -> Result<(Volume, [usize; 3], DAffine3)> {
+    let options = args.input.options();
+    let store = Store::open(location, &options)?;
+    let levels = store.levels();
+    let level = options.part.level.unwrap_or(0);
+    let Some(dims) = levels.get(level).map(|l| l.dims) else {
+        bail!("--level {level}: the store has {} levels (0–{})", levels.len(), levels.len() - 1);
+    };
+    let world = store.world_from_index(level);
+    let through = through_point(args, dims, world)?;
+    let half = args.slab_mm.unwrap_or(0.0) / 2.0;
+    // A plane that misses the volume reads one voxel and draws nothing.
+    let region = plane_region(dims, world, through, args.plane.normal(), half).unwrap_or([0..1, 0..1, 0..1]);
+    let result = store.read(level, Some(region.clone()), &options);
+    super::progress::finish();
+    let volume = result?;
+    let [x, y, z] = region.map(|r| format!("{}..{}", r.start, r.end));
+    eprintln!(
+        "read voxels x {x}, y {y}, z {z} of level {level} ({}×{}×{}): the plane's chunks",
+        dims[0], dims[1], dims[2]
+    );
+    Ok((volume, dims, world))
+}
+
 pub fn run(args: SliceArgs) -> Result<()> {
     args.out.check_free()?;
     if let Some(t) = args.slab_mm
@@ -134,17 +176,20 @@ pub fn run(args: SliceArgs) -> Result<()> {
     {
         bail!("--slab-mm {t}: give a thickness of 0 mm or more");
     }
-    let volume = match args.phantom {
-        Some(kind) => kind.generate(args.phantom_size.unwrap_or(kind.default_dims())),
+    let (volume, dims, world) = match args.phantom {
+        Some(kind) => whole(kind.generate(args.phantom_size.unwrap_or(kind.default_dims()))),
         None if args.input.paths.is_empty() => bail!("give a volume to slice, or --phantom KIND"),
-        None => args.input.load()?,
+        None => match store_input(&args) {
+            Some(location) => plane_of_store(&args, &location)?,
+            None => whole(args.input.load()?),
+        },
     };
     for w in volume.warnings() {
         eprintln!("warning: {w}");
     }
     let colouring = colouring(&args, &volume)?;
-    let through = through_point(&args, &volume)?;
-    let geometry = SliceGeometry::fit(args.plane, through, volume.dims(), volume.world_from_index(), args.size);
+    let through = through_point(&args, dims, world)?;
+    let geometry = SliceGeometry::fit(args.plane, through, dims, world, args.size);
     let request = ResliceRequest {
         geometry,
         slab: args.slab_mm.map(|thickness_mm| Slab { thickness_mm, mode: args.slab }),
@@ -172,7 +217,7 @@ pub fn run(args: SliceArgs) -> Result<()> {
         normal.y,
         normal.z,
         geometry.pixel_mm,
-        slice_step_mm(normal, volume.world_from_index()),
+        slice_step_mm(normal, world),
         l.left,
         l.right,
         l.top,

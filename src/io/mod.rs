@@ -132,12 +132,22 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Volume, LoadError> {
 /// An http(s) input: a DICOMweb series (`…/studies/<uid>/series/<uid>`);
 /// any other URL, an OME-Zarr store.
 fn load_url(url: &str, options: &LoadOptions) -> Result<Volume, LoadError> {
-    match dicomweb::SeriesUrl::parse(url) {
-        Ok(_) => dicomweb::load(url, options),
-        Err(why) if why.starts_with("not a DICOMweb series URL") => {
-            omezarr::load(&omezarr::Location::Url(url.to_string()), options)
+    match store_location(Path::new(url)) {
+        Some(store) => omezarr::load(&store, options),
+        None => dicomweb::load(url, options),
+    }
+}
+
+/// Where `path` names an OME-Zarr store: a `*.zarr` folder (or one with
+/// Zarr metadata), or a URL that is not a DICOMweb series.
+pub fn store_location(path: &Path) -> Option<omezarr::Location> {
+    match path.to_str() {
+        Some(url) if dicomweb::is_url(url) => {
+            let series = dicomweb::SeriesUrl::parse(url);
+            let other = series.is_err_and(|why| why.starts_with("not a DICOMweb series URL"));
+            other.then(|| omezarr::Location::Url(url.to_string()))
         }
-        Err(why) => Err(LoadError::remote(url, why)),
+        _ => (path.is_dir() && omezarr::is_store(path)).then(|| omezarr::Location::Folder(path.to_path_buf())),
     }
 }
 

@@ -13,7 +13,8 @@ pub use colour::{CLIPPED_DIMMING, SliceColouring, colourize, default_window};
 pub use cursor::{LinkedCursor, distance_mm, plane_outline};
 pub use overlay::{annotate, scale_bar_mm};
 pub use plane::{
-    EdgeLetters, Orientation, SliceGeometry, box_corners, direction_letters, nearest_index_axis, slice_step_mm,
+    EdgeLetters, Orientation, SliceGeometry, box_corners, direction_letters, nearest_index_axis, plane_region,
+    slice_step_mm,
 };
 pub use reslice::{
     Coverage, MAX_SLAB_SAMPLES, ReslicePlan, ResliceRequest, Slab, SlabMode, SliceValues, reslice, value_at,

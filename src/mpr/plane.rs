@@ -220,6 +220,50 @@ pub fn nearest_index_axis(normal: DVec3, world_from_index: DAffine3) -> usize {
     (0..3).max_by(|&a, &b| score(a).total_cmp(&score(b))).expect("three axes")
 }
 
+/// The voxels a plane (through `point` along `normal`, and `half_mm`
+/// either side of it for a slab) can sample, trilinear neighbours
+/// included: index ranges per axis, `None` where the plane misses the
+/// volume. What a store reads for one slice (the rest stays on disk).
+pub fn plane_region(
+    dims: [usize; 3],
+    world_from_index: DAffine3,
+    point: DVec3,
+    normal: DVec3,
+    half_mm: f64,
+) -> Option<[std::ops::Range<usize>; 3]> {
+    let n = normal.normalize();
+    // Signed distance to the plane, as a linear function of the index.
+    let a = world_from_index.matrix3.transpose() * n;
+    let b = n.dot(world_from_index.translation - point);
+    let distance = |idx: DVec3| a.dot(idx) + b;
+    let hi = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) - 1.0;
+    let corner =
+        |c: usize| DVec3::new(hi.x * (c & 1) as f64, hi.y * ((c >> 1) & 1) as f64, hi.z * ((c >> 2) & 1) as f64);
+    let mut inside: Vec<DVec3> = (0..8).map(corner).filter(|&c| distance(c).abs() <= half_mm).collect();
+    // Where the box's edges cross the slab's two faces.
+    for c in 0..8 {
+        for axis in 0..3 {
+            if c & (1 << axis) != 0 {
+                continue;
+            }
+            let (p, q) = (corner(c), corner(c | (1 << axis)));
+            let (dp, dq) = (distance(p), distance(q));
+            for face in [-half_mm, half_mm] {
+                if (dp - face) * (dq - face) < 0.0 {
+                    inside.push(p + (q - p) * ((face - dp) / (dq - dp)));
+                }
+            }
+        }
+    }
+    let first = *inside.first()?;
+    let (lo, up) = inside.iter().fold((first, first), |(lo, up), &p| (lo.min(p), up.max(p)));
+    Some(std::array::from_fn(|axis| {
+        let start = (lo[axis].floor() - 1.0).max(0.0) as usize;
+        let end = ((up[axis].floor() + 2.0) as usize).min(dims[axis]);
+        start..end
+    }))
+}
+
 /// Corners of the box the voxels fill (half a voxel beyond the outer centres).
 pub fn box_corners(dims: [usize; 3], world_from_index: DAffine3) -> [DVec3; 8] {
     let hi = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) - 0.5;
@@ -318,5 +362,28 @@ mod tests {
         assert!("oblique:0,0".parse::<Orientation>().unwrap_err().contains("three numbers"));
         assert!("oblique:0,0,0".parse::<Orientation>().unwrap_err().contains("non-zero"));
         assert!("transverse".parse::<Orientation>().unwrap_err().contains("axial, coronal"));
+    }
+
+    #[test]
+    fn a_planes_region_is_the_voxels_near_it() {
+        let w = DAffine3::from_mat3_translation(
+            DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0)),
+            DVec3::new(0.0, 0.0, 10.0),
+        );
+        let dims = [100, 80, 50];
+        // Axial at z index 20.25: layers 19..22 (20 and 21 sampled, one either side).
+        let z = 10.0 + 2.0 * 20.25;
+        assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, z), DVec3::Z, 0.0), Some([0..100, 0..80, 19..22]));
+        // A 10 mm slab: ±2.5 layers more.
+        assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, z), DVec3::Z, 5.0), Some([0..100, 0..80, 16..24]));
+        // Outside the volume: nothing.
+        assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, -5.0), DVec3::Z, 0.0), None);
+        // Oblique through a corner: only the corner's neighbourhood.
+        let corner = w.transform_point3(DVec3::new(99.0, 79.0, 49.0));
+        let r = plane_region(dims, w, corner - DVec3::splat(0.3), DVec3::ONE, 0.0).unwrap();
+        assert!(r.iter().zip(dims).all(|(r, n)| r.end == n && r.start > n / 2), "{r:?}");
+        // Sagittal: an x slab of the full y and z.
+        let x = w.transform_point3(DVec3::new(42.0, 0.0, 0.0)).x;
+        assert_eq!(plane_region(dims, w, DVec3::new(x, 0.0, 0.0), DVec3::X, 0.0), Some([41..44, 0..80, 0..50]));
     }
 }

@@ -247,122 +247,175 @@ fn choose_level(image: &Image, location: &Location, options: &LoadOptions) -> Re
     Err(refusal.expect("at least one level"))
 }
 
-/// Loads one time point and channel of one level of the OME-Zarr image at
-/// `location`.
-pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadError> {
-    let storage = open_storage(location, options)?;
-    let image = open_image(location, storage)?;
-    let m = &image.multiscale;
-    let level = choose_level(&image, location, options)?;
-    let array = &image.arrays[level];
-    let shape = array.shape().to_vec();
-
-    let mut warnings = Vec::new();
-    if level > 0 && options.part.level.is_none() {
-        warnings.push(Warning::CoarserLevel {
-            level,
-            dims: spatial_dims(m, &shape).map(|n| n as usize),
-            finest: spatial_dims(m, image.arrays[0].shape()).map(|n| n as usize),
-        });
-    }
-    let no_unit: Vec<String> =
-        m.axes.iter().filter(|a| a.kind == AxisKind::Space && a.to_mm_or_s.is_none()).map(|a| a.name.clone()).collect();
-    if !no_unit.is_empty() {
-        warnings.push(Warning::NoUnit { axes: no_unit });
-    }
-
-    let time_axis = axis_of(m, AxisKind::Time);
-    let count = time_axis.map_or(1, |a| shape[a] as usize);
-    let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
-    let channel = match axis_of(m, AxisKind::Channel).map(|a| shape[a]) {
-        None | Some(1) => options
-            .part
-            .channel
-            .filter(|c| *c > 0)
-            .map_or(Ok(0), |c| Err(location.error(format!("channel {c} does not exist: the image has one"))))?,
-        Some(n) => match options.part.channel {
-            Some(c) if (c as u64) < n => c,
-            Some(c) => {
-                return Err(location.error(format!("channel {c} does not exist: the image has {n} (0–{})", n - 1)));
-            }
-            None => {
-                return Err(
-                    location.error(format!("the image has {n} channels: choose one with --channel (0–{})", n - 1))
-                );
-            }
-        },
-    };
-    let fixed = |axis: usize| match m.axes[axis].kind {
-        AxisKind::Time => Some(t as u64),
-        AxisKind::Channel => Some(channel as u64),
-        AxisKind::Space => None,
-    };
-    let name = &m.datasets[level].path;
-    let voxels = read_level(location, name, array, &shape, &fixed, image.voxel_type, options)?;
-    if image.voxel_type == SourceType::F64 {
-        warnings.push(Warning::NarrowedToF32);
-    }
-
-    let dims = spatial_dims(m, &shape).map(|n| n as usize);
-    let mut volume = Volume::new(dims, voxels, geometry(m, level)).map_err(|e| location.error(e.to_string()))?;
-    if let Some(modality) = m.patient.as_ref().and_then(|p| p.modality.as_deref()) {
-        volume = volume.with_modality(Modality::from_dicom(modality));
-        if volume.modality() == Modality::Ct {
-            volume = volume.with_unit(ValueUnit::Hounsfield);
-        }
-    }
-    let times_s = time_axis.and_then(|a| {
-        let step = m.datasets[level].scale[a] * m.axes[a].to_mm_or_s?;
-        (count > 1).then(|| (0..count).map(|i| i as f64 * step).collect())
-    });
-    for w in warnings {
-        volume.push_warning(w);
-    }
-    Ok(volume.with_time(TimePoint { index: t, count, times_s }).with_levels(levels(&image), level))
+/// An opened store: its metadata and arrays, read from on demand.
+pub struct Store {
+    location: Location,
+    image: Image,
 }
 
-/// The level's voxels at the fixed time point and channel, read a slab of
-/// chunks along z at a time (progress and cancel between slabs).
-fn read_level(
+/// A box of voxel indices, x y z, each axis `start..end`.
+pub type Region = [std::ops::Range<usize>; 3];
+
+impl Store {
+    /// Opens the store at `location`: its metadata and every level's array
+    /// header, no voxels.
+    pub fn open(location: &Location, options: &LoadOptions) -> Result<Store, LoadError> {
+        let storage = open_storage(location, options)?;
+        Ok(Store { location: location.clone(), image: open_image(location, storage)? })
+    }
+
+    /// Every level's dims and spacing, finest first.
+    pub fn levels(&self) -> Vec<Level> {
+        levels(&self.image)
+    }
+
+    /// World-from-index of `level`.
+    pub fn world_from_index(&self, level: usize) -> DAffine3 {
+        geometry(&self.image.multiscale, level)
+    }
+
+    /// The level to load: the one asked for, else the finest that fits the
+    /// memory ceiling.
+    pub fn choose_level(&self, options: &LoadOptions) -> Result<usize, LoadError> {
+        choose_level(&self.image, &self.location, options)
+    }
+
+    /// The time point and channel `options` ask for of `level`, the
+    /// voxels of `region` only where given (its first voxel the volume's
+    /// first): only the chunks it touches are read.
+    pub fn read(&self, level: usize, region: Option<Region>, options: &LoadOptions) -> Result<Volume, LoadError> {
+        let (m, location) = (&self.image.multiscale, &self.location);
+        let array = &self.image.arrays[level];
+        let shape = array.shape().to_vec();
+        let full = spatial_dims(m, &shape).map(|n| n as usize);
+        let region = region.unwrap_or([0..full[0], 0..full[1], 0..full[2]]);
+        if region.iter().zip(full).any(|(r, n)| r.start >= r.end || r.end > n) {
+            return Err(location.error(format!("the region {region:?} is not inside the level's {full:?} voxels")));
+        }
+        let dims = region.clone().map(|r| r.len());
+        let stored = match self.image.voxel_type {
+            SourceType::Stored(v) => v,
+            SourceType::F64 => VoxelType::F32,
+        };
+        limits::check_dims(&location.path(), dims.map(|n| n as u64), stored, options)?;
+
+        let time_axis = axis_of(m, AxisKind::Time);
+        let count = time_axis.map_or(1, |a| shape[a] as usize);
+        let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
+        let channel = self.channel(&shape, options)?;
+        // Per array axis: the fixed time point and channel, the region on space axes (x last).
+        let mut space = region.iter().rev();
+        let ranges: Vec<std::ops::Range<u64>> = m
+            .axes
+            .iter()
+            .map(|a| match a.kind {
+                AxisKind::Time => t as u64..t as u64 + 1,
+                AxisKind::Channel => channel as u64..channel as u64 + 1,
+                AxisKind::Space => space.next().map_or(0..1, |r| r.start as u64..r.end as u64),
+            })
+            .collect();
+        let name = &m.datasets[level].path;
+        let voxels = read_ranges(location, name, array, &ranges, self.image.voxel_type, options)?;
+
+        let start = DVec3::new(region[0].start as f64, region[1].start as f64, region[2].start as f64);
+        let world = geometry(m, level) * DAffine3::from_translation(start);
+        let mut volume = Volume::new(dims, voxels, world).map_err(|e| location.error(e.to_string()))?;
+        if let Some(modality) = m.patient.as_ref().and_then(|p| p.modality.as_deref()) {
+            volume = volume.with_modality(Modality::from_dicom(modality));
+            if volume.modality() == Modality::Ct {
+                volume = volume.with_unit(ValueUnit::Hounsfield);
+            }
+        }
+        let no_unit: Vec<String> = m
+            .axes
+            .iter()
+            .filter(|a| a.kind == AxisKind::Space && a.to_mm_or_s.is_none())
+            .map(|a| a.name.clone())
+            .collect();
+        if !no_unit.is_empty() {
+            volume.push_warning(Warning::NoUnit { axes: no_unit });
+        }
+        if self.image.voxel_type == SourceType::F64 {
+            volume.push_warning(Warning::NarrowedToF32);
+        }
+        let times_s = time_axis.and_then(|a| {
+            let step = m.datasets[level].scale[a] * m.axes[a].to_mm_or_s?;
+            (count > 1).then(|| (0..count).map(|i| i as f64 * step).collect())
+        });
+        Ok(volume.with_time(TimePoint { index: t, count, times_s }).with_levels(self.levels(), level))
+    }
+
+    /// The channel `options` ask for: required where there are several.
+    fn channel(&self, shape: &[u64], options: &LoadOptions) -> Result<usize, LoadError> {
+        let location = &self.location;
+        match axis_of(&self.image.multiscale, AxisKind::Channel).map(|a| shape[a]) {
+            None | Some(1) => match options.part.channel {
+                Some(c) if c > 0 => Err(location.error(format!("channel {c} does not exist: the image has one"))),
+                _ => Ok(0),
+            },
+            Some(n) => match options.part.channel {
+                Some(c) if (c as u64) < n => Ok(c),
+                Some(c) => Err(location.error(format!("channel {c} does not exist: the image has {n} (0–{})", n - 1))),
+                None => {
+                    Err(location.error(format!("the image has {n} channels: choose one with --channel (0–{})", n - 1)))
+                }
+            },
+        }
+    }
+}
+
+/// Loads one time point and channel of one level of the OME-Zarr image at
+/// `location`: the level asked for, else the finest that fits the memory
+/// ceiling.
+pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadError> {
+    let store = Store::open(location, options)?;
+    let level = store.choose_level(options)?;
+    let mut volume = store.read(level, None, options)?;
+    if level > 0 && options.part.level.is_none() {
+        let levels = store.levels();
+        volume.push_warning(Warning::CoarserLevel { level, dims: levels[level].dims, finest: levels[0].dims });
+    }
+    Ok(volume)
+}
+
+/// The voxels of `ranges` (one per array axis; the time point and channel
+/// one wide), read a slab of chunks along the slowest space axis at a time
+/// (progress and cancel between slabs).
+fn read_ranges(
     location: &Location,
     name: &str,
     array: &Array<dyn ReadableStorageTraits>,
-    shape: &[u64],
-    fixed: &dyn Fn(usize) -> Option<u64>,
+    ranges: &[std::ops::Range<u64>],
     source: SourceType,
     options: &LoadOptions,
 ) -> Result<VoxelData, LoadError> {
-    let n = shape.len();
-    let spatial: Vec<usize> = (0..n).filter(|&a| fixed(a).is_none()).collect();
-    // The slowest space axis (z, or y of a 2D image), cut in chunk-high slabs.
-    let slow = spatial[0];
+    let n = ranges.len();
+    // The slowest space axis (z, or y of a 2D image): the first wider than
+    // one voxel after the fixed ones, else the first space axis.
+    let slow = (0..n).find(|&a| ranges[a].end - ranges[a].start > 1).unwrap_or(n - 1);
     let chunk = array.chunk_shape(&vec![0; n]).map_err(|e| location.error(e.to_string()))?;
     let slab = chunk[slow].get();
-    let total = shape[slow];
-    let per_slab: u64 = spatial[1..].iter().map(|&a| shape[a]).product();
+    let per_slab: u64 = ranges[slow + 1..].iter().map(|r| r.end - r.start).product();
     let stored = match source {
         SourceType::Stored(v) => v,
         SourceType::F64 => VoxelType::F32,
     };
-    let mut voxels = VoxelData::zeroed(stored, (total * per_slab) as usize);
-    let mut done = 0;
-    while done < total {
+    let (first, last) = (ranges[slow].start, ranges[slow].end);
+    let mut voxels = VoxelData::zeroed(stored, ((last - first) * per_slab) as usize);
+    let mut done = first;
+    while done < last {
         if options.cancelled() {
             return Err(LoadError::Cancelled { path: location.path() });
         }
-        let end = (done + slab).min(total);
-        let subset: Vec<std::ops::Range<u64>> = (0..n)
-            .map(|a| match fixed(a) {
-                Some(i) => i..i + 1,
-                None if a == slow => done..end,
-                None => 0..shape[a],
-            })
-            .collect();
+        // To the next chunk boundary: each slab decodes whole chunks once.
+        let end = ((done / slab + 1) * slab).min(last);
+        let mut subset = ranges.to_vec();
+        subset[slow] = done..end;
         let decoded: ArrayBytes = array.retrieve_array_subset(&subset).map_err(|e| {
             location.error(format!("level '{name}', voxels {subset:?}: {}", crate::io::error_chain(&e)))
         })?;
         let bytes = decoded.into_fixed().map_err(|_| location.error("the array's elements are not of a fixed size"))?;
-        let (from, to) = ((done * per_slab) as usize, (end * per_slab) as usize);
+        let (from, to) = (((done - first) * per_slab) as usize, ((end - first) * per_slab) as usize);
         let expected = (to - from) * bytes_per_voxel(source) as usize;
         if bytes.len() != expected {
             return Err(location.error(format!("{subset:?} decoded to {} bytes, not {expected}", bytes.len())));
@@ -379,7 +432,7 @@ fn read_level(
             }
         }
         done = end;
-        options.report("reading chunks", done, total);
+        options.report("reading chunks", done - first, last - first);
     }
     Ok(voxels)
 }
