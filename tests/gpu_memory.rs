@@ -1,7 +1,8 @@
 //! `--gpu-memory` (issue 21): a volume eight times the budget is drawn
-//! from a copy downsampled by the mean that fits — the volume's textures
-//! stay within the budget, and the image within mean |Δ| ≤ 8/255 of the
-//! fully resident one.
+//! from bricks of the levels that fit (or one copy downsampled by the mean)
+//! — the volume's textures stay within the budget, the image within mean
+//! |Δ| ≤ 8/255 of the fully resident one, the bricks closer to it than the
+//! copy.
 
 mod common;
 
@@ -9,6 +10,7 @@ use common::render::{difference, renderer, write_diff};
 use penumbra::frame::{FrameParams, Mode};
 use penumbra::geometry::Camera;
 use penumbra::phantom::PhantomKind;
+use penumbra::render::{Budget, OverBudget};
 use penumbra::transfer::TransferFunction;
 
 #[test]
@@ -38,7 +40,7 @@ fn an_eighth_of_the_memory_draws_close_to_the_full_volume() {
     let used = r.volume_bytes();
     r.set_volume_budget(None);
     assert!(used <= budget && used > budget / 2, "the volume takes {used} bytes for a budget of {budget}");
-    assert!(warnings.iter().any(|w| w.contains("--gpu-memory budget")), "{warnings:?}");
+    assert!(warnings.iter().any(|w| w.contains("bricks of 32³")), "{warnings:?}");
 
     let d = difference(&within, &full);
     if d.mean > 8.0 {
@@ -47,4 +49,96 @@ fn an_eighth_of_the_memory_draws_close_to_the_full_volume() {
     }
     assert!(d.mean > 0.0, "a downsampled copy cannot draw the very same image");
     eprintln!("{TEST}: {used} of {resident} bytes, mean |Δ| {:.2}, p99.9 {}", d.mean, d.p999);
+}
+
+/// The mean |Δ| (levels) between `volume` drawn within `budget` kept as
+/// `over` and the fully resident image, and the bytes it took.
+fn within(
+    r: &mut penumbra::render::Renderer,
+    volume: &penumbra::volume::Volume,
+    tf: &TransferFunction,
+    params: &FrameParams,
+    budget: Option<Budget>,
+) -> (image::RgbaImage, u64) {
+    r.set_volume_budget_as(budget);
+    r.set_transfer_function(tf, volume.value_range());
+    r.set_volume(volume).expect("upload");
+    let image = r.render(params).expect("render").image;
+    let bytes = r.volume_bytes();
+    r.set_volume_budget_as(None);
+    (image, bytes)
+}
+
+#[test]
+fn bricks_draw_closer_to_the_full_volume_than_the_copy_that_fits_the_same_budget() {
+    const TEST: &str = "bricks_draw_closer_to_the_full_volume_than_the_copy_that_fits_the_same_budget";
+    let Some(mut r) = renderer(TEST) else { return };
+    // Specimens in air, as micro-CT and light-sheet volumes are: the gecko
+    // and the shadow scene (on a head filling its box the bricks' aprons
+    // cost more than the air saves: BENCHMARKS.md).
+    for (kind, dims) in [(PhantomKind::GeckoLike, [256, 256, 64]), (PhantomKind::ShadowScene, [192, 192, 192])] {
+        let volume = kind.generate(dims);
+        closer_than_the_copy(&mut r, &volume, &format!("{kind:?}"));
+    }
+}
+
+fn closer_than_the_copy(r: &mut penumbra::render::Renderer, volume: &penumbra::volume::Volume, what: &str) {
+    const TEST: &str = "bricks_draw_closer_to_the_full_volume_than_the_copy_that_fits_the_same_budget";
+    let params = FrameParams {
+        width: 256,
+        height: 256,
+        mode: Mode::Mdos,
+        camera: Camera { azimuth_rad: 30f64.to_radians(), elevation_rad: 20f64.to_radians(), ..Camera::default() },
+        ..FrameParams::default()
+    };
+    let tfs = [
+        ("default", TransferFunction::default_for(volume.modality(), volume.value_range())),
+        ("bone", common::render::bone_white()),
+    ];
+    for (name, tf) in &tfs {
+        let (full, resident) = within(r, volume, tf, &params, None);
+        let bytes = resident / 8;
+        let (bricked, used) = within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Bricks }));
+        let (copy, copy_used) = within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Downsampled }));
+        assert!(
+            used <= bytes && copy_used <= bytes,
+            "{what} {name}: {used} and {copy_used} bytes for a budget of {bytes}"
+        );
+        let (b, c) = (difference(&bricked, &full), difference(&copy, &full));
+        eprintln!(
+            "{TEST} {what} {name}: budget {bytes} of {resident} bytes; bricks {used} bytes, mean |Δ| {:.3} (p99.9 {}); \
+             the copy {copy_used} bytes, mean |Δ| {:.3} (p99.9 {})",
+            b.mean, b.p999, c.mean, c.p999
+        );
+        if !(b.mean <= 8.0 && b.mean < c.mean) {
+            write_diff(&format!("{TEST}-{what}-{name}-bricks"), &bricked, &full);
+            let path = write_diff(&format!("{TEST}-{what}-{name}-copy"), &copy, &full);
+            panic!("{what} {name}: bricks mean {:.3}, the copy {:.3}; see {}", b.mean, c.mean, path.display());
+        }
+    }
+}
+
+#[test]
+fn with_room_for_every_visible_page_bricks_draw_the_resident_image() {
+    const TEST: &str = "with_room_for_every_visible_page_bricks_draw_the_resident_image";
+    let Some(mut r) = renderer(TEST) else { return };
+    let volume = PhantomKind::GeckoLike.generate([256, 256, 64]);
+    let tf = TransferFunction::default_for(volume.modality(), volume.value_range());
+    let params = FrameParams {
+        width: 256,
+        height: 192,
+        mode: Mode::Mdos,
+        camera: Camera { elevation_rad: 60f64.to_radians(), zoom: 1.5, ..Camera::default() },
+        ..FrameParams::default()
+    };
+    let (full, resident) = within(&mut r, &volume, &tf, &params, None);
+    // Most of the gecko's box is air: its visible pages fit in under the whole volume.
+    let budget = Some(Budget { bytes: resident * 9 / 10, over: OverBudget::Bricks });
+    let (bricked, used) = within(&mut r, &volume, &tf, &params, budget);
+    assert!(used < resident / 2, "{used} of {resident} bytes");
+    let d = difference(&bricked, &full);
+    if d.mean > 0.01 || d.max > 1 {
+        let path = write_diff(TEST, &bricked, &full);
+        panic!("bricks of level 0 draw mean {:.4}, max {} levels off; see {}", d.mean, d.max, path.display());
+    }
 }

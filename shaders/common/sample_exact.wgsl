@@ -23,3 +23,8 @@ fn sample_texel(idx: vec3<f32>) -> f32 {
     let c11 = mix(load_texel(vec3<i32>(a.x, b.y, b.z)), load_texel(vec3<i32>(b.x, b.y, b.z)), f.x);
     return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
 }
+
+// Where `idx` lies among the surface field's blocks (2 voxels each).
+fn surface_point(idx: vec3<f32>) -> vec3<f32> {
+    return idx * 0.5 - vec3<f32>(0.25);
+}

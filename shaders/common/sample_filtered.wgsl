@@ -13,3 +13,8 @@ fn sample_texel(idx: vec3<f32>) -> f32 {
     let size = frame.space.volume_max.xyz + vec3<f32>(1.0);
     return textureSampleLevel(volume, volume_sampler, (idx + vec3<f32>(0.5)) / size, 0.0).x;
 }
+
+// Where `idx` lies among the surface field's blocks (2 voxels each).
+fn surface_point(idx: vec3<f32>) -> vec3<f32> {
+    return idx * 0.5 - vec3<f32>(0.25);
+}

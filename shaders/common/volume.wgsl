@@ -126,7 +126,7 @@ fn load_surface(p: vec3<u32>) -> f32 {
 // clamped at the edges; loads, so it needs no sampler for any volume format.
 fn surface_strength(idx: vec3<f32>) -> f32 {
     let max_block = vec3<f32>(textureDimensions(surface) - vec3<u32>(1u));
-    let p = clamp(idx * 0.5 - vec3<f32>(0.25), vec3<f32>(0.0), max_block);
+    let p = clamp(surface_point(idx), vec3<f32>(0.0), max_block);
     let i0 = floor(p);
     let f = p - i0;
     let a = vec3<u32>(i0);

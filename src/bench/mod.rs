@@ -235,8 +235,10 @@ pub fn run(
     let mut gpu_bytes = 0;
     let image = match (gpu.as_deref_mut(), &prepared) {
         (Some(renderer), _) => {
-            renderer.set_volume(volume)?;
+            // The transfer function first: a volume over the GPU budget
+            // keeps the bricks it shows.
             renderer.set_transfer_function(&tf, volume.value_range());
+            renderer.set_volume(volume)?;
             let series = wanted(series(base, default_spacing), opts, "");
             timings.extend(time_rounds(&series, opts, progress, "GPU", |p| renderer.render_and_wait(p))?);
             gpu_bytes = renderer.gpu_bytes();

@@ -72,6 +72,7 @@ pub fn run(args: MovieArgs) -> Result<()> {
         out.backend,
         out.gpu_memory,
         &volumes[0],
+        Some(&tf),
         |renderer| {
             renderer.set_transfer_function(&tf, volumes[0].value_range());
             let mut uploaded = 0;

@@ -206,13 +206,14 @@ pub fn gpu_or_cpu<T>(
     backend: BackendChoice,
     gpu_memory: Option<u64>,
     volume: &Volume,
+    tf: Option<&TransferFunction>,
     gpu: impl FnOnce(&mut Renderer) -> Result<T, RenderError>,
     cpu: impl FnOnce() -> T,
 ) -> T {
     match penumbra::render::choose(backend) {
         Chosen::Gpu(ctx) => {
             eprintln!("backend: GPU, {}", ctx.describe());
-            let run = || gpu_renderer(*ctx, volume, gpu_memory).and_then(|mut r| gpu(&mut r));
+            let run = || gpu_renderer(*ctx, volume, gpu_memory, tf).and_then(|mut r| gpu(&mut r));
             match penumbra::render::contained(run) {
                 Ok(done) => return done,
                 Err(e) => {
@@ -226,9 +227,19 @@ pub fn gpu_or_cpu<T>(
     cpu()
 }
 
-fn gpu_renderer(ctx: GpuContext, volume: &Volume, gpu_memory: Option<u64>) -> Result<Renderer, RenderError> {
+/// A renderer with `volume` uploaded within `gpu_memory`, the transfer
+/// function set first (a volume over the budget keeps the bricks it shows).
+fn gpu_renderer(
+    ctx: GpuContext,
+    volume: &Volume,
+    gpu_memory: Option<u64>,
+    tf: Option<&TransferFunction>,
+) -> Result<Renderer, RenderError> {
     let mut renderer = Renderer::new(ctx);
     renderer.set_volume_budget(gpu_memory);
+    if let Some(tf) = tf {
+        renderer.set_transfer_function(tf, volume.value_range());
+    }
     for w in renderer.set_volume(volume)? {
         eprintln!("warning: {w}");
     }
@@ -285,6 +296,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         args.out.backend,
         args.out.gpu_memory,
         &volume,
+        Some(&tf),
         |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());
             let frame = renderer.render(&params)?;

@@ -199,6 +199,7 @@ pub fn run(args: SliceArgs) -> Result<()> {
         args.out.backend,
         args.out.gpu_memory,
         &volume,
+        None,
         |renderer| renderer.reslice(&request),
         || reslice(&volume, &request),
     );

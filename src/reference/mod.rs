@@ -19,7 +19,8 @@
 mod occupancy;
 mod sampler;
 
-use occupancy::{Occupancy, ValueBricks};
+use occupancy::Occupancy;
+pub use occupancy::ValueBricks;
 use sampler::EARLY_TERMINATION_ALPHA;
 
 use crate::frame::{FramePlan, LightPass, Mode, PixelRect, Traversal};

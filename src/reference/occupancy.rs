@@ -71,6 +71,17 @@ impl ValueBricks {
         ValueBricks { size, bricks, max_index, ranges }
     }
 
+    /// Bricks per axis.
+    pub fn bricks(&self) -> [usize; 3] {
+        self.bricks
+    }
+
+    /// The least and greatest stored value a sample in brick `b` (x
+    /// fastest) can interpolate from.
+    pub fn range(&self, b: usize) -> (f32, f32) {
+        self.ranges[b]
+    }
+
     /// Bricks of `dims` that may hold any value: nothing is ever skipped
     /// (the tests' unoptimised path).
     #[cfg(test)]
@@ -106,6 +117,11 @@ impl ValueBricks {
 }
 
 impl Occupancy<'_> {
+    /// Per brick (x fastest), whether a sample inside can be visible.
+    pub fn visible_bricks(&self) -> &[bool] {
+        &self.visible
+    }
+
     /// The brick of the cell a trilinear sample at `idx` reads (clamped as
     /// `Trilinear::stored` clamps).
     #[cfg(test)]

@@ -3,6 +3,8 @@
 //! CPU renderer. Never imports egui.
 
 mod backend;
+mod brick_pool;
+pub mod bricks;
 mod context;
 pub mod link_cost;
 mod passes;
@@ -20,6 +22,7 @@ pub use pipelines::Variant;
 pub use renderer::{RenderedFrame, Renderer};
 pub use shaders::{Program, SampleKind, source};
 pub use uniforms::{FrameUniforms, kernel_arrays};
+pub use upload::{Budget, OverBudget};
 
 /// `PENUMBRA_SIMULATE_GPU_LOSS=1` makes the CLI and the viewer destroy their
 /// device right after the first volume upload, as a driver reset would: the
@@ -44,4 +47,6 @@ pub enum RenderError {
     OutOfMemory(String),
     #[error("no volume has been uploaded")]
     NoVolume,
+    #[error("{0}")]
+    Unsupported(String),
 }

@@ -69,7 +69,7 @@ fn layout(device: &wgpu::Device, label: &str, entries: &[wgpu::BindGroupLayoutEn
 
 fn volume_sample_type(kind: SampleKind) -> wgpu::TextureSampleType {
     match kind {
-        SampleKind::Filtered => wgpu::TextureSampleType::Float { filterable: true },
+        SampleKind::Filtered | SampleKind::Bricked => wgpu::TextureSampleType::Float { filterable: true },
         SampleKind::Float => UNFILTERED,
         SampleKind::Uint => wgpu::TextureSampleType::Uint,
         SampleKind::Sint => wgpu::TextureSampleType::Sint,
@@ -304,8 +304,11 @@ impl VolumePipelines {
             storage(4, true, read),
             texture(6, UNFILTERED, wgpu::TextureViewDimension::D3),
         ];
-        if kind == SampleKind::Filtered {
+        if matches!(kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(sampler_entry(5, read));
+        }
+        if kind == SampleKind::Bricked {
+            entries.push(texture(8, wgpu::TextureSampleType::Uint, wgpu::TextureViewDimension::D3));
         }
         let frame_layout = layout(device, "frame", &entries);
         let frame_only = pipeline_layout(device, "frame", &[Some(&frame_layout)]);

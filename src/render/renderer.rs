@@ -6,7 +6,7 @@ use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
 use super::targets::{TargetLayouts, Targets};
 use super::uniforms::MAX_LIGHT_PASSES;
-use super::upload::{GpuVolume, upload};
+use super::upload::{Budget, GpuVolume, OverBudget, upload};
 use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
 use crate::frame::{FrameParams, FramePlan, MAX_SLICES};
 use crate::mpr::{ResliceRequest, SliceValues};
@@ -52,9 +52,12 @@ pub struct Renderer {
     reslicer: Reslicer,
     /// Pipelines specialised per kind of frame (else the general ones).
     specialised: bool,
-    /// The most bytes the volume's textures may take (`--gpu-memory`);
-    /// `None`: as much as the adapter allows.
-    volume_budget: Option<u64>,
+    /// The most bytes the volume's textures may take (`--gpu-memory`) and
+    /// how to keep within them; `None`: as much as the adapter allows.
+    volume_budget: Option<Budget>,
+    /// A bricked volume planned for another transfer function than the
+    /// current one: upload it again before drawing.
+    stale_bricks: bool,
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -131,6 +134,7 @@ impl Renderer {
             reslicer: Reslicer::default(),
             specialised: true,
             volume_budget: None,
+            stale_bricks: false,
             ctx,
         }
     }
@@ -154,10 +158,17 @@ impl Renderer {
     }
 
     /// Limits the GPU memory the volumes uploaded from now on take (the
-    /// volume and its surface field): a larger one is drawn from a copy
-    /// downsampled by the mean until it fits.
+    /// volume, its surface field and any page table): a larger one is drawn
+    /// from bricks chosen for the current transfer function (set it first),
+    /// else from a copy downsampled by the mean that fits.
     pub fn set_volume_budget(&mut self, bytes: Option<u64>) {
-        self.volume_budget = bytes;
+        self.volume_budget = bytes.map(|bytes| Budget { bytes, over: OverBudget::Bricks });
+    }
+
+    /// [`Renderer::set_volume_budget`] choosing how to keep within it (the
+    /// tests compare bricks with the one downsampled copy).
+    pub fn set_volume_budget_as(&mut self, budget: Option<Budget>) {
+        self.volume_budget = budget;
     }
 
     /// Bytes the uploaded volume's textures take.
@@ -171,7 +182,12 @@ impl Renderer {
         self.volume = None;
         self.frame_bind_group = None;
         self.ctx.check()?;
-        let (gpu, warnings) = upload(&self.ctx, volume, self.volume_budget)?;
+        let tf = self
+            .transfer
+            .clone()
+            .unwrap_or_else(|| TransferFunction::default_for(volume.modality(), volume.value_range()));
+        let (gpu, warnings) = upload(&self.ctx, volume, self.volume_budget, &tf)?;
+        self.stale_bricks = false;
         let kind = gpu.kind;
         if !self.pipelines.contains_key(&kind) {
             let p = VolumePipelines::new(
@@ -195,6 +211,9 @@ impl Renderer {
 
     /// Bakes `tf` over `range` (the volume's physical value range).
     pub fn set_transfer_function(&mut self, tf: &TransferFunction, range: ValueRange) {
+        if let Some(planned) = self.volume.as_ref().and_then(|v| v.planned_for.as_ref()) {
+            self.stale_bricks = planned != tf;
+        }
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
         self.gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
@@ -215,6 +234,9 @@ impl Renderer {
 
     pub fn reslice(&mut self, request: &ResliceRequest) -> Result<SliceValues, RenderError> {
         let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
+        if volume.pages.is_some() {
+            return Err(RenderError::Unsupported("MPR slices are not drawn from bricks: resliced on the CPU".into()));
+        }
         self.ctx.check()?;
         let values = self.reslicer.run(&self.ctx, volume, &self.sampler, request)?;
         self.ctx.check()?;
@@ -224,6 +246,11 @@ impl Renderer {
     /// The plan the next frame with `params` would be drawn from.
     pub fn plan(&self, params: &FrameParams) -> Result<FramePlan, RenderError> {
         let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
+        if self.stale_bricks {
+            return Err(RenderError::Unsupported(
+                "the volume's bricks were chosen for another transfer function: upload the volume again".into(),
+            ));
+        }
         Ok(FramePlan::new(&volume.geometry, params))
     }
 
@@ -341,8 +368,11 @@ impl Renderer {
             wgpu::BindGroupEntry { binding: 4, resource: self.ranges.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&volume.surface) },
         ];
-        if volume.kind == SampleKind::Filtered {
+        if matches!(volume.kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });
+        }
+        if let Some(pages) = &volume.pages {
+            entries.push(wgpu::BindGroupEntry { binding: 8, resource: wgpu::BindingResource::TextureView(pages) });
         }
         self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),

@@ -8,6 +8,7 @@ const FOOTPRINT: &str = include_str!("../../shaders/common/footprint.wgsl");
 const VOLUME: &str = include_str!("../../shaders/common/volume.wgsl");
 const SAMPLE_FILTERED: &str = include_str!("../../shaders/common/sample_filtered.wgsl");
 const SAMPLE_EXACT: &str = include_str!("../../shaders/common/sample_exact.wgsl");
+const SAMPLE_BRICKED: &str = include_str!("../../shaders/common/sample_bricked.wgsl");
 const SPACE: &str = include_str!("../../shaders/common/space.wgsl");
 const OCCLUSION: &str = include_str!("../../shaders/common/occlusion.wgsl");
 const SLICE: &str = include_str!("../../shaders/slice.wgsl");
@@ -25,10 +26,14 @@ pub enum SampleKind {
     Float,
     Uint,
     Sint,
+    /// Hardware trilinear filtering within the bricks of a pool, found
+    /// through a page table ([`super::bricks`]).
+    Bricked,
 }
 
 impl SampleKind {
-    pub const ALL: [SampleKind; 4] = [SampleKind::Filtered, SampleKind::Float, SampleKind::Uint, SampleKind::Sint];
+    pub const ALL: [SampleKind; 5] =
+        [SampleKind::Filtered, SampleKind::Float, SampleKind::Uint, SampleKind::Sint, SampleKind::Bricked];
 
     /// The exact-load kind for a voxel type.
     pub fn exact(voxel_type: VoxelType) -> SampleKind {
@@ -41,7 +46,7 @@ impl SampleKind {
 
     fn wgsl_type(self) -> &'static str {
         match self {
-            SampleKind::Filtered | SampleKind::Float => "texture_3d<f32>",
+            SampleKind::Filtered | SampleKind::Float | SampleKind::Bricked => "texture_3d<f32>",
             SampleKind::Uint => "texture_3d<u32>",
             SampleKind::Sint => "texture_3d<i32>",
         }
@@ -50,6 +55,7 @@ impl SampleKind {
     fn sampling(self) -> &'static str {
         match self {
             SampleKind::Filtered => SAMPLE_FILTERED,
+            SampleKind::Bricked => SAMPLE_BRICKED,
             _ => SAMPLE_EXACT,
         }
     }
@@ -100,6 +106,10 @@ mod tests {
         use wgpu::naga;
         for program in Program::ALL {
             for kind in SampleKind::ALL {
+                // MPR slices are never drawn from bricks (the CPU reslices).
+                if (program, kind) == (Program::Reslice, SampleKind::Bricked) {
+                    continue;
+                }
                 let src = source(program, kind);
                 let module = naga::front::wgsl::parse_str(&src)
                     .unwrap_or_else(|e| panic!("{program:?}/{kind:?}: {}", e.emit_to_string(&src)));

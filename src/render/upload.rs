@@ -18,21 +18,26 @@ pub struct GpuVolume {
     /// Every voxel as the volume holds it: neither downsampled (texture
     /// limit, out of memory) nor a 32-bit integer narrowed to f32.
     pub exact: bool,
+    /// Bricked volumes: the page table (`None` for a plain texture).
+    pub pages: Option<wgpu::TextureView>,
+    /// Bricked volumes: the transfer function the bricks were chosen for
+    /// (what is transparent under it was left out).
+    pub planned_for: Option<crate::transfer::TransferFunction>,
 }
 
 /// How a voxel type goes to the GPU.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct TexelLayout {
-    format: wgpu::TextureFormat,
-    kind: SampleKind,
-    texel_scale: f32,
+pub struct TexelLayout {
+    pub format: wgpu::TextureFormat,
+    pub kind: SampleKind,
+    pub texel_scale: f32,
     /// Converted to f32 while uploading (32-bit integers, or 16-bit ones
     /// where the adapter lacks 16-bit normalised formats).
-    to_f32: bool,
+    pub to_f32: bool,
 }
 
 /// Filterable formats where the adapter has them, exact-load formats otherwise.
-fn texel_layout(t: VoxelType, features: wgpu::Features) -> TexelLayout {
+pub fn texel_layout(t: VoxelType, features: wgpu::Features) -> TexelLayout {
     use wgpu::TextureFormat as F;
     let norm16 = features.contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
     let float_filter = features.contains(wgpu::Features::FLOAT32_FILTERABLE);
@@ -82,16 +87,44 @@ fn budget_factors(dims: [usize; 3], start: [usize; 3], layout: TexelLayout, budg
     }
 }
 
-/// Uploads `volume`, within `budget` bytes of textures where given;
+/// How a volume over its GPU memory budget is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OverBudget {
+    /// Bricks of the levels the budget allows, none where nothing is
+    /// visible ([`super::bricks`]).
+    Bricks,
+    /// One copy downsampled by the mean that fits.
+    Downsampled,
+}
+
+/// A budget for the volume's textures and how to keep within it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Budget {
+    pub bytes: u64,
+    pub over: OverBudget,
+}
+
+/// Uploads `volume`, within `budget` where given (bricks chosen for `tf`);
 /// returns the texture and what had to be given up.
-pub fn upload(ctx: &GpuContext, volume: &Volume, budget: Option<u64>) -> Result<(GpuVolume, Vec<String>), RenderError> {
+pub fn upload(
+    ctx: &GpuContext,
+    volume: &Volume,
+    budget: Option<Budget>,
+    tf: &crate::transfer::TransferFunction,
+) -> Result<(GpuVolume, Vec<String>), RenderError> {
     let mut warnings = Vec::new();
     let max = ctx.limits.max_texture_dimension_3d as usize;
     let dims = volume.dims();
     let mut factors = dims.map(|d| d.div_ceil(max).max(1));
-    if let Some(budget) = budget {
+    if let Some(Budget { bytes: budget, over }) = budget {
         let layout = texel_layout(volume.voxel_type(), ctx.features);
         let fitted = budget_factors(dims, factors, layout, budget);
+        if fitted != factors
+            && over == OverBudget::Bricks
+            && let Some(bricked) = super::brick_pool::upload(ctx, volume, layout, budget, tf)?
+        {
+            return Ok(bricked);
+        }
         if fitted != factors {
             let d: [usize; 3] = std::array::from_fn(|a| dims[a].div_ceil(fitted[a]));
             warnings.push(format!(
@@ -147,6 +180,8 @@ pub fn upload(ctx: &GpuContext, volume: &Volume, budget: Option<u64>) -> Result<
                     geometry,
                     bytes,
                     exact,
+                    pages: None,
+                    planned_for: None,
                 };
                 return Ok((volume, warnings));
             }
