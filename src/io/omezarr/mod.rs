@@ -1,6 +1,6 @@
 //! OME-Zarr (NGFF 0.4 on Zarr v2, 0.5 on Zarr v3) multiscale images, from
 //! a folder (`*.zarr`, `*.ome.zarr`) or over HTTP(S) ([`http_store`]);
-//! written by [`write`] as 0.5 with a pyramid.
+//! written by [`write()`] as 0.5 with a pyramid.
 //!
 //! The arrays are read with `zarrs` (every codec ome-zarr-py, ngff-zarr and
 //! tensorstore write: blosc, zstd, gzip, sharding); the NGFF metadata is
