@@ -198,7 +198,8 @@ fn reslice_costs(mut renderer: Option<&mut Renderer>, volume: &penumbra::volume:
                 std::hint::black_box(penumbra::mpr::reslice(volume, &request));
                 Ok(())
             })?;
-            let gpu_ms = match renderer.as_deref_mut() {
+            // Slices come from the GPU only where it holds every voxel (not bricks, not a copy).
+            let gpu_ms = match renderer.as_deref_mut().filter(|r| r.holds_volume_exactly()) {
                 Some(r) => Some(median_ms(7, || {
                     std::hint::black_box(r.reslice(&request)?);
                     Ok(())

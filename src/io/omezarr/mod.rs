@@ -28,6 +28,8 @@ use zarrs::storage::ReadableStorageTraits;
 
 /// The largest chunk (or shard) accepted: decoding one allocates it whole.
 const CHUNK_CEILING_BYTES: u64 = 2 << 30;
+/// The most voxel bytes decoded in one read of a level.
+const SLAB_BYTES: u64 = 64 << 20;
 
 /// Where a store lies: a folder or a URL (errors name it).
 #[derive(Clone, Debug)]
@@ -394,8 +396,16 @@ fn read_ranges(
     // one voxel after the fixed ones, else the first space axis.
     let slow = (0..n).find(|&a| ranges[a].end - ranges[a].start > 1).unwrap_or(n - 1);
     let chunk = array.chunk_shape(&vec![0; n]).map_err(|e| location.error(e.to_string()))?;
-    let slab = chunk[slow].get();
     let per_slab: u64 = ranges[slow + 1..].iter().map(|r| r.end - r.start).product();
+    // A chunk (or shard) high, but at most SLAB_BYTES decoded at once
+    // (a shard of 256 rows of a 1024² plane is 512 MiB), in steps of 64
+    // rows where that fits (inner chunks are commonly 64 high).
+    let fit = (SLAB_BYTES / (per_slab * bytes_per_voxel(source)).max(1)).max(1);
+    let slab = match chunk[slow].get() {
+        c if c <= fit => c,
+        _ if fit >= 64 => fit / 64 * 64,
+        _ => fit,
+    };
     let stored = match source {
         SourceType::Stored(v) => v,
         SourceType::F64 => VoxelType::F32,
