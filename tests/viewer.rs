@@ -426,3 +426,24 @@ fn an_ome_zarr_store_opens_with_its_time_points_and_the_channel_asked() {
     let on_disk = penumbra::io::load(&channels, &penumbra::io::LoadOptions { part, ..Default::default() }).unwrap();
     assert_eq!(h.state().study.volume.as_ref().unwrap().voxels(), on_disk.voxels());
 }
+
+#[test]
+fn a_gpu_memory_budget_draws_from_bricks_chosen_again_for_a_new_transfer_function() {
+    const TEST: &str = "a_gpu_memory_budget_draws_from_bricks_chosen_again_for_a_new_transfer_function";
+    if common::render::gpu_context(TEST).is_none() {
+        return;
+    }
+    let options = ViewerOptions {
+        backend: Some(penumbra::render::BackendChoice::Gpu),
+        gpu_memory: Some(400 << 10),
+        ..Default::default()
+    };
+    let mut h = Harness::builder().with_size(egui::vec2(1200.0, 800.0)).build_eframe(|cc| Viewer::new(cc, options));
+    let bricks = |v: &Viewer| v.ui.notes.iter().filter(|n| n.contains("bricks of 32³")).count();
+    step_until(&mut h, "a frame from bricks", |v| v.link.frame_ms.is_some() && bricks(v) >= 1);
+    let (shown, before) = (h.state().link.shown_frame, bricks(h.state()));
+    h.state_mut().link.send_transfer(common::render::bone_white());
+    step_until(&mut h, "a frame from bricks chosen again", |v| v.link.shown_frame > shown && bricks(v) > before);
+    let errors: Vec<&String> = h.state().ui.notes.iter().filter(|n| !n.starts_with("warning")).collect();
+    assert!(errors.is_empty() && h.state().ui.error.is_none(), "{errors:?} {:?}", h.state().ui.error);
+}

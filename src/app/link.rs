@@ -51,13 +51,17 @@ pub struct RenderLink {
     /// Which of the recent requested frames were interactive ones.
     frame_kinds: Vec<(u64, bool)>,
     pub slices: [SliceView; 3],
+    /// The GPU memory a volume may take (`view --gpu-memory`).
+    gpu_memory: Option<u64>,
 }
 
 impl RenderLink {
-    /// A render thread on `backend`; `wake` repaints the UI after each result.
-    pub fn spawn(backend: BackendChoice, wake: impl Fn() + Send + 'static) -> RenderLink {
+    /// A render thread on `backend` (volumes within `gpu_memory` bytes of
+    /// GPU memory where given); `wake` repaints the UI after each result.
+    pub fn spawn(backend: BackendChoice, gpu_memory: Option<u64>, wake: impl Fn() + Send + 'static) -> RenderLink {
         RenderLink {
-            worker: Worker::spawn(backend, wake),
+            worker: Worker::spawn(backend, gpu_memory, wake),
+            gpu_memory,
             adapter: "starting…".into(),
             last_tag: 0,
             requested_frame: None,
@@ -79,7 +83,7 @@ impl RenderLink {
         wake: impl Fn() + Send + 'static,
         study: Option<(&Arc<Volume>, &TransferFunction)>,
     ) {
-        self.worker = Worker::spawn(backend, wake);
+        self.worker = Worker::spawn(backend, self.gpu_memory, wake);
         self.adapter = "starting…".into();
         if let Some((volume, tf)) = study {
             self.send_volume(volume.clone());
@@ -215,7 +219,7 @@ mod tests {
 
     #[test]
     fn a_view_asks_again_only_when_what_it_needs_changed() {
-        let mut link = RenderLink::spawn(BackendChoice::Cpu, || {});
+        let mut link = RenderLink::spawn(BackendChoice::Cpu, None, || {});
         let geometry =
             SliceGeometry::fit(Orientation::Axial, glam::DVec3::ZERO, [8, 8, 8], glam::DAffine3::IDENTITY, (16, 16));
         let plain = ResliceRequest { geometry, slab: None, clipping: Default::default() };

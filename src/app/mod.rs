@@ -57,6 +57,9 @@ pub struct ViewerOptions {
     pub backend: Option<BackendChoice>,
     /// The channel and level of a multiscale store (OME-Zarr).
     pub part: crate::io::Part,
+    /// The GPU memory a volume may take (bricks beyond it); `None`: what
+    /// the adapter allows.
+    pub gpu_memory: Option<u64>,
 }
 
 /// Whether a window can be opened at all.
@@ -210,7 +213,7 @@ impl Viewer {
         let ctx = cc.egui_ctx.clone();
         let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(move || ctx.request_repaint());
         let w = wake.clone();
-        let link = RenderLink::spawn(settings.backend, move || w());
+        let link = RenderLink::spawn(settings.backend, options.gpu_memory, move || w());
         let mut viewer = Viewer {
             settings,
             study: Study::default(),

@@ -75,14 +75,15 @@ enum Backend {
 }
 
 impl Worker {
-    /// Starts the thread on `backend`; `wake` is called after each result
+    /// Starts the thread on `backend` (a GPU holding volumes within
+    /// `gpu_memory` bytes where given); `wake` is called after each result
     /// (the UI's repaint).
-    pub fn spawn(backend: BackendChoice, wake: impl Fn() + Send + 'static) -> Worker {
+    pub fn spawn(backend: BackendChoice, gpu_memory: Option<u64>, wake: impl Fn() + Send + 'static) -> Worker {
         let (jobs, rx) = channel();
         let (tx, done) = channel();
         let thread = std::thread::Builder::new()
             .name("penumbra-render".into())
-            .spawn(move || run(backend, rx, tx, wake))
+            .spawn(move || run(backend, gpu_memory, rx, tx, wake))
             .expect("spawn the render thread");
         Worker { jobs: Some(jobs), done, thread: Some(thread) }
     }
@@ -95,11 +96,15 @@ impl Worker {
     }
 }
 
-fn run(choice: BackendChoice, jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
+fn run(choice: BackendChoice, gpu_memory: Option<u64>, jobs: Receiver<Job>, done: Sender<Done>, wake: impl Fn()) {
     let chosen = crate::render::choose(choice);
     let _ = done.send(Done::Adapter(chosen.describe()));
     let backend = match chosen {
-        Chosen::Gpu(ctx) => Backend::Gpu(Box::new(Renderer::new(*ctx))),
+        Chosen::Gpu(ctx) => {
+            let mut renderer = Renderer::new(*ctx);
+            renderer.set_volume_budget(gpu_memory);
+            Backend::Gpu(Box::new(renderer))
+        }
         Chosen::Cpu { .. } => Backend::Cpu,
     };
     wake();
@@ -153,10 +158,16 @@ impl RenderThread {
                     work = Work { exports: work.exports, ..Work::default() };
                 }
                 Job::Transfer(tf) => {
+                    let mut upload_again = false;
                     if let (Backend::Gpu(r), Some(v)) = (&mut self.backend, &self.volume) {
                         r.set_transfer_function(&tf, v.value_range());
+                        upload_again = r.needs_upload();
                     }
                     self.transfer = Some(tf);
+                    // Bricks chosen for the old transfer function: chosen again.
+                    if let (true, Some(v)) = (upload_again, self.volume.clone()) {
+                        self.set_volume(&v);
+                    }
                 }
                 Job::Frame { params, tag } => work.frame = Some((params, tag)),
                 Job::Slice { view, request, tag } => {

@@ -156,6 +156,10 @@ struct ViewArgs {
     /// default the finest that fits --max-memory).
     #[arg(long, value_name = "L")]
     level: Option<usize>,
+    /// The GPU memory a volume may take (e.g. 2GiB): a larger one is drawn
+    /// from bricks of the levels that fit. Default: what the adapter allows.
+    #[arg(long, value_name = "SIZE", value_parser = io::parse_bytes)]
+    gpu_memory: Option<u64>,
 }
 
 #[cfg(not(feature = "viewer"))]
@@ -182,6 +186,7 @@ fn view(args: ViewArgs) -> Result<()> {
         max_memory: args.max_memory,
         backend: args.backend,
         part: io::Part { channel: args.channel, level: args.level },
+        gpu_memory: args.gpu_memory,
     })
 }
 

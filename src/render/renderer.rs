@@ -165,6 +165,12 @@ impl Renderer {
         self.volume_budget = bytes.map(|bytes| Budget { bytes, over: OverBudget::Bricks });
     }
 
+    /// Whether the volume must be uploaded again before a frame: its bricks
+    /// were chosen for another transfer function than the current one.
+    pub fn needs_upload(&self) -> bool {
+        self.stale_bricks
+    }
+
     /// [`Renderer::set_volume_budget`] choosing how to keep within it (the
     /// tests compare bricks with the one downsampled copy).
     pub fn set_volume_budget_as(&mut self, budget: Option<Budget>) {
