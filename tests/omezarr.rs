@@ -335,17 +335,23 @@ fn stores_over_http_open_the_same_as_on_disk() {
     let root = fixture("");
     // Python's http.server: a plain static server (no Range support).
     if let Some(python) = common::tool("python3", "stores_over_http_open_the_same_as_on_disk") {
+        let log = tempfile::NamedTempFile::new().unwrap();
         let mut server = std::process::Command::new(python)
             .args(["-u", "-m", "http.server", "0", "--bind", "127.0.0.1", "--directory"])
             .arg(&root)
             .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::null())
+            .stderr(log.reopen().unwrap())
             .spawn()
             .unwrap();
         let mut line = String::new();
         std::io::BufRead::read_line(&mut std::io::BufReader::new(server.stdout.take().unwrap()), &mut line).unwrap();
         let port: u16 = line.split("port ").nth(1).and_then(|p| p.split_whitespace().next()).unwrap().parse().unwrap();
-        for name in ["ct-anisotropic-v04.ome.zarr", "us-time-v04.ome.zarr", "ct-anisotropic-v05.ome.zarr"] {
+        for name in [
+            "ct-anisotropic-v04.ome.zarr",
+            "us-time-v04.ome.zarr",
+            "ct-anisotropic-v05.ome.zarr",
+            "ct-sharded-v05.ome.zarr",
+        ] {
             let url = format!("http://127.0.0.1:{port}/{name}");
             let options =
                 || LoadOptions { time_point: Some(1).filter(|_| name.starts_with("us")), ..Default::default() };
@@ -354,6 +360,15 @@ fn stores_over_http_open_the_same_as_on_disk() {
         }
         let _ = server.kill();
         let _ = server.wait();
+        // It ignores Range: each shard is fetched once, its inner chunks cut from it.
+        let requests = std::fs::read_to_string(log.path()).unwrap();
+        let shards: Vec<&str> = requests
+            .lines()
+            .filter_map(|l| l.split('"').nth(1))
+            .filter(|r| r.contains("/ct-sharded-v05.ome.zarr/s0/c/"))
+            .collect();
+        let distinct: std::collections::BTreeSet<&&str> = shards.iter().collect();
+        assert!(!shards.is_empty() && shards.len() == distinct.len(), "shards fetched again: {shards:?}");
     }
 
     // A server answering Range requests, with a chunk missing: the same

@@ -16,7 +16,21 @@ pub struct HttpStore {
     client: Client,
     /// What one answer may hold: the load's memory ceiling.
     budget: Budget,
+    /// Whole values a server sent when asked for a range (it ignores
+    /// Range, as Python's http.server does), newest last: the next ranges
+    /// of the same key (a shard's index, then its inner chunks) are cut
+    /// from them instead of fetching it whole again.
+    whole: std::sync::Mutex<std::collections::VecDeque<(String, std::sync::Arc<Vec<u8>>)>>,
+    /// One lock per key asked for by range: two ranges of one value in
+    /// parallel wait for one answer rather than both fetching it whole.
+    fetching: std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<std::sync::Mutex<()>>>>,
+    /// Set once the server answered a range with 206: ranges then go in
+    /// parallel, each fetching its own bytes.
+    honours_ranges: std::sync::atomic::AtomicBool,
 }
+
+/// The most bytes of whole values [`HttpStore`] keeps.
+const WHOLE_VALUES_BYTES: usize = 256 << 20;
 
 impl HttpStore {
     pub fn new(root: &str, network: &crate::io::dicomweb::NetworkOptions, ceiling: u64) -> HttpStore {
@@ -24,6 +38,9 @@ impl HttpStore {
             root: root.trim_end_matches('/').to_string(),
             client: Client::new(network),
             budget: Budget::new(ceiling),
+            whole: Default::default(),
+            fetching: Default::default(),
+            honours_ranges: Default::default(),
         }
     }
 
@@ -43,23 +60,52 @@ impl HttpStore {
             ByteRange::FromStart(offset, None) => format!("bytes={offset}-"),
             ByteRange::Suffix(length) => format!("bytes=-{length}"),
         });
-        let Some(response) = self.client.get_if_found(&url, "*/*", header.as_deref())? else { return Ok(None) };
-        let partial = response.status().as_u16() == 206;
-        let body = self.client.body(&url, response, &self.budget, &|| false)?;
-        self.budget.release(body.len() as u64);
-        match range {
-            // The server sent the whole value: cut the range out here.
-            Some(r) if !partial => {
-                let size = body.len() as u64;
-                if r.end(size) > size || r.start(size) > r.end(size) {
-                    return Err(LoadError::remote(
-                        &url,
-                        format!("holds {size} bytes, fewer than the range {r:?} asks"),
-                    ));
+        let honoured = self.honours_ranges.load(std::sync::atomic::Ordering::Relaxed);
+        let key_lock = range.filter(|_| !honoured).map(|_| {
+            let mut locks = self.fetching.lock().unwrap_or_else(|e| e.into_inner());
+            locks.entry(url.clone()).or_default().clone()
+        });
+        let _one_at_a_time = key_lock.as_ref().map(|l| l.lock().unwrap_or_else(|e| e.into_inner()));
+        let kept = self
+            .whole
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .find(|(k, _)| *k == url)
+            .map(|(_, v)| v.clone());
+        let whole = match kept {
+            Some(whole) => whole,
+            None => {
+                let Some(response) = self.client.get_if_found(&url, "*/*", header.as_deref())? else { return Ok(None) };
+                let partial = response.status().as_u16() == 206;
+                if partial {
+                    self.honours_ranges.store(true, std::sync::atomic::Ordering::Relaxed);
                 }
-                Ok(Some(body[r.to_range_usize(size)].to_vec()))
+                let body = self.client.body(&url, response, &self.budget, &|| false)?;
+                self.budget.release(body.len() as u64);
+                if partial || range.is_none() {
+                    return Ok(Some(body));
+                }
+                let body = std::sync::Arc::new(body);
+                self.keep(&url, body.clone());
+                body
             }
-            _ => Ok(Some(body)),
+        };
+        // The whole value: the range cut out here.
+        let Some(r) = range else { return Ok(Some(whole.to_vec())) };
+        let size = whole.len() as u64;
+        if r.end(size) > size || r.start(size) > r.end(size) {
+            return Err(LoadError::remote(&url, format!("holds {size} bytes, fewer than the range {r:?} asks")));
+        }
+        Ok(Some(whole[r.to_range_usize(size)].to_vec()))
+    }
+
+    /// Keeps a whole value, dropping the oldest beyond [`WHOLE_VALUES_BYTES`].
+    fn keep(&self, url: &str, value: std::sync::Arc<Vec<u8>>) {
+        let mut whole = self.whole.lock().unwrap_or_else(|e| e.into_inner());
+        whole.push_back((url.to_string(), value));
+        while whole.iter().map(|(_, v)| v.len()).sum::<usize>() > WHOLE_VALUES_BYTES && whole.len() > 1 {
+            whole.pop_front();
         }
     }
 }
