@@ -106,6 +106,12 @@ fn ome_zarr_py_stores_read_with_their_dims_spacing_levels_and_values() {
     let e = load(&us, LoadOptions { time_point: Some(3), ..Default::default() }).unwrap_err();
     assert!(e.to_string().contains("time point 3 does not exist: the store holds 3"), "{e}");
 
+    // A 2D image: one slice, its y and x.
+    let flat = load(&fixture("slice-2d-v05.ome.zarr"), LoadOptions::default()).unwrap();
+    assert_eq!(flat.dims(), [40, 30, 1]);
+    assert_close(flat.spacing_mm(), DVec3::new(0.25, 0.5, 1.0), "2D");
+    every_voxel(&flat, |x, y, _| (expected(0, 0, 0, y, x) as i64).rem_euclid(256) as f64, "2D");
+
     let channels = fixture("channels-no-unit-v05.ome.zarr");
     let e = load(&channels, LoadOptions::default()).unwrap_err();
     assert!(e.to_string().contains("has 2 channels: choose one with --channel (0–1)"), "{e}");

@@ -149,6 +149,8 @@ impl RenderThread {
     /// was asked of the old one).
     fn take(&mut self, batch: Vec<Job>) -> Work {
         let mut work = Work::default();
+        // Bricks chosen for an older transfer function: chosen again once, after the batch.
+        let mut upload_again = false;
         for job in batch {
             match job {
                 Job::Volume(v) => {
@@ -158,16 +160,11 @@ impl RenderThread {
                     work = Work { exports: work.exports, ..Work::default() };
                 }
                 Job::Transfer(tf) => {
-                    let mut upload_again = false;
                     if let (Backend::Gpu(r), Some(v)) = (&mut self.backend, &self.volume) {
                         r.set_transfer_function(&tf, v.value_range());
-                        upload_again = r.needs_upload();
+                        upload_again |= r.needs_upload();
                     }
                     self.transfer = Some(tf);
-                    // Bricks chosen for the old transfer function: chosen again.
-                    if let (true, Some(v)) = (upload_again, self.volume.clone()) {
-                        self.set_volume(&v);
-                    }
                 }
                 Job::Frame { params, tag } => work.frame = Some((params, tag)),
                 Job::Slice { view, request, tag } => {
@@ -177,6 +174,9 @@ impl RenderThread {
                 }
                 Job::ExportFrame { params, path } => work.exports.push((params, path)),
             }
+        }
+        if let (true, Some(v)) = (upload_again, self.volume.clone()) {
+            self.set_volume(&v);
         }
         work
     }

@@ -236,9 +236,11 @@ pub fn plane_region(
     let a = world_from_index.matrix3.transpose() * n;
     let b = n.dot(world_from_index.translation - point);
     let distance = |idx: DVec3| a.dot(idx) + b;
-    let hi = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) - 1.0;
-    let corner =
-        |c: usize| DVec3::new(hi.x * (c & 1) as f64, hi.y * ((c >> 1) & 1) as f64, hi.z * ((c >> 2) & 1) as f64);
+    // The box the voxels fill: half a voxel beyond the outer centres, as
+    // the reslice samples it.
+    let hi = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) - 0.5;
+    let pick = |bit: usize, axis: usize| if bit != 0 { hi[axis] } else { -0.5 };
+    let corner = |c: usize| DVec3::new(pick(c & 1, 0), pick(c & 2, 1), pick(c & 4, 2));
     let mut inside: Vec<DVec3> = (0..8).map(corner).filter(|&c| distance(c).abs() <= half_mm).collect();
     // Where the box's edges cross the slab's two faces.
     for c in 0..8 {
@@ -258,8 +260,8 @@ pub fn plane_region(
     let first = *inside.first()?;
     let (lo, up) = inside.iter().fold((first, first), |(lo, up), &p| (lo.min(p), up.max(p)));
     Some(std::array::from_fn(|axis| {
-        let start = (lo[axis].floor() - 1.0).max(0.0) as usize;
-        let end = ((up[axis].floor() + 2.0) as usize).min(dims[axis]);
+        let start = ((lo[axis].floor() - 1.0).max(0.0) as usize).min(dims[axis] - 1);
+        let end = ((up[axis].floor() + 2.0).max(1.0) as usize).min(dims[axis]).max(start + 1);
         start..end
     }))
 }
@@ -376,6 +378,9 @@ mod tests {
         assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, z), DVec3::Z, 0.0), Some([0..100, 0..80, 19..22]));
         // A 10 mm slab: ±2.5 layers more.
         assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, z), DVec3::Z, 5.0), Some([0..100, 0..80, 16..24]));
+        // In the outer half-voxel (z index 49.3 of 0..49): the last layers.
+        let edge = DVec3::new(0.0, 0.0, 10.0 + 2.0 * 49.3);
+        assert_eq!(plane_region(dims, w, edge, DVec3::Z, 0.0), Some([0..100, 0..80, 48..50]));
         // Outside the volume: nothing.
         assert_eq!(plane_region(dims, w, DVec3::new(0.0, 0.0, -5.0), DVec3::Z, 0.0), None);
         // Oblique through a corner: only the corner's neighbourhood.

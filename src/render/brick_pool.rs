@@ -80,7 +80,10 @@ fn pool_data(volume: &Volume, plan: &Plan, grid: [usize; 3], texel: usize) -> Ve
         if levels.len() <= l {
             levels.resize_with(l + 1, || None);
         }
-        let level = levels[l].get_or_insert_with(|| volume.downsampled([1 << l; 3]));
+        let level = match l {
+            0 => volume,
+            _ => &*levels[l].get_or_insert_with(|| volume.downsampled([1 << l; 3])),
+        };
         let (ld, bytes) = (level.dims(), level.voxels().as_bytes());
         // The brick's first voxel in its level: origin pages × BRICK / 2^l.
         let start: [i64; 3] = std::array::from_fn(|a| ((brick.origin[a] * BRICK) >> l) as i64 - 1);
@@ -121,11 +124,14 @@ fn page_table(plan: &Plan, grid: [usize; 3], values: &ValueBricks, texel_scale: 
 }
 
 /// The surface field of `volume`, from a copy downsampled until the field
-/// takes at most `bytes` (the shader finds its scale from the sizes).
-fn surface_within(volume: &Volume, bytes: u64) -> crate::shading::SurfaceField {
+/// takes at most `bytes` and fits a 3D texture of `max_dim` (the shader
+/// finds its scale from the sizes).
+fn surface_within(volume: &Volume, bytes: u64, max_dim: usize) -> crate::shading::SurfaceField {
     let dims = volume.dims();
     let mut factor = 1usize;
-    while dims.iter().map(|&d| d.div_ceil(2 * factor) as u64).product::<u64>() > bytes
+    let field = |f: usize| dims.map(|d| d.div_ceil(2 * f));
+    while (field(factor).iter().map(|&d| d as u64).product::<u64>() > bytes
+        || field(factor).iter().any(|&d| d > max_dim))
         && dims.iter().any(|&d| d > 2 * factor)
     {
         factor *= 2;
@@ -167,7 +173,8 @@ pub fn upload(
     let dims = volume.dims();
     let pages = dims.map(|d| d.div_ceil(BRICK));
     let table_bytes = (pages.iter().product::<usize>() * 16) as u64;
-    let field = surface_within(volume, budget / SURFACE_SHARE);
+    let max_dim = ctx.limits.max_texture_dimension_3d as usize;
+    let field = surface_within(volume, budget / SURFACE_SHARE, max_dim);
     let surface_bytes = field.strength.len() as u64;
     let room = budget.saturating_sub(table_bytes + surface_bytes);
     let slots = (room / (SLOT.pow(3) * texel) as u64) as usize;
@@ -178,7 +185,6 @@ pub fn upload(
     let map = ValueMap::for_volume(volume);
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
     let visibility = bricks::visibility(&values, &lut, &map);
-    let max_dim = ctx.limits.max_texture_dimension_3d as usize;
     // Fewer bricks until the pool's grid of slots fits the room.
     let (mut plan, mut grid);
     let mut room_slots = slots;
@@ -188,6 +194,8 @@ pub fn upload(
         match grid {
             Some(g) if g.iter().product::<usize>() <= slots => break,
             Some(g) if room_slots > 1 => room_slots -= (g.iter().product::<usize>() - slots).min(room_slots - 1),
+            // More bricks than the largest 3D texture holds: as many as it does.
+            None if room_slots > (max_dim / SLOT).pow(3) => room_slots = (max_dim / SLOT).pow(3),
             _ => return Ok(None),
         }
     }

@@ -56,7 +56,9 @@ impl HttpStore {
             return Ok(Some(Vec::new()));
         }
         let header = range.map(|r| match r {
-            ByteRange::FromStart(offset, Some(length)) => format!("bytes={offset}-{}", offset + length - 1),
+            ByteRange::FromStart(offset, Some(length)) => {
+                format!("bytes={offset}-{}", offset.saturating_add(length - 1))
+            }
             ByteRange::FromStart(offset, None) => format!("bytes={offset}-"),
             ByteRange::Suffix(length) => format!("bytes=-{length}"),
         });
@@ -94,7 +96,13 @@ impl HttpStore {
         // The whole value: the range cut out here.
         let Some(r) = range else { return Ok(Some(whole.to_vec())) };
         let size = whole.len() as u64;
-        if r.end(size) > size || r.start(size) > r.end(size) {
+        let fits = match *r {
+            ByteRange::FromStart(offset, length) => {
+                offset.checked_add(length.unwrap_or(0)).is_some_and(|end| end <= size)
+            }
+            ByteRange::Suffix(length) => length <= size,
+        };
+        if !fits {
             return Err(LoadError::remote(&url, format!("holds {size} bytes, fewer than the range {r:?} asks")));
         }
         Ok(Some(whole[r.to_range_usize(size)].to_vec()))

@@ -58,9 +58,14 @@ pub struct PatientFrame {
 /// Millimetres per unit for NGFF's spatial units (UDUNITS-2 names);
 /// seconds per unit for its time units.
 fn unit_factor(kind: AxisKind, unit: &str) -> Option<f64> {
+    // NGFF 0.4/0.5's list (UDUNITS-2 names).
     let space = [
-        ("angstrom", 1e-7),
+        ("yoctometer", 1e-21),
+        ("zeptometer", 1e-18),
+        ("attometer", 1e-15),
+        ("femtometer", 1e-12),
         ("picometer", 1e-9),
+        ("angstrom", 1e-7),
         ("nanometer", 1e-6),
         ("micrometer", 1e-3),
         ("micron", 1e-3),
@@ -68,16 +73,40 @@ fn unit_factor(kind: AxisKind, unit: &str) -> Option<f64> {
         ("centimeter", 10.0),
         ("decimeter", 100.0),
         ("meter", 1e3),
+        ("decameter", 1e4),
+        ("hectometer", 1e5),
+        ("kilometer", 1e6),
+        ("megameter", 1e9),
+        ("gigameter", 1e12),
+        ("terameter", 1e15),
+        ("petameter", 1e18),
+        ("exameter", 1e21),
+        ("zettameter", 1e24),
+        ("yottameter", 1e27),
         ("inch", 25.4),
         ("foot", 304.8),
+        ("yard", 914.4),
+        ("mile", 1_609_344.0),
+        ("parsec", 3.0857e19),
     ];
     let time = [
+        ("yoctosecond", 1e-24),
+        ("zeptosecond", 1e-21),
+        ("attosecond", 1e-18),
+        ("femtosecond", 1e-15),
+        ("picosecond", 1e-12),
         ("nanosecond", 1e-9),
         ("microsecond", 1e-6),
         ("millisecond", 1e-3),
+        ("centisecond", 1e-2),
+        ("decisecond", 1e-1),
         ("second", 1.0),
+        ("decasecond", 1e1),
+        ("hectosecond", 1e2),
         ("minute", 60.0),
+        ("kilosecond", 1e3),
         ("hour", 3600.0),
+        ("day", 86400.0),
     ];
     let table: &[(&str, f64)] = match kind {
         AxisKind::Space => &space,
@@ -294,8 +323,8 @@ mod tests {
             ),
             (
                 json!({"multiscales": [{"version": "0.4",
-                    "axes": [{"name": "y", "unit": "parsec"}, {"name": "x"}], "datasets": []}]}),
-                "unknown unit 'parsec'",
+                    "axes": [{"name": "y", "unit": "lightyear"}, {"name": "x"}], "datasets": []}]}),
+                "unknown unit 'lightyear'",
             ),
             (
                 json!({"multiscales": [{"version": "0.4", "axes": [{"name": "y"}, {"name": "x"}], "datasets": []}]}),

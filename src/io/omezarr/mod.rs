@@ -30,6 +30,9 @@ use zarrs::storage::ReadableStorageTraits;
 const CHUNK_CEILING_BYTES: u64 = 2 << 30;
 /// The most voxel bytes decoded in one read of a level.
 const SLAB_BYTES: u64 = 64 << 20;
+/// More time points than this in one store are refused (their times alone
+/// would take memory out of proportion).
+const MAX_TIME_POINTS: u64 = 1 << 20;
 
 /// Where a store lies: a folder or a URL (errors name it).
 #[derive(Clone, Debug)]
@@ -302,11 +305,17 @@ impl Store {
         limits::check_dims(&location.path(), dims.map(|n| n as u64), stored, options)?;
 
         let time_axis = axis_of(m, AxisKind::Time);
-        let count = time_axis.map_or(1, |a| shape[a] as usize);
+        let count = time_axis.map_or(1, |a| shape[a]);
+        if count > MAX_TIME_POINTS {
+            return Err(location.error(format!("{count} time points: more than {MAX_TIME_POINTS} are refused")));
+        }
+        let count = count as usize;
         let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
         let channel = self.channel(&shape, options)?;
-        // Per array axis: the fixed time point and channel, the region on space axes (x last).
-        let mut space = region.iter().rev();
+        // Per array axis: the fixed time point and channel, the region on
+        // space axes (x last; a 2D image's y and x take the region's y and x).
+        let spaces = m.axes.iter().filter(|a| a.kind == AxisKind::Space).count();
+        let mut space = region[..spaces].iter().rev();
         let ranges: Vec<std::ops::Range<u64>> = m
             .axes
             .iter()
@@ -317,7 +326,7 @@ impl Store {
             })
             .collect();
         let name = &m.datasets[level].path;
-        let voxels = read_ranges(location, name, array, &ranges, self.image.voxel_type, options)?;
+        let voxels = read_ranges(location, name, array, &ranges, self.image.voxel_type, options, SLAB_BYTES)?;
 
         let start = DVec3::new(region[0].start as f64, region[1].start as f64, region[2].start as f64);
         let world = geometry(m, level) * DAffine3::from_translation(start);
@@ -355,6 +364,7 @@ impl Store {
                 Some(c) if c > 0 => Err(location.error(format!("channel {c} does not exist: the image has one"))),
                 _ => Ok(0),
             },
+            Some(0) => Err(location.error("the channel axis is empty")),
             Some(n) => match options.part.channel {
                 Some(c) if (c as u64) < n => Ok(c),
                 Some(c) => Err(location.error(format!("channel {c} does not exist: the image has {n} (0–{})", n - 1))),
@@ -381,8 +391,10 @@ pub fn load(location: &Location, options: &LoadOptions) -> Result<Volume, LoadEr
 }
 
 /// The voxels of `ranges` (one per array axis; the time point and channel
-/// one wide), read a slab of chunks along the slowest space axis at a time
-/// (progress and cancel between slabs).
+/// one wide), read in pieces: whole chunks (or shards) along the slowest
+/// space axis, and along the next as many chunk-aligned rows as keep a
+/// piece within `slab_bytes` ([`SLAB_BYTES`]), so that each chunk is decoded once (progress
+/// and cancel between pieces).
 fn read_ranges(
     location: &Location,
     name: &str,
@@ -390,59 +402,112 @@ fn read_ranges(
     ranges: &[std::ops::Range<u64>],
     source: SourceType,
     options: &LoadOptions,
+    slab_bytes: u64,
 ) -> Result<VoxelData, LoadError> {
     let n = ranges.len();
-    // The slowest space axis (z, or y of a 2D image): the first wider than
-    // one voxel after the fixed ones, else the first space axis.
-    let slow = (0..n).find(|&a| ranges[a].end - ranges[a].start > 1).unwrap_or(n - 1);
+    let width = |a: usize| ranges[a].end - ranges[a].start;
+    // The slowest space axis wider than one voxel (z, or y of a 2D image
+    // or a thin slab), and the next one.
+    let slow = (0..n).find(|&a| width(a) > 1).unwrap_or(n - 1);
+    let second = (slow + 1..n).find(|&a| width(a) > 1);
     let chunk = array.chunk_shape(&vec![0; n]).map_err(|e| location.error(e.to_string()))?;
-    let per_slab: u64 = ranges[slow + 1..].iter().map(|r| r.end - r.start).product();
-    // A chunk (or shard) high, but at most SLAB_BYTES decoded at once
-    // (a shard of 256 rows of a 1024² plane is 512 MiB), in steps of 64
-    // rows where that fits (inner chunks are commonly 64 high).
-    let fit = (SLAB_BYTES / (per_slab * bytes_per_voxel(source)).max(1)).max(1);
-    let slab = match chunk[slow].get() {
-        c if c <= fit => c,
-        _ if fit >= 64 => fit / 64 * 64,
-        _ => fit,
+    let voxel = bytes_per_voxel(source);
+    let per_slab: u64 = (slow + 1..n).map(width).product();
+    let (per_row, step) = match second {
+        None => (per_slab, 1),
+        Some(a) => {
+            let per_row: u64 = (a + 1..n).map(width).product();
+            // Inner chunks of shards are commonly 64 voxels.
+            let align = chunk[a].get().min(64);
+            let fit = slab_bytes / (chunk[slow].get() * per_row * voxel).max(1);
+            (per_row, (fit / align * align).max(align))
+        }
     };
     let stored = match source {
         SourceType::Stored(v) => v,
         SourceType::F64 => VoxelType::F32,
     };
-    let (first, last) = (ranges[slow].start, ranges[slow].end);
-    let mut voxels = VoxelData::zeroed(stored, ((last - first) * per_slab) as usize);
-    let mut done = first;
-    while done < last {
-        if options.cancelled() {
-            return Err(LoadError::Cancelled { path: location.path() });
+    let mut voxels = VoxelData::zeroed(stored, (width(slow) * per_slab) as usize);
+    let along = |a: usize, size: u64| {
+        let (first, last) = (ranges[a].start, ranges[a].end);
+        let mut cuts = vec![first];
+        while let Some(&at) = cuts.last().filter(|&&at| at < last) {
+            cuts.push(((at / size + 1) * size).min(last));
         }
-        // To the next chunk boundary: each slab decodes whole chunks once.
-        let end = ((done / slab + 1) * slab).min(last);
-        let mut subset = ranges.to_vec();
-        subset[slow] = done..end;
-        let decoded: ArrayBytes = array.retrieve_array_subset(&subset).map_err(|e| {
-            location.error(format!("level '{name}', voxels {subset:?}: {}", crate::io::error_chain(&e)))
-        })?;
-        let bytes = decoded.into_fixed().map_err(|_| location.error("the array's elements are not of a fixed size"))?;
-        let (from, to) = (((done - first) * per_slab) as usize, ((end - first) * per_slab) as usize);
-        let expected = (to - from) * bytes_per_voxel(source) as usize;
-        if bytes.len() != expected {
-            return Err(location.error(format!("{subset:?} decoded to {} bytes, not {expected}", bytes.len())));
-        }
-        // zarrs decodes to native byte order.
-        match (&mut voxels, source) {
-            (VoxelData::F32(out), SourceType::F64) => {
-                let wide: Vec<f64> = bytemuck::pod_collect_to_vec(&bytes);
-                out[from..to].iter_mut().zip(wide).for_each(|(o, v)| *o = v as f32);
+        cuts.windows(2).map(|w| w[0]..w[1]).collect::<Vec<_>>()
+    };
+    let slabs = along(slow, chunk[slow].get());
+    let rows: Vec<std::ops::Range<u64>> = second.map_or_else(|| std::iter::once(0..1).collect(), |a| along(a, step));
+    for (done, z) in slabs.iter().enumerate() {
+        for y in &rows {
+            if options.cancelled() {
+                return Err(LoadError::Cancelled { path: location.path() });
             }
-            (out, _) => {
-                let size = stored.size_bytes();
-                out.as_bytes_mut()[from * size..to * size].copy_from_slice(&bytes);
+            let mut subset = ranges.to_vec();
+            subset[slow] = z.clone();
+            if let Some(a) = second {
+                subset[a] = y.clone();
+            }
+            let decoded: ArrayBytes = array.retrieve_array_subset(&subset).map_err(|e| {
+                location.error(format!("level '{name}', voxels {subset:?}: {}", crate::io::error_chain(&e)))
+            })?;
+            let bytes =
+                decoded.into_fixed().map_err(|_| location.error("the array's elements are not of a fixed size"))?;
+            let run = match second {
+                Some(_) => ((y.end - y.start) * per_row) as usize,
+                None => per_slab as usize,
+            };
+            let runs = (z.end - z.start) as usize;
+            if bytes.len() != run * runs * voxel as usize {
+                let expected = run * runs * voxel as usize;
+                return Err(location.error(format!("{subset:?} decoded to {} bytes, not {expected}", bytes.len())));
+            }
+            // zarrs decodes to native byte order; one run per slow index.
+            let second_start = second.map_or(0, |a| ranges[a].start);
+            for k in 0..runs {
+                let at = ((z.start - ranges[slow].start + k as u64) * per_slab + (y.start - second_start) * per_row)
+                    as usize;
+                let piece = &bytes[k * run * voxel as usize..(k + 1) * run * voxel as usize];
+                copy_run(&mut voxels, at, piece, source);
             }
         }
-        done = end;
-        options.report("reading chunks", done - first, last - first);
+        options.report("reading chunks", done as u64 + 1, slabs.len() as u64);
     }
     Ok(voxels)
+}
+
+/// Decoded `bytes` into `voxels` from index `at` (f64 narrowed to f32).
+fn copy_run(voxels: &mut VoxelData, at: usize, bytes: &[u8], source: SourceType) {
+    match (voxels, source) {
+        (VoxelData::F32(out), SourceType::F64) => {
+            let wide: Vec<f64> = bytemuck::pod_collect_to_vec(bytes);
+            out[at..at + wide.len()].iter_mut().zip(wide).for_each(|(o, v)| *o = v as f32);
+        }
+        (out, _) => {
+            let size = out.voxel_type().size_bytes();
+            out.as_bytes_mut()[at * size..at * size + bytes.len()].copy_from_slice(bytes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_in_small_pieces_are_the_same_as_in_one() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/omezarr/ct-anisotropic-v04.ome.zarr");
+        let location = Location::Folder(path);
+        let options = LoadOptions::default();
+        let store = Store::open(&location, &options).unwrap();
+        let array = &store.image.arrays[0];
+        let source = store.image.voxel_type;
+        // z 3..19 over chunks of 8, y 5..30 over chunks of 16: pieces of a row of 16 or less.
+        let ranges = [3..19, 5..30, 0..40];
+        let whole = read_ranges(&location, "s0", array, &ranges, source, &options, SLAB_BYTES).unwrap();
+        let pieces = read_ranges(&location, "s0", array, &ranges, source, &options, 1000).unwrap();
+        assert_eq!(whole, pieces);
+        let region = store.read(0, Some([0..40, 5..30, 3..19]), &options).unwrap();
+        assert_eq!(region.voxels(), &whole);
+    }
 }
