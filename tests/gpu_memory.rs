@@ -13,60 +13,56 @@ use penumbra::phantom::PhantomKind;
 use penumbra::render::{Budget, OverBudget};
 use penumbra::transfer::TransferFunction;
 
+/// A 256 × 256 MDOS frame from 30° round and 20° up.
+fn turned_view() -> FrameParams {
+    FrameParams {
+        width: 256,
+        height: 256,
+        mode: Mode::Mdos,
+        camera: Camera { azimuth_rad: 30f64.to_radians(), elevation_rad: 20f64.to_radians(), ..Camera::default() },
+        ..FrameParams::default()
+    }
+}
+
 #[test]
 fn an_eighth_of_the_memory_draws_close_to_the_full_volume() {
     const TEST: &str = "an_eighth_of_the_memory_draws_close_to_the_full_volume";
     let Some(mut r) = renderer(TEST) else { return };
     let volume = PhantomKind::SheppLogan.generate([128, 128, 128]);
     let tf = TransferFunction::default_for(volume.modality(), volume.value_range());
-    let params = FrameParams {
-        width: 256,
-        height: 256,
-        mode: Mode::Mdos,
-        camera: Camera { azimuth_rad: 30f64.to_radians(), elevation_rad: 20f64.to_radians(), ..Camera::default() },
-        ..FrameParams::default()
-    };
-    r.set_volume_budget(None);
-    r.set_volume(&volume).expect("upload");
-    r.set_transfer_function(&tf, volume.value_range());
-    let full = r.render(&params).expect("render").image;
-    let resident = r.volume_bytes();
-
+    let params = turned_view();
+    let (full, resident, _) = within(&mut r, &volume, &tf, &params, None);
     let budget = resident / 8;
-    r.set_volume_budget(Some(budget));
-    let warnings = r.set_volume(&volume).expect("upload");
-    r.set_transfer_function(&tf, volume.value_range());
-    let within = r.render(&params).expect("render").image;
-    let used = r.volume_bytes();
-    r.set_volume_budget(None);
+    let bricks = Some(Budget { bytes: budget, over: OverBudget::Bricks });
+    let (bricked, used, warnings) = within(&mut r, &volume, &tf, &params, bricks);
     assert!(used <= budget && used > budget / 2, "the volume takes {used} bytes for a budget of {budget}");
     assert!(warnings.iter().any(|w| w.contains("bricks of 32³")), "{warnings:?}");
 
-    let d = difference(&within, &full);
+    let d = difference(&bricked, &full);
     if d.mean > 8.0 {
-        let path = write_diff(TEST, &within, &full);
+        let path = write_diff(TEST, &bricked, &full);
         panic!("mean |Δ| {:.2} levels over 8 (p99.9 {}); see {}", d.mean, d.p999, path.display());
     }
-    assert!(d.mean > 0.0, "a downsampled copy cannot draw the very same image");
+    assert!(d.mean > 0.0, "bricks of coarser levels cannot draw the very same image");
     eprintln!("{TEST}: {used} of {resident} bytes, mean |Δ| {:.2}, p99.9 {}", d.mean, d.p999);
 }
 
-/// The mean |Δ| (levels) between `volume` drawn within `budget` kept as
-/// `over` and the fully resident image, and the bytes it took.
+/// `volume` drawn within `budget` (the transfer function set first, as
+/// `render` does), the bytes its textures took and the upload's warnings.
 fn within(
     r: &mut penumbra::render::Renderer,
     volume: &penumbra::volume::Volume,
     tf: &TransferFunction,
     params: &FrameParams,
     budget: Option<Budget>,
-) -> (image::RgbaImage, u64) {
+) -> (image::RgbaImage, u64, Vec<String>) {
     r.set_volume_budget_as(budget);
     r.set_transfer_function(tf, volume.value_range());
-    r.set_volume(volume).expect("upload");
+    let warnings = r.set_volume(volume).expect("upload");
     let image = r.render(params).expect("render").image;
     let bytes = r.volume_bytes();
     r.set_volume_budget_as(None);
-    (image, bytes)
+    (image, bytes, warnings)
 }
 
 #[test]
@@ -84,22 +80,17 @@ fn bricks_draw_closer_to_the_full_volume_than_the_copy_that_fits_the_same_budget
 
 fn closer_than_the_copy(r: &mut penumbra::render::Renderer, volume: &penumbra::volume::Volume, what: &str) {
     const TEST: &str = "bricks_draw_closer_to_the_full_volume_than_the_copy_that_fits_the_same_budget";
-    let params = FrameParams {
-        width: 256,
-        height: 256,
-        mode: Mode::Mdos,
-        camera: Camera { azimuth_rad: 30f64.to_radians(), elevation_rad: 20f64.to_radians(), ..Camera::default() },
-        ..FrameParams::default()
-    };
+    let params = turned_view();
     let tfs = [
         ("default", TransferFunction::default_for(volume.modality(), volume.value_range())),
         ("bone", common::render::bone_white()),
     ];
     for (name, tf) in &tfs {
-        let (full, resident) = within(r, volume, tf, &params, None);
+        let (full, resident, _) = within(r, volume, tf, &params, None);
         let bytes = resident / 8;
-        let (bricked, used) = within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Bricks }));
-        let (copy, copy_used) = within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Downsampled }));
+        let (bricked, used, _) = within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Bricks }));
+        let (copy, copy_used, _) =
+            within(r, volume, tf, &params, Some(Budget { bytes, over: OverBudget::Downsampled }));
         assert!(
             used <= bytes && copy_used <= bytes,
             "{what} {name}: {used} and {copy_used} bytes for a budget of {bytes}"
@@ -131,10 +122,10 @@ fn with_room_for_every_visible_page_bricks_draw_the_resident_image() {
         camera: Camera { elevation_rad: 60f64.to_radians(), zoom: 1.5, ..Camera::default() },
         ..FrameParams::default()
     };
-    let (full, resident) = within(&mut r, &volume, &tf, &params, None);
+    let (full, resident, _) = within(&mut r, &volume, &tf, &params, None);
     // Most of the gecko's box is air: its visible pages fit in under the whole volume.
     let budget = Some(Budget { bytes: resident * 9 / 10, over: OverBudget::Bricks });
-    let (bricked, used) = within(&mut r, &volume, &tf, &params, budget);
+    let (bricked, used, _) = within(&mut r, &volume, &tf, &params, budget);
     assert!(used < resident / 2, "{used} of {resident} bytes");
     let d = difference(&bricked, &full);
     if d.mean > 0.01 || d.max > 1 {

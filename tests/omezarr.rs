@@ -497,30 +497,12 @@ fn bad_stores_get_clear_errors_naming_the_store() {
 #[test]
 fn the_commands_take_and_write_stores() {
     let dir = tempfile::tempdir().unwrap();
-    let nrrd = dir.path().join("head.nrrd");
-    let arg = |p: &Path| p.as_os_str().to_owned();
-    let limit = std::time::Duration::from_secs(120);
-    let (code, _, err) = common::run(
-        &["phantom".as_ref(), "shepp-logan".as_ref(), "--size".as_ref(), "80".as_ref(), "-o".as_ref(), &arg(&nrrd)],
-        limit,
-    );
-    assert_eq!(code, Some(0), "{err}");
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let (nrrd, store, png, again) = (path("head.nrrd"), path("head-store"), path("head.png"), path("again.nrrd"));
+    penumbra_ok(&["phantom", "shepp-logan", "--size", "80", "-o", &nrrd]);
     // `--format ome-zarr` names the format whatever the folder is called.
-    let store = dir.path().join("head-store");
-    let (code, _, err) = common::run(
-        &[
-            "convert".as_ref(),
-            arg(&nrrd).as_ref(),
-            "-o".as_ref(),
-            &arg(&store),
-            "--format".as_ref(),
-            "ome-zarr".as_ref(),
-        ],
-        limit,
-    );
-    assert_eq!(code, Some(0), "{err}");
-    let (code, out, err) = common::run(&["info".as_ref(), "--json".as_ref(), &arg(&store)], limit);
-    assert_eq!(code, Some(0), "{err}");
+    penumbra_ok(&["convert", &nrrd, "-o", &store, "--format", "ome-zarr"]);
+    let (out, _) = penumbra_ok(&["info", "--json", &store]);
     let info: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(
         info["levels"],
@@ -530,29 +512,24 @@ fn the_commands_take_and_write_stores() {
         ])
     );
     assert_eq!((info["level"].as_u64(), info["modality"].as_str()), (Some(0), Some("CT")));
-    let png = dir.path().join("head.png");
-    let (code, _, err) = common::run(
-        &[
-            "render".as_ref(),
-            arg(&store).as_ref(),
-            "-o".as_ref(),
-            &arg(&png),
-            "--size".as_ref(),
-            "64x64".as_ref(),
-            "--backend".as_ref(),
-            "cpu".as_ref(),
-        ],
-        limit,
-    );
-    assert_eq!(code, Some(0), "{err}");
+    penumbra_ok(&["render", &store, "-o", &png, "--size", "64x64", "--backend", "cpu"]);
     assert!(image::open(&png).is_ok(), "render wrote an image");
     // And back: the NRRD from the store equals the first.
-    let again = dir.path().join("again.nrrd");
-    let (code, _, err) = common::run(&["convert".as_ref(), arg(&store).as_ref(), "-o".as_ref(), &arg(&again)], limit);
-    assert_eq!(code, Some(0), "{err}");
-    let (a, b) = (load(&nrrd, LoadOptions::default()).unwrap(), load(&again, LoadOptions::default()).unwrap());
+    penumbra_ok(&["convert", &store, "-o", &again]);
+    let (a, b) = (
+        load(Path::new(&nrrd), LoadOptions::default()).unwrap(),
+        load(Path::new(&again), LoadOptions::default()).unwrap(),
+    );
     assert_eq!((a.dims(), a.world_from_index()), (b.dims(), b.world_from_index()));
     every_voxel(&b, |x, y, z| a.value(x, y, z), "NRRD → OME-Zarr → NRRD");
+}
+
+/// Runs `penumbra args`, which must succeed within two minutes: its stdout and stderr.
+fn penumbra_ok(args: &[&str]) -> (String, String) {
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
+    let (code, out, err) = common::run(&args, std::time::Duration::from_secs(120));
+    assert_eq!(code, Some(0), "penumbra {args:?}: {err}");
+    (out, err)
 }
 
 #[test]
@@ -563,14 +540,11 @@ fn a_slice_of_a_store_reads_only_the_chunks_the_plane_crosses() {
     io::save(&volume, &store, SaveFormat::OmeZarr, false).unwrap();
     let nrrd = dir.path().join("ct.nrrd");
     io::save(&volume, &nrrd, SaveFormat::Nrrd, false).unwrap();
-    let limit = std::time::Duration::from_secs(120);
     let slice = |input: &str, extra: &[&str], out: &str| {
         let out = dir.path().join(out);
         let mut args = vec!["slice", input, "-o", out.to_str().unwrap(), "--size", "200x160", "--backend", "cpu"];
         args.extend_from_slice(extra);
-        let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
-        let (code, _, err) = common::run(&args, limit);
-        assert_eq!(code, Some(0), "{err}");
+        let (_, err) = penumbra_ok(&args);
         (image::open(&out).unwrap().to_rgba8(), err)
     };
     let planes: [&[&str]; 4] = [

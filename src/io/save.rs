@@ -150,17 +150,23 @@ pub fn write_atomically(
     placed
 }
 
-/// `.<name>.<pid>-<n>.partial` in `path`'s folder, created new (never one
-/// that exists, whoever made it).
+/// A new temporary file beside `path`.
 fn partial_file(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    partial(path, |p| std::fs::OpenOptions::new().write(true).create_new(true).open(p))
+}
+
+/// `.<name>.<pid>-<n>.partial` in `path`'s folder, made by `create` (a file
+/// or a folder), which fails with `AlreadyExists` for one that exists,
+/// whoever made it: the next name is tried.
+pub(crate) fn partial<T>(path: &Path, create: impl Fn(&Path) -> std::io::Result<T>) -> std::io::Result<(PathBuf, T)> {
     use std::sync::atomic::{AtomicU64, Ordering};
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let name = path.file_name().map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
     loop {
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
         let partial = path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()));
-        match std::fs::OpenOptions::new().write(true).create_new(true).open(&partial) {
-            Ok(file) => return Ok((partial, file)),
+        match create(&partial) {
+            Ok(made) => return Ok((partial, made)),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(e),
         }

@@ -3,7 +3,7 @@
 //! them.
 
 use super::bricks::{self, BRICK, EMPTY, Plan, SLOT};
-use super::upload::{GpuVolume, TexelLayout};
+use super::upload::{GpuVolume, TexelLayout, filled_texture, surface_texture};
 use super::{GpuContext, RenderError, SampleKind};
 use crate::frame::{ValueMap, VolumeGeometry};
 use crate::reference::ValueBricks;
@@ -12,44 +12,6 @@ use crate::volume::Volume;
 
 /// Share of the budget the surface field may take (the rest holds bricks).
 const SURFACE_SHARE: u64 = 8;
-
-/// A 3D texture of `dims` in `format` filled with `data` (rows of
-/// `texel` bytes), or out of memory.
-fn texture(
-    ctx: &GpuContext,
-    label: &str,
-    dims: [usize; 3],
-    format: wgpu::TextureFormat,
-    texel: usize,
-    data: &[u8],
-) -> Result<wgpu::Texture, RenderError> {
-    let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
-    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(RenderError::OutOfMemory(format!("a {}×{}×{} {label}: {e}", dims[0], dims[1], dims[2])));
-    }
-    ctx.queue.write_texture(
-        texture.as_image_copy(),
-        data,
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some((dims[0] * texel) as u32),
-            rows_per_image: Some(dims[1] as u32),
-        },
-        size,
-    );
-    Ok(texture)
-}
 
 /// Slots per axis for `n` bricks within the adapter's 3D texture limit,
 /// as few as can hold them (the pool's memory is the product).
@@ -175,7 +137,7 @@ pub fn upload(
     let table_bytes = (pages.iter().product::<usize>() * 16) as u64;
     let max_dim = ctx.limits.max_texture_dimension_3d as usize;
     let field = surface_within(volume, budget / SURFACE_SHARE, max_dim);
-    let surface_bytes = field.strength.len() as u64;
+    let surface_bytes = field.bytes() as u64;
     let room = budget.saturating_sub(table_bytes + surface_bytes);
     let slots = (room / (SLOT.pow(3) * texel) as u64) as usize;
     if slots == 0 {
@@ -201,7 +163,7 @@ pub fn upload(
     }
     let grid = grid.expect("a grid that fits");
 
-    let pool = texture(
+    let pool = filled_texture(
         ctx,
         "brick pool",
         grid.map(|g| g * SLOT),
@@ -210,9 +172,8 @@ pub fn upload(
         &pool_data(volume, &plan, grid, texel),
     )?;
     let table = page_table(&plan, grid, &values, layout.texel_scale);
-    let pages_texture = texture(ctx, "page table", pages, wgpu::TextureFormat::Rgba32Uint, 16, &table)?;
-    let field_dims = field.dims;
-    let surface = texture(ctx, "surface field", field_dims, wgpu::TextureFormat::R8Unorm, 1, &field.strength)?;
+    let pages_texture = filled_texture(ctx, "page table", pages, wgpu::TextureFormat::Rgba32Uint, 16, &table)?;
+    let (surface, _) = surface_texture(ctx, &field)?;
     let pool_bytes = (grid.iter().product::<usize>() * SLOT.pow(3) * texel) as u64;
     let bytes = pool_bytes + table_bytes + surface_bytes;
     let warning = describe(dims, &plan, visibility.visible.iter().filter(|v| !**v).count(), bytes);
@@ -226,7 +187,7 @@ pub fn upload(
         view: pool.create_view(&Default::default()),
         kind: SampleKind::Bricked,
         texel_scale: layout.texel_scale,
-        surface: surface.create_view(&Default::default()),
+        surface,
         geometry,
         bytes,
         exact: false,

@@ -207,10 +207,6 @@ impl Renderer {
         }
         self.ctx.check()?;
         self.volume = Some(gpu);
-        let tf = self
-            .transfer
-            .clone()
-            .unwrap_or_else(|| TransferFunction::default_for(volume.modality(), volume.value_range()));
         self.set_transfer_function(&tf, volume.value_range());
         Ok(warnings)
     }

@@ -104,6 +104,23 @@ pub struct Budget {
     pub over: OverBudget,
 }
 
+/// What the volume of `dims` gave up to fit `budget`: a copy of `d`.
+fn downsampled_for_budget(dims: [usize; 3], d: [usize; 3], layout: TexelLayout, budget: u64) -> String {
+    format!(
+        "volume {}×{}×{} needs {} of GPU memory, over the --gpu-memory budget of {}: rendering a {}×{}×{} copy \
+         downsampled by the mean ({})",
+        dims[0],
+        dims[1],
+        dims[2],
+        crate::io::human_bytes(texture_bytes(dims, layout)),
+        crate::io::human_bytes(budget),
+        d[0],
+        d[1],
+        d[2],
+        crate::io::human_bytes(texture_bytes(d, layout))
+    )
+}
+
 /// Uploads `volume`, within `budget` where given (bricks chosen for `tf`);
 /// returns the texture and what had to be given up.
 pub fn upload(
@@ -127,19 +144,7 @@ pub fn upload(
         }
         if fitted != factors {
             let d: [usize; 3] = std::array::from_fn(|a| dims[a].div_ceil(fitted[a]));
-            warnings.push(format!(
-                "volume {}×{}×{} needs {} of GPU memory, over the --gpu-memory budget of {}: rendering a {}×{}×{} copy \
-                 downsampled by the mean ({})",
-                dims[0],
-                dims[1],
-                dims[2],
-                crate::io::human_bytes(texture_bytes(dims, layout)),
-                crate::io::human_bytes(budget),
-                d[0],
-                d[1],
-                d[2],
-                crate::io::human_bytes(texture_bytes(d, layout))
-            ));
+            warnings.push(downsampled_for_budget(dims, d, layout, budget));
             factors = fitted;
         }
     }
@@ -159,7 +164,9 @@ pub fn upload(
             ));
         }
         let layout = texel_layout(v.voxel_type(), ctx.features);
-        match create_and_fill(ctx, v, layout).and_then(|(t, bytes)| Ok((t, surface_texture(ctx, v)?, bytes))) {
+        match create_and_fill(ctx, v, layout)
+            .and_then(|(t, bytes)| Ok((t, surface_texture(ctx, &SurfaceField::of(v))?, bytes)))
+        {
             Ok((texture, (surface, surface_bytes), bytes)) => {
                 let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
                 let bytes = bytes + surface_bytes;
@@ -194,41 +201,19 @@ pub fn upload(
     }
 }
 
-/// The surface field of the uploaded (possibly downsampled) volume.
-fn surface_texture(ctx: &GpuContext, v: &Volume) -> Result<(wgpu::TextureView, u64), RenderError> {
-    let field = SurfaceField::of(v);
-    let [w, h, d] = field.dims.map(|n| n as u32);
-    let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: d };
+/// An empty `dims` 3D texture in `format` to sample and fill, or the
+/// out-of-memory error naming `what` it was for.
+pub(super) fn texture_3d(
+    ctx: &GpuContext,
+    label: &str,
+    what: &str,
+    dims: [usize; 3],
+    format: wgpu::TextureFormat,
+) -> Result<wgpu::Texture, RenderError> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("surface field"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format: wgpu::TextureFormat::R8Unorm,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(RenderError::OutOfMemory(format!("a {w}×{h}×{d} surface field: {e}")));
-    }
-    ctx.queue.write_texture(
-        texture.as_image_copy(),
-        &field.strength,
-        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(w), rows_per_image: Some(h) },
-        size,
-    );
-    Ok((texture.create_view(&wgpu::TextureViewDescriptor::default()), field.bytes() as u64))
-}
-
-fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<(wgpu::Texture, u64), RenderError> {
-    let d = v.dims();
-    let format = layout.format;
-    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("volume"),
-        size: wgpu::Extent3d { width: d[0] as u32, height: d[1] as u32, depth_or_array_layers: d[2] as u32 },
+        label: Some(label),
+        size: extent(dims),
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D3,
@@ -237,8 +222,48 @@ fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<
         view_formats: &[],
     });
     if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(RenderError::OutOfMemory(format!("a {}×{}×{} {} texture: {e}", d[0], d[1], d[2], v.voxel_type())));
+        return Err(RenderError::OutOfMemory(format!("a {}×{}×{} {what}: {e}", dims[0], dims[1], dims[2])));
     }
+    Ok(texture)
+}
+
+fn extent(dims: [usize; 3]) -> wgpu::Extent3d {
+    wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 }
+}
+
+/// [`texture_3d`] filled with `data` in one write (rows of `texel`-byte texels).
+pub(super) fn filled_texture(
+    ctx: &GpuContext,
+    label: &str,
+    dims: [usize; 3],
+    format: wgpu::TextureFormat,
+    texel: usize,
+    data: &[u8],
+) -> Result<wgpu::Texture, RenderError> {
+    let texture = texture_3d(ctx, label, label, dims, format)?;
+    ctx.queue.write_texture(
+        texture.as_image_copy(),
+        data,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some((dims[0] * texel) as u32),
+            rows_per_image: Some(dims[1] as u32),
+        },
+        extent(dims),
+    );
+    Ok(texture)
+}
+
+/// The texture of a surface field (of the uploaded volume, or of a copy
+/// that fits a budget), and its bytes.
+pub(super) fn surface_texture(ctx: &GpuContext, field: &SurfaceField) -> Result<(wgpu::TextureView, u64), RenderError> {
+    let texture = filled_texture(ctx, "surface field", field.dims, wgpu::TextureFormat::R8Unorm, 1, &field.strength)?;
+    Ok((texture.create_view(&wgpu::TextureViewDescriptor::default()), field.bytes() as u64))
+}
+
+fn create_and_fill(ctx: &GpuContext, v: &Volume, layout: TexelLayout) -> Result<(wgpu::Texture, u64), RenderError> {
+    let d = v.dims();
+    let texture = texture_3d(ctx, "volume", &format!("{} texture", v.voxel_type()), d, layout.format)?;
     let texel_bytes = if layout.to_f32 { 4 } else { v.voxel_type().size_bytes() };
     let row = d[0] * texel_bytes;
     let slice_voxels = d[0] * d[1];

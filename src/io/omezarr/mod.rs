@@ -154,6 +154,16 @@ fn open_image(location: &Location, storage: Storage) -> Result<Image, LoadError>
     Ok(Image { multiscale, arrays, voxel_type })
 }
 
+impl SourceType {
+    /// The voxel type penumbra keeps it as.
+    fn kept(self) -> VoxelType {
+        match self {
+            SourceType::Stored(v) => v,
+            SourceType::F64 => VoxelType::F32,
+        }
+    }
+}
+
 fn bytes_per_voxel(t: SourceType) -> u64 {
     match t {
         SourceType::Stored(v) => v.size_bytes() as u64,
@@ -230,10 +240,7 @@ fn geometry(m: &Multiscale, level: usize) -> DAffine3 {
 fn choose_level(image: &Image, location: &Location, options: &LoadOptions) -> Result<usize, LoadError> {
     let m = &image.multiscale;
     let levels = image.arrays.len();
-    let stored = match image.voxel_type {
-        SourceType::Stored(v) => v,
-        SourceType::F64 => VoxelType::F32,
-    };
+    let stored = image.voxel_type.kept();
     let fits =
         |l: usize| limits::check_dims(&location.path(), spatial_dims(m, image.arrays[l].shape()), stored, options);
     if let Some(l) = options.part.level {
@@ -298,10 +305,7 @@ impl Store {
             return Err(location.error(format!("the region {region:?} is not inside the level's {full:?} voxels")));
         }
         let dims = region.clone().map(|r| r.len());
-        let stored = match self.image.voxel_type {
-            SourceType::Stored(v) => v,
-            SourceType::F64 => VoxelType::F32,
-        };
+        let stored = self.image.voxel_type.kept();
         limits::check_dims(&location.path(), dims.map(|n| n as u64), stored, options)?;
 
         let time_axis = axis_of(m, AxisKind::Time);
@@ -423,10 +427,7 @@ fn read_ranges(
             (per_row, (fit / align * align).max(align))
         }
     };
-    let stored = match source {
-        SourceType::Stored(v) => v,
-        SourceType::F64 => VoxelType::F32,
-    };
+    let stored = source.kept();
     let mut voxels = VoxelData::zeroed(stored, (width(slow) * per_slab) as usize);
     let along = |a: usize, size: u64| {
         let (first, last) = (ranges[a].start, ranges[a].end);

@@ -158,7 +158,8 @@ fn write_with(
     if !overwrite && std::fs::symlink_metadata(path).is_ok() {
         return Err(SaveError::Exists { path: path.to_path_buf() });
     }
-    let partial = partial_dir(path).map_err(|e| SaveError::io(path, e))?;
+    let (partial, ()) =
+        crate::io::save::partial(path, |p| std::fs::create_dir(p)).map_err(|e| SaveError::io(path, e))?;
     let written = write_store(volume, frames, step_s, &partial, path, shard_above);
     let placed = written.and_then(|()| place(&partial, path, overwrite));
     if placed.is_err() {
@@ -179,12 +180,11 @@ fn write_store(
     let store = Arc::new(zarrs::filesystem::FilesystemStore::new(dir).map_err(|e| fail(&e))?);
     let coarser = coarser_levels(frames, volume.dims());
     let finest = std::iter::once((frames.to_vec(), volume.dims()));
-    let levels = finest.chain(coarser.iter().map(|l| (l.frames.iter().collect(), l.dims)));
+    let levels = finest.chain(coarser.iter().map(|l| (l.frames.iter().collect::<Vec<_>>(), l.dims)));
     let times = frames.len();
     let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let name = name.trim_end_matches(".zarr").trim_end_matches(".ome").to_string();
     for (l, (level_frames, dims)) in levels.enumerate() {
-        let level_frames: Vec<&VoxelData> = level_frames;
         let [nx, ny, nz] = dims.map(|n| n as u64);
         let shape: Vec<u64> = if times > 1 { vec![times as u64, nz, ny, nx] } else { vec![nz, ny, nx] };
         let (grid, inner) = layout(&shape, shard_above);
@@ -220,22 +220,6 @@ fn write_store(
 
 fn zero(t: VoxelType) -> zarrs::array::FillValue {
     zarrs::array::FillValue::new(vec![0; t.size_bytes()])
-}
-
-/// `.<name>.<pid>-<n>.partial` beside `path`, created new.
-fn partial_dir(path: &Path) -> std::io::Result<PathBuf> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
-    loop {
-        let n = NEXT.fetch_add(1, Ordering::Relaxed);
-        let partial = path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()));
-        match std::fs::create_dir(&partial) {
-            Ok(()) => return Ok(partial),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e),
-        }
-    }
 }
 
 /// Moves the written store into place; what was at `path` (with
