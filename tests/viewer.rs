@@ -447,3 +447,50 @@ fn a_gpu_memory_budget_draws_from_bricks_chosen_again_for_a_new_transfer_functio
     let errors: Vec<&String> = h.state().ui.notes.iter().filter(|n| !n.starts_with("warning")).collect();
     assert!(errors.is_empty() && h.state().ui.error.is_none(), "{errors:?} {:?}", h.state().ui.error);
 }
+
+/// A store whose finest level does not fit the memory ceiling loads a
+/// coarser one for the 3D view, and the slice views read their planes from
+/// the finest level that fits the block cache: the image is the finest
+/// level's slice, not the loaded level's.
+#[test]
+fn slices_of_a_store_too_large_to_load_come_from_its_finest_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("head.ome.zarr");
+    let finest = penumbra::phantom::PhantomKind::SheppLogan.generate([140, 140, 90]);
+    penumbra::io::omezarr::write(&finest, &[finest.voxels()], None, &store, false).unwrap();
+    let ceiling = finest.voxels().as_bytes().len() as u64 - 1;
+    let options = ViewerOptions { paths: vec![store.clone()], max_memory: Some(ceiling), ..Default::default() };
+    let mut h = Harness::builder().with_size(egui::vec2(1400.0, 900.0)).build_eframe(|cc| Viewer::new(cc, options));
+    step_until(&mut h, "the store and its slices", |v| {
+        v.study.volume.is_some() && v.link.slices.iter().all(|s| s.values.is_some())
+    });
+    let loaded = h.state().study.volume.clone().unwrap();
+    assert_eq!(loaded.levels().1, 1, "the level that fits is loaded");
+    assert!(h.state().study.finer.is_some());
+    let slab = (h.state().settings.slab_mm > 0.0).then_some(penumbra::mpr::Slab {
+        thickness_mm: h.state().settings.slab_mm,
+        mode: h.state().settings.slab_mode,
+    });
+    for (view, slice) in h.state().link.slices.iter().enumerate() {
+        let shown = slice.values.as_ref().unwrap();
+        let request = penumbra::mpr::ResliceRequest { geometry: shown.geometry, slab, clipping: Default::default() };
+        // Pixels that differ (NaN outside equals NaN).
+        let differ = |other: &penumbra::mpr::SliceValues| {
+            assert_eq!((other.geometry, &other.coverage), (shown.geometry, &shown.coverage));
+            shown.values.iter().zip(&other.values).filter(|(a, b)| a.to_bits() != b.to_bits()).count()
+        };
+        assert_eq!(differ(&penumbra::mpr::reslice(&finest, &request)), 0, "view {view}: the finest level's slice");
+        let coarse = differ(&penumbra::mpr::reslice(&loaded, &request));
+        assert!(coarse > shown.values.len() / 20, "view {view}: not the loaded level's ({coarse} pixels differ)");
+    }
+    // Paging one slice on: the new planes lie in the blocks already read.
+    let decoded = h.state().study.finer.as_ref().unwrap().blocks_decoded();
+    let before = h.state().link.slices[0].values.as_ref().unwrap().geometry;
+    h.state_mut().study.cursor.point_mm += finest.world_from_index().matrix3.z_axis;
+    step_until(&mut h, "the next axial slice", |v| {
+        v.link.slices[0].values.as_ref().is_some_and(|s| s.geometry.centre_mm != before.centre_mm)
+    });
+    assert_eq!(h.state().study.finer.as_ref().unwrap().blocks_decoded(), decoded, "no block read again");
+    let errors: Vec<&String> = h.state().ui.notes.iter().filter(|n| !n.starts_with("warning")).collect();
+    assert!(errors.is_empty() && h.state().ui.error.is_none(), "{errors:?} {:?}", h.state().ui.error);
+}

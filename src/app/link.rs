@@ -6,6 +6,7 @@
 
 use super::worker::{Done, Job, Worker};
 use crate::frame::FrameParams;
+use crate::io::omezarr::CachedStore;
 use crate::mpr::{ResliceRequest, SliceGeometry, SliceValues};
 use crate::render::BackendChoice;
 use crate::transfer::TransferFunction;
@@ -75,26 +76,24 @@ impl RenderLink {
         }
     }
 
-    /// A new render thread on `backend`, given `volume` and `tf`: every view
-    /// asks again, and the cost is measured afresh.
-    pub fn restart(
-        &mut self,
-        backend: BackendChoice,
-        wake: impl Fn() + Send + 'static,
-        study: Option<(&Arc<Volume>, &TransferFunction)>,
-    ) {
+    /// A new render thread on `backend`, given the study's volume (and its
+    /// store) and transfer function: every view asks again, and the cost is
+    /// measured afresh.
+    pub fn restart(&mut self, backend: BackendChoice, wake: impl Fn() + Send + 'static, study: &super::study::Study) {
         self.worker = Worker::spawn(backend, self.gpu_memory, wake);
         self.adapter = "starting…".into();
-        if let Some((volume, tf)) = study {
-            self.send_volume(volume.clone());
-            self.send_transfer(tf.clone());
+        if let Some(volume) = &study.volume {
+            self.send_volume(volume.clone(), study.finer.clone());
+            self.send_transfer(study.tf.clone());
         }
         self.frame_cost = [None; 2];
         self.forget_requests();
     }
 
-    pub fn send_volume(&self, volume: Arc<Volume>) {
-        self.worker.send(Job::Volume(volume));
+    /// The volume to draw; `finer`: the store it is a coarser level of,
+    /// which the slices read instead.
+    pub fn send_volume(&self, volume: Arc<Volume>, finer: Option<Arc<CachedStore>>) {
+        self.worker.send(Job::Volume(volume, finer));
     }
 
     /// The transfer function changed: the 3D view asks again.

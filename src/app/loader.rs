@@ -3,6 +3,7 @@
 //! opening something else) cancels it: the UI is free at once, and the
 //! thread stops at its next file and frees what it had read.
 
+use crate::io::omezarr::{CachedStore, Store};
 use crate::io::{LoadError, LoadOptions, Progress, load_paths};
 use crate::volume::{Histogram, Volume};
 use std::path::PathBuf;
@@ -26,6 +27,9 @@ pub struct Request {
 pub struct Loaded {
     pub volume: Volume,
     pub histogram: Histogram,
+    /// The store a coarser level was loaded from, where the finest did not
+    /// fit: the slice views read their planes from its finer levels.
+    pub finer: Option<Arc<CachedStore>>,
 }
 
 impl Loaded {
@@ -34,8 +38,24 @@ impl Loaded {
 
     pub fn new(volume: Volume) -> Loaded {
         let histogram = volume.histogram(Loaded::BINS);
-        Loaded { volume, histogram }
+        Loaded { volume, histogram, finer: None }
     }
+}
+
+/// The least the slice views' block cache may hold: a 1024² plane's blocks
+/// of 64 slices of 16-bit voxels take 128 MiB, a 512² plane's 32 MiB.
+const FINER_CACHE_FLOOR: u64 = 64 << 20;
+
+/// The store behind `volume` when it is a level coarser than the finest,
+/// chosen because the finest did not fit (not asked for with a level),
+/// opened for cached reads within a quarter of the memory ceiling (at
+/// least [`FINER_CACHE_FLOOR`]).
+fn finer_source(paths: &[PathBuf], options: &LoadOptions, volume: &Volume) -> Option<Arc<CachedStore>> {
+    let ([path], (_, 1..)) = (paths, volume.levels()) else { return None };
+    let location = crate::io::store_location(path).filter(|_| options.part.level.is_none())?;
+    let store = Store::open(&location, options).ok()?;
+    let capacity = (crate::io::memory_limit(options).0 / 4).max(FINER_CACHE_FLOOR);
+    Some(Arc::new(CachedStore::new(store, options, capacity)))
 }
 
 pub struct Loading {
@@ -83,7 +103,11 @@ impl Loading {
         std::thread::Builder::new()
             .name("penumbra-load".into())
             .spawn(move || {
-                let _ = tx.send(load_paths(&to_load, &options).map(Loaded::new));
+                let loaded = load_paths(&to_load, &options).map(|volume| {
+                    let finer = finer_source(&to_load, &options, &volume);
+                    Loaded { finer, ..Loaded::new(volume) }
+                });
+                let _ = tx.send(loaded);
                 wake();
             })
             .expect("spawn a loader thread");

@@ -270,8 +270,7 @@ impl Viewer {
     pub fn set_backend(&mut self, backend: BackendChoice) {
         self.settings.backend = backend;
         let w = self.wake.clone();
-        let study = self.study.volume.as_ref().map(|v| (v, &self.study.tf));
-        self.link.restart(backend, move || w(), study);
+        self.link.restart(backend, move || w(), &self.study);
     }
 
     /// Makes `volume` current: views re-centred, a look for its modality.
@@ -285,7 +284,8 @@ impl Viewer {
         study.measure.clear();
         study.label = label;
         study.volume = Some(volume.clone());
-        self.link.send_volume(volume.clone());
+        study.finer = loaded.finer;
+        self.link.send_volume(volume.clone(), study.finer.clone());
         let look = self.settings.look.clone().filter(|p| p.modality.matches(volume.modality()));
         match look.or_else(|| default_preset_for(volume.modality())) {
             Some(p) => self.apply_preset(&p),

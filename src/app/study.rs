@@ -15,6 +15,8 @@ const MPR: [Orientation; 3] = [Orientation::Axial, Orientation::Coronal, Orienta
 
 pub struct Study {
     pub volume: Option<Arc<Volume>>,
+    /// The store of a volume loaded at a coarser level, for full-resolution slices.
+    pub finer: Option<Arc<crate::io::omezarr::CachedStore>>,
     /// Where the volume came from, as the user sees it.
     pub label: String,
     pub histogram: Option<Histogram>,
@@ -36,6 +38,7 @@ impl Default for Study {
     fn default() -> Study {
         Study {
             volume: None,
+            finer: None,
             label: String::new(),
             histogram: None,
             tf: TransferFunction::default_for(Modality::Ct, crate::volume::ValueRange { min: -1000.0, max: 1000.0 }),

@@ -139,7 +139,9 @@ fn show(app: &mut Viewer, t: usize, (volume, histogram): Shown) {
     timeline.keep(t, (volume.clone(), histogram.clone()));
     app.study.histogram = Some(histogram);
     app.study.volume = Some(volume.clone());
-    app.link.send_volume(volume);
+    // A 4D store's time points are drawn from the level loaded.
+    app.study.finer = None;
+    app.link.send_volume(volume, None);
     app.link.forget_requests();
     if app.timeline.as_ref().is_some_and(|t| t.playing) {
         // Playback draws at the interactive settings, shadows kept.
@@ -182,7 +184,7 @@ pub fn poll(app: &mut Viewer, ctx: &egui::Context) {
         timeline.pending.take().map(|(t, _)| (t, result))
     });
     match finished {
-        Some((t, Ok(Loaded { volume, histogram }))) => collect(app, t, (Arc::new(volume), histogram)),
+        Some((t, Ok(Loaded { volume, histogram, .. }))) => collect(app, t, (Arc::new(volume), histogram)),
         Some((_, Err(e))) => {
             if let Some(timeline) = &mut app.timeline {
                 timeline.playing = false;

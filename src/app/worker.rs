@@ -5,6 +5,7 @@
 //! drag never queues stale work.
 
 use crate::frame::{FrameParams, FramePlan};
+use crate::io::omezarr::CachedStore;
 use crate::mpr::{ResliceRequest, SliceValues, reslice};
 use crate::reference::Prepared;
 use crate::render::{BackendChoice, Chosen, RenderError, Renderer};
@@ -15,7 +16,9 @@ use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::time::Instant;
 
 pub enum Job {
-    Volume(Arc<Volume>),
+    /// The volume to draw, and the store it is a coarser level of (the
+    /// slices read the finest level that fits from it).
+    Volume(Arc<Volume>, Option<Arc<CachedStore>>),
     Transfer(TransferFunction),
     /// A 3D frame; `tag` comes back with it.
     Frame {
@@ -108,7 +111,7 @@ fn run(choice: BackendChoice, gpu_memory: Option<u64>, jobs: Receiver<Job>, done
         Chosen::Cpu { .. } => Backend::Cpu,
     };
     wake();
-    let mut thread = RenderThread { backend, done, volume: None, prepared: None, transfer: None };
+    let mut thread = RenderThread { backend, done, volume: None, finer: None, prepared: None, transfer: None };
     while let Ok(first) = jobs.recv() {
         // Take everything queued; keep the newest frame and slice per view.
         let mut batch = vec![first];
@@ -129,6 +132,8 @@ struct RenderThread {
     backend: Backend,
     done: Sender<Done>,
     volume: Option<Arc<Volume>>,
+    /// The store `volume` is a coarser level of.
+    finer: Option<Arc<CachedStore>>,
     /// What the CPU renderer keeps of the volume, made at its first frame.
     prepared: Option<Prepared>,
     transfer: Option<TransferFunction>,
@@ -153,9 +158,10 @@ impl RenderThread {
         let mut upload_again = false;
         for job in batch {
             match job {
-                Job::Volume(v) => {
+                Job::Volume(v, finer) => {
                     self.set_volume(&v);
                     self.volume = Some(v);
+                    self.finer = finer;
                     self.prepared = None;
                     work = Work { exports: work.exports, ..Work::default() };
                 }
@@ -209,6 +215,17 @@ impl RenderThread {
     /// (a downsampled copy is for the 3D view, never for the slices); on
     /// the CPU when the GPU fails, as a frame would be.
     fn reslice(&mut self, v: &Volume, request: &ResliceRequest) -> SliceValues {
+        if let Some(finer) = &self.finer
+            && let Some(result) = finer_slice(finer, v, request)
+        {
+            match result {
+                Ok(values) => return values,
+                Err(e) => {
+                    let _ = self.done.send(Done::Error(format!("{e}: the slices show the level loaded")));
+                    self.finer = None;
+                }
+            }
+        }
         if let Backend::Gpu(r) = &mut self.backend
             && r.holds_volume_exactly()
             && (request.slab.is_some() || !r.context().is_software())
@@ -252,6 +269,29 @@ impl RenderThread {
             wake();
         }
     }
+}
+
+/// `request`'s slice from the finest level of `finer` that fits its cache,
+/// where that is finer than `loaded`: the voxels the plane samples, read
+/// in blocks the neighbouring slices share. `None` where the loaded level
+/// is the best there is (the plane misses, or no finer level fits).
+fn finer_slice(
+    finer: &CachedStore,
+    loaded: &Volume,
+    request: &ResliceRequest,
+) -> Option<Result<SliceValues, crate::io::LoadError>> {
+    let g = &request.geometry;
+    let half = request.slab.map_or(0.0, |s| s.thickness_mm / 2.0);
+    let (_, level) = loaded.levels();
+    let read = finer.plane(g.centre_mm, g.normal(), half, level)?;
+    Some(read.map(|(part, _)| {
+        // A crop box in the loaded level's indices, moved to the part's.
+        let clipping = request.clipping.reindexed(loaded.world_from_index(), part.world_from_index());
+        match clipping {
+            Some(clipping) => reslice(&part, &ResliceRequest { clipping, ..*request }),
+            None => reslice(loaded, request),
+        }
+    }))
 }
 
 /// Moves the session to the CPU renderer for good, and says why.

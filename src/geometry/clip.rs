@@ -65,6 +65,28 @@ impl Clipping {
         self.crop.is_some() || self.planes.iter().flatten().any(|p| p.enabled)
     }
 
+    /// This clipping for a volume placed by `to`, given for one placed by
+    /// `from` (a store's finer level, or part of it): planes are in patient
+    /// space already; an index crop box is moved to `to`'s indices, the same
+    /// cells in patient space. `None` where that is no box (their axes
+    /// differ, as no two levels of a store's do).
+    pub fn reindexed(&self, from: DAffine3, to: DAffine3) -> Option<Clipping> {
+        let Some(crop) = self.crop.filter(|c| c.space == CropSpace::Index) else { return Some(*self) };
+        let m = to.inverse() * from;
+        let scale = DVec3::new(m.matrix3.x_axis.x, m.matrix3.y_axis.y, m.matrix3.z_axis.z);
+        let off_diagonal = [m.matrix3.x_axis.y, m.matrix3.x_axis.z, m.matrix3.y_axis.x, m.matrix3.y_axis.z]
+            .into_iter()
+            .chain([m.matrix3.z_axis.x, m.matrix3.z_axis.y])
+            .any(|v| v.abs() > 1e-9 * scale.abs().max_element());
+        if off_diagonal || scale.min_element() <= 0.0 {
+            return None;
+        }
+        // Cells min − ½ … max + ½ in `from`'s indices, voxels again in `to`'s.
+        let min = m.transform_point3(crop.min - 0.5) + 0.5;
+        let max = m.transform_point3(crop.max + 0.5) - 0.5;
+        Some(Clipping { crop: Some(CropBox { min, max, space: CropSpace::Index }), ..*self })
+    }
+
     /// The kept region as half-spaces in index space, for a volume placed by
     /// `world_from_index`.
     pub fn index_half_spaces(&self, world_from_index: DAffine3) -> Vec<IndexHalfSpace> {
@@ -113,6 +135,43 @@ pub fn kept(half_spaces: &[[f32; 4]], idx: glam::Vec3) -> bool {
 mod tests {
     use super::*;
     use glam::DMat3;
+
+    /// An index crop box moved to another level's part keeps the same
+    /// patient-space cut: every point is kept by both or by neither.
+    #[test]
+    fn an_index_crop_reindexed_cuts_the_same_cells() {
+        let from = DAffine3::from_scale_rotation_translation(
+            DVec3::new(2.0, 2.0, 3.0),
+            glam::DQuat::from_rotation_z(0.3),
+            DVec3::new(5.0, -1.0, 2.0),
+        );
+        // Twice as fine, starting at voxel (10, 4, 6) of that level.
+        let to =
+            from * DAffine3::from_scale(DVec3::splat(0.5)) * DAffine3::from_translation(DVec3::new(10.0, 4.0, 6.0));
+        let mut clip = Clipping {
+            crop: Some(CropBox {
+                min: DVec3::new(8.0, 3.0, 4.0),
+                max: DVec3::new(20.0, 9.0, 11.0),
+                space: CropSpace::Index,
+            }),
+            ..Default::default()
+        };
+        clip.push(ClipPlane::new(DVec3::new(30.0, 10.0, 20.0), DVec3::new(1.0, 0.2, 0.0)));
+        let moved = clip.reindexed(from, to).unwrap();
+        let (a, b) = (clip.index_half_spaces(from), moved.index_half_spaces(to));
+        let a: Vec<[f32; 4]> = a.iter().map(|h| h.map(|v| v as f32)).collect();
+        let b: Vec<[f32; 4]> = b.iter().map(|h| h.map(|v| v as f32)).collect();
+        let to_from = from.inverse() * to;
+        for i in 0..4000 {
+            let t = i as f64;
+            let idx = DVec3::new((t * 0.37) % 60.0 - 5.0, (t * 0.73) % 30.0 - 5.0, (t * 0.11) % 30.0 - 5.0);
+            let there = to_from.transform_point3(idx);
+            assert_eq!(kept(&b, idx.as_vec3()), kept(&a, there.as_vec3()), "{idx}");
+        }
+        let turned = to * DAffine3::from_rotation_z(0.5);
+        assert_eq!(clip.reindexed(from, turned), None, "a crop box along other axes is no box");
+        assert_eq!(Clipping::default().reindexed(from, turned), Some(Clipping::default()));
+    }
 
     #[test]
     fn world_planes_become_index_half_spaces() {

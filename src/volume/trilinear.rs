@@ -30,12 +30,13 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
     }
 
     /// `sample_texel` of `sample_exact.wgsl`: trilinear, clamped at the edges.
-    #[inline]
+    #[inline(always)]
     pub fn stored(&self, idx: Vec3) -> f32 {
         let p = idx.clamp(Vec3::ZERO, self.max_index);
         // p ≥ 0, so truncation is floor: without SSE4.1 (the x86-64
-        // baseline) `floor` is a call into libm, in the hottest loop.
-        let (x0, y0, z0) = (p.x as usize, p.y as usize, p.z as usize);
+        // baseline) `floor` is a call into libm, in the hottest loop; and
+        // to i32, not usize, is one instruction per axis.
+        let (x0, y0, z0) = (p.x as i32 as usize, p.y as i32 as usize, p.z as i32 as usize);
         let f = p - Vec3::new(x0 as f32, y0 as f32, z0 as f32);
         let [nx, ny, nz] = self.dims;
         // The next voxel along each axis, or the same one at the last (as
@@ -44,7 +45,9 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
         let dy = if y0 + 1 < ny { nx } else { 0 };
         let dz = if z0 + 1 < nz { nx * ny } else { 0 };
         let base = x0 + nx * (y0 + ny * z0);
-        let load = |offset: usize| self.values[base + offset].to_f32();
+        // One bounds check for the cell's eight voxels, not eight.
+        let cell = &self.values[base..=base + dz + dy + dx];
+        let load = |offset: usize| cell.get(offset).map_or(0.0, |v| v.to_f32());
         let c00 = mix(load(0), load(dx), f.x);
         let c10 = mix(load(dy), load(dy + dx), f.x);
         let c01 = mix(load(dz), load(dz + dx), f.x);

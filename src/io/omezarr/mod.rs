@@ -11,10 +11,12 @@
 //! units become spacing and origin in mm, axis-aligned in LPS unless the
 //! store carries penumbra's patient frame.
 
+mod cached;
 mod http_store;
 pub mod metadata;
 mod write;
 
+pub use cached::CachedStore;
 pub use write::write;
 
 use super::{LoadError, LoadOptions, limits};
@@ -296,26 +298,45 @@ impl Store {
     /// voxels of `region` only where given (its first voxel the volume's
     /// first): only the chunks it touches are read.
     pub fn read(&self, level: usize, region: Option<Region>, options: &LoadOptions) -> Result<Volume, LoadError> {
+        let full = self.level_dims(level);
+        let region = region.unwrap_or([0..full[0], 0..full[1], 0..full[2]]);
+        let voxels = self.read_voxels(level, &region, options)?;
+        self.volume(level, &region, voxels, options)
+    }
+
+    /// The space dims of `level`, x y z.
+    fn level_dims(&self, level: usize) -> [usize; 3] {
+        spatial_dims(&self.image.multiscale, self.image.arrays[level].shape()).map(|n| n as usize)
+    }
+
+    /// The chunks' (or shards') edges along x, y, z of `level` (1 for an
+    /// axis a 2D image lacks).
+    fn space_chunks(&self, level: usize) -> [u64; 3] {
+        let (m, array) = (&self.image.multiscale, &self.image.arrays[level]);
+        let chunk = array
+            .chunk_shape(&vec![0; array.dimensionality()])
+            .map_or_else(|_| vec![1; array.dimensionality()], |c| c.iter().map(|n| n.get()).collect());
+        let space: Vec<u64> =
+            m.axes.iter().zip(&chunk).filter(|(a, _)| a.kind == AxisKind::Space).map(|(_, n)| *n).collect();
+        let mut edges = [1u64; 3];
+        for (e, n) in edges.iter_mut().zip(space.iter().rev()) {
+            *e = *n;
+        }
+        edges
+    }
+
+    /// [`Store::read`]'s voxels alone, x fastest.
+    fn read_voxels(&self, level: usize, region: &Region, options: &LoadOptions) -> Result<VoxelData, LoadError> {
         let (m, location) = (&self.image.multiscale, &self.location);
         let array = &self.image.arrays[level];
-        let shape = array.shape().to_vec();
-        let full = spatial_dims(m, &shape).map(|n| n as usize);
-        let region = region.unwrap_or([0..full[0], 0..full[1], 0..full[2]]);
+        let full = self.level_dims(level);
         if region.iter().zip(full).any(|(r, n)| r.start >= r.end || r.end > n) {
             return Err(location.error(format!("the region {region:?} is not inside the level's {full:?} voxels")));
         }
         let dims = region.clone().map(|r| r.len());
-        let stored = self.image.voxel_type.kept();
-        limits::check_dims(&location.path(), dims.map(|n| n as u64), stored, options)?;
-
-        let time_axis = axis_of(m, AxisKind::Time);
-        let count = time_axis.map_or(1, |a| shape[a]);
-        if count > MAX_TIME_POINTS {
-            return Err(location.error(format!("{count} time points: more than {MAX_TIME_POINTS} are refused")));
-        }
-        let count = count as usize;
-        let t = limits::time_point(&location.path(), options.time_point, count, "store")?;
-        let channel = self.channel(&shape, options)?;
+        limits::check_dims(&location.path(), dims.map(|n| n as u64), self.image.voxel_type.kept(), options)?;
+        let t = self.time_point(options)?.0;
+        let channel = self.channel(array.shape(), options)?;
         // Per array axis: the fixed time point and channel, the region on
         // space axes (x last; a 2D image's y and x take the region's y and x).
         let spaces = m.axes.iter().filter(|a| a.kind == AxisKind::Space).count();
@@ -330,8 +351,32 @@ impl Store {
             })
             .collect();
         let name = &m.datasets[level].path;
-        let voxels = read_ranges(location, name, array, &ranges, self.image.voxel_type, options, SLAB_BYTES)?;
+        read_ranges(location, name, array, &ranges, self.image.voxel_type, options, SLAB_BYTES)
+    }
 
+    /// The time point `options` ask for, and how many the store has.
+    fn time_point(&self, options: &LoadOptions) -> Result<(usize, usize), LoadError> {
+        let location = &self.location;
+        let shape = self.image.arrays[0].shape();
+        let count = axis_of(&self.image.multiscale, AxisKind::Time).map_or(1, |a| shape[a]);
+        if count > MAX_TIME_POINTS {
+            return Err(location.error(format!("{count} time points: more than {MAX_TIME_POINTS} are refused")));
+        }
+        let count = count as usize;
+        Ok((limits::time_point(&location.path(), options.time_point, count, "store")?, count))
+    }
+
+    /// `voxels` of `region` of `level` as a volume: placed in the patient
+    /// frame, with the store's modality, times and levels.
+    fn volume(
+        &self,
+        level: usize,
+        region: &Region,
+        voxels: VoxelData,
+        options: &LoadOptions,
+    ) -> Result<Volume, LoadError> {
+        let (m, location) = (&self.image.multiscale, &self.location);
+        let dims = region.clone().map(|r| r.len());
         let start = DVec3::new(region[0].start as f64, region[1].start as f64, region[2].start as f64);
         let world = geometry(m, level) * DAffine3::from_translation(start);
         let mut volume = Volume::new(dims, voxels, world).map_err(|e| location.error(e.to_string()))?;
@@ -353,7 +398,8 @@ impl Store {
         if self.image.voxel_type == SourceType::F64 {
             volume.push_warning(Warning::NarrowedToF32);
         }
-        let times_s = time_axis.and_then(|a| {
+        let (t, count) = self.time_point(options)?;
+        let times_s = axis_of(m, AxisKind::Time).and_then(|a| {
             let step = m.datasets[level].scale[a] * m.axes[a].to_mm_or_s?;
             (count > 1).then(|| (0..count).map(|i| i as f64 * step).collect())
         });
