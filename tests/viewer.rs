@@ -494,3 +494,33 @@ fn slices_of_a_store_too_large_to_load_come_from_its_finest_level() {
     let errors: Vec<&String> = h.state().ui.notes.iter().filter(|n| !n.starts_with("warning")).collect();
     assert!(errors.is_empty() && h.state().ui.error.is_none(), "{errors:?} {:?}", h.state().ui.error);
 }
+
+/// The Rendering panel's GPU memory setting: chosen there, it is kept in
+/// the settings; a budget the volume exceeds draws it from bricks, without
+/// a new render thread.
+#[test]
+fn the_gpu_memory_setting_keeps_the_volume_within_its_budget() {
+    const TEST: &str = "the_gpu_memory_setting_keeps_the_volume_within_its_budget";
+    if common::render::gpu_context(TEST).is_none() {
+        return;
+    }
+    let options = ViewerOptions { backend: Some(penumbra::render::BackendChoice::Gpu), ..Default::default() };
+    let mut h = Harness::builder().with_size(egui::vec2(1200.0, 900.0)).build_eframe(|cc| Viewer::new(cc, options));
+    let bricks = |v: &Viewer| v.ui.notes.iter().filter(|n| n.contains("bricks of 32³")).count();
+    step_until(&mut h, "a frame", |v| v.link.frame_ms.is_some());
+    assert_eq!(h.state().settings.gpu_memory, None);
+    h.get_by_label("GPU memory").click();
+    h.run_steps(2);
+    h.get_by_label("64.0 MiB").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.gpu_memory, Some(64 << 20));
+    assert_eq!(bricks(h.state()), 0, "the phantom fits in 64 MiB");
+
+    // Smaller than the phantom's 1.7 MiB: bricks.
+    let shown = h.state().link.shown_frame;
+    h.state_mut().set_gpu_memory(Some(400 << 10));
+    step_until(&mut h, "a frame from bricks", |v| v.link.shown_frame > shown && bricks(v) >= 1);
+    assert_eq!(h.state().settings.gpu_memory, Some(400 << 10));
+    let errors: Vec<&String> = h.state().ui.notes.iter().filter(|n| !n.starts_with("warning")).collect();
+    assert!(errors.is_empty() && h.state().ui.error.is_none(), "{errors:?} {:?}", h.state().ui.error);
+}

@@ -256,6 +256,7 @@ fn rendering_ui(app: &mut Viewer, ui: &mut egui::Ui) {
         if backend != app.settings.backend {
             app.set_backend(backend);
         }
+        gpu_memory_ui(app, ui);
         let min = app.study.volume.as_ref().map_or(1.0, |v| v.spacing_mm().min_element());
         let mut voxels = app.study.params.slice_spacing_mm.map_or(0.5, |d| d / min);
         if ui.add(egui::Slider::new(&mut voxels, 0.1..=2.0).text("slice spacing (voxels)")).changed() {
@@ -275,6 +276,38 @@ fn rendering_ui(app: &mut Viewer, ui: &mut egui::Ui) {
             app.touch();
         }
     });
+}
+
+/// The GPU memory a volume may take: over it the GPU draws from bricks,
+/// each at the resolution that fits (`view --gpu-memory` sets it too).
+fn gpu_memory_ui(app: &mut Viewer, ui: &mut egui::Ui) {
+    const CHOICES: [Option<u64>; 9] = [
+        None,
+        Some(64 << 20),
+        Some(256 << 20),
+        Some(512 << 20),
+        Some(1 << 30),
+        Some(2 << 30),
+        Some(4 << 30),
+        Some(8 << 30),
+        Some(16 << 30),
+    ];
+    let name = |bytes: Option<u64>| bytes.map_or("all the GPU allows".to_string(), crate::io::human_bytes);
+    let mut chosen = app.settings.gpu_memory;
+    egui::ComboBox::from_label("GPU memory")
+        .selected_text(name(chosen))
+        .show_ui(ui, |ui| {
+            for c in CHOICES {
+                ui.selectable_value(&mut chosen, c, name(c));
+            }
+        })
+        .response
+        .on_hover_text(
+            "the GPU memory a volume may take: beyond it, bricks of the resolution that fits where it shows",
+        );
+    if chosen != app.settings.gpu_memory {
+        app.set_gpu_memory(chosen);
+    }
 }
 
 fn light_ui(app: &mut Viewer, ui: &mut egui::Ui) {

@@ -96,6 +96,14 @@ impl RenderLink {
         self.worker.send(Job::Volume(volume, finer));
     }
 
+    /// Volumes within `bytes` of GPU memory from now on (also after a
+    /// restart); the 3D view asks again.
+    pub fn set_gpu_memory(&mut self, bytes: Option<u64>) {
+        self.gpu_memory = bytes;
+        self.worker.send(Job::GpuMemory(bytes));
+        self.forget_requests();
+    }
+
     /// The transfer function changed: the 3D view asks again.
     pub fn send_transfer(&mut self, tf: TransferFunction) {
         self.worker.send(Job::Transfer(tf));

@@ -109,6 +109,9 @@ pub struct Settings {
     pub screenshot_scale: u32,
     /// Which renderer draws the 3D view (auto: the CPU on a software adapter).
     pub backend: BackendChoice,
+    /// The GPU memory a volume may take, bytes (`None`: what the adapter
+    /// allows); beyond it the volume is drawn from bricks.
+    pub gpu_memory: Option<u64>,
     /// PACS servers (URL and user name, never a secret) and timeouts.
     pub pacs: PacsSettings,
 }
@@ -125,6 +128,7 @@ impl Default for Settings {
             export_dir: ".".into(),
             screenshot_scale: 1,
             backend: BackendChoice::Auto,
+            gpu_memory: None,
             pacs: PacsSettings::default(),
         }
     }
@@ -210,10 +214,13 @@ impl Viewer {
         if let Some(b) = options.backend {
             settings.backend = b;
         }
+        if let Some(bytes) = options.gpu_memory {
+            settings.gpu_memory = Some(bytes);
+        }
         let ctx = cc.egui_ctx.clone();
         let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(move || ctx.request_repaint());
         let w = wake.clone();
-        let link = RenderLink::spawn(settings.backend, options.gpu_memory, move || w());
+        let link = RenderLink::spawn(settings.backend, settings.gpu_memory, move || w());
         let mut viewer = Viewer {
             settings,
             study: Study::default(),
@@ -271,6 +278,13 @@ impl Viewer {
         self.settings.backend = backend;
         let w = self.wake.clone();
         self.link.restart(backend, move || w(), &self.study);
+    }
+
+    /// Keeps volumes within `bytes` of GPU memory from now on (`None`: what
+    /// the adapter allows); the views are drawn again.
+    pub fn set_gpu_memory(&mut self, bytes: Option<u64>) {
+        self.settings.gpu_memory = bytes;
+        self.link.set_gpu_memory(bytes);
     }
 
     /// Makes `volume` current: views re-centred, a look for its modality.

@@ -20,6 +20,8 @@ pub enum Job {
     /// slices read the finest level that fits from it).
     Volume(Arc<Volume>, Option<Arc<CachedStore>>),
     Transfer(TransferFunction),
+    /// The GPU memory a volume may take from now on (`None`: the adapter's limit).
+    GpuMemory(Option<u64>),
     /// A 3D frame; `tag` comes back with it.
     Frame {
         params: FrameParams,
@@ -154,7 +156,7 @@ impl RenderThread {
     /// was asked of the old one).
     fn take(&mut self, batch: Vec<Job>) -> Work {
         let mut work = Work::default();
-        // Bricks chosen for an older transfer function: chosen again once, after the batch.
+        // Bricks chosen for an older transfer function or budget: chosen again once, after the batch.
         let mut upload_again = false;
         for job in batch {
             match job {
@@ -171,6 +173,12 @@ impl RenderThread {
                         upload_again |= r.needs_upload();
                     }
                     self.transfer = Some(tf);
+                }
+                Job::GpuMemory(bytes) => {
+                    if let Backend::Gpu(r) = &mut self.backend {
+                        r.set_volume_budget(bytes);
+                        upload_again = true;
+                    }
                 }
                 Job::Frame { params, tag } => work.frame = Some((params, tag)),
                 Job::Slice { view, request, tag } => {
