@@ -133,3 +133,58 @@ fn with_room_for_every_visible_page_bricks_draw_the_resident_image() {
         panic!("bricks of level 0 draw mean {:.4}, max {} levels off; see {}", d.mean, d.max, path.display());
     }
 }
+
+/// Bricks by their size on screen, streamed as the view changes: seen
+/// whole in a small frame, nothing finer than a pixel is kept; zoomed in,
+/// the pool's room goes to what the view shows — closer to the resident
+/// image than the same budget spent evenly — and only the bricks the pool
+/// lacked are uploaded; the same view again uploads nothing.
+#[test]
+fn bricks_stream_in_at_the_level_their_size_on_screen_needs() {
+    const TEST: &str = "bricks_stream_in_at_the_level_their_size_on_screen_needs";
+    let Some(mut r) = renderer(TEST) else { return };
+    // The gecko seen from above, zoomed in on its middle: head and tail lie outside the view.
+    let volume = PhantomKind::GeckoLike.generate([512, 512, 64]);
+    let tf = TransferFunction::default_for(volume.modality(), volume.value_range());
+    let top = Camera { elevation_rad: 90f64.to_radians(), ..Camera::default() };
+    let small = FrameParams { width: 32, height: 32, camera: top, ..turned_view() };
+    let close = FrameParams { width: 160, height: 160, camera: Camera { zoom: 5.0, ..top }, ..turned_view() };
+    let (full, resident, _) = within(&mut r, &volume, &tf, &close, None);
+    let budget = Some(Budget { bytes: resident / 8, over: OverBudget::Bricks });
+    // The same budget planned without a view: every visible page as fine as the pool allows.
+    let (even, _, _) = within(&mut r, &volume, &tf, &close, budget);
+
+    r.set_volume_budget_as(budget);
+    r.set_volume(&volume).expect("upload");
+    let levels = |r: &penumbra::render::Renderer| {
+        let bricks = r.resident_bricks().expect("bricks");
+        (bricks.len(), bricks.iter().map(|b| b.level).min().unwrap())
+    };
+    r.stream_bricks(&volume, &small).expect("stream");
+    let (few, finest_small) = levels(&r);
+    assert!(finest_small >= 2, "a 48-pixel frame needs no brick finer than level 2: {finest_small}");
+    r.render(&small).expect("render");
+
+    let change = r.stream_bricks(&volume, &close).expect("stream").expect("new bricks for the close view");
+    let (many, finest_close) = levels(&r);
+
+    assert!(finest_close == 0 && many > few, "{few} → {many} bricks, finest level {finest_close}: {change}");
+    let streamed = r.render(&close).expect("render").image;
+    assert_eq!(r.stream_bricks(&volume, &close).expect("stream"), None, "the same view needs nothing new");
+    assert!(r.volume_bytes() <= resident / 8, "{} bytes", r.volume_bytes());
+    let (s, e) = (difference(&streamed, &full), difference(&even, &full));
+    eprintln!(
+        "{TEST}: streamed mean |Δ| {:.3} (p99.9 {}), even {:.3} (p99.9 {}); {change}",
+        s.mean, s.p999, e.mean, e.p999
+    );
+    if s.mean >= e.mean {
+        let path = write_diff(TEST, &streamed, &full);
+        panic!("streamed {:.3} is not closer than {:.3}; see {}", s.mean, e.mean, path.display());
+    }
+    // Another transfer function: the bricks are chosen again for it before the next frame.
+    r.set_transfer_function(&common::render::bone_white(), volume.value_range());
+    assert!(r.render(&close).is_err(), "bricks chosen for the old transfer function are not drawn");
+    r.stream_bricks(&volume, &close).expect("stream");
+    r.render(&close).expect("drawn from the bricks chosen for bone");
+    r.set_volume_budget_as(None);
+}

@@ -156,7 +156,7 @@ impl RenderThread {
     /// was asked of the old one).
     fn take(&mut self, batch: Vec<Job>) -> Work {
         let mut work = Work::default();
-        // Bricks chosen for an older transfer function or budget: chosen again once, after the batch.
+        // A new budget: the volume uploaded again once, after the batch.
         let mut upload_again = false;
         for job in batch {
             match job {
@@ -168,9 +168,9 @@ impl RenderThread {
                     work = Work { exports: work.exports, ..Work::default() };
                 }
                 Job::Transfer(tf) => {
+                    // Bricks chosen for another transfer function stream in before the next frame.
                     if let (Backend::Gpu(r), Some(v)) = (&mut self.backend, &self.volume) {
                         r.set_transfer_function(&tf, v.value_range());
-                        upload_again |= r.needs_upload();
                     }
                     self.transfer = Some(tf);
                 }
@@ -321,7 +321,14 @@ fn draw_or_fall_back(
     params: &FrameParams,
 ) -> image::RgbaImage {
     if let Backend::Gpu(r) = backend {
-        match crate::render::contained(|| r.render(params)) {
+        // Bricks (over the GPU budget) for this view first: those it lacks stream in.
+        let frame = crate::render::contained(|| {
+            if let Some(bricks) = r.stream_bricks(v, params)? {
+                let _ = done.send(Done::Error(format!("warning: {bricks}")));
+            }
+            r.render(params)
+        });
+        match frame {
             Ok(frame) => return frame.image,
             Err(e) => fall_back(backend, done, &e),
         }

@@ -240,7 +240,13 @@ pub fn run(
             renderer.set_transfer_function(&tf, volume.value_range());
             renderer.set_volume(volume)?;
             let series = wanted(series(base, default_spacing), opts, "");
-            timings.extend(time_rounds(&series, opts, progress, "GPU", |p| renderer.render_and_wait(p))?);
+            // Bricks (over a budget) stream in for each frame's view, as in the viewer.
+            let frame = |renderer: &mut crate::render::Renderer, p: &FrameParams| {
+                renderer.stream_bricks(volume, p)?;
+                renderer.render_and_wait(p)
+            };
+            timings.extend(time_rounds(&series, opts, progress, "GPU", |p| frame(renderer, p))?);
+            renderer.stream_bricks(volume, &base)?;
             gpu_bytes = renderer.gpu_bytes();
             renderer.render(&base)?.image
         }

@@ -84,7 +84,8 @@ pub fn run(args: MovieArgs) -> Result<()> {
                         renderer.set_transfer_function(&tf, volumes[v].value_range());
                         uploaded = v;
                     }
-                    let image = renderer.render(&p).map(|f| f.image);
+                    let image =
+                        renderer.stream_bricks(&volumes[v], &p).and_then(|_| renderer.render(&p)).map(|f| f.image);
                     bar.inc(1);
                     image
                 })

@@ -299,6 +299,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         Some(&tf),
         |renderer| {
             renderer.set_transfer_function(&tf, volume.value_range());
+            if let Some(bricks) = renderer.stream_bricks(&volume, &params)? {
+                eprintln!("for this view: {bricks}");
+            }
             let frame = renderer.render(&params)?;
             let budget = args.out.gpu_memory.map_or(String::new(), |b| format!(" of the {} budget", human_bytes(b)));
             eprintln!(

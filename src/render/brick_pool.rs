@@ -1,9 +1,11 @@
 //! The GPU side of [`super::bricks`]: the pool texture filled from the
 //! volume's pyramid, the page table, and a surface field that fits beside
-//! them.
+//! them. The pool keeps what each slot holds, so a new plan — another
+//! transfer function, another view — uploads only the bricks it adds
+//! ([`BrickPool::update`]): bricks stream in as the user looks around.
 
-use super::bricks::{self, BRICK, EMPTY, Plan, SLOT};
-use super::upload::{GpuVolume, TexelLayout, filled_texture, surface_texture};
+use super::bricks::{self, BRICK, Brick, EMPTY, Plan, SLOT, Visibility};
+use super::upload::{GpuVolume, TexelLayout, filled_texture, surface_texture, texture_3d};
 use super::{GpuContext, RenderError, SampleKind};
 use crate::frame::{ValueMap, VolumeGeometry};
 use crate::reference::ValueBricks;
@@ -31,34 +33,30 @@ fn pool_grid(n: usize, max_dim: usize) -> Option<[usize; 3]> {
     best
 }
 
-/// The pool's bytes: slot n holds brick n's level voxels (clamped at the
-/// level's edges), one apron voxel each side.
-fn pool_data(volume: &Volume, plan: &Plan, grid: [usize; 3], texel: usize) -> Vec<u8> {
-    let dims = grid.map(|g| g * SLOT);
-    let mut data = vec![0u8; dims[0] * dims[1] * dims[2] * texel];
-    let mut levels: Vec<Option<Volume>> = Vec::new();
-    for (slot, brick) in plan.bricks.iter().enumerate() {
-        let l = brick.level as usize;
-        if levels.len() <= l {
-            levels.resize_with(l + 1, || None);
-        }
-        let level = match l {
-            0 => volume,
-            _ => &*levels[l].get_or_insert_with(|| volume.downsampled([1 << l; 3])),
-        };
-        let (ld, bytes) = (level.dims(), level.voxels().as_bytes());
-        // The brick's first voxel in its level: origin pages × BRICK / 2^l.
-        let start: [i64; 3] = std::array::from_fn(|a| ((brick.origin[a] * BRICK) >> l) as i64 - 1);
-        let at = [slot % grid[0], (slot / grid[0]) % grid[1], slot / (grid[0] * grid[1])].map(|s| s * SLOT);
-        for z in 0..SLOT {
-            for y in 0..SLOT {
-                for x in 0..SLOT {
-                    let src: [usize; 3] =
-                        std::array::from_fn(|a| (start[a] + [x, y, z][a] as i64).clamp(0, ld[a] as i64 - 1) as usize);
-                    let from = (src[0] + ld[0] * (src[1] + ld[1] * src[2])) * texel;
-                    let to = ((at[0] + x) + dims[0] * ((at[1] + y) + dims[1] * (at[2] + z))) * texel;
-                    data[to..to + texel].copy_from_slice(&bytes[from..from + texel]);
-                }
+/// Brick `brick`'s texels for its slot: its level's voxels (clamped at the
+/// level's edges), one apron voxel each side; `levels` keeps the pyramid's
+/// coarser levels as they are first needed.
+fn brick_texels(volume: &Volume, levels: &mut Vec<Option<Volume>>, brick: Brick, texel: usize) -> Vec<u8> {
+    let l = brick.level as usize;
+    if levels.len() <= l {
+        levels.resize_with(l + 1, || None);
+    }
+    let level = match l {
+        0 => volume,
+        _ => &*levels[l].get_or_insert_with(|| volume.downsampled([1 << l; 3])),
+    };
+    let (ld, bytes) = (level.dims(), level.voxels().as_bytes());
+    // The brick's first voxel in its level: origin pages × BRICK / 2^l.
+    let start: [i64; 3] = std::array::from_fn(|a| ((brick.origin[a] * BRICK) >> l) as i64 - 1);
+    let mut data = vec![0u8; SLOT.pow(3) * texel];
+    for z in 0..SLOT {
+        for y in 0..SLOT {
+            for x in 0..SLOT {
+                let src: [usize; 3] =
+                    std::array::from_fn(|a| (start[a] + [x, y, z][a] as i64).clamp(0, ld[a] as i64 - 1) as usize);
+                let from = (src[0] + ld[0] * (src[1] + ld[1] * src[2])) * texel;
+                let to = (x + SLOT * (y + SLOT * z)) * texel;
+                data[to..to + texel].copy_from_slice(&bytes[from..from + texel]);
             }
         }
     }
@@ -66,18 +64,19 @@ fn pool_data(volume: &Volume, plan: &Plan, grid: [usize; 3], texel: usize) -> Ve
 }
 
 /// The page table: per page its brick's slot (x, y, z) and level, or
-/// [`EMPTY`] and a value (texel units) that draws nothing there.
-fn page_table(plan: &Plan, grid: [usize; 3], values: &ValueBricks, texel_scale: f32) -> Vec<u8> {
+/// [`EMPTY`] and a value (texel units) that draws nothing there; `slot_of`
+/// gives the pool slot of the plan's brick n.
+fn page_table(plan: &Plan, slot_of: &[usize], grid: [usize; 3], values: &ValueBricks, texel_scale: f32) -> Vec<u8> {
     let entries: Vec<[u32; 4]> = plan
         .table
         .iter()
         .enumerate()
-        .map(|(page, entry)| match entry {
+        .map(|(page, entry)| match entry.map(|(n, level)| (slot_of[n], level)) {
             Some((slot, level)) => [
                 (slot % grid[0]) as u32,
                 ((slot / grid[0]) % grid[1]) as u32,
                 (slot / (grid[0] * grid[1])) as u32,
-                *level,
+                level,
             ],
             None => [(values.range(page).0 / texel_scale).to_bits(), 0, 0, EMPTY],
         })
@@ -102,13 +101,13 @@ fn surface_within(volume: &Volume, bytes: u64, max_dim: usize) -> crate::shading
     crate::shading::SurfaceField::of(copy.as_ref().unwrap_or(volume))
 }
 
-/// What the bricks hold, for the warning.
-fn describe(dims: [usize; 3], plan: &Plan, empty_pages: usize, bytes: u64) -> String {
+/// What the bricks hold (`added` of them just uploaded), for the warning.
+fn describe(dims: [usize; 3], plan: &Plan, empty_pages: usize, bytes: u64, added: usize) -> String {
     let levels = plan.bricks.iter().map(|b| b.level);
     let (finest, coarsest) = (levels.clone().min().unwrap_or(0), levels.max().unwrap_or(0));
     format!(
         "volume {}×{}×{} drawn from {} bricks of {BRICK}³ (levels {finest}–{coarsest}; {empty_pages} of {} pages hold \
-         nothing visible) in {} of GPU memory",
+         nothing visible; {added} uploaded) in {} of GPU memory",
         dims[0],
         dims[1],
         dims[2],
@@ -118,9 +117,163 @@ fn describe(dims: [usize; 3], plan: &Plan, empty_pages: usize, bytes: u64) -> St
     )
 }
 
+/// A volume's bricks on the GPU and what each slot holds.
+pub struct BrickPool {
+    pool: wgpu::Texture,
+    pages: wgpu::Texture,
+    pages_view: wgpu::TextureView,
+    /// Slots per axis.
+    grid: [usize; 3],
+    texel: usize,
+    texel_scale: f32,
+    values: ValueBricks,
+    map: ValueMap,
+    visibility: Visibility,
+    /// The transfer function `visibility` was classified under.
+    planned_for: TransferFunction,
+    /// Per slot, the brick it holds.
+    slots: Vec<Option<Brick>>,
+    /// The pyramid's coarser levels, made as bricks first need them.
+    levels: Vec<Option<Volume>>,
+    /// The volume's textures' bytes but the pool's (page table, surface field).
+    other_bytes: u64,
+    /// The slots of the largest pool the budget allows: the pool holds
+    /// fewer where the transfer function it was made for shows less.
+    room: usize,
+    empty_pages: usize,
+}
+
+impl BrickPool {
+    /// The page table's view (binding 8).
+    pub fn pages_view(&self) -> &wgpu::TextureView {
+        &self.pages_view
+    }
+
+    /// The bricks the pool holds.
+    pub fn resident(&self) -> Vec<Brick> {
+        self.slots.iter().flatten().copied().collect()
+    }
+
+    /// The transfer function the bricks were chosen for.
+    pub fn planned_for(&self) -> &TransferFunction {
+        &self.planned_for
+    }
+
+    /// The bricks `volume` (the one uploaded) needs under `tf` where each
+    /// needs no finer level than `need` says, within the pool: the bricks
+    /// it already holds stay, the others are uploaded into the slots given
+    /// back; the page table is written again. A description of what the
+    /// pool holds where anything changed.
+    pub fn update(
+        &mut self,
+        ctx: &GpuContext,
+        volume: &Volume,
+        tf: &TransferFunction,
+        need: impl Fn(Brick) -> u32,
+    ) -> Option<String> {
+        self.classify(volume, tf);
+        let plan = bricks::plan(&self.visibility, self.slots.len(), need);
+        let wanted: std::collections::BTreeSet<Brick> = plan.bricks.iter().copied().collect();
+        let before = self.slots.iter().flatten().count();
+        let mut slot_of_brick: std::collections::BTreeMap<Brick, usize> = std::collections::BTreeMap::new();
+        for (slot, held) in self.slots.iter_mut().enumerate() {
+            match held {
+                Some(b) if wanted.contains(b) => {
+                    slot_of_brick.insert(*b, slot);
+                }
+                _ => *held = None,
+            }
+        }
+        let added: Vec<Brick> = plan.bricks.iter().copied().filter(|b| !slot_of_brick.contains_key(b)).collect();
+        let kept = self.slots.iter().flatten().count();
+        let free: Vec<usize> = (0..self.slots.len()).filter(|&s| self.slots[s].is_none()).collect();
+        debug_assert!(added.len() <= free.len(), "the plan fits the pool");
+        for (brick, &slot) in added.iter().zip(&free) {
+            self.write_brick(ctx, volume, *brick, slot);
+            self.slots[slot] = Some(*brick);
+            slot_of_brick.insert(*brick, slot);
+        }
+        let slot_of: Vec<usize> = plan.bricks.iter().map(|b| slot_of_brick[b]).collect();
+        let table = page_table(&plan, &slot_of, self.grid, &self.values, self.texel_scale);
+        ctx.queue.write_texture(
+            self.pages.as_image_copy(),
+            &table,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some((plan.pages[0] * 16) as u32),
+                rows_per_image: Some(plan.pages[1] as u32),
+            },
+            self.pages.size(),
+        );
+        let changed = !added.is_empty() || kept != before;
+        changed.then(|| describe(volume.dims(), &plan, self.empty_pages, self.bytes(), added.len()))
+    }
+
+    /// Pages visible under `tf` (kept until it changes again).
+    fn classify(&mut self, volume: &Volume, tf: &TransferFunction) {
+        if *tf != self.planned_for {
+            let lut = tf.bake(volume.value_range(), LUT_SIZE);
+            self.visibility = bricks::visibility(&self.values, &lut, &self.map);
+            self.empty_pages = self.visibility.visible.iter().filter(|v| !**v).count();
+            self.planned_for = tf.clone();
+        }
+    }
+
+    /// Whether `tf` shows more than the pool holds at the finest level
+    /// while the budget has room for a larger one (upload the volume again).
+    pub fn outgrown(&mut self, volume: &Volume, tf: &TransferFunction) -> bool {
+        self.classify(volume, tf);
+        self.slots.len() < self.room && finest_bricks(&self.visibility) > self.slots.len()
+    }
+
+    /// The pool's, the page table's and the surface field's bytes.
+    pub fn bytes(&self) -> u64 {
+        (self.slots.len() * SLOT.pow(3) * self.texel) as u64 + self.other_bytes
+    }
+
+    fn write_brick(&mut self, ctx: &GpuContext, volume: &Volume, brick: Brick, slot: usize) {
+        let data = brick_texels(volume, &mut self.levels, brick, self.texel);
+        let g = self.grid;
+        let at = [slot % g[0], (slot / g[0]) % g[1], slot / (g[0] * g[1])].map(|s| (s * SLOT) as u32);
+        ctx.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.pool,
+                mip_level: 0,
+                origin: wgpu::Origin3d { x: at[0], y: at[1], z: at[2] },
+                aspect: wgpu::TextureAspect::All,
+            },
+            &data,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some((SLOT * self.texel) as u32),
+                rows_per_image: Some(SLOT as u32),
+            },
+            wgpu::Extent3d { width: SLOT as u32, height: SLOT as u32, depth_or_array_layers: SLOT as u32 },
+        );
+    }
+}
+
+/// The grid of the most slots, `n` or fewer, whose product is within `slots`.
+fn grid_within(mut n: usize, slots: usize, max_dim: usize) -> Option<[usize; 3]> {
+    loop {
+        match pool_grid(n, max_dim) {
+            Some(g) if g.iter().product::<usize>() <= slots => return Some(g),
+            _ if n > 1 => n -= 1,
+            _ => return None,
+        }
+    }
+}
+
+/// The bricks of a plan with every visible page at the finest level.
+fn finest_bricks(visibility: &Visibility) -> usize {
+    bricks::plan(visibility, usize::MAX, |_| 0).bricks.len()
+}
+
 /// Uploads `volume` as bricks within `budget` bytes, planned for `tf`
-/// (what is transparent under it takes no room); `None` where bricks cannot
-/// help (an exact-load format, or not even one brick fits).
+/// (what is transparent under it takes no room) with every visible page
+/// as fine as the pool allows (a frame's view refines them further:
+/// [`BrickPool::update`]); `None` where bricks cannot help (an exact-load
+/// format, or not even one brick fits).
 pub fn upload(
     ctx: &GpuContext,
     volume: &Volume,
@@ -147,36 +300,44 @@ pub fn upload(
     let map = ValueMap::for_volume(volume);
     let lut = tf.bake(volume.value_range(), LUT_SIZE);
     let visibility = bricks::visibility(&values, &lut, &map);
-    // Fewer bricks until the pool's grid of slots fits the room.
-    let (mut plan, mut grid);
-    let mut room_slots = slots;
-    loop {
-        plan = bricks::plan(&visibility, room_slots);
-        grid = pool_grid(plan.bricks.len().max(1), max_dim);
-        match grid {
-            Some(g) if g.iter().product::<usize>() <= slots => break,
-            Some(g) if room_slots > 1 => room_slots -= (g.iter().product::<usize>() - slots).min(room_slots - 1),
-            // More bricks than the largest 3D texture holds: as many as it does.
-            None if room_slots > (max_dim / SLOT).pow(3) => room_slots = (max_dim / SLOT).pow(3),
-            _ => return Ok(None),
-        }
-    }
-    let grid = grid.expect("a grid that fits");
-
-    let pool = filled_texture(
+    // As many slots as the room holds (more than the largest 3D texture
+    // holds: as many as it does), or fewer where every visible page at the
+    // finest level takes fewer, in a grid within the texture limit.
+    let Some(full) = grid_within(slots.min((max_dim / SLOT).pow(3)), slots, max_dim) else { return Ok(None) };
+    let room = full.iter().product();
+    let finest = finest_bricks(&visibility);
+    let grid = match grid_within(finest.clamp(1, room), slots, max_dim) {
+        Some(g) if g.iter().product::<usize>() >= finest => g,
+        _ => full,
+    };
+    let pool = texture_3d(ctx, "brick pool", "brick pool", grid.map(|g| g * SLOT), layout.format)?;
+    let pages_texture = filled_texture(
         ctx,
-        "brick pool",
-        grid.map(|g| g * SLOT),
-        layout.format,
-        texel,
-        &pool_data(volume, &plan, grid, texel),
+        "page table",
+        pages,
+        wgpu::TextureFormat::Rgba32Uint,
+        16,
+        &vec![0u8; pages.iter().product::<usize>() * 16],
     )?;
-    let table = page_table(&plan, grid, &values, layout.texel_scale);
-    let pages_texture = filled_texture(ctx, "page table", pages, wgpu::TextureFormat::Rgba32Uint, 16, &table)?;
     let (surface, _) = surface_texture(ctx, &field)?;
-    let pool_bytes = (grid.iter().product::<usize>() * SLOT.pow(3) * texel) as u64;
-    let bytes = pool_bytes + table_bytes + surface_bytes;
-    let warning = describe(dims, &plan, visibility.visible.iter().filter(|v| !**v).count(), bytes);
+    let mut bricks = BrickPool {
+        pool,
+        pages_view: pages_texture.create_view(&Default::default()),
+        pages: pages_texture,
+        grid,
+        texel,
+        texel_scale: layout.texel_scale,
+        values,
+        map,
+        empty_pages: visibility.visible.iter().filter(|v| !**v).count(),
+        visibility,
+        planned_for: tf.clone(),
+        slots: vec![None; grid.iter().product()],
+        levels: Vec::new(),
+        other_bytes: table_bytes + surface_bytes,
+        room,
+    };
+    let warning = bricks.update(ctx, volume, tf, |_| 0);
     let geometry = VolumeGeometry {
         dims,
         world_from_index: volume.world_from_index(),
@@ -184,17 +345,16 @@ pub fn upload(
         value_map: map,
     };
     let gpu = GpuVolume {
-        view: pool.create_view(&Default::default()),
+        view: bricks.pool.create_view(&Default::default()),
         kind: SampleKind::Bricked,
         texel_scale: layout.texel_scale,
         surface,
         geometry,
-        bytes,
+        bytes: bricks.bytes(),
         exact: false,
-        pages: Some(pages_texture.create_view(&Default::default())),
-        planned_for: Some(tf.clone()),
+        bricks: Some(Box::new(bricks)),
     };
-    Ok(Some((gpu, vec![warning])))
+    Ok(Some((gpu, warning.into_iter().collect())))
 }
 
 #[cfg(test)]

@@ -9,7 +9,10 @@
 //! The plan (pure, tested here) starts from one brick for the whole volume
 //! and refines visible bricks into their eight children, coarsest first,
 //! while the pool has room: transparent space costs nothing, so the budget
-//! goes where there is something to see. Across a brick border the
+//! goes where there is something to see; and for a frame, no brick finer
+//! than its projected size needs ([`needed_level`]: voxels no larger than a
+//! pixel, nothing finer off the canvas), so the budget goes where the view
+//! looks. Across a brick border the
 //! samples come from different levels; MDOS's opacity buffer lies in screen
 //! space and blurs across them unchanged (no seams).
 
@@ -67,8 +70,9 @@ fn children(b: Brick, pages: [usize; 3]) -> impl Iterator<Item = Brick> {
 /// The bricks to keep within `slots`: from one brick for the whole
 /// volume, visible children added one slot at a time, coarsest first (ties:
 /// the one with more visible pages), a parent given back once all its
-/// visible children are in. Each page reads the finest brick that covers it.
-pub fn plan(visibility: &Visibility, slots: usize) -> Plan {
+/// visible children are in; a brick at or below the level `need` asks for
+/// it keeps no children. Each page reads the finest brick that covers it.
+pub fn plan(visibility: &Visibility, slots: usize, need: impl Fn(Brick) -> u32) -> Plan {
     let pages = visibility.pages;
     let top = pages.iter().map(|&p| p.next_power_of_two().trailing_zeros()).max().unwrap_or(0);
     let root = Brick { level: top, origin: [0; 3] };
@@ -87,6 +91,7 @@ pub fn plan(visibility: &Visibility, slots: usize) -> Plan {
     let visible_children = |b: Brick| -> Vec<Brick> {
         match b.level {
             0 => Vec::new(),
+            l if l <= need(b) => Vec::new(),
             _ => children(b, pages).filter(|&c| weight(c) > 0).collect(),
         }
     };
@@ -137,6 +142,43 @@ pub fn plan(visibility: &Visibility, slots: usize) -> Plan {
     Plan { pages, bricks, table }
 }
 
+/// The coarsest level whose voxels still look no larger than a pixel of
+/// `frame` where brick `b` lies (a volume of `dims` finest voxels): finer
+/// ones would add nothing the frame shows. Outside the view a brick needs
+/// nothing finer than itself (its shadows are soft); with the eye inside
+/// it, the finest.
+pub fn needed_level(frame: &crate::frame::FramePlan, dims: [usize; 3], b: Brick) -> u32 {
+    use glam::Vec3;
+    let view_from_index = frame.index_from_view.inverse();
+    let side = (BRICK << b.level) as f32;
+    let lo = Vec3::from(b.origin.map(|o| (o * BRICK) as f32)) - 0.5;
+    let hi = (lo + side).min(Vec3::from(dims.map(|d| d as f32)) - 0.5);
+    let (mut near, mut p0, mut p1) = (f64::INFINITY, glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY);
+    for c in 0..8 {
+        let pick = |bit: u32, a: f32, b: f32| if c & bit == 0 { a } else { b };
+        let idx = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+        let v = view_from_index.transform_point3(idx).as_dvec3();
+        near = near.min(-v.z);
+        let p = frame.canvas.pixel_of(v);
+        (p0, p1) = (p0.min(p), p1.max(p));
+    }
+    if frame.perspective() && near <= 1e-6 {
+        return 0;
+    }
+    // Outside the view (the canvas reaches beyond it for the occlusion).
+    let shown = &frame.shown;
+    if p1.x < shown.x0 as f64 || p1.y < shown.y0 as f64 || p0.x > shown.x1 as f64 || p0.y > shown.y1 as f64 {
+        return b.level;
+    }
+    let depth = if frame.perspective() { near } else { 1.0 };
+    let pixel = 2.0 * frame.canvas.half_height * depth / frame.canvas.height as f64;
+    // The finest voxel's longest edge in view units.
+    let m = glam::Mat3::from_mat4(view_from_index);
+    let voxel = [m.x_axis, m.y_axis, m.z_axis].iter().map(|a| a.length() as f64).fold(0.0, f64::max);
+    let ratio = pixel / voxel.max(1e-12);
+    if ratio < 2.0 { 0 } else { (ratio.log2().floor() as u32).min(b.level) }
+}
+
 /// Page visibility of a volume under a transfer function's lookup table.
 pub fn visibility(values: &ValueBricks, lut: &[[f32; 4]], map: &crate::frame::ValueMap) -> Visibility {
     let occupancy = values.classify(lut, map);
@@ -172,7 +214,7 @@ mod tests {
     #[test]
     fn room_enough_keeps_every_visible_page_at_the_finest_level() {
         let v = all([4, 4, 2], |p| p[2] == 0);
-        let plan = plan(&v, 1000);
+        let plan = plan(&v, 1000, |_| 0);
         assert_eq!(plan.bricks.len(), 16, "the 16 pages of the first layer: {:?}", plan.bricks);
         assert!(plan.bricks.iter().all(|b| b.level == 0));
         // The second layer holds nothing visible: no brick covers it.
@@ -183,24 +225,71 @@ mod tests {
     fn a_small_pool_refines_as_far_as_it_holds() {
         let v = all([8, 8, 8], |_| true);
         for slots in [1, 8, 20, 64, 100, 512] {
-            let plan = plan(&v, slots);
+            let plan = plan(&v, slots, |_| 0);
             assert!(plan.bricks.len() <= slots, "{slots}: {}", plan.bricks.len());
             // Coarsest first: the pages' levels differ by one at most.
             let levels = page_levels(&plan, &v);
             let (lo, hi) = (levels.iter().min().unwrap(), levels.iter().max().unwrap());
             assert!(hi - lo <= 1, "{slots}: levels {lo}..{hi}");
         }
-        assert_eq!(plan(&v, 1).bricks, [Brick { level: 3, origin: [0; 3] }]);
-        assert_eq!(page_levels(&plan(&v, 8), &v), vec![2; 512], "the root given back for its 8 children");
-        assert_eq!(page_levels(&plan(&v, 512), &v), vec![0; 512]);
-        assert_eq!(plan(&v, 0).bricks, []);
+        assert_eq!(plan(&v, 1, |_| 0).bricks, [Brick { level: 3, origin: [0; 3] }]);
+        assert_eq!(page_levels(&plan(&v, 8, |_| 0), &v), vec![2; 512], "the root given back for its 8 children");
+        assert_eq!(page_levels(&plan(&v, 512, |_| 0), &v), vec![0; 512]);
+        assert_eq!(plan(&v, 0, |_| 0).bricks, []);
+    }
+
+    /// A brick keeps no children finer than the level asked for: a need
+    /// of 2 everywhere stops at level 2 with room to spare; a need that
+    /// differs by place refines only where it is finer.
+    #[test]
+    fn no_brick_is_finer_than_its_need() {
+        let v = all([8, 8, 8], |_| true);
+        let coarse = plan(&v, 512, |_| 2);
+        assert_eq!(page_levels(&coarse, &v), vec![2; 512]);
+        assert_eq!(coarse.bricks.len(), 8);
+        // Fine (level 0) in the half x < 4, as coarse as can be elsewhere.
+        let half = plan(&v, 512, |b| if b.origin[0] < 4 { 0 } else { b.level });
+        let levels = page_levels(&half, &v);
+        let at = |x: usize, y: usize, z: usize| levels[x + 8 * (y + 8 * z)];
+        assert_eq!((at(0, 0, 0), at(3, 7, 7)), (0, 0));
+        assert_eq!((at(4, 0, 0), at(7, 7, 7)), (2, 2), "the root's children beyond x = 4 are not refined");
+    }
+
+    /// The frame's needs: a volume seen whole at about a voxel per pixel
+    /// needs the finest level; in a tenth of the pixels, level 2; zoomed
+    /// in, a brick off the canvas nothing finer than itself.
+    #[test]
+    fn a_brick_needs_the_level_whose_voxels_are_a_pixel() {
+        use crate::frame::{FrameParams, FramePlan, VolumeGeometry};
+        let dims = [256, 256, 256];
+        let volume = crate::volume::Volume::axis_aligned(
+            dims,
+            crate::volume::VoxelData::U8(vec![0; 256 * 256 * 256]),
+            glam::DVec3::ONE,
+            glam::DVec3::ZERO,
+        )
+        .unwrap();
+        let geometry = VolumeGeometry::of(&volume);
+        let frame = |size: u32, zoom: f64| {
+            let mut params = FrameParams { width: size, height: size, ..Default::default() };
+            params.camera.zoom = zoom;
+            FramePlan::new(&geometry, &params)
+        };
+        let brick = Brick { level: 3, origin: [0, 0, 0] }; // the whole volume
+        let level = |f: &FramePlan| needed_level(f, dims, brick);
+        assert_eq!(level(&frame(1024, 1.0)), 0);
+        assert_eq!(level(&frame(100, 1.0)), 2, "a ~443-voxel view in 100 pixels: about 4 voxels a pixel");
+        // Zoomed in 8×: a corner brick lies off the canvas, one at the centre needs the finest.
+        let corner = Brick { level: 1, origin: [0, 0, 0] };
+        assert_eq!(needed_level(&frame(100, 8.0), dims, corner), 1);
+        assert_eq!(needed_level(&frame(100, 8.0), dims, Brick { level: 1, origin: [2, 2, 2] }), 0);
     }
 
     #[test]
     fn transparent_space_leaves_room_for_detail() {
         // Visible pages in one layer only: 64 slots hold them all at the finest level.
         let v = all([8, 8, 8], |p| p[2] == 3);
-        let plan = plan(&v, 64);
+        let plan = plan(&v, 64, |_| 0);
         assert_eq!(page_levels(&plan, &v), vec![0; 64]);
         assert_eq!(plan.bricks.len(), 64, "{:?}", plan.bricks);
     }

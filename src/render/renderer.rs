@@ -165,10 +165,43 @@ impl Renderer {
         self.volume_budget = bytes.map(|bytes| Budget { bytes, over: OverBudget::Bricks });
     }
 
-    /// Whether the volume must be uploaded again before a frame: its bricks
-    /// were chosen for another transfer function than the current one.
+    /// Whether the volume's bricks must be chosen again before a frame
+    /// ([`Renderer::stream_bricks`], or an upload): they were chosen for
+    /// another transfer function than the current one.
     pub fn needs_upload(&self) -> bool {
         self.stale_bricks
+    }
+
+    /// The bricks the GPU holds of a volume drawn from bricks (`None` for
+    /// a plain texture).
+    pub fn resident_bricks(&self) -> Option<Vec<super::bricks::Brick>> {
+        self.volume.as_ref().and_then(|v| v.bricks.as_ref()).map(|pool| pool.resident())
+    }
+
+    /// For a volume drawn from bricks, the bricks frame `params` needs:
+    /// under the current transfer function, each no finer than its size on
+    /// screen asks for ([`bricks::needed_level`]) and as fine as the pool
+    /// allows; only those the pool lacks are uploaded from `volume` (the
+    /// one uploaded). Returns what the pool holds where that changed.
+    pub fn stream_bricks(&mut self, volume: &Volume, params: &FrameParams) -> Result<Option<String>, RenderError> {
+        let tf = self.transfer.clone();
+        let Some(gpu) = self.volume.as_mut() else { return Err(RenderError::NoVolume) };
+        let Some(pool) = gpu.bricks.as_mut() else { return Ok(None) };
+        let tf = tf.unwrap_or_else(|| pool.planned_for().clone());
+        if pool.outgrown(volume, &tf) {
+            // A larger pool for what this transfer function shows (made as
+            // large as it needs or the budget allows: not outgrown again).
+            self.set_volume(volume)?;
+        }
+        let Some(gpu) = self.volume.as_mut() else { return Err(RenderError::NoVolume) };
+        let Some(pool) = gpu.bricks.as_mut() else { return Ok(None) };
+        let frame = FramePlan::new(&gpu.geometry, params);
+        let dims = gpu.geometry.dims;
+        let change = pool.update(&self.ctx, volume, &tf, |b| super::bricks::needed_level(&frame, dims, b));
+        gpu.bytes = pool.bytes();
+        self.stale_bricks = false;
+        self.ctx.check()?;
+        Ok(change)
     }
 
     /// [`Renderer::set_volume_budget`] choosing how to keep within it (the
@@ -213,8 +246,8 @@ impl Renderer {
 
     /// Bakes `tf` over `range` (the volume's physical value range).
     pub fn set_transfer_function(&mut self, tf: &TransferFunction, range: ValueRange) {
-        if let Some(planned) = self.volume.as_ref().and_then(|v| v.planned_for.as_ref()) {
-            self.stale_bricks = planned != tf;
+        if let Some(pool) = self.volume.as_ref().and_then(|v| v.bricks.as_ref()) {
+            self.stale_bricks = pool.planned_for() != tf;
         }
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
@@ -236,7 +269,7 @@ impl Renderer {
 
     pub fn reslice(&mut self, request: &ResliceRequest) -> Result<SliceValues, RenderError> {
         let volume = self.volume.as_ref().ok_or(RenderError::NoVolume)?;
-        if volume.pages.is_some() {
+        if volume.bricks.is_some() {
             return Err(RenderError::Unsupported("MPR slices are not drawn from bricks: resliced on the CPU".into()));
         }
         self.ctx.check()?;
@@ -373,7 +406,8 @@ impl Renderer {
         if matches!(volume.kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });
         }
-        if let Some(pages) = &volume.pages {
+        if let Some(pool) = &volume.bricks {
+            let pages = pool.pages_view();
             entries.push(wgpu::BindGroupEntry { binding: 8, resource: wgpu::BindingResource::TextureView(pages) });
         }
         self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -18,11 +18,9 @@ pub struct GpuVolume {
     /// Every voxel as the volume holds it: neither downsampled (texture
     /// limit, out of memory) nor a 32-bit integer narrowed to f32.
     pub exact: bool,
-    /// Bricked volumes: the page table (`None` for a plain texture).
-    pub pages: Option<wgpu::TextureView>,
-    /// Bricked volumes: the transfer function the bricks were chosen for
-    /// (what is transparent under it was left out).
-    pub planned_for: Option<crate::transfer::TransferFunction>,
+    /// Bricked volumes: the pool (`view`), its page table and what it holds
+    /// (`None` for a plain texture).
+    pub bricks: Option<Box<super::brick_pool::BrickPool>>,
 }
 
 /// How a voxel type goes to the GPU.
@@ -187,8 +185,7 @@ pub fn upload(
                     geometry,
                     bytes,
                     exact,
-                    pages: None,
-                    planned_for: None,
+                    bricks: None,
                 };
                 return Ok((volume, warnings));
             }
