@@ -138,7 +138,8 @@ fn with_room_for_every_visible_page_bricks_draw_the_resident_image() {
 /// whole in a small frame, nothing finer than a pixel is kept; zoomed in,
 /// the pool's room goes to what the view shows — closer to the resident
 /// image than the same budget spent evenly — and only the bricks the pool
-/// lacked are uploaded; the same view again uploads nothing.
+/// lacked are uploaded; the same view again, or at half the resolution
+/// (the viewer's frames while dragging), uploads nothing.
 #[test]
 fn bricks_stream_in_at_the_level_their_size_on_screen_needs() {
     const TEST: &str = "bricks_stream_in_at_the_level_their_size_on_screen_needs";
@@ -171,6 +172,9 @@ fn bricks_stream_in_at_the_level_their_size_on_screen_needs() {
     assert!(finest_close == 0 && many > few, "{few} → {many} bricks, finest level {finest_close}: {change}");
     let streamed = r.render(&close).expect("render").image;
     assert_eq!(r.stream_bricks(&volume, &close).expect("stream"), None, "the same view needs nothing new");
+    // The viewer's frames while dragging: the same view at half the resolution keeps the finer bricks.
+    let dragging = FrameParams { width: 80, height: 80, ..close };
+    assert_eq!(r.stream_bricks(&volume, &dragging).expect("stream"), None, "an interactive frame keeps the bricks");
     assert!(r.volume_bytes() <= resident / 8, "{} bytes", r.volume_bytes());
     let (s, e) = (difference(&streamed, &full), difference(&even, &full));
     eprintln!(

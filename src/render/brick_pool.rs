@@ -133,6 +133,8 @@ pub struct BrickPool {
     planned_for: TransferFunction,
     /// Per slot, the brick it holds.
     slots: Vec<Option<Brick>>,
+    /// Per page, the level of the brick it reads (`None`: nothing visible).
+    page_levels: Vec<Option<u32>>,
     /// The pyramid's coarser levels, made as bricks first need them.
     levels: Vec<Option<Volume>>,
     /// The volume's textures' bytes but the pool's (page table, surface field).
@@ -162,8 +164,10 @@ impl BrickPool {
     /// The bricks `volume` (the one uploaded) needs under `tf` where each
     /// needs no finer level than `need` says, within the pool: the bricks
     /// it already holds stay, the others are uploaded into the slots given
-    /// back; the page table is written again. A description of what the
-    /// pool holds where anything changed.
+    /// back; the page table is written again. Under the same transfer
+    /// function a plan that is nowhere finer than what the pool holds (a
+    /// coarser view, an interactive frame) leaves it as it is. A
+    /// description of what the pool holds where anything changed.
     pub fn update(
         &mut self,
         ctx: &GpuContext,
@@ -171,8 +175,17 @@ impl BrickPool {
         tf: &TransferFunction,
         need: impl Fn(Brick) -> u32,
     ) -> Option<String> {
-        self.classify(volume, tf);
+        let reclassified = self.classify(volume, tf);
         let plan = bricks::plan(&self.visibility, self.slots.len(), need);
+        let levels = plan.table.iter().map(|e| e.map(|(_, level)| level));
+        let finer_somewhere = levels.clone().zip(&self.page_levels).any(|(new, held)| match (new, held) {
+            (Some(new), Some(held)) => new < *held,
+            (new, held) => new.is_some() != held.is_some(),
+        });
+        if !reclassified && !finer_somewhere && !self.page_levels.is_empty() {
+            return None;
+        }
+        self.page_levels = levels.collect();
         let wanted: std::collections::BTreeSet<Brick> = plan.bricks.iter().copied().collect();
         let before = self.slots.iter().flatten().count();
         let mut slot_of_brick: std::collections::BTreeMap<Brick, usize> = std::collections::BTreeMap::new();
@@ -209,14 +222,19 @@ impl BrickPool {
         changed.then(|| describe(volume.dims(), &plan, self.empty_pages, self.bytes(), added.len()))
     }
 
-    /// Pages visible under `tf` (kept until it changes again).
-    fn classify(&mut self, volume: &Volume, tf: &TransferFunction) {
-        if *tf != self.planned_for {
-            let lut = tf.bake(volume.value_range(), LUT_SIZE);
-            self.visibility = bricks::visibility(&self.values, &lut, &self.map);
-            self.empty_pages = self.visibility.visible.iter().filter(|v| !**v).count();
-            self.planned_for = tf.clone();
+    /// Pages visible under `tf` (kept until it changes again); whether
+    /// they were classified again.
+    fn classify(&mut self, volume: &Volume, tf: &TransferFunction) -> bool {
+        if *tf == self.planned_for {
+            return false;
         }
+        let lut = tf.bake(volume.value_range(), LUT_SIZE);
+        self.visibility = bricks::visibility(&self.values, &lut, &self.map);
+        self.empty_pages = self.visibility.visible.iter().filter(|v| !**v).count();
+        self.planned_for = tf.clone();
+        // What was planned for the old one no longer says what the pool should hold.
+        self.page_levels.clear();
+        true
     }
 
     /// Whether `tf` shows more than the pool holds at the finest level
@@ -333,11 +351,14 @@ pub fn upload(
         visibility,
         planned_for: tf.clone(),
         slots: vec![None; grid.iter().product()],
+        page_levels: Vec::new(),
         levels: Vec::new(),
         other_bytes: table_bytes + surface_bytes,
         room,
     };
     let warning = bricks.update(ctx, volume, tf, |_| 0);
+    // Planned for no view: the first frame's plan replaces it whatever it is.
+    bricks.page_levels.clear();
     let geometry = VolumeGeometry {
         dims,
         world_from_index: volume.world_from_index(),

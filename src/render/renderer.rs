@@ -180,7 +180,7 @@ impl Renderer {
 
     /// For a volume drawn from bricks, the bricks frame `params` needs:
     /// under the current transfer function, each no finer than its size on
-    /// screen asks for ([`bricks::needed_level`]) and as fine as the pool
+    /// screen asks for ([`super::bricks::needed_level`]) and as fine as the pool
     /// allows; only those the pool lacks are uploaded from `volume` (the
     /// one uploaded). Returns what the pool holds where that changed.
     pub fn stream_bricks(&mut self, volume: &Volume, params: &FrameParams) -> Result<Option<String>, RenderError> {
