@@ -149,7 +149,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// the index point from the row's line: the same sample, found without
     /// a transform per pixel. Its brick is not tested again: a sample in a
     /// transparent brick classifies as transparent.
-    #[inline]
+    #[inline(always)]
     pub fn row_sample(&self, row: &Row, x: u32) -> Sample {
         let idx = row.start + row.step * x as f32;
         if !self.inside(idx) || self.clipped(idx) {
@@ -309,6 +309,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// The part of `slice_sample` after the sample was found inside, kept
     /// and visible.
+    #[inline(always)]
     fn classified_sample(&self, idx: Vec3, pixel: Vec2, i: u32) -> Sample {
         // The gradient, once: gradient opacity and the shading may both need it.
         let mut gradient = None;
