@@ -237,11 +237,12 @@ impl BrickPool {
         true
     }
 
-    /// Whether `tf` shows more than the pool holds at the finest level
+    /// Whether `tf`, a transfer function other than the one the pool was
+    /// last classified under, shows more than it holds at the finest level
     /// while the budget has room for a larger one (upload the volume again).
     pub fn outgrown(&mut self, volume: &Volume, tf: &TransferFunction) -> bool {
-        self.classify(volume, tf);
-        self.slots.len() < self.room && finest_bricks(&self.visibility) > self.slots.len()
+        // The full plan is only made when the transfer function changed, not every frame.
+        self.classify(volume, tf) && self.slots.len() < self.room && finest_bricks(&self.visibility) > self.slots.len()
     }
 
     /// The pool's, the page table's and the surface field's bytes.
