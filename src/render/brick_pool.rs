@@ -71,13 +71,8 @@ fn page_table(plan: &Plan, slot_of: &[usize], grid: [usize; 3], values: &ValueBr
         .table
         .iter()
         .enumerate()
-        .map(|(page, entry)| match entry.map(|(n, level)| (slot_of[n], level)) {
-            Some((slot, level)) => [
-                (slot % grid[0]) as u32,
-                ((slot / grid[0]) % grid[1]) as u32,
-                (slot / (grid[0] * grid[1])) as u32,
-                level,
-            ],
+        .map(|(page, entry)| match entry.map(|(n, level)| (slot_position(slot_of[n], grid), level)) {
+            Some(([x, y, z], level)) => [x as u32, y as u32, z as u32, level],
             None => [(values.range(page).0 / texel_scale).to_bits(), 0, 0, EMPTY],
         })
         .collect();
@@ -99,6 +94,11 @@ fn surface_within(volume: &Volume, bytes: u64, max_dim: usize) -> crate::shading
     }
     let copy = (factor > 1).then(|| volume.downsampled([factor; 3]));
     crate::shading::SurfaceField::of(copy.as_ref().unwrap_or(volume))
+}
+
+/// Where slot `slot` lies in a pool of `grid` slots per axis (x fastest), in slots.
+fn slot_position(slot: usize, grid: [usize; 3]) -> [usize; 3] {
+    [slot % grid[0], (slot / grid[0]) % grid[1], slot / (grid[0] * grid[1])]
 }
 
 /// What the bricks hold (`added` of them just uploaded), for the warning.
@@ -142,7 +142,6 @@ pub struct BrickPool {
     /// The slots of the largest pool the budget allows: the pool holds
     /// fewer where the transfer function it was made for shows less.
     room: usize,
-    empty_pages: usize,
 }
 
 impl BrickPool {
@@ -219,7 +218,8 @@ impl BrickPool {
             self.pages.size(),
         );
         let changed = !added.is_empty() || kept != before;
-        changed.then(|| describe(volume.dims(), &plan, self.empty_pages, self.bytes(), added.len()))
+        let empty_pages = self.visibility.visible.iter().filter(|v| !**v).count();
+        changed.then(|| describe(volume.dims(), &plan, empty_pages, self.bytes(), added.len()))
     }
 
     /// Pages visible under `tf` (kept until it changes again); whether
@@ -230,7 +230,6 @@ impl BrickPool {
         }
         let lut = tf.bake(volume.value_range(), LUT_SIZE);
         self.visibility = bricks::visibility(&self.values, &lut, &self.map);
-        self.empty_pages = self.visibility.visible.iter().filter(|v| !**v).count();
         self.planned_for = tf.clone();
         // What was planned for the old one no longer says what the pool should hold.
         self.page_levels.clear();
@@ -252,8 +251,7 @@ impl BrickPool {
 
     fn write_brick(&mut self, ctx: &GpuContext, volume: &Volume, brick: Brick, slot: usize) {
         let data = brick_texels(volume, &mut self.levels, brick, self.texel);
-        let g = self.grid;
-        let at = [slot % g[0], (slot / g[0]) % g[1], slot / (g[0] * g[1])].map(|s| (s * SLOT) as u32);
+        let at = slot_position(slot, self.grid).map(|s| (s * SLOT) as u32);
         ctx.queue.write_texture(
             wgpu::TexelCopyTextureInfo {
                 texture: &self.pool,
@@ -348,7 +346,6 @@ pub fn upload(
         texel_scale: layout.texel_scale,
         values,
         map,
-        empty_pages: visibility.visible.iter().filter(|v| !**v).count(),
         visibility,
         planned_for: tf.clone(),
         slots: vec![None; grid.iter().product()],

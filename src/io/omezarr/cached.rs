@@ -69,17 +69,8 @@ impl CachedStore {
     /// The voxels of `region` of `level` as a volume (as [`Store::read`]),
     /// from cached blocks where it can.
     pub fn read(&self, level: usize, region: &Region) -> Result<Volume, LoadError> {
+        let dims = self.store.checked_region(level, region, &self.options)?;
         let full = self.store.level_dims(level);
-        if region.iter().zip(full).any(|(r, n)| r.start >= r.end || r.end > n) {
-            return Err(self.store.location.error(format!("the region {region:?} is not inside {full:?} voxels")));
-        }
-        let dims = region.clone().map(|r| r.len());
-        crate::io::limits::check_dims(
-            &self.store.location.path(),
-            dims.map(|n| n as u64),
-            self.store.image.voxel_type.kept(),
-            &self.options,
-        )?;
         let edge = self.block_edges(level);
         let mut voxels = VoxelData::zeroed(self.store.image.voxel_type.kept(), dims.iter().product());
         let size = voxels.voxel_type().size_bytes();

@@ -325,16 +325,24 @@ impl Store {
         edges
     }
 
+    /// The dims of `region` of `level`: refused where it is not inside the
+    /// level or its voxels would not fit the memory ceiling.
+    fn checked_region(&self, level: usize, region: &Region, options: &LoadOptions) -> Result<[usize; 3], LoadError> {
+        let full = self.level_dims(level);
+        if region.iter().zip(full).any(|(r, n)| r.start >= r.end || r.end > n) {
+            let why = format!("the region {region:?} is not inside the level's {full:?} voxels");
+            return Err(self.location.error(why));
+        }
+        let dims = region.clone().map(|r| r.len());
+        limits::check_dims(&self.location.path(), dims.map(|n| n as u64), self.image.voxel_type.kept(), options)?;
+        Ok(dims)
+    }
+
     /// [`Store::read`]'s voxels alone, x fastest.
     fn read_voxels(&self, level: usize, region: &Region, options: &LoadOptions) -> Result<VoxelData, LoadError> {
         let (m, location) = (&self.image.multiscale, &self.location);
         let array = &self.image.arrays[level];
-        let full = self.level_dims(level);
-        if region.iter().zip(full).any(|(r, n)| r.start >= r.end || r.end > n) {
-            return Err(location.error(format!("the region {region:?} is not inside the level's {full:?} voxels")));
-        }
-        let dims = region.clone().map(|r| r.len());
-        limits::check_dims(&location.path(), dims.map(|n| n as u64), self.image.voxel_type.kept(), options)?;
+        self.checked_region(level, region, options)?;
         let t = self.time_point(options)?.0;
         let channel = self.channel(array.shape(), options)?;
         // Per array axis: the fixed time point and channel, the region on
