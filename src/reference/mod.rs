@@ -435,6 +435,22 @@ struct Scratch {
     runs: Vec<std::ops::Range<u32>>,
     /// The row's blurred occlusion.
     blurred: Vec<f32>,
+    taken: Taken,
+}
+
+/// The samples a row takes on a slice ([`Pass::take`]).
+#[derive(Default)]
+struct Taken {
+    /// The runs' pixels whose samples show, and their samples.
+    shown: Vec<u32>,
+    samples: Vec<sampler::Sample>,
+    /// The runs' saturated pixels that take a new sample for the buffer,
+    /// and what each adds to it.
+    hidden: Vec<u32>,
+    owns: Vec<f32>,
+    /// What each pixel of the runs' extent adds to the buffer (`own[0]`
+    /// is the first run's first pixel).
+    own: Vec<f32>,
 }
 
 /// What one row of a slice's pass does with the opacity buffer.
@@ -475,51 +491,42 @@ impl Pass<'_> {
     /// Samples `row`'s visible runs, composites them and, with occlusion,
     /// writes the buffer's row: blurred + α wherever either can be
     /// non-zero. Returns the pixels that got opacity.
-    fn row<T: Voxel>(self, s: &Sampler<T>, row: &sampler::Row, scratch: &mut Scratch, rgba_row: &mut [Vec4]) -> Lit {
-        let runs = &scratch.runs;
+    fn row<T: Voxel>(
+        mut self,
+        s: &Sampler<T>,
+        row: &sampler::Row,
+        scratch: &mut Scratch,
+        rgba_row: &mut [Vec4],
+    ) -> Lit {
+        let Scratch { runs, blurred: blurred_row, taken } = scratch;
+        let held_lit = self.take(s, row, runs, taken, rgba_row);
+        let Pass { occlusion, model, traversal, share, .. } = self;
         let y = row.y();
-        let (model, traversal, share, skipping, step) =
-            (self.model, self.traversal, self.share, self.skipping, self.step);
-        let held = self.held;
-        let with_occlusion = !matches!(self.occlusion, Occlusion::None);
+        let with_occlusion = !matches!(occlusion, Occlusion::None);
+        let (hull_start, hull_end) = (runs.first().map_or(0, |r| r.start), runs.last().map_or(0, |r| r.end));
+        let Taken { shown, samples, own, .. } = taken;
         // The lit pixels' extent along the row.
-        let (mut lo, mut hi) = (u32::MAX, 0u32);
-        // Composites pixel x's sample; returns what it adds to the occlusion.
-        let mut sample = |x: usize, blurred: f32| {
-            // Nothing shows a saturated pixel's later samples: without
-            // occlusion they are not taken; with it only what they add to
-            // the buffer, a new one every `HIDDEN_STRIDE` slices and the
-            // last one held in between.
-            if skipping && rgba_row[x].w >= SATURATED {
-                let own = held.get_mut(x).map_or(0.0, |last| last.renewed(s, row, x as u32, step));
-                if own > 0.0 {
-                    lo = lo.min(x as u32);
-                    hi = hi.max(x as u32 + 1);
+        let (mut lo, mut hi) = (held_lit.start, held_lit.end);
+        let own_at = |x: u32| own[(x - hull_start) as usize];
+        // Composites the shown samples, each behind `blurred(x)` (eq. 13).
+        let mut composite = |blurred: &dyn Fn(u32) -> f32| {
+            for (&x, sample) in shown.iter().zip(samples.iter()) {
+                if sample.alpha <= 0.0 {
+                    continue;
                 }
-                return own;
+                let lambda = if with_occlusion { model.visibility(blurred(x), sample.own) } else { 1.0 };
+                let c = &mut rgba_row[x as usize];
+                *c = traversal.composite(*c, (sample.colour * lambda * sample.alpha * share).extend(sample.alpha));
+                (lo, hi) = (lo.min(x), hi.max(x + 1));
             }
-            let sampler::Sample { colour, alpha, own } = s.row_sample(row, x as u32);
-            if let Some(last) = held.get_mut(x) {
-                *last = Held { own, step };
-            }
-            if alpha <= 0.0 {
-                return 0.0;
-            }
-            let lambda = if with_occlusion { model.visibility(blurred, own) } else { 1.0 }; // eq. 13
-            rgba_row[x] = traversal.composite(rgba_row[x], (colour * lambda * alpha * share).extend(alpha));
-            lo = lo.min(x as u32);
-            hi = hi.max(x as u32 + 1);
-            own
         };
-        let pixels = runs.iter().flat_map(|r| r.start as usize..r.end as usize);
-        match self.occlusion {
-            Occlusion::None => pixels.for_each(|x| {
-                sample(x, 0.0);
-            }),
+        match occlusion {
+            Occlusion::None => composite(&|_| 0.0),
             Occlusion::InPlace { row: stored, x0 } => {
-                for x in pixels {
-                    let blurred = stored[x0 + x];
-                    stored[x0 + x] = blurred + sample(x, blurred); // eq. 14
+                composite(&|x| stored[x0 + x as usize]);
+                for x in runs.iter().flat_map(|r| r.clone()) {
+                    let at = &mut stored[x0 + x as usize];
+                    *at += own_at(x); // eq. 14
                 }
             }
             Occlusion::Blurred { source, blur, blurred, origin, next_row } => {
@@ -530,27 +537,88 @@ impl Pass<'_> {
                 };
                 if blurred_xs.is_empty() {
                     // No occlusion reaches this row: the visible runs are all there is.
-                    for x in pixels {
-                        next_row[ox + x] = sample(x, 0.0); // eq. 14 with G∗O = 0
+                    composite(&|_| 0.0);
+                    for x in runs.iter().flat_map(|r| r.clone()) {
+                        next_row[ox + x as usize] = own_at(x); // eq. 14 with G∗O = 0
                     }
                     return Lit::row(lo..hi, y);
                 }
-                let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
-                let blurred_row = &mut scratch.blurred;
                 let stored_xs = blurred_xs.start as usize + ox..blurred_xs.end as usize + ox;
                 blur.row(source, stored_y as usize, stored_xs, blurred_row);
-                let mut run = runs.iter().peekable();
-                for x in xs.start as usize..xs.end as usize {
-                    while run.next_if(|r| r.end as usize <= x).is_some() {}
-                    let blurred =
-                        if blurred_xs.contains(&(x as u32)) { blurred_row[x - blurred_xs.start as usize] } else { 0.0 };
-                    let in_run = run.peek().is_some_and(|r| r.contains(&(x as u32)));
-                    let own = if in_run { sample(x, blurred) } else { 0.0 };
-                    next_row[ox + x] = blurred + own; // eq. 14
+                let blurred_at = |x: u32| {
+                    if blurred_xs.contains(&x) { blurred_row[(x - blurred_xs.start) as usize] } else { 0.0 }
+                };
+                composite(&blurred_at);
+                let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
+                for x in xs {
+                    let o = if (hull_start..hull_end).contains(&x) { own_at(x) } else { 0.0 };
+                    next_row[ox + x as usize] = blurred_at(x) + o; // eq. 14
                 }
             }
         }
         Lit::row(lo..hi, y)
+    }
+}
+
+impl Pass<'_> {
+    /// Takes the samples of `row` on the pass's step into `taken`: each
+    /// pixel of the visible `runs` that shows (all but the saturated ones
+    /// when skipping) into `shown` and `samples`; saturated ones add to the
+    /// buffer what they held, a new sample where due (`hidden`, `owns`;
+    /// [`Held`]). Fills `own`; returns the extent of the saturated pixels
+    /// that add something (empty without `held`).
+    fn take<T: Voxel>(
+        &mut self,
+        s: &Sampler<T>,
+        row: &sampler::Row,
+        runs: &[std::ops::Range<u32>],
+        taken: &mut Taken,
+        rgba_row: &[Vec4],
+    ) -> std::ops::Range<u32> {
+        let Taken { shown, samples, hidden, owns, own } = taken;
+        let (skipping, step, held) = (self.skipping, self.step, &mut *self.held);
+        // Nothing shows a saturated pixel's later samples: without
+        // occlusion they are not taken; with it only what they add to the
+        // buffer, a new one every `HIDDEN_STRIDE` slices and the last one
+        // held in between.
+        let hull_start = runs.first().map_or(0, |r| r.start);
+        own.clear();
+        own.resize((runs.last().map_or(0, |r| r.end) - hull_start) as usize, 0.0);
+        shown.clear();
+        hidden.clear();
+        for x in runs.iter().flat_map(|r| r.clone()) {
+            if !(skipping && rgba_row[x as usize].w >= SATURATED) {
+                shown.push(x);
+            } else if let Some(last) = held.get(x as usize) {
+                if step.wrapping_sub(last.step) >= HIDDEN_STRIDE {
+                    hidden.push(x);
+                }
+                own[(x - hull_start) as usize] = last.own;
+            }
+        }
+        s.row_samples(row, shown, samples);
+        s.row_owns(row, hidden, HIDDEN_AHEAD, owns);
+        for (&x, &o) in hidden.iter().zip(owns.iter()) {
+            held[x as usize] = Held { own: o, step };
+            own[(x - hull_start) as usize] = o;
+        }
+        for (&x, sample) in shown.iter().zip(samples.iter()) {
+            if let Some(last) = held.get_mut(x as usize) {
+                *last = Held { own: sample.own, step };
+            }
+            if sample.alpha > 0.0 {
+                own[(x - hull_start) as usize] = sample.own;
+            }
+        }
+        let (mut lo, mut hi) = (u32::MAX, 0u32);
+        if !held.is_empty() {
+            for (x, &o) in (hull_start..).zip(own.iter()) {
+                if o > 0.0 {
+                    (lo, hi) = (lo.min(x), hi.max(x + 1));
+                }
+            }
+        }
+        lo..hi
     }
 }
 
@@ -578,20 +646,6 @@ const HIDDEN_AHEAD: f32 = (HIDDEN_STRIDE - 1) as f32 / 2.0;
 struct Held {
     own: f32,
     step: u32,
-}
-
-impl Held {
-    /// What pixel x adds to the buffer on `step` behind its saturated
-    /// colour: the held sample, or a new one `HIDDEN_STRIDE` steps after
-    /// it. Kept out of line: the loop that calls it stays small enough to
-    /// be inlined for the pixels that show.
-    #[inline(never)]
-    fn renewed<T: Voxel>(&mut self, s: &Sampler<T>, row: &sampler::Row, x: u32, step: u32) -> f32 {
-        if step.wrapping_sub(self.step) >= HIDDEN_STRIDE {
-            *self = Held { own: s.row_own(row, x, HIDDEN_AHEAD), step };
-        }
-        self.own
-    }
 }
 
 impl Default for Held {

@@ -6,7 +6,7 @@ use super::Occupancy;
 use crate::frame::{FramePlan, PixelRect};
 use crate::shading::SurfaceField;
 use crate::transfer::GradientTable;
-use crate::volume::{Trilinear, Voxel};
+use crate::volume::{Lanes, Trilinear, Voxel};
 use glam::{Vec2, Vec3, Vec4, Vec4Swizzles};
 
 pub struct Sampler<'a, T> {
@@ -44,6 +44,28 @@ pub struct Sample {
     pub colour: Vec3,
     pub alpha: f32,
     pub own: f32,
+}
+
+/// Samples taken together by [`Sampler::row_samples`] and
+/// [`Sampler::row_owns`]: eight f32 lanes fill an AVX register.
+pub const LANES: usize = 8;
+
+/// The index points of pixels `xs` (at most `LANES`; the last repeated
+/// to fill the lanes) of `row`, `deeper` slices beyond it where given:
+/// start + step · x (+ (deeper_start + deeper_step · x) · deeper), as
+/// `Sampler::row_samples` and `row_owns` take them one by one.
+#[inline(always)]
+fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
+    let mut idx = [[0.0f32; LANES]; 3];
+    for l in 0..LANES {
+        let x = xs[l.min(xs.len() - 1)] as f32;
+        let mut p = row.start + row.step * x;
+        if let Some(d) = deeper {
+            p += (row.deeper_start + row.deeper_step * x) * d;
+        }
+        (idx[0][l], idx[1][l], idx[2][l]) = (p.x, p.y, p.z);
+    }
+    idx
 }
 
 /// One row of pixels on one slice: index point = start + step · x; one
@@ -145,12 +167,39 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.occupancy.visible_runs(row.start, row.step, span, runs);
     }
 
-    /// `slice_sample` of pixel x of `row` (one of its visible runs), with
-    /// the index point from the row's line: the same sample, found without
-    /// a transform per pixel. Its brick is not tested again: a sample in a
-    /// transparent brick classifies as transparent.
+    /// `slice_sample` of each pixel x in `xs` of `row` (in its visible
+    /// runs), into `out`, with the index point from the row's line: the
+    /// same samples, found without a transform per pixel. Their bricks are
+    /// not tested again: a sample in a transparent brick classifies as
+    /// transparent. In the common case — one step length for every ray,
+    /// no gradient in the colour — `LANES` pixels at a time, each step
+    /// over all of them (it vectorises); else pixel by pixel.
+    pub fn row_samples(&self, row: &Row, xs: &[u32], out: &mut Vec<Sample>) {
+        out.clear();
+        let params = &self.plan.params;
+        let table = self.corrected.as_ref().filter(|_| !params.mode.gradient_lit() && !params.gradient_specular);
+        let Some(lut) = table else {
+            out.extend(xs.iter().map(|&x| self.row_sample(row, x)));
+            return;
+        };
+        for chunk in xs.chunks(LANES) {
+            let idx = lane_points(row, chunk, None);
+            let (i0, i1, f) = self.table_positions(&idx, lut.len());
+            let kept = self.kept_lanes(&idx);
+            out.extend((0..chunk.len()).map(|l| {
+                if !kept[l] {
+                    return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
+                }
+                let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
+                let own = self.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
+                Sample { colour: c.xyz(), alpha: c.w, own }
+            }));
+        }
+    }
+
+    /// `slice_sample` of pixel x of `row` (see [`Sampler::row_samples`]).
     #[inline(always)]
-    pub fn row_sample(&self, row: &Row, x: u32) -> Sample {
+    fn row_sample(&self, row: &Row, x: u32) -> Sample {
         let idx = row.start + row.step * x as f32;
         if !self.inside(idx) || self.clipped(idx) {
             return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
@@ -159,26 +208,65 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.classified_sample(idx, pixel, row.slice)
     }
 
-    /// What pixel x's sample `deeper` slices beyond `row` adds to the
-    /// opacity buffer, without its colour: [`Sampler::row_sample`]'s `own`
-    /// there, for a pixel whose colour is saturated (nothing shows its
-    /// later samples, but their occlusion still reaches its neighbours).
-    #[inline]
-    pub fn row_own(&self, row: &Row, x: u32, deeper: f32) -> f32 {
-        let x_f = x as f32;
-        let idx = row.start + row.step * x_f + (row.deeper_start + row.deeper_step * x_f) * deeper;
-        if !self.inside(idx) || self.clipped(idx) {
-            return 0.0;
+    /// What the sample of each pixel x in `xs`, `deeper` slices beyond
+    /// `row`, adds to the opacity buffer, without its colour, into `out`:
+    /// [`Sampler::row_samples`]'s `own` there, for pixels whose colour is
+    /// saturated (nothing shows their later samples, but their occlusion
+    /// still reaches their neighbours).
+    pub fn row_owns(&self, row: &Row, xs: &[u32], deeper: f32, out: &mut Vec<f32>) {
+        out.clear();
+        let (Some(lut), Some(own)) = (&self.corrected, &self.own_occlusion) else {
+            out.extend(xs.iter().map(|&x| {
+                let x_f = x as f32;
+                let idx = row.start + row.step * x_f + (row.deeper_start + row.deeper_step * x_f) * deeper;
+                if !self.inside(idx) || self.clipped(idx) {
+                    return 0.0;
+                }
+                self.classified_sample(idx, Vec2::new(x_f + 0.5, row.y as f32 + 0.5), row.slice).own
+            }));
+            return;
+        };
+        for chunk in xs.chunks(LANES) {
+            let idx = lane_points(row, chunk, Some(deeper));
+            let (i0, i1, f) = self.table_positions(&idx, lut.len());
+            let kept = self.kept_lanes(&idx);
+            out.extend(
+                (0..chunk.len()).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }),
+            );
         }
-        match (&self.corrected, &self.own_occlusion) {
-            (Some(lut), Some(own)) => {
-                let m = &self.plan.value_map;
-                let (i0, i1, f) =
-                    crate::transfer::table_position((self.physical(idx) - m.lut_min) * m.lut_scale, lut.len());
-                own[i0] * (1.0 - f) + own[i1] * f
+    }
+
+    /// `physical_value` at each lane's point, placed in the transfer
+    /// function's table of `len` entries (`transfer::table_position`).
+    #[inline(always)]
+    fn table_positions(&self, idx: &Lanes<LANES>, len: usize) -> ([usize; LANES], [usize; LANES], [f32; LANES]) {
+        let stored = self.grid.stored_lanes(idx);
+        let m = &self.plan.value_map;
+        let last = (len - 1) as f32;
+        let (mut i0, mut i1, mut f) = ([0usize; LANES], [0usize; LANES], [0.0f32; LANES]);
+        for l in 0..LANES {
+            let u = ((stored[l] * m.slope + m.intercept - m.lut_min) * m.lut_scale).clamp(0.0, last);
+            let first = u as u32 as f32;
+            (i0[l], i1[l], f[l]) = (first as usize, (first + 1.0).min(last) as usize, u - first);
+        }
+        (i0, i1, f)
+    }
+
+    /// Whether each lane's point is inside the volume and kept by the clipping.
+    #[inline(always)]
+    fn kept_lanes(&self, idx: &Lanes<LANES>) -> [bool; LANES] {
+        let mut kept = [true; LANES];
+        let hi = self.grid.max_index + 0.5;
+        for l in 0..LANES {
+            let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
+            kept[l] = p.cmpge(Vec3::splat(-0.5)).all() && p.cmple(hi).all();
+        }
+        for h in &self.plan.clip_half_spaces[..self.plan.clip_half_spaces.len().min(16)] {
+            for l in 0..LANES {
+                kept[l] &= h[0] * idx[0][l] + h[1] * idx[1][l] + h[2] * idx[2][l] + h[3] >= 0.0;
             }
-            _ => self.classified_sample(idx, Vec2::new(x as f32 + 0.5, row.y as f32 + 0.5), row.slice).own,
         }
+        kept
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.

@@ -55,3 +55,45 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
         mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z)
     }
 }
+
+/// Index points of a batch of samples, one axis per array (lane l is
+/// (x[l], y[l], z[l])): the layout the compiler turns into vector code.
+pub type Lanes<const L: usize> = [[f32; L]; 3];
+
+impl<T: Voxel> Trilinear<'_, T> {
+    /// [`Trilinear::stored`] of `L` points at once, the same arithmetic
+    /// lane by lane, written step by step over the lanes so that each step
+    /// vectorises (the loads stay one per voxel: there is no gather of
+    /// 8- and 16-bit voxels).
+    #[inline(always)]
+    pub fn stored_lanes<const L: usize>(&self, idx: &Lanes<L>) -> [f32; L] {
+        let [nx, ny, nz] = self.dims;
+        let max = self.max_index.to_array();
+        // Every offset below stays within the cell, so within the values:
+        // clamping to the last keeps the compiler from a check per load.
+        let last = self.values.len() - 1;
+        let (mut f, mut base, mut dx, mut dy, mut dz) = ([[0.0f32; L]; 3], [0usize; L], [0; L], [0; L], [0; L]);
+        for l in 0..L {
+            let p = [0, 1, 2].map(|k| idx[k][l].max(0.0).min(max[k]));
+            let (x0, y0, z0) = (p[0] as i32 as usize, p[1] as i32 as usize, p[2] as i32 as usize);
+            f[0][l] = p[0] - x0 as f32;
+            f[1][l] = p[1] - y0 as f32;
+            f[2][l] = p[2] - z0 as f32;
+            dx[l] = (x0 + 1 < nx) as usize;
+            dy[l] = if y0 + 1 < ny { nx } else { 0 };
+            dz[l] = if z0 + 1 < nz { nx * ny } else { 0 };
+            base[l] = x0 + nx * (y0 + ny * z0);
+        }
+        let load = |l: usize, offset: usize| self.values[(base[l] + offset).min(last)].to_f32();
+        let mut out = [0.0; L];
+        for l in 0..L {
+            let (dx, dy, dz) = (dx[l], dy[l], dz[l]);
+            let c00 = mix(load(l, 0), load(l, dx), f[0][l]);
+            let c10 = mix(load(l, dy), load(l, dy + dx), f[0][l]);
+            let c01 = mix(load(l, dz), load(l, dz + dx), f[0][l]);
+            let c11 = mix(load(l, dz + dy), load(l, dz + dy + dx), f[0][l]);
+            out[l] = mix(mix(c00, c10, f[1][l]), mix(c01, c11, f[1][l]), f[2][l]);
+        }
+        out
+    }
+}
