@@ -14,7 +14,7 @@
 //! slice) and never copied to move it ([`LightFrame`]), and pixels whose
 //! colour is saturated take no more samples where nothing else reads them
 //! and, in mdos and dos, where only the opacity buffer reads them, a new
-//! one every other slice for the buffer alone ([`Sampling`]).
+//! one every few slices for the buffer alone ([`Sampling`]).
 
 mod occupancy;
 mod sampler;
@@ -89,9 +89,9 @@ impl Accumulation {
 pub enum Sampling {
     /// None without occlusion; with it (mdos, dos) only what they add to
     /// the opacity buffer — hidden material still shadows what shows beside
-    /// it — taken every `HIDDEN_STRIDE` slices and held in between (each
-    /// slice still adds its part, so the buffer keeps its depth profile to
-    /// within the stride). Within mean 0.5/255 and p99.9 4/255 of
+    /// it — taken every `HIDDEN_STRIDE` slices and interpolated in between,
+    /// slice by slice across edges (each slice still adds its part, so the
+    /// buffer keeps its depth profile). Within mean 0.5/255 and p99.9 4/255 of
     /// [`Sampling::Every`] (`tests/hidden_samples.rs`).
     #[default]
     Skipping,
@@ -444,10 +444,11 @@ struct Taken {
     /// The runs' pixels whose samples show, and their samples.
     shown: Vec<u32>,
     samples: Vec<sampler::Sample>,
-    /// The runs' saturated pixels that take a new sample for the buffer,
-    /// and what each adds to it.
-    hidden: Vec<u32>,
-    owns: Vec<f32>,
+    /// The runs' saturated pixels that take a new sample for the buffer
+    /// (`HIDDEN_STRIDE` − 1 slices ahead; on this slice after a gap,
+    /// [`Due`]), and what each adds to it.
+    hidden: [Vec<u32>; 2],
+    owns: [Vec<f32>; 2],
     /// What each pixel of the runs' extent adds to the buffer (`own[0]`
     /// is the first run's first pixel).
     own: Vec<f32>,
@@ -579,32 +580,48 @@ impl Pass<'_> {
         let (skipping, step, held) = (self.skipping, self.step, &mut *self.held);
         // Nothing shows a saturated pixel's later samples: without
         // occlusion they are not taken; with it only what they add to the
-        // buffer, a new one every `HIDDEN_STRIDE` slices and the last one
-        // held in between.
+        // buffer, a new one every `HIDDEN_STRIDE` slices and the slices
+        // between interpolated.
         let hull_start = runs.first().map_or(0, |r| r.start);
         own.clear();
         own.resize((runs.last().map_or(0, |r| r.end) - hull_start) as usize, 0.0);
         shown.clear();
-        hidden.clear();
+        let [ahead, restarted] = hidden;
+        ahead.clear();
+        restarted.clear();
         for x in runs.iter().flat_map(|r| r.clone()) {
             if !(skipping && rgba_row[x as usize].w >= SATURATED) {
                 shown.push(x);
             } else if let Some(last) = held.get(x as usize) {
-                if step.wrapping_sub(last.step) >= HIDDEN_STRIDE {
-                    hidden.push(x);
+                match last.due(step) {
+                    Due::No => own[(x - hull_start) as usize] = last.at(step),
+                    Due::Ahead => ahead.push(x),
+                    Due::Restart => restarted.push(x),
                 }
-                own[(x - hull_start) as usize] = last.own;
             }
         }
         s.row_samples(row, shown, samples);
-        s.row_owns(row, hidden, HIDDEN_AHEAD, owns);
-        for (&x, &o) in hidden.iter().zip(owns.iter()) {
-            held[x as usize] = Held { own: o, step };
+        let [ahead_owns, restarted_owns] = owns;
+        s.row_owns(row, ahead, (HIDDEN_STRIDE - 1) as f32, ahead_owns);
+        for (&x, &o) in ahead.iter().zip(ahead_owns.iter()) {
+            let last = &mut held[x as usize];
+            // Across an edge the interpolation would smear it over the
+            // stride: this step and the next take their own samples.
+            if (o - last.last()).abs() > HIDDEN_JUMP {
+                restarted.push(x);
+                continue;
+            }
+            *last = last.then(o, step + HIDDEN_STRIDE - 1);
+            own[(x - hull_start) as usize] = last.at(step);
+        }
+        s.row_owns(row, restarted, 0.0, restarted_owns);
+        for (&x, &o) in restarted.iter().zip(restarted_owns.iter()) {
+            held[x as usize] = Held::exact(o, step);
             own[(x - hull_start) as usize] = o;
         }
         for (&x, sample) in shown.iter().zip(samples.iter()) {
             if let Some(last) = held.get_mut(x as usize) {
-                *last = Held { own: sample.own, step };
+                *last = Held::exact(sample.own, step);
             }
             if sample.alpha > 0.0 {
                 own[(x - hull_start) as usize] = sample.own;
@@ -628,29 +645,79 @@ impl Pass<'_> {
 const SATURATED: f32 = EARLY_TERMINATION_ALPHA;
 
 /// Behind a saturated pixel a new sample is taken every this many slices
-/// (`Sampling::Skipping`). Measured against every sample
-/// (BENCHMARKS.md): 2 stays within 1 level on the bench views and within
-/// the GPU = CPU bound on opaque bone; 4 was 10 % faster on the foot but
-/// put the hidden ends of opaque objects up to 2 slices off, which showed
-/// as contact shadows 10 levels off where they meet what lies below.
-const HIDDEN_STRIDE: u32 = 2;
+/// (`Sampling::Skipping`), and the slices between take the linear
+/// interpolation of the two around them. Measured against every sample
+/// (BENCHMARKS.md, `tests/hidden_samples.rs`). Holding one sample for the
+/// slices instead (the sample halfway, as before) met the bound at 2 but
+/// not at 4: it put the hidden ends of opaque objects up to 2 slices off,
+/// which showed as contact shadows 10 levels off where they meet what
+/// lies below.
+const HIDDEN_STRIDE: u32 = 8;
 
-/// How many slices deeper than the slice it is taken on a hidden sample
-/// lies: the middle of the slices it is held for, so that the buffer's
-/// depth profile is not delayed.
-const HIDDEN_AHEAD: f32 = (HIDDEN_STRIDE - 1) as f32 / 2.0;
+/// The largest change in a hidden pixel's contribution to the buffer over
+/// `HIDDEN_STRIDE` slices that is interpolated; a larger one (an edge)
+/// is sampled slice by slice.
+const HIDDEN_JUMP: f32 = 0.02;
 
-/// A pixel's last sample's contribution to the opacity buffer, and the
-/// step it was taken at (`u32::MAX`: none yet).
+/// What a pixel adds to the opacity buffer behind its saturated colour:
+/// its samples on steps `from` and `to`, the steps between interpolated
+/// (`from == to`: one sample, that step's).
 #[derive(Clone, Copy)]
 struct Held {
-    own: f32,
-    step: u32,
+    from: u32,
+    to: u32,
+    own_from: f32,
+    /// The change per step from `own_from` (0 for one sample).
+    per_step: f32,
+}
+
+/// Whether a pixel behind its saturated colour takes a new sample on a step.
+enum Due {
+    /// No: its samples span the step.
+    No,
+    /// Yes, `HIDDEN_STRIDE` − 1 steps ahead: the last one was the step before.
+    Ahead,
+    /// Yes, on the step itself: the pixel took no sample on the steps
+    /// before (outside the visible bricks), so there is none to start from.
+    Restart,
+}
+
+impl Held {
+    /// The sample of a step.
+    fn exact(own: f32, step: u32) -> Held {
+        Held { from: step, to: step, own_from: own, per_step: 0.0 }
+    }
+
+    fn due(&self, step: u32) -> Due {
+        match step.wrapping_sub(self.to) {
+            0 => Due::No,
+            d if d > u32::MAX / 2 => Due::No,
+            1 => Due::Ahead,
+            _ => Due::Restart,
+        }
+    }
+
+    /// What it adds on step `to`.
+    fn last(&self) -> f32 {
+        self.at(self.to)
+    }
+
+    /// From the last sample to a new one, `own` on step `to`.
+    fn then(self, own: f32, to: u32) -> Held {
+        let own_from = self.last();
+        Held { from: self.to, to, own_from, per_step: (own - own_from) / to.wrapping_sub(self.to) as f32 }
+    }
+
+    /// What it adds on `step` (between `from` and `to`).
+    fn at(&self, step: u32) -> f32 {
+        self.own_from + self.per_step * step.wrapping_sub(self.from) as f32
+    }
 }
 
 impl Default for Held {
+    /// No sample yet: a pixel is shown before it saturates.
     fn default() -> Self {
-        Held { own: 0.0, step: u32::MAX }
+        Held::exact(0.0, u32::MAX)
     }
 }
 
@@ -726,6 +793,33 @@ fn blur_rows(
 /// `taps` over offsets −n..=n, reads outside the row giving 0. Tap by tap
 /// over the row, as [`Blur::row`]. Mirrors `cs_blur_rows`.
 fn blur_row(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f32]) {
+    let (w, half) = (row.len(), taps.len() / 2);
+    // The pixels all of whose taps land inside the row, `BLOCK` at once
+    // with their sums in registers (the same terms in the same order).
+    let inner_start = xs.start.max(half).min(xs.end);
+    let inner = inner_start..xs.end.min(w.saturating_sub(half)).max(inner_start);
+    let blocks = inner.len() / BLOCK;
+    for b in 0..blocks {
+        let x = inner.start + b * BLOCK;
+        let mut sum = [0.0f32; BLOCK];
+        for (j, weight) in taps.iter().enumerate() {
+            let source: &[f32; BLOCK] = row[x + j - half..][..BLOCK].try_into().expect("a block");
+            for (s, o) in sum.iter_mut().zip(source) {
+                *s += weight * *o;
+            }
+        }
+        out[x..x + BLOCK].copy_from_slice(&sum);
+    }
+    let blocked = inner.start..inner.start + blocks * BLOCK;
+    blur_row_tap_by_tap(row, taps, xs.start..blocked.start, out);
+    blur_row_tap_by_tap(row, taps, blocked.end..xs.end, out);
+}
+
+/// [`blur_row`] for pixels `xs`, tap by tap over the row.
+fn blur_row_tap_by_tap(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f32]) {
+    if xs.is_empty() {
+        return;
+    }
     let (w, half) = (row.len() as i64, (taps.len() / 2) as i64);
     out[xs.clone()].fill(0.0);
     for (j, weight) in taps.iter().enumerate() {
@@ -754,7 +848,9 @@ impl Blur<'_> {
     /// `xs.start + i`), taps outside the window reading 0 (`blur_occlusion`).
     /// Tap by tap over the whole row: each pixel's sum takes the same terms
     /// in the same order as one pixel at a time, and the inner loop over
-    /// contiguous pixels vectorises.
+    /// contiguous pixels vectorises. (Summing blocks of pixels over every
+    /// tap in registers, as the row pass does, took more instructions here:
+    /// the sheared column taps land on a different row each.)
     fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
         out.clear();
         out.resize(xs.len(), 0.0);
@@ -774,6 +870,9 @@ impl Blur<'_> {
         }
     }
 }
+
+/// Pixels the row pass sums at once, in registers: two AVX registers of f32.
+const BLOCK: usize = 16;
 
 /// Maximum intensity projection, one ray per pixel (`fs_mip`): the
 /// largest physical value along it, classified at the end. The ray walks
