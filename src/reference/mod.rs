@@ -500,15 +500,13 @@ impl Pass<'_> {
         rgba_row: &mut [Vec4],
     ) -> Lit {
         let Scratch { runs, blurred: blurred_row, taken } = scratch;
-        let held_lit = self.take(s, row, runs, taken, rgba_row);
+        // The lit pixels' extent along the row, from the hidden ones on.
+        let (mut lo, mut hi) = self.take(s, row, runs, taken, rgba_row);
         let Pass { occlusion, model, traversal, share, .. } = self;
         let y = row.y();
         let with_occlusion = !matches!(occlusion, Occlusion::None);
-        let (hull_start, hull_end) = (runs.first().map_or(0, |r| r.start), runs.last().map_or(0, |r| r.end));
+        let hull_start = runs.first().map_or(0, |r| r.start);
         let Taken { shown, samples, own, .. } = taken;
-        // The lit pixels' extent along the row.
-        let (mut lo, mut hi) = (held_lit.start, held_lit.end);
-        let own_at = |x: u32| own[(x - hull_start) as usize];
         // Composites the shown samples, each behind `blurred(x)` (eq. 13).
         let mut composite = |blurred: &dyn Fn(u32) -> f32| {
             for (&x, sample) in shown.iter().zip(samples.iter()) {
@@ -525,9 +523,10 @@ impl Pass<'_> {
             Occlusion::None => composite(&|_| 0.0),
             Occlusion::InPlace { row: stored, x0 } => {
                 composite(&|x| stored[x0 + x as usize]);
-                for x in runs.iter().flat_map(|r| r.clone()) {
-                    let at = &mut stored[x0 + x as usize];
-                    *at += own_at(x); // eq. 14
+                // eq. 14 (pixels between the runs add 0).
+                let hull = &mut stored[x0 + hull_start as usize..][..own.len()];
+                for (at, o) in hull.iter_mut().zip(own.iter()) {
+                    *at += o;
                 }
             }
             Occlusion::Blurred { source, blur, blurred, origin, next_row } => {
@@ -539,8 +538,9 @@ impl Pass<'_> {
                 if blurred_xs.is_empty() {
                     // No occlusion reaches this row: the visible runs are all there is.
                     composite(&|_| 0.0);
-                    for x in runs.iter().flat_map(|r| r.clone()) {
-                        next_row[ox + x as usize] = own_at(x); // eq. 14 with G∗O = 0
+                    for r in runs.iter() {
+                        let (from, to) = ((r.start - hull_start) as usize, (r.end - hull_start) as usize);
+                        next_row[ox + r.start as usize..ox + r.end as usize].copy_from_slice(&own[from..to]); // eq. 14 with G∗O = 0
                     }
                     return Lit::row(lo..hi, y);
                 }
@@ -550,10 +550,16 @@ impl Pass<'_> {
                     if blurred_xs.contains(&x) { blurred_row[(x - blurred_xs.start) as usize] } else { 0.0 }
                 };
                 composite(&blurred_at);
+                // eq. 14: blurred + own wherever either may be non-zero
+                // (0 + own and blurred + 0 are exact).
                 let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
-                for x in xs {
-                    let o = if (hull_start..hull_end).contains(&x) { own_at(x) } else { 0.0 };
-                    next_row[ox + x as usize] = blurred_at(x) + o; // eq. 14
+                let next = &mut next_row[ox + xs.start as usize..ox + xs.end as usize];
+                next.fill(0.0);
+                next[(blurred_xs.start - xs.start) as usize..][..blurred_xs.len()].copy_from_slice(blurred_row);
+                if !own.is_empty() {
+                    for (at, o) in next[(hull_start - xs.start) as usize..].iter_mut().zip(own.iter()) {
+                        *at += o;
+                    }
                 }
             }
         }
@@ -566,8 +572,9 @@ impl Pass<'_> {
     /// pixel of the visible `runs` that shows (all but the saturated ones
     /// when skipping) into `shown` and `samples`; saturated ones add to the
     /// buffer what they held, a new sample where due (`hidden`, `owns`;
-    /// [`Held`]). Fills `own`; returns the extent of the saturated pixels
-    /// that add something (empty without `held`).
+    /// [`Held`]). Fills `own`; returns the first and the end of the
+    /// pixels that add something when saturated ones are held (else
+    /// `(u32::MAX, 0)`, none).
     fn take<T: Voxel>(
         &mut self,
         s: &Sampler<T>,
@@ -575,7 +582,7 @@ impl Pass<'_> {
         runs: &[std::ops::Range<u32>],
         taken: &mut Taken,
         rgba_row: &[Vec4],
-    ) -> std::ops::Range<u32> {
+    ) -> (u32, u32) {
         let Taken { shown, samples, hidden, owns, own } = taken;
         let (skipping, step, held) = (self.skipping, self.step, &mut *self.held);
         // Nothing shows a saturated pixel's later samples: without
@@ -627,15 +634,11 @@ impl Pass<'_> {
                 own[(x - hull_start) as usize] = sample.own;
             }
         }
-        let (mut lo, mut hi) = (u32::MAX, 0u32);
-        if !held.is_empty() {
-            for (x, &o) in (hull_start..).zip(own.iter()) {
-                if o > 0.0 {
-                    (lo, hi) = (lo.min(x), hi.max(x + 1));
-                }
-            }
+        let adds = |o: &f32| *o > 0.0;
+        match (own.iter().position(adds), own.iter().rposition(adds)) {
+            (Some(first), Some(last)) if !held.is_empty() => (hull_start + first as u32, hull_start + last as u32 + 1),
+            _ => (u32::MAX, 0),
         }
-        lo..hi
     }
 }
 
@@ -792,6 +795,8 @@ fn blur_rows(
 /// The row pass of a separable blur for pixels `xs` of one buffer row:
 /// `taps` over offsets −n..=n, reads outside the row giving 0. Tap by tap
 /// over the row, as [`Blur::row`]. Mirrors `cs_blur_rows`.
+/// Compiled for the CPU's widest vectors too.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
 fn blur_row(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f32]) {
     let (w, half) = (row.len(), taps.len() / 2);
     // The pixels all of whose taps land inside the row, `BLOCK` at once
@@ -816,6 +821,7 @@ fn blur_row(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f3
 }
 
 /// [`blur_row`] for pixels `xs`, tap by tap over the row.
+#[inline(always)]
 fn blur_row_tap_by_tap(row: &[f32], taps: &[f32], xs: std::ops::Range<usize>, out: &mut [f32]) {
     if xs.is_empty() {
         return;
@@ -854,19 +860,26 @@ impl Blur<'_> {
     fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
         out.clear();
         out.resize(xs.len(), 0.0);
-        let (w, r) = (self.width as i64, &self.window);
-        for t in self.taps {
-            let (dx, ty) = (t.dx as i64, y as i64 + t.dy as i64);
-            // The pixels whose tap lands inside the window.
-            let (lo, hi) = ((xs.start as i64).max(r.x0 as i64 - dx), (xs.end as i64).min(r.x1 as i64 - dx));
-            if ty < r.y0 as i64 || ty >= r.y1 as i64 || lo >= hi {
-                continue;
-            }
-            let source = (ty * w + lo + dx) as usize..(ty * w + hi + dx) as usize;
-            let target = (lo - xs.start as i64) as usize..(hi - xs.start as i64) as usize;
-            for (sum, o) in out[target].iter_mut().zip(&occ[source]) {
-                *sum += t.weight * *o;
-            }
+        blur_taps(self, occ, y, xs, out);
+    }
+}
+
+/// [`Blur::row`]'s sums (into `out`, zeroed), compiled for the CPU's widest
+/// vectors too.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn blur_taps(blur: &Blur, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut [f32]) {
+    let (w, r) = (blur.width as i64, &blur.window);
+    for t in blur.taps {
+        let (dx, ty) = (t.dx as i64, y as i64 + t.dy as i64);
+        // The pixels whose tap lands inside the window.
+        let (lo, hi) = ((xs.start as i64).max(r.x0 as i64 - dx), (xs.end as i64).min(r.x1 as i64 - dx));
+        if ty < r.y0 as i64 || ty >= r.y1 as i64 || lo >= hi {
+            continue;
+        }
+        let source = (ty * w + lo + dx) as usize..(ty * w + hi + dx) as usize;
+        let target = (lo - xs.start as i64) as usize..(hi - xs.start as i64) as usize;
+        for (sum, o) in out[target].iter_mut().zip(&occ[source]) {
+            *sum += t.weight * *o;
         }
     }
 }

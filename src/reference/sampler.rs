@@ -68,6 +68,44 @@ fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
     idx
 }
 
+/// [`Sampler::row_samples`] `LANES` pixels at a time, the table's entries
+/// holding the step's opacity. Compiled for the CPU's widest vectors too.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
+    for chunk in xs.chunks(LANES) {
+        let idx = lane_points(row, chunk, None);
+        let (i0, i1, f) = s.table_positions(&idx, lut.len());
+        let kept = s.kept_lanes(&idx);
+        out.extend((0..chunk.len()).map(|l| {
+            if !kept[l] {
+                return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
+            }
+            let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
+            let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
+            Sample { colour: c.xyz(), alpha: c.w, own }
+        }));
+    }
+}
+
+/// [`Sampler::row_owns`] `LANES` pixels at a time from the corrected table
+/// and its `own` column. Compiled for the CPU's widest vectors too.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn own_lanes<T: Voxel>(
+    s: &Sampler<T>,
+    row: &Row,
+    xs: &[u32],
+    deeper: f32,
+    (lut, own): (&[[f32; 4]], &[f32]),
+    out: &mut Vec<f32>,
+) {
+    for chunk in xs.chunks(LANES) {
+        let idx = lane_points(row, chunk, Some(deeper));
+        let (i0, i1, f) = s.table_positions(&idx, lut.len());
+        let kept = s.kept_lanes(&idx);
+        out.extend((0..chunk.len()).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
+    }
+}
+
 /// One row of pixels on one slice: index point = start + step · x; one
 /// slice deeper, it moves by deeper_start + deeper_step · x.
 pub struct Row {
@@ -182,19 +220,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             out.extend(xs.iter().map(|&x| self.row_sample(row, x)));
             return;
         };
-        for chunk in xs.chunks(LANES) {
-            let idx = lane_points(row, chunk, None);
-            let (i0, i1, f) = self.table_positions(&idx, lut.len());
-            let kept = self.kept_lanes(&idx);
-            out.extend((0..chunk.len()).map(|l| {
-                if !kept[l] {
-                    return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
-                }
-                let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
-                let own = self.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
-                Sample { colour: c.xyz(), alpha: c.w, own }
-            }));
-        }
+        classified_lanes(self, row, xs, lut, out);
     }
 
     /// `slice_sample` of pixel x of `row` (see [`Sampler::row_samples`]).
@@ -226,14 +252,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             }));
             return;
         };
-        for chunk in xs.chunks(LANES) {
-            let idx = lane_points(row, chunk, Some(deeper));
-            let (i0, i1, f) = self.table_positions(&idx, lut.len());
-            let kept = self.kept_lanes(&idx);
-            out.extend(
-                (0..chunk.len()).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }),
-            );
-        }
+        own_lanes(self, row, xs, deeper, (lut, own), out);
     }
 
     /// `physical_value` at each lane's point, placed in the transfer
