@@ -50,15 +50,15 @@ pub struct Sample {
 /// [`Sampler::row_owns`]: eight f32 lanes fill an AVX register.
 pub const LANES: usize = 8;
 
-/// The index points of pixels `xs` (at most `LANES`; the last repeated
-/// to fill the lanes) of `row`, `deeper` slices beyond it where given:
+/// The index points of pixels `xs` (`LANES` of them) of `row`, `deeper`
+/// slices beyond it where given:
 /// start + step · x (+ (deeper_start + deeper_step · x) · deeper), as
 /// `Sampler::row_samples` and `row_owns` take them one by one.
 #[inline(always)]
 fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
     let mut idx = [[0.0f32; LANES]; 3];
     for l in 0..LANES {
-        let x = xs[l.min(xs.len() - 1)] as f32;
+        let x = xs[l] as f32;
         let mut p = row.start + row.step * x;
         if let Some(d) = deeper {
             p += (row.deeper_start + row.deeper_step * x) * d;
@@ -72,11 +72,12 @@ fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
 /// holding the step's opacity. Compiled for the CPU's widest vectors too.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
-    for chunk in xs.chunks(LANES) {
+    let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
+    for chunk in full.chunks_exact(LANES) {
         let idx = lane_points(row, chunk, None);
         let (i0, i1, f) = s.table_positions(&idx, lut.len());
         let kept = s.kept_lanes(&idx);
-        out.extend((0..chunk.len()).map(|l| {
+        out.extend((0..LANES).map(|l| {
             if !kept[l] {
                 return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
             }
@@ -85,6 +86,9 @@ fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32
             Sample { colour: c.xyz(), alpha: c.w, own }
         }));
     }
+    // The last few one by one (the same arithmetic): a batch would take
+    // all its lanes' work for them.
+    out.extend(rest.iter().map(|&x| s.row_sample(row, x)));
 }
 
 /// [`Sampler::row_owns`] `LANES` pixels at a time from the corrected table
@@ -98,12 +102,14 @@ fn own_lanes<T: Voxel>(
     (lut, own): (&[[f32; 4]], &[f32]),
     out: &mut Vec<f32>,
 ) {
-    for chunk in xs.chunks(LANES) {
+    let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
+    for chunk in full.chunks_exact(LANES) {
         let idx = lane_points(row, chunk, Some(deeper));
         let (i0, i1, f) = s.table_positions(&idx, lut.len());
         let kept = s.kept_lanes(&idx);
-        out.extend((0..chunk.len()).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
+        out.extend((0..LANES).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
     }
+    out.extend(rest.iter().map(|&x| s.row_own(row, x, deeper)));
 }
 
 /// One row of pixels on one slice: index point = start + step · x; one
@@ -241,18 +247,29 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// still reaches their neighbours).
     pub fn row_owns(&self, row: &Row, xs: &[u32], deeper: f32, out: &mut Vec<f32>) {
         out.clear();
-        let (Some(lut), Some(own)) = (&self.corrected, &self.own_occlusion) else {
-            out.extend(xs.iter().map(|&x| {
-                let x_f = x as f32;
-                let idx = row.start + row.step * x_f + (row.deeper_start + row.deeper_step * x_f) * deeper;
-                if !self.inside(idx) || self.clipped(idx) {
-                    return 0.0;
-                }
-                self.classified_sample(idx, Vec2::new(x_f + 0.5, row.y as f32 + 0.5), row.slice).own
-            }));
-            return;
-        };
-        own_lanes(self, row, xs, deeper, (lut, own), out);
+        match (&self.corrected, &self.own_occlusion) {
+            (Some(lut), Some(own)) => own_lanes(self, row, xs, deeper, (lut, own), out),
+            _ => out.extend(xs.iter().map(|&x| self.row_own(row, x, deeper))),
+        }
+    }
+
+    /// One pixel's [`Sampler::row_owns`].
+    #[inline(always)]
+    fn row_own(&self, row: &Row, x: u32, deeper: f32) -> f32 {
+        let x_f = x as f32;
+        let idx = row.start + row.step * x_f + (row.deeper_start + row.deeper_step * x_f) * deeper;
+        if !self.inside(idx) || self.clipped(idx) {
+            return 0.0;
+        }
+        match (&self.corrected, &self.own_occlusion) {
+            (Some(lut), Some(own)) => {
+                let m = &self.plan.value_map;
+                let (i0, i1, f) =
+                    crate::transfer::table_position((self.physical(idx) - m.lut_min) * m.lut_scale, lut.len());
+                own[i0] * (1.0 - f) + own[i1] * f
+            }
+            _ => self.classified_sample(idx, Vec2::new(x_f + 0.5, row.y as f32 + 0.5), row.slice).own,
+        }
     }
 
     /// `physical_value` at each lane's point, placed in the transfer
