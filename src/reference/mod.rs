@@ -572,7 +572,7 @@ impl Pass<'_> {
     /// pixel of the visible `runs` that shows (all but the saturated ones
     /// when skipping) into `shown` and `samples`; saturated ones add to the
     /// buffer what they held, a new sample where due (`hidden`, `owns`;
-    /// [`Held`]). Fills `own`; returns the first and the end of the
+    /// [`Held`]). Fills `own` (with occlusion); returns the first and the end of the
     /// pixels that add something when saturated ones are held (else
     /// `(u32::MAX, 0)`, none).
     fn take<T: Voxel>(
@@ -591,19 +591,29 @@ impl Pass<'_> {
         // between interpolated.
         let hull_start = runs.first().map_or(0, |r| r.start);
         own.clear();
-        own.resize((runs.last().map_or(0, |r| r.end) - hull_start) as usize, 0.0);
         shown.clear();
         let [ahead, restarted] = hidden;
         ahead.clear();
         restarted.clear();
-        for x in runs.iter().flat_map(|r| r.clone()) {
-            if !(skipping && rgba_row[x as usize].w >= SATURATED) {
-                shown.push(x);
-            } else if let Some(last) = held.get(x as usize) {
-                match last.due(step) {
-                    Due::No => own[(x - hull_start) as usize] = last.at(step),
-                    Due::Ahead => ahead.push(x),
-                    Due::Restart => restarted.push(x),
+        if matches!(self.occlusion, Occlusion::None) {
+            // Nothing reads what the samples add to a buffer.
+            for r in runs {
+                shown.extend(r.clone().filter(|&x| !(skipping && rgba_row[x as usize].w >= SATURATED)));
+            }
+            s.row_samples(row, shown, samples);
+            return (u32::MAX, 0);
+        }
+        own.resize((runs.last().map_or(0, |r| r.end) - hull_start) as usize, 0.0);
+        for r in runs {
+            for x in r.clone() {
+                if !(skipping && rgba_row[x as usize].w >= SATURATED) {
+                    shown.push(x);
+                } else if let Some(last) = held.get(x as usize) {
+                    match last.due(step) {
+                        Due::No => own[(x - hull_start) as usize] = last.at(step),
+                        Due::Ahead => ahead.push(x),
+                        Due::Restart => restarted.push(x),
+                    }
                 }
             }
         }
@@ -634,9 +644,12 @@ impl Pass<'_> {
                 own[(x - hull_start) as usize] = sample.own;
             }
         }
+        if held.is_empty() {
+            return (u32::MAX, 0);
+        }
         let adds = |o: &f32| *o > 0.0;
         match (own.iter().position(adds), own.iter().rposition(adds)) {
-            (Some(first), Some(last)) if !held.is_empty() => (hull_start + first as u32, hull_start + last as u32 + 1),
+            (Some(first), Some(last)) => (hull_start + first as u32, hull_start + last as u32 + 1),
             _ => (u32::MAX, 0),
         }
     }
