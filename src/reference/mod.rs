@@ -14,7 +14,10 @@
 //! slice) and never copied to move it ([`LightFrame`]), and pixels whose
 //! colour is saturated take no more samples where nothing else reads them
 //! and, in mdos and dos, where only the opacity buffer reads them, a new
-//! one every few slices for the buffer alone ([`Sampling`]).
+//! one every few slices for the buffer alone ([`Sampling`]). A row's
+//! samples on a slice are taken together, eight lanes at a time, and the
+//! blur's passes and those batches are compiled for AVX2 too, chosen at run
+//! time (`multiversion`): the same arithmetic, in vector registers.
 
 mod occupancy;
 mod sampler;
