@@ -69,9 +69,11 @@ fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
 }
 
 /// [`Sampler::row_samples`] `LANES` pixels at a time, the table's entries
-/// holding the step's opacity. Compiled for the CPU's widest vectors too.
+/// holding the step's opacity (the light on a gradient, where the mode has
+/// it, pixel by pixel after). Compiled for the CPU's widest vectors too.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
+    let lit = s.lit();
     let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
     for chunk in full.chunks_exact(LANES) {
         let idx = lane_points(row, chunk, None);
@@ -83,7 +85,15 @@ fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32
             }
             let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
             let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
-            Sample { colour: c.xyz(), alpha: c.w, own }
+            let colour = if lit {
+                // The gradient and the light, pixel by pixel.
+                let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
+                let pixel = Vec2::new(chunk[l] as f32 + 0.5, row.y as f32 + 0.5);
+                s.shaded(c.xyz(), c.w, p, pixel, row.slice, || s.gradient(p))
+            } else {
+                c.xyz()
+            };
+            Sample { colour, alpha: c.w, own }
         }));
     }
     // The last few one by one (the same arithmetic): a batch would take
@@ -215,18 +225,15 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// runs), into `out`, with the index point from the row's line: the
     /// same samples, found without a transform per pixel. Their bricks are
     /// not tested again: a sample in a transparent brick classifies as
-    /// transparent. In the common case — one step length for every ray,
-    /// no gradient in the colour — `LANES` pixels at a time, each step
-    /// over all of them (it vectorises); else pixel by pixel.
+    /// transparent. Where every ray has one step length (orthographic, no
+    /// gradient opacity) `LANES` pixels at a time, each step over all of
+    /// them (it vectorises); else pixel by pixel.
     pub fn row_samples(&self, row: &Row, xs: &[u32], out: &mut Vec<Sample>) {
         out.clear();
-        let params = &self.plan.params;
-        let table = self.corrected.as_ref().filter(|_| !params.mode.gradient_lit() && !params.gradient_specular);
-        let Some(lut) = table else {
-            out.extend(xs.iter().map(|&x| self.row_sample(row, x)));
-            return;
-        };
-        classified_lanes(self, row, xs, lut, out);
+        match &self.corrected {
+            Some(lut) => classified_lanes(self, row, xs, lut, out),
+            None => out.extend(xs.iter().map(|&x| self.row_sample(row, x))),
+        }
     }
 
     /// `slice_sample` of pixel x of `row` (see [`Sampler::row_samples`]).
@@ -458,17 +465,37 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                 (c, alpha, self.occlusion.map_or(0.0, |model| model.own_occlusion(alpha)))
             }
         };
-        let colour = if alpha <= 0.0 {
-            c.xyz()
+        let colour = self.shaded(c.xyz(), alpha, idx, pixel, i, gradient_at);
+        Sample { colour, alpha, own }
+    }
+
+    /// The colour `colour` of `pixel`'s sample at `idx` on slice `i` with
+    /// opacity `alpha`, lit as the mode says (the gradient from `gradient`).
+    #[inline(always)]
+    fn shaded(
+        &self,
+        colour: Vec3,
+        alpha: f32,
+        idx: Vec3,
+        pixel: Vec2,
+        i: u32,
+        gradient: impl FnOnce() -> Vec3,
+    ) -> Vec3 {
+        if alpha <= 0.0 {
+            colour
         } else if self.plan.params.mode.gradient_lit() {
-            self.blinn_phong(c.xyz(), idx, gradient_at(), self.view_point(pixel, self.plan.slice_depth(i)))
+            self.blinn_phong(colour, idx, gradient(), self.view_point(pixel, self.plan.slice_depth(i)))
         } else if self.plan.params.gradient_specular {
             let view = self.view_point(pixel, self.plan.slice_depth(i));
-            c.xyz() + Vec3::splat(self.gradient_specular(idx, gradient_at, view))
+            colour + Vec3::splat(self.gradient_specular(idx, gradient, view))
         } else {
-            c.xyz()
-        };
-        Sample { colour, alpha, own }
+            colour
+        }
+    }
+
+    /// Whether a sample's colour needs its gradient (`shaded`).
+    fn lit(&self) -> bool {
+        self.plan.params.mode.gradient_lit() || self.plan.params.gradient_specular
     }
 
     /// The largest physical value of the samples of pixel (x, y) that are
