@@ -974,6 +974,26 @@ mod tests {
         sum
     }
 
+    /// A hidden pixel's samples: due the step after its last, ahead; after
+    /// a gap, on the step; the steps between two samples interpolated.
+    #[test]
+    fn hidden_samples_are_due_once_a_stride_and_interpolated_between() {
+        let shown = Held::exact(0.3, 5);
+        assert!(matches!(shown.due(5), Due::No));
+        assert!(matches!(shown.due(6), Due::Ahead));
+        assert!(matches!(shown.due(9), Due::Restart));
+        let held = shown.then(1.0, 6 + HIDDEN_STRIDE - 1);
+        assert_eq!(held.at(5), 0.3);
+        assert!((held.last() - 1.0).abs() < 1e-6);
+        let halfway = 5 + (held.to - 5) / 2;
+        let expected = 0.3 + 0.7 * (halfway - 5) as f32 / (held.to - 5) as f32;
+        assert!((held.at(halfway) - expected).abs() < 1e-6);
+        for step in 6..=held.to {
+            assert!(matches!(held.due(step), Due::No), "step {step}");
+        }
+        assert!(matches!(held.due(held.to + 1), Due::Ahead));
+    }
+
     #[test]
     fn a_row_of_blur_is_the_per_pixel_blur_to_the_bit() {
         use crate::shading::Tap;

@@ -97,3 +97,34 @@ impl<T: Voxel> Trilinear<'_, T> {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lane by lane, the batch is the single sample to the bit: inside, on
+    /// the last voxels (no neighbour beyond) and outside (clamped).
+    #[test]
+    fn a_batch_of_samples_is_each_sample() {
+        let dims = [5, 4, 3];
+        let values: Vec<i16> = (0..60).map(|n| ((n * 7919) % 211) as i16 - 100).collect();
+        let grid = Trilinear::new(&values, dims);
+        let points: Vec<Vec3> = (0..64)
+            .map(|n| {
+                let t = n as f32;
+                Vec3::new((t * 0.37) % 5.6 - 0.3, (t * 0.53) % 4.4 - 0.2, (t * 0.29) % 3.5 - 0.25)
+            })
+            .chain([Vec3::new(4.0, 3.0, 2.0), Vec3::new(4.4, 3.49, 2.5), Vec3::ZERO, Vec3::splat(-0.5)])
+            .collect();
+        for chunk in points.chunks(8) {
+            let mut lanes: Lanes<8> = [[0.0; 8]; 3];
+            for (l, p) in chunk.iter().enumerate() {
+                (lanes[0][l], lanes[1][l], lanes[2][l]) = (p.x, p.y, p.z);
+            }
+            let batch = grid.stored_lanes(&lanes);
+            for (l, p) in chunk.iter().enumerate() {
+                assert_eq!(batch[l].to_bits(), grid.stored(*p).to_bits(), "{p}");
+            }
+        }
+    }
+}
