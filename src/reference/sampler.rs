@@ -79,22 +79,24 @@ fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32
         let idx = lane_points(row, chunk, None);
         let (i0, i1, f) = s.table_positions(&idx, lut.len());
         let kept = s.kept_lanes(&idx);
-        out.extend((0..LANES).map(|l| {
-            if !kept[l] {
-                return Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 };
-            }
-            let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
-            let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
-            let colour = if lit {
-                // The gradient and the light, pixel by pixel.
+        let first = out.len();
+        for l in 0..LANES {
+            out.push(if kept[l] {
+                let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
+                let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
+                Sample { colour: c.xyz(), alpha: c.w, own }
+            } else {
+                Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 }
+            });
+        }
+        if lit {
+            // The gradient and the light, pixel by pixel.
+            for (l, sample) in out[first..].iter_mut().enumerate().filter(|(l, _)| kept[*l]) {
                 let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
                 let pixel = Vec2::new(chunk[l] as f32 + 0.5, row.y as f32 + 0.5);
-                s.shaded(c.xyz(), c.w, p, pixel, row.slice, || s.gradient(p))
-            } else {
-                c.xyz()
-            };
-            Sample { colour, alpha: c.w, own }
-        }));
+                sample.colour = s.shaded(sample.colour, sample.alpha, p, pixel, row.slice, || s.gradient(p));
+            }
+        }
     }
     // The last few one by one (the same arithmetic): a batch would take
     // all its lanes' work for them.
@@ -288,9 +290,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let last = (len - 1) as f32;
         let (mut i0, mut i1, mut f) = ([0usize; LANES], [0usize; LANES], [0.0f32; LANES]);
         for l in 0..LANES {
-            let u = ((stored[l] * m.slope + m.intercept - m.lut_min) * m.lut_scale).clamp(0.0, last);
-            let first = u as u32 as f32;
-            (i0[l], i1[l], f[l]) = (first as usize, (first + 1.0).min(last) as usize, u - first);
+            // (A NaN voxel reads the first entry: max before min.)
+            let u = ((stored[l] * m.slope + m.intercept - m.lut_min) * m.lut_scale).max(0.0).min(last);
+            let (first, i) = crate::volume::floor_small(u);
+            (i0[l], i1[l], f[l]) = (i as usize, (i as usize + 1).min(len - 1), u - first);
         }
         (i0, i1, f)
     }

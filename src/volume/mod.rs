@@ -15,7 +15,7 @@ use std::fmt;
 
 pub use resample::downsample_voxels;
 pub use stats::{Histogram, ValueRange};
-pub use trilinear::{Lanes, Trilinear, mix};
+pub use trilinear::{Lanes, Trilinear, floor_small, mix};
 pub use voxels::{Voxel, VoxelData, VoxelType};
 pub use warning::Warning;
 

@@ -56,6 +56,18 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
     }
 }
 
+/// ⌊p⌋ for 0 ≤ p < 2²³ (every voxel index and table position), as a float
+/// and as an integer, by float and bit operations only: they vectorise,
+/// where Rust's float-to-integer cast saturates lane by lane. Adding 2²³
+/// leaves p's integer part, rounded, in the mantissa.
+#[inline(always)]
+pub fn floor_small(p: f32) -> (f32, u32) {
+    const SHIFT: f32 = 8_388_608.0;
+    let rounded = (p + SHIFT) - SHIFT;
+    let floor = if rounded > p { rounded - 1.0 } else { rounded };
+    (floor, (floor + SHIFT).to_bits() & 0x7f_ffff)
+}
+
 /// Index points of a batch of samples, one axis per array (lane l is
 /// (x[l], y[l], z[l])): the layout the compiler turns into vector code.
 pub type Lanes<const L: usize> = [[f32; L]; 3];
@@ -75,10 +87,11 @@ impl<T: Voxel> Trilinear<'_, T> {
         let (mut f, mut base, mut dx, mut dy, mut dz) = ([[0.0f32; L]; 3], [0usize; L], [0; L], [0; L], [0; L]);
         for l in 0..L {
             let p = [0, 1, 2].map(|k| idx[k][l].max(0.0).min(max[k]));
-            let (x0, y0, z0) = (p[0] as i32 as usize, p[1] as i32 as usize, p[2] as i32 as usize);
-            f[0][l] = p[0] - x0 as f32;
-            f[1][l] = p[1] - y0 as f32;
-            f[2][l] = p[2] - z0 as f32;
+            let [(fx, x0), (fy, y0), (fz, z0)] = p.map(floor_small);
+            let (x0, y0, z0) = (x0 as usize, y0 as usize, z0 as usize);
+            f[0][l] = p[0] - fx;
+            f[1][l] = p[1] - fy;
+            f[2][l] = p[2] - fz;
             dx[l] = (x0 + 1 < nx) as usize;
             dy[l] = if y0 + 1 < ny { nx } else { 0 };
             dz[l] = if z0 + 1 < nz { nx * ny } else { 0 };
@@ -101,6 +114,18 @@ impl<T: Voxel> Trilinear<'_, T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_small_is_the_cast() {
+        for n in 0..20_000 {
+            let p = n as f32 * 0.37 + (n % 7) as f32 * 1e-4;
+            let (floor, i) = floor_small(p);
+            assert_eq!((floor.to_bits(), i), ((p as i32 as f32).to_bits(), p as u32), "{p}");
+        }
+        for p in [0.0, 0.5, 0.999_999_94, 1.0, 4_095.0, 4_094.999_5, 8_388_607.0, 8_388_606.5] {
+            assert_eq!(floor_small(p), (p as i32 as f32, p as u32), "{p}");
+        }
+    }
 
     /// Lane by lane, the batch is the single sample to the bit: inside, on
     /// the last voxels (no neighbour beyond) and outside (clamped).
