@@ -69,7 +69,7 @@ pub fn floor_small(p: f32) -> (f32, u32) {
 }
 
 /// Index points of a batch of samples, one axis per array (lane l is
-/// (x[l], y[l], z[l])): the layout the compiler turns into vector code.
+/// `(x[l], y[l], z[l])`): the layout the compiler turns into vector code.
 pub type Lanes<const L: usize> = [[f32; L]; 3];
 
 impl<T: Voxel> Trilinear<'_, T> {
