@@ -598,10 +598,11 @@ impl Pass<'_> {
         let [ahead, restarted] = hidden;
         ahead.clear();
         restarted.clear();
+        let shows = |x: u32| !(skipping && rgba_row[x as usize].w >= SATURATED);
         if matches!(self.occlusion, Occlusion::None) {
             // Nothing reads what the samples add to a buffer.
             for r in runs {
-                shown.extend(r.clone().filter(|&x| !(skipping && rgba_row[x as usize].w >= SATURATED)));
+                shown.extend(r.clone().filter(|&x| shows(x)));
             }
             s.row_samples(row, shown, samples);
             return (u32::MAX, 0);
@@ -609,7 +610,7 @@ impl Pass<'_> {
         own.resize((runs.last().map_or(0, |r| r.end) - hull_start) as usize, 0.0);
         for r in runs {
             for x in r.clone() {
-                if !(skipping && rgba_row[x as usize].w >= SATURATED) {
+                if shows(x) {
                     shown.push(x);
                 } else if let Some(last) = held.get(x as usize) {
                     match last.due(step) {

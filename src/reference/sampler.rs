@@ -301,18 +301,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// Whether each lane's point is inside the volume and kept by the clipping.
     #[inline(always)]
     fn kept_lanes(&self, idx: &Lanes<LANES>) -> [bool; LANES] {
-        let mut kept = [true; LANES];
-        let hi = self.grid.max_index + 0.5;
-        for l in 0..LANES {
+        std::array::from_fn(|l| {
             let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
-            kept[l] = p.cmpge(Vec3::splat(-0.5)).all() && p.cmple(hi).all();
-        }
-        for h in &self.plan.clip_half_spaces[..self.plan.clip_half_spaces.len().min(16)] {
-            for l in 0..LANES {
-                kept[l] &= h[0] * idx[0][l] + h[1] * idx[1][l] + h[2] * idx[2][l] + h[3] >= 0.0;
-            }
-        }
-        kept
+            self.inside(p) && !self.clipped(p)
+        })
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
