@@ -176,12 +176,13 @@ fn slices<T: Voxel>(
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
     let model = plan.occlusion_model(pass);
-    let visible = visible_rects(plan, s.occupancy());
+    let visible = Visible::of(s, plan);
     let mut buffer = occlusion.then(|| LightFrame::new(plan, pass));
     let (traversal, share) = (pass.traversal, pass.share);
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
+    let mut open = skipping.then(|| Open::of(&visible.ends));
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
     let mut held = if occlusion { vec![Held::default(); w * rect.height() as usize] } else { Vec::new() };
@@ -190,7 +191,7 @@ fn slices<T: Voxel>(
         // Row y's samples on this slice, its visible runs in `scratch`.
         let row_of = |scratch: &mut Scratch, y: usize| {
             let row = s.row(y as u32, i);
-            match visible[i as usize] {
+            match visible.rects[i as usize] {
                 Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
                     s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs);
                 }
@@ -199,45 +200,51 @@ fn slices<T: Voxel>(
             row
         };
         let rgba_rows = rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize);
-        let Some(buffer) = &mut buffer else {
-            rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
+        match &mut buffer {
+            None => rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
                 let row = row_of(scratch, y);
                 let row_pass =
                     Pass { occlusion: Occlusion::None, model, traversal, share, skipping, step, held: &mut [] };
                 row_pass.row(s, &row, scratch, rgba_row);
-            });
-            continue;
-        };
-        let update = buffer.step(pass.kernel(step));
-        let origin = buffer.origin;
-        let LightFrame { values, next, rows, width, .. } = buffer;
-        // In place, the samples add to `values`; a blur writes `next` from
-        // `values` or from its row pass.
-        let (stored, blur) = match &update {
-            Step::InPlace { .. } => (values, None),
-            Step::Blurred { taps, blurred, from_rows, window } => {
-                let source: &[f32] = if *from_rows { rows } else { values };
-                (next, Some((source, Blur { taps, width: *width, window: *window }, *blurred)))
-            }
-        };
-        let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
-        let held_rows = held.par_chunks_mut(w);
-        let lit = rgba_rows
-            .zip(stored_rows)
-            .zip(held_rows)
-            .map_init(Scratch::default, |scratch, (((y, rgba_row), stored_row), held)| {
-                let row = row_of(scratch, y);
-                let occlusion = match &blur {
-                    Some((source, blur, blurred)) => {
-                        Occlusion::Blurred { source, blur, blurred: *blurred, origin, next_row: stored_row }
+            }),
+            Some(buffer) => {
+                let update = buffer.step(pass.kernel(step));
+                let origin = buffer.origin;
+                let LightFrame { values, next, rows, width, .. } = buffer;
+                // In place, the samples add to `values`; a blur writes `next` from
+                // `values` or from its row pass.
+                let (stored, blur) = match &update {
+                    Step::InPlace { .. } => (values, None),
+                    Step::Blurred { taps, blurred, from_rows, window } => {
+                        let source: &[f32] = if *from_rows { rows } else { values };
+                        (next, Some((source, Blur { taps, width: *width, window: *window }, *blurred)))
                     }
-                    None => Occlusion::InPlace { row: stored_row, x0: origin.x as usize },
                 };
-                let held = if skipping { held } else { &mut [] };
-                Pass { occlusion, model, traversal, share, skipping, step, held }.row(s, &row, scratch, rgba_row)
-            })
-            .reduce(Lit::default, Lit::union);
-        buffer.finish(update, lit);
+                let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
+                let held_rows = held.par_chunks_mut(w);
+                let lit = rgba_rows
+                    .zip(stored_rows)
+                    .zip(held_rows)
+                    .map_init(Scratch::default, |scratch, (((y, rgba_row), stored_row), held)| {
+                        let row = row_of(scratch, y);
+                        let occlusion = match &blur {
+                            Some((source, blur, blurred)) => {
+                                Occlusion::Blurred { source, blur, blurred: *blurred, origin, next_row: stored_row }
+                            }
+                            None => Occlusion::InPlace { row: stored_row, x0: origin.x as usize },
+                        };
+                        let held = if skipping { held } else { &mut [] };
+                        Pass { occlusion, model, traversal, share, skipping, step, held }
+                            .row(s, &row, scratch, rgba_row)
+                    })
+                    .reduce(Lit::default, Lit::union);
+                buffer.finish(update, lit);
+            }
+        }
+        // Nothing that can still show reads what is left: the pass is drawn.
+        if open.as_mut().is_some_and(|open| !open.after(step, &rgba, &visible.ends)) {
+            break;
+        }
     }
     Accumulation { width: w as u32, height: h as u32, rgba }
 }
@@ -381,54 +388,109 @@ fn clear_outside(buffer: &mut [f32], width: usize, from: &PixelRect, to: &PixelR
     }
 }
 
-/// For each slice, the pixels whose samples on it may lie in a visible
-/// brick (`None`: none do): each visible brick's box projected to the
-/// screen, added to the slices its depth range crosses. Rows and slices
-/// outside them take no sample at all.
-fn visible_rects(plan: &FramePlan, occupancy: &Occupancy<'_>) -> Vec<Option<PixelRect>> {
-    let mut rects: Vec<Option<PixelRect>> = vec![None; plan.slice_count as usize];
-    let view_from_index = plan.index_from_view.inverse();
-    let full = plan.footprint;
-    for (lo, hi) in occupancy.visible_boxes() {
-        let corners = (0..8).map(|c| {
-            let pick = |bit: u32, a: f32, b: f32| if c & bit == 0 { a } else { b };
-            let idx = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
-            view_from_index.transform_point3(idx).as_dvec3()
-        });
-        let (mut near, mut far) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut p0, mut p1) = (glam::DVec2::splat(f64::INFINITY), glam::DVec2::splat(f64::NEG_INFINITY));
-        let mut behind_eye = false;
-        for v in corners {
-            near = near.min(-v.z);
-            far = far.max(-v.z);
-            behind_eye |= plan.perspective() && -v.z <= 1e-6;
-            let p = plan.canvas.pixel_of(v);
-            p0 = p0.min(p);
-            p1 = p1.max(p);
-        }
-        let rect = if behind_eye {
-            full
-        } else {
-            let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
-            PixelRect {
-                x0: clamp(p0.x - 2.0, full.x1),
-                y0: clamp(p0.y - 2.0, full.y1),
-                x1: clamp(p1.x + 3.0, full.x1),
-                y1: clamp(p1.y + 3.0, full.y1),
+/// Where a frame's samples may lie in a visible brick: each visible
+/// brick's box projected to the screen over the slices its depth range
+/// crosses. Rows and slices outside take no sample at all.
+struct Visible {
+    /// Per slice, the pixels (`None`: none).
+    rects: Vec<Option<PixelRect>>,
+    /// Per canvas pixel, the end of the slices where it may (0: none),
+    /// along its ray.
+    ends: Vec<u32>,
+}
+
+impl Visible {
+    fn of<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Visible {
+        let mut rects: Vec<Option<PixelRect>> = vec![None; plan.slice_count as usize];
+        let w = plan.canvas.width as usize;
+        let mut ends = vec![0; w * plan.canvas.height as usize];
+        let view_from_index = plan.index_from_view.inverse();
+        let full = plan.footprint;
+        for (lo, hi) in s.occupancy().visible_boxes() {
+            let corners = (0..8).map(|c| {
+                let pick = |bit: u32, a: f32, b: f32| if c & bit == 0 { a } else { b };
+                let idx = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+                view_from_index.transform_point3(idx).as_dvec3()
+            });
+            let (mut near, mut far) = (f64::INFINITY, f64::NEG_INFINITY);
+            let (mut p0, mut p1) = (glam::DVec2::splat(f64::INFINITY), glam::DVec2::splat(f64::NEG_INFINITY));
+            let mut behind_eye = false;
+            for v in corners {
+                near = near.min(-v.z);
+                far = far.max(-v.z);
+                behind_eye |= plan.perspective() && -v.z <= 1e-6;
+                let p = plan.canvas.pixel_of(v);
+                p0 = p0.min(p);
+                p1 = p1.max(p);
             }
-            .intersection(&full)
-        };
-        if rect.is_empty() {
-            continue;
+            let rect = if behind_eye {
+                full
+            } else {
+                let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
+                PixelRect {
+                    x0: clamp(p0.x - 2.0, full.x1),
+                    y0: clamp(p0.y - 2.0, full.y1),
+                    x1: clamp(p1.x + 3.0, full.x1),
+                    y1: clamp(p1.y + 3.0, full.y1),
+                }
+                .intersection(&full)
+            };
+            if rect.is_empty() {
+                continue;
+            }
+            let (first, step) = (plan.first_depth_mm as f64, plan.slice_spacing_mm as f64);
+            let i0 = ((near - first) / step - 1.0).ceil().max(0.0) as usize;
+            let i1 = (((far - first) / step + 1.0).floor().max(-1.0) + 1.0) as usize;
+            let (i0, i1) = (i0.min(plan.slice_count as usize), i1.min(plan.slice_count as usize));
+            if i0 >= i1 {
+                continue;
+            }
+            for r in &mut rects[i0..i1] {
+                *r = Some(r.map_or(rect, |r| r.union(&rect)));
+            }
+            for y in rect.y0 as usize..rect.y1 as usize {
+                for end in &mut ends[y * w + rect.x0 as usize..y * w + rect.x1 as usize] {
+                    *end = (*end).max(i1 as u32);
+                }
+            }
         }
-        let (first, step) = (plan.first_depth_mm as f64, plan.slice_spacing_mm as f64);
-        let i0 = ((near - first) / step - 1.0).ceil().max(0.0) as usize;
-        let i1 = (((far - first) / step + 1.0).floor().max(-1.0) + 1.0) as usize;
-        for r in &mut rects[i0.min(plan.slice_count as usize)..i1.min(plan.slice_count as usize)] {
-            *r = Some(r.map_or(rect, |r| r.union(&rect)));
-        }
+        // Where a box's projection may reach, the pixel's own ray says.
+        ends.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            for (x, end) in row.iter_mut().enumerate().filter(|(_, end)| **end > 0) {
+                *end = s.visible_end(x as u32, y as u32);
+            }
+        });
+        Visible { rects, ends }
     }
-    rects
+}
+
+/// The pixels that may still show a sample, drawn front to back with
+/// skipping: those not saturated that have a visible brick ahead. Once
+/// none is left, no later sample shows and nothing that shows reads the
+/// opacity buffer: the pass is drawn (the image is the one that drawing
+/// every slice gives, to the bit). A pixel once closed stays closed
+/// (saturation and the slices only go on), so each is dropped once.
+struct Open {
+    pixels: Vec<u32>,
+}
+
+impl Open {
+    /// Every pixel with a visible brick somewhere (`Visible::ends`).
+    fn of(ends: &[u32]) -> Open {
+        Open { pixels: (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect() }
+    }
+
+    /// Whether a pixel may show a sample after `step`: drops closed ones
+    /// until it finds one that may.
+    fn after(&mut self, step: u32, rgba: &[Vec4], ends: &[u32]) -> bool {
+        while let Some(&p) = self.pixels.last() {
+            if ends[p as usize] > step + 1 && rgba[p as usize].w < SATURATED {
+                return true;
+            }
+            self.pixels.pop();
+        }
+        false
+    }
 }
 
 /// A worker's buffers, reused from row to row.
@@ -1134,5 +1196,56 @@ mod tests {
                 assert!(a.iter().filter(|p| p.w > 0.5).count() > 50, "{mode}: the test image is nearly empty");
             }
         }
+    }
+
+    /// A pixel's `visible_end` bounds its samples in visible bricks: on
+    /// every slice from it on, the pixel's sample lies outside the volume
+    /// or in a transparent brick (so its pass may end there).
+    #[test]
+    fn no_visible_sample_lies_beyond_a_pixels_visible_end() {
+        let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
+        let tf = TransferFunction::default_for(v.modality(), v.value_range());
+        let lut = tf.bake(v.value_range(), LUT_SIZE);
+        let bricks = Prepared::of(&v).bricks;
+        let perspective = Camera { projection: Projection::Perspective { fov_y_rad: 0.7 }, ..Camera::default() };
+        for camera in
+            [Camera::default(), Camera { azimuth_rad: 0.7, elevation_rad: 0.4, ..Camera::default() }, perspective]
+        {
+            let plan = FramePlan::for_volume(&v, &FrameParams { width: 48, height: 40, camera, ..Default::default() });
+            let occupancy = bricks.classify(&lut, &plan.value_map);
+            crate::with_voxels!(v.voxels(), |values| {
+                let s = Sampler::new(values, &lut, None, None, &occupancy, &plan, None);
+                let (mut ended, mut visible) = (0, 0);
+                for (x, y) in (0..48).flat_map(|x| (0..40).map(move |y| (x, y))) {
+                    let end = s.visible_end(x, y);
+                    let sample = |i: u32| s.index_point_of(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
+                    let last_visible = (0..plan.slice_count).rev().find(|&i| {
+                        let idx = sample(i);
+                        s.grid_inside(idx) && occupancy.visible(idx)
+                    });
+                    if let Some(i) = last_visible {
+                        assert!(i < end, "pixel ({x}, {y}): slice {i} is visible, end {end}");
+                        visible += 1;
+                        ended += u32::from(end < plan.slice_count);
+                    }
+                }
+                // Not vacuous: visible pixels, many ending before the last slice.
+                assert!(visible > 100 && ended * 4 > visible, "{visible} visible, {ended} end early");
+            });
+        }
+    }
+
+    /// The open pixels: unsaturated ones before their end; once a pixel
+    /// closes it is dropped, and none open means the pass is drawn.
+    #[test]
+    fn a_pass_is_open_while_an_unsaturated_pixel_has_visible_slices_ahead() {
+        let ends = [0, 5, 9, 3];
+        let mut open = Open::of(&ends);
+        let mut rgba = vec![Vec4::ZERO; 4];
+        assert!(open.after(0, &rgba, &ends));
+        rgba[2].w = 1.0;
+        assert!(open.after(3, &rgba, &ends), "pixel 1 has slices 4 ahead");
+        assert!(!open.after(4, &rgba, &ends), "pixel 1 has none, 2 is saturated, 3 ended");
+        assert!(open.pixels.is_empty());
     }
 }

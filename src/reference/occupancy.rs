@@ -156,6 +156,24 @@ impl Occupancy<'_> {
         });
     }
 
+    /// The first visible run of the line start + step · x for x in `span`
+    /// (as [`Occupancy::visible_runs`], which walks on): the walk stops there.
+    pub fn first_visible_run(
+        &self,
+        start: Vec3,
+        step: Vec3,
+        span: std::ops::Range<u32>,
+    ) -> Option<std::ops::Range<u32>> {
+        let mut first = None;
+        self.walk(start, step, span, |brick, run| {
+            if self.visible[brick] {
+                first = Some(run);
+            }
+            first.is_none()
+        });
+        first
+    }
+
     /// The largest stored value of `brick` (see [`Occupancy::walk`]).
     pub fn brick_max(&self, brick: usize) -> f32 {
         self.values.ranges[brick].1

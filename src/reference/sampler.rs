@@ -183,6 +183,24 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         Row { y, slice: i, start, step, deeper_start: next - start, deeper_step: at(1.5, deeper) - next - step }
     }
 
+    /// The end of the slices whose samples at pixel (x, y) may lie in a
+    /// visible brick (0: none). A pixel's sample is affine in the slice
+    /// (a slice is a depth on its ray), so its ray is walked brick by
+    /// brick, from the back to the first visible one; one slice of margin
+    /// beyond the walk's own for the rows' rounding.
+    pub fn visible_end(&self, x: u32, y: u32) -> u32 {
+        let n = self.plan.slice_count;
+        let at = |i: u32| {
+            let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+            self.index_point(self.view_point(pixel, self.plan.slice_depth(i)))
+        };
+        let (last, first) = (at(n - 1), at(0));
+        // Backwards, t = n − 1 − slice.
+        let step = (first - last) / (n - 1).max(1) as f32;
+        let span = self.line_span(last, step, 0..n);
+        self.occupancy.first_visible_run(last, step, span).map_or(0, |r| (n - r.start + 1).min(n))
+    }
+
     /// The pixels of `row` within `rect` whose sample may lie inside the
     /// volume, as a range of x (see [`Sampler::line_span`]).
     pub fn row_span(&self, row: &Row, rect: &PixelRect) -> std::ops::Range<u32> {
@@ -305,6 +323,19 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
             self.inside(p) && !self.clipped(p)
         })
+    }
+
+    /// The index point of `pixel`'s sample on slice `i` (the tests'
+    /// unoptimised path).
+    #[cfg(test)]
+    pub fn index_point_of(&self, pixel: Vec2, i: u32) -> Vec3 {
+        self.index_point(self.view_point(pixel, self.plan.slice_depth(i)))
+    }
+
+    /// Whether `idx` is inside the volume (the tests' unoptimised path).
+    #[cfg(test)]
+    pub fn grid_inside(&self, idx: Vec3) -> bool {
+        self.inside(idx)
     }
 
     /// `view_point`: the view-space point seen through `pixel` at `depth`.
