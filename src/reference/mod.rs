@@ -182,7 +182,8 @@ fn slices<T: Voxel>(
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
-    let mut open = skipping.then(|| Open::of(&visible.ends));
+    let mut open = skipping.then(|| Open::of(visible.ends, w as u32));
+    let visible = visible.rects;
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
     let mut held = if occlusion { vec![Held::default(); w * rect.height() as usize] } else { Vec::new() };
@@ -191,7 +192,7 @@ fn slices<T: Voxel>(
         // Row y's samples on this slice, its visible runs in `scratch`.
         let row_of = |scratch: &mut Scratch, y: usize| {
             let row = s.row(y as u32, i);
-            match visible.rects[i as usize] {
+            match visible[i as usize] {
                 Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
                     s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs);
                 }
@@ -242,7 +243,7 @@ fn slices<T: Voxel>(
             }
         }
         // Nothing that can still show reads what is left: the pass is drawn.
-        if open.as_mut().is_some_and(|open| !open.after(step, &rgba, &visible.ends)) {
+        if open.as_mut().is_some_and(|open| !open.after(step, &rgba, s)) {
             break;
         }
     }
@@ -465,27 +466,46 @@ impl Visible {
 }
 
 /// The pixels that may still show a sample, drawn front to back with
-/// skipping: those not saturated that have a visible brick ahead. Once
+/// skipping: those not saturated with a sample of some opacity ahead. Once
 /// none is left, no later sample shows and nothing that shows reads the
 /// opacity buffer: the pass is drawn (the image is the one that drawing
 /// every slice gives, to the bit). A pixel once closed stays closed
 /// (saturation and the slices only go on), so each is dropped once.
 struct Open {
+    /// The pixels not yet found closed, canvas indices.
     pixels: Vec<u32>,
+    /// Per canvas pixel, the end of the slices that may hold its last
+    /// sample with opacity: first its ray's last visible brick
+    /// (`Visible::ends`), then, once the pixel is the one that keeps the
+    /// pass open, its last such sample itself (`exact`).
+    ends: Vec<u32>,
+    exact: Vec<bool>,
+    width: u32,
 }
 
 impl Open {
     /// Every pixel with a visible brick somewhere (`Visible::ends`).
-    fn of(ends: &[u32]) -> Open {
-        Open { pixels: (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect() }
+    fn of(ends: Vec<u32>, width: u32) -> Open {
+        let pixels = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
+        Open { pixels, exact: vec![false; ends.len()], ends, width }
     }
 
     /// Whether a pixel may show a sample after `step`: drops closed ones
-    /// until it finds one that may.
-    fn after(&mut self, step: u32, rgba: &[Vec4], ends: &[u32]) -> bool {
+    /// until it finds one that does. A pixel open by its bricks alone is
+    /// first told its last sample with opacity: the rays that pass
+    /// visible bricks but miss what is in them (around an object's
+    /// outline) would keep the pass open to their bricks' end.
+    fn after<T: Voxel>(&mut self, step: u32, rgba: &[Vec4], s: &Sampler<T>) -> bool {
         while let Some(&p) = self.pixels.last() {
-            if ends[p as usize] > step + 1 && rgba[p as usize].w < SATURATED {
-                return true;
+            let p = p as usize;
+            if self.ends[p] > step + 1 && rgba[p].w < SATURATED {
+                if self.exact[p] {
+                    return true;
+                }
+                let (x, y) = (p as u32 % self.width, p as u32 / self.width);
+                self.ends[p] = s.opacity_end(x, y, step + 1..self.ends[p]);
+                self.exact[p] = true;
+                continue;
             }
             self.pixels.pop();
         }
@@ -1235,17 +1255,33 @@ mod tests {
         }
     }
 
-    /// The open pixels: unsaturated ones before their end; once a pixel
-    /// closes it is dropped, and none open means the pass is drawn.
+    /// A pass drawn front to back stays open exactly while a pixel not
+    /// saturated has a sample with opacity ahead.
     #[test]
-    fn a_pass_is_open_while_an_unsaturated_pixel_has_visible_slices_ahead() {
-        let ends = [0, 5, 9, 3];
-        let mut open = Open::of(&ends);
-        let mut rgba = vec![Vec4::ZERO; 4];
-        assert!(open.after(0, &rgba, &ends));
-        rgba[2].w = 1.0;
-        assert!(open.after(3, &rgba, &ends), "pixel 1 has slices 4 ahead");
-        assert!(!open.after(4, &rgba, &ends), "pixel 1 has none, 2 is saturated, 3 ended");
-        assert!(open.pixels.is_empty());
+    fn a_pass_is_open_while_an_unsaturated_pixel_has_a_sample_with_opacity_ahead() {
+        let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
+        let tf = TransferFunction::default_for(v.modality(), v.value_range());
+        let lut = tf.bake(v.value_range(), LUT_SIZE);
+        let bricks = Prepared::of(&v).bricks;
+        let (w, h) = (48u32, 40u32);
+        for camera in [Camera::default(), Camera { azimuth_rad: 0.7, elevation_rad: 0.4, ..Camera::default() }] {
+            let plan = FramePlan::for_volume(&v, &FrameParams { width: w, height: h, camera, ..Default::default() });
+            let occupancy = bricks.classify(&lut, &plan.value_map);
+            crate::with_voxels!(v.voxels(), |values| {
+                let s = Sampler::new(values, &lut, None, None, &occupancy, &plan, None);
+                // The left half saturated, the right half clear.
+                let rgba: Vec<Vec4> = (0..w * h).map(|p| Vec4::W * f32::from(u8::from(p % w < w / 2))).collect();
+                let last = (w / 2..w)
+                    .flat_map(|x| (0..h).map(move |y| (x, y)))
+                    .filter_map(|(x, y)| (0..plan.slice_count).rev().find(|&i| s.sample_alpha(x, y, i) > 0.0))
+                    .max()
+                    .expect("the clear half shows something");
+                assert!(last + 1 < plan.slice_count, "the scene reaches the last slice");
+                let mut open = Open::of(Visible::of(&s, &plan).ends, w);
+                for step in 0..plan.slice_count {
+                    assert_eq!(open.after(step, &rgba, &s), step < last, "step {step}, last opaque sample {last}");
+                }
+            });
+        }
     }
 }

@@ -190,15 +190,46 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// beyond the walk's own for the rows' rounding.
     pub fn visible_end(&self, x: u32, y: u32) -> u32 {
         let n = self.plan.slice_count;
+        let (last, back, span) = self.ray_backwards(x, y);
+        self.occupancy.first_visible_run(last, back, span).map_or(0, |r| (n - r.start + 1).min(n))
+    }
+
+    /// The end of the slices in `slices` on which pixel (x, y)'s sample has
+    /// opacity (`slices.start`: none), each sample taken as its row takes it;
+    /// from the back, visible bricks only.
+    pub fn opacity_end(&self, x: u32, y: u32, slices: std::ops::Range<u32>) -> u32 {
+        let n = self.plan.slice_count;
+        let (last, back, span) = self.ray_backwards(x, y);
+        let visible = self.occupancy.visible_bricks();
+        let mut end = slices.start;
+        let ts = (n - slices.end).max(span.start)..(n - slices.start).min(span.end);
+        self.occupancy.walk(last, back, ts, |brick, run| {
+            if !visible[brick] {
+                return true;
+            }
+            for i in run.map(|t| n - 1 - t).filter(|i| slices.contains(i)) {
+                if self.row_sample(&self.row(y, i), x).alpha > 0.0 {
+                    end = end.max(i + 1);
+                    return false;
+                }
+            }
+            true
+        });
+        end
+    }
+
+    /// Pixel (x, y)'s ray from the last slice to the first: its sample on
+    /// the last slice, the step to the slice before (t = n − 1 − slice), and
+    /// the t that may lie inside the volume.
+    fn ray_backwards(&self, x: u32, y: u32) -> (Vec3, Vec3, std::ops::Range<u32>) {
+        let n = self.plan.slice_count;
         let at = |i: u32| {
             let pixel = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
             self.index_point(self.view_point(pixel, self.plan.slice_depth(i)))
         };
         let (last, first) = (at(n - 1), at(0));
-        // Backwards, t = n − 1 − slice.
-        let step = (first - last) / (n - 1).max(1) as f32;
-        let span = self.line_span(last, step, 0..n);
-        self.occupancy.first_visible_run(last, step, span).map_or(0, |r| (n - r.start + 1).min(n))
+        let back = (first - last) / (n - 1).max(1) as f32;
+        (last, back, self.line_span(last, back, 0..n))
     }
 
     /// The pixels of `row` within `rect` whose sample may lie inside the
@@ -330,6 +361,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[cfg(test)]
     pub fn index_point_of(&self, pixel: Vec2, i: u32) -> Vec3 {
         self.index_point(self.view_point(pixel, self.plan.slice_depth(i)))
+    }
+
+    /// The opacity of pixel (x, y)'s sample on slice `i`, as its row takes it.
+    #[cfg(test)]
+    pub fn sample_alpha(&self, x: u32, y: u32, i: u32) -> f32 {
+        self.row_sample(&self.row(y, i), x).alpha
     }
 
     /// Whether `idx` is inside the volume (the tests' unoptimised path).
