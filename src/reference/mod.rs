@@ -486,7 +486,11 @@ struct Open {
 impl Open {
     /// Every pixel with a visible brick somewhere (`Visible::ends`).
     fn of(ends: Vec<u32>, width: u32) -> Open {
-        let pixels = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
+        let mut pixels: Vec<u32> = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
+        // The deepest first: the pixel told its last sample is the one that
+        // may keep the pass open longest, and a pixel whose bricks end
+        // sooner is told only what lies between the step and their end.
+        pixels.sort_by_key(|&p| ends[p as usize]);
         Open { pixels, exact: vec![false; ends.len()], ends, width }
     }
 
