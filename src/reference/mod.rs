@@ -955,11 +955,12 @@ struct Blur<'a> {
 impl Blur<'_> {
     /// G_ε ∗ O for pixels `xs` of row `y` into `out` (`out[i]` is pixel
     /// `xs.start + i`), taps outside the window reading 0 (`blur_occlusion`).
-    /// Tap by tap over the whole row: each pixel's sum takes the same terms
-    /// in the same order as one pixel at a time, and the inner loop over
-    /// contiguous pixels vectorises. (Summing blocks of pixels over every
-    /// tap in registers, as the row pass does, took more instructions here:
-    /// the sheared column taps land on a different row each.)
+    /// A few taps at a time over the whole row: each pixel's sum takes the
+    /// same terms in the same order as one pixel at a time, and the inner
+    /// loop over contiguous pixels vectorises. (Summing blocks of pixels
+    /// over every tap in registers, as the row pass does, took more
+    /// instructions here: the sheared column taps land on a different row
+    /// each; eight taps a pass took more than four.)
     fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
         out.clear();
         out.resize(xs.len(), 0.0);
@@ -968,24 +969,80 @@ impl Blur<'_> {
 }
 
 /// [`Blur::row`]'s sums (into `out`, zeroed), compiled for the CPU's widest
-/// vectors too.
+/// vectors too. `FUSED` taps at a time: where all of them land inside the
+/// window, one pass over the pixels adds them in order (the sum's memory
+/// is read and written once for them); elsewhere each adds its part.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn blur_taps(blur: &Blur, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut [f32]) {
     let (w, r) = (blur.width as i64, &blur.window);
+    let mut group: [TapSpan; FUSED] = Default::default();
+    let mut grouped = 0;
     for t in blur.taps {
         let (dx, ty) = (t.dx as i64, y as i64 + t.dy as i64);
-        // The pixels whose tap lands inside the window.
         let (lo, hi) = ((xs.start as i64).max(r.x0 as i64 - dx), (xs.end as i64).min(r.x1 as i64 - dx));
         if ty < r.y0 as i64 || ty >= r.y1 as i64 || lo >= hi {
             continue;
         }
-        let source = (ty * w + lo + dx) as usize..(ty * w + hi + dx) as usize;
         let target = (lo - xs.start as i64) as usize..(hi - xs.start as i64) as usize;
-        for (sum, o) in out[target].iter_mut().zip(&occ[source]) {
-            *sum += t.weight * *o;
+        group[grouped] = TapSpan { weight: t.weight, target, source: (ty * w + lo + dx) as usize };
+        grouped += 1;
+        if grouped == FUSED {
+            add_fused(&group, occ, out);
+            grouped = 0;
+        }
+    }
+    for span in &group[..grouped] {
+        span.add(occ, out, span.target.clone());
+    }
+}
+
+/// One column tap on a row: its weight, the pixels (of the row's sums)
+/// whose tap lands inside the window, and where the first of them reads.
+#[derive(Clone, Default)]
+struct TapSpan {
+    weight: f32,
+    target: std::ops::Range<usize>,
+    source: usize,
+}
+
+impl TapSpan {
+    /// Adds the tap to the sums of the pixels `part` of its target.
+    #[inline(always)]
+    fn add(&self, occ: &[f32], out: &mut [f32], part: std::ops::Range<usize>) {
+        let from = self.source + (part.start - self.target.start);
+        for (sum, o) in out[part.clone()].iter_mut().zip(&occ[from..from + part.len()]) {
+            *sum += self.weight * *o;
         }
     }
 }
+
+/// `FUSED` taps added in order: where all land inside the window in one
+/// pass over the pixels, elsewhere each its part.
+#[inline(always)]
+fn add_fused(group: &[TapSpan; FUSED], occ: &[f32], out: &mut [f32]) {
+    let common = group.iter().fold(0..out.len(), |c, t| c.start.max(t.target.start)..c.end.min(t.target.end));
+    if common.is_empty() {
+        for span in group {
+            span.add(occ, out, span.target.clone());
+        }
+        return;
+    }
+    for span in group {
+        span.add(occ, out, span.target.start..common.start);
+        span.add(occ, out, common.end..span.target.end);
+    }
+    let n = common.len();
+    let at = |k: usize| &occ[group[k].source + (common.start - group[k].target.start)..][..n];
+    let (o0, o1, o2, o3) = (at(0), at(1), at(2), at(3));
+    let [w0, w1, w2, w3] = [0, 1, 2, 3].map(|k| group[k].weight);
+    let sums = &mut out[common][..n];
+    for i in 0..n {
+        sums[i] = sums[i] + w0 * o0[i] + w1 * o1[i] + w2 * o2[i] + w3 * o3[i];
+    }
+}
+
+/// Column taps [`blur_taps`] adds in one pass.
+const FUSED: usize = 4;
 
 /// Pixels the row pass sums at once, in registers: two AVX registers of f32.
 const BLOCK: usize = 16;
