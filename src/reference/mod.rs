@@ -522,8 +522,6 @@ impl Open {
 struct Scratch {
     /// The row's visible runs.
     runs: Vec<std::ops::Range<u32>>,
-    /// The row's blurred occlusion.
-    blurred: Vec<f32>,
     taken: Taken,
 }
 
@@ -588,7 +586,7 @@ impl Pass<'_> {
         scratch: &mut Scratch,
         rgba_row: &mut [Vec4],
     ) -> Lit {
-        let Scratch { runs, blurred: blurred_row, taken } = scratch;
+        let Scratch { runs, taken } = scratch;
         // The lit pixels' extent along the row, from the hidden ones on.
         let (mut lo, mut hi) = self.take(s, row, runs, taken, rgba_row);
         let Pass { occlusion, model, traversal, share, .. } = self;
@@ -633,18 +631,17 @@ impl Pass<'_> {
                     }
                     return Lit::row(lo..hi, y);
                 }
-                let stored_xs = blurred_xs.start as usize + ox..blurred_xs.end as usize + ox;
-                blur.row(source, stored_y as usize, stored_xs, blurred_row);
-                let blurred_at = |x: u32| {
-                    if blurred_xs.contains(&x) { blurred_row[(x - blurred_xs.start) as usize] } else { 0.0 }
-                };
-                composite(&blurred_at);
                 // eq. 14: blurred + own wherever either may be non-zero
-                // (0 + own and blurred + 0 are exact).
+                // (0 + own and blurred + 0 are exact); the blur sums
+                // straight into the row, composited before own is added.
                 let xs = runs.iter().fold(blurred_xs.clone(), |all, r| union(&all, r));
                 let next = &mut next_row[ox + xs.start as usize..ox + xs.end as usize];
                 next.fill(0.0);
-                next[(blurred_xs.start - xs.start) as usize..][..blurred_xs.len()].copy_from_slice(blurred_row);
+                let stored_xs = blurred_xs.start as usize + ox..blurred_xs.end as usize + ox;
+                let in_next = (blurred_xs.start - xs.start) as usize..(blurred_xs.end - xs.start) as usize;
+                blur.row(source, stored_y as usize, stored_xs, &mut next[in_next]);
+                let blurred_at = |x: u32| if blurred_xs.contains(&x) { next[(x - xs.start) as usize] } else { 0.0 };
+                composite(&blurred_at);
                 if !own.is_empty() {
                     for (at, o) in next[(hull_start - xs.start) as usize..].iter_mut().zip(own.iter()) {
                         *at += o;
@@ -961,9 +958,8 @@ impl Blur<'_> {
     /// over every tap in registers, as the row pass does, took more
     /// instructions here: the sheared column taps land on a different row
     /// each; eight taps a pass took more than four.)
-    fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut Vec<f32>) {
-        out.clear();
-        out.resize(xs.len(), 0.0);
+    fn row(&self, occ: &[f32], y: usize, xs: std::ops::Range<usize>, out: &mut [f32]) {
+        out.fill(0.0);
         blur_taps(self, occ, y, xs, out);
     }
 }
@@ -1151,9 +1147,9 @@ mod tests {
         ];
         let window = PixelRect { x0: 0, y0: 0, x1: w as u32, y1: h as u32 };
         let b = Blur { taps: &taps, width: w, window };
-        let mut out = Vec::new();
         for y in 0..h {
             for xs in [0..w, 2..19, 20..23, 5..5] {
+                let mut out = vec![f32::NAN; xs.len()];
                 b.row(&occ, y, xs.clone(), &mut out);
                 for (i, x) in xs.enumerate() {
                     assert_eq!(out[i].to_bits(), blur(&occ, w, h, x, y, &taps).to_bits(), "({x}, {y})");
