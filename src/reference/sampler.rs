@@ -73,34 +73,56 @@ fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
 /// it, pixel by pixel after). Compiled for the CPU's widest vectors too.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
-    let lit = s.lit();
     let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
     for chunk in full.chunks_exact(LANES) {
-        let idx = lane_points(row, chunk, None);
-        let (i0, i1, f) = s.table_positions(&idx, lut.len());
-        let kept = s.kept_lanes(&idx);
-        let first = out.len();
-        for l in 0..LANES {
-            out.push(if kept[l] {
-                let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
-                let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
-                Sample { colour: c.xyz(), alpha: c.w, own }
-            } else {
-                Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 }
-            });
-        }
-        if lit {
-            // The gradient and the light, pixel by pixel.
-            for (l, sample) in out[first..].iter_mut().enumerate().filter(|(l, _)| kept[*l]) {
-                let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
-                let pixel = Vec2::new(chunk[l] as f32 + 0.5, row.y as f32 + 0.5);
-                sample.colour = s.shaded(sample.colour, sample.alpha, p, pixel, row.slice, || s.gradient(p));
-            }
-        }
+        classified_batch(s, row, chunk, lut, out);
     }
     // The last few one by one (the same arithmetic): a batch would take
-    // all its lanes' work for them.
+    // all its lanes' work for them (filled up with the last pixel, a batch
+    // from 4 took more instructions than 4 to 7 samples one by one).
     out.extend(rest.iter().map(|&x| s.row_sample(row, x)));
+}
+
+/// The samples of `LANES` pixels `chunk` ([`classified_lanes`]).
+#[inline(always)]
+fn classified_batch<T: Voxel>(s: &Sampler<T>, row: &Row, chunk: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
+    let idx = lane_points(row, chunk, None);
+    let (i0, i1, f) = s.table_positions(&idx, lut.len());
+    let kept = s.kept_lanes(&idx);
+    let first = out.len();
+    for l in 0..LANES {
+        out.push(if kept[l] {
+            let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
+            let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
+            Sample { colour: c.xyz(), alpha: c.w, own }
+        } else {
+            Sample { colour: Vec3::ZERO, alpha: 0.0, own: 0.0 }
+        });
+    }
+    if s.lit() {
+        // The gradient and the light, pixel by pixel.
+        for (l, sample) in out[first..].iter_mut().enumerate().filter(|(l, _)| kept[*l]) {
+            let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
+            let pixel = Vec2::new(chunk[l] as f32 + 0.5, row.y as f32 + 0.5);
+            sample.colour = s.shaded(sample.colour, sample.alpha, p, pixel, row.slice, || s.gradient(p));
+        }
+    }
+}
+
+/// What `LANES` pixels `chunk` add to the buffer ([`own_lanes`]).
+#[inline(always)]
+fn own_batch<T: Voxel>(
+    s: &Sampler<T>,
+    row: &Row,
+    chunk: &[u32],
+    deeper: f32,
+    (lut, own): (&[[f32; 4]], &[f32]),
+    out: &mut Vec<f32>,
+) {
+    let idx = lane_points(row, chunk, Some(deeper));
+    let (i0, i1, f) = s.table_positions(&idx, lut.len());
+    let kept = s.kept_lanes(&idx);
+    out.extend((0..LANES).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
 }
 
 /// [`Sampler::row_owns`] `LANES` pixels at a time from the corrected table
@@ -116,10 +138,7 @@ fn own_lanes<T: Voxel>(
 ) {
     let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
     for chunk in full.chunks_exact(LANES) {
-        let idx = lane_points(row, chunk, Some(deeper));
-        let (i0, i1, f) = s.table_positions(&idx, lut.len());
-        let kept = s.kept_lanes(&idx);
-        out.extend((0..LANES).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
+        own_batch(s, row, chunk, deeper, (lut, own), out);
     }
     out.extend(rest.iter().map(|&x| s.row_own(row, x, deeper)));
 }
