@@ -55,9 +55,9 @@ pub const LANES: usize = 8;
 /// start + step · x (+ (deeper_start + deeper_step · x) · deeper), as
 /// `Sampler::row_samples` and `row_owns` take them one by one.
 #[inline(always)]
-fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
-    let mut idx = [[0.0f32; LANES]; 3];
-    for l in 0..LANES {
+fn lane_points<const L: usize>(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<L> {
+    let mut idx = [[0.0f32; L]; 3];
+    for l in 0..L {
         let x = xs[l] as f32;
         let mut p = row.start + row.step * x;
         if let Some(d) = deeper {
@@ -75,22 +75,30 @@ fn lane_points(row: &Row, xs: &[u32], deeper: Option<f32>) -> Lanes<LANES> {
 fn classified_lanes<T: Voxel>(s: &Sampler<T>, row: &Row, xs: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
     let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
     for chunk in full.chunks_exact(LANES) {
-        classified_batch(s, row, chunk, lut, out);
+        classified_batch::<T, LANES>(s, row, chunk, lut, out);
     }
-    // The last few one by one (the same arithmetic): a batch would take
-    // all its lanes' work for them (filled up with the last pixel, a batch
-    // from 4 took more instructions than 4 to 7 samples one by one).
-    out.extend(rest.iter().map(|&x| s.row_sample(row, x)));
+    // The last few one lane at a time: a batch would take all its lanes'
+    // work for them (filled up with the last pixel, a batch from 4 took
+    // more instructions than 4 to 7 one by one; batches of 4 for them, too).
+    for x in rest {
+        classified_batch::<T, 1>(s, row, std::slice::from_ref(x), lut, out);
+    }
 }
 
-/// The samples of `LANES` pixels `chunk` ([`classified_lanes`]).
+/// The samples of the `L` pixels `chunk` ([`classified_lanes`]).
 #[inline(always)]
-fn classified_batch<T: Voxel>(s: &Sampler<T>, row: &Row, chunk: &[u32], lut: &[[f32; 4]], out: &mut Vec<Sample>) {
-    let idx = lane_points(row, chunk, None);
+fn classified_batch<T: Voxel, const L: usize>(
+    s: &Sampler<T>,
+    row: &Row,
+    chunk: &[u32],
+    lut: &[[f32; 4]],
+    out: &mut Vec<Sample>,
+) {
+    let idx = lane_points::<L>(row, chunk, None);
     let (i0, i1, f) = s.table_positions(&idx, lut.len());
     let kept = s.kept_lanes(&idx);
     let first = out.len();
-    for l in 0..LANES {
+    for l in 0..L {
         out.push(if kept[l] {
             let c = Vec4::from_array(lut[i0[l]]) * (1.0 - f[l]) + Vec4::from_array(lut[i1[l]]) * f[l];
             let own = s.own_occlusion.as_ref().map_or(0.0, |t| t[i0[l]] * (1.0 - f[l]) + t[i1[l]] * f[l]);
@@ -109,9 +117,9 @@ fn classified_batch<T: Voxel>(s: &Sampler<T>, row: &Row, chunk: &[u32], lut: &[[
     }
 }
 
-/// What `LANES` pixels `chunk` add to the buffer ([`own_lanes`]).
+/// What the `L` pixels `chunk` add to the buffer ([`own_lanes`]).
 #[inline(always)]
-fn own_batch<T: Voxel>(
+fn own_batch<T: Voxel, const L: usize>(
     s: &Sampler<T>,
     row: &Row,
     chunk: &[u32],
@@ -119,10 +127,10 @@ fn own_batch<T: Voxel>(
     (lut, own): (&[[f32; 4]], &[f32]),
     out: &mut Vec<f32>,
 ) {
-    let idx = lane_points(row, chunk, Some(deeper));
+    let idx = lane_points::<L>(row, chunk, Some(deeper));
     let (i0, i1, f) = s.table_positions(&idx, lut.len());
     let kept = s.kept_lanes(&idx);
-    out.extend((0..LANES).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
+    out.extend((0..L).map(|l| if kept[l] { own[i0[l]] * (1.0 - f[l]) + own[i1[l]] * f[l] } else { 0.0 }));
 }
 
 /// [`Sampler::row_owns`] `LANES` pixels at a time from the corrected table
@@ -138,9 +146,11 @@ fn own_lanes<T: Voxel>(
 ) {
     let (full, rest) = xs.split_at(xs.len() / LANES * LANES);
     for chunk in full.chunks_exact(LANES) {
-        own_batch(s, row, chunk, deeper, (lut, own), out);
+        own_batch::<T, LANES>(s, row, chunk, deeper, (lut, own), out);
     }
-    out.extend(rest.iter().map(|&x| s.row_own(row, x, deeper)));
+    for x in rest {
+        own_batch::<T, 1>(s, row, std::slice::from_ref(x), deeper, (lut, own), out);
+    }
 }
 
 /// One row of pixels on one slice: index point = start + step · x; one
@@ -352,12 +362,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// `physical_value` at each lane's point, placed in the transfer
     /// function's table of `len` entries (`transfer::table_position`).
     #[inline(always)]
-    fn table_positions(&self, idx: &Lanes<LANES>, len: usize) -> ([usize; LANES], [usize; LANES], [f32; LANES]) {
+    fn table_positions<const L: usize>(&self, idx: &Lanes<L>, len: usize) -> ([usize; L], [usize; L], [f32; L]) {
         let stored = self.grid.stored_lanes(idx);
         let m = &self.plan.value_map;
         let last = (len - 1) as f32;
-        let (mut i0, mut i1, mut f) = ([0usize; LANES], [0usize; LANES], [0.0f32; LANES]);
-        for l in 0..LANES {
+        let (mut i0, mut i1, mut f) = ([0usize; L], [0usize; L], [0.0f32; L]);
+        for l in 0..L {
             // (A NaN voxel reads the first entry: max before min.)
             let u = ((stored[l] * m.slope + m.intercept - m.lut_min) * m.lut_scale).max(0.0).min(last);
             let (first, i) = crate::volume::floor_small(u);
@@ -368,7 +378,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// Whether each lane's point is inside the volume and kept by the clipping.
     #[inline(always)]
-    fn kept_lanes(&self, idx: &Lanes<LANES>) -> [bool; LANES] {
+    fn kept_lanes<const L: usize>(&self, idx: &Lanes<L>) -> [bool; L] {
         std::array::from_fn(|l| {
             let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
             self.inside(p) && !self.clipped(p)
