@@ -145,15 +145,19 @@ impl Occupancy<'_> {
         runs: &mut Vec<std::ops::Range<u32>>,
     ) {
         runs.clear();
-        self.walk(start, step, span, |brick, run| {
-            if self.visible[brick] {
+        self.walk(
+            start,
+            step,
+            span,
+            |brick| self.visible[brick],
+            |_, run| {
                 match runs.last_mut() {
                     Some(last) if last.end >= run.start => last.end = last.end.max(run.end),
                     _ => runs.push(run),
                 }
-            }
-            true
-        });
+                true
+            },
+        );
     }
 
     /// The first visible run of the line start + step · x for x in `span`
@@ -165,12 +169,16 @@ impl Occupancy<'_> {
         span: std::ops::Range<u32>,
     ) -> Option<std::ops::Range<u32>> {
         let mut first = None;
-        self.walk(start, step, span, |brick, run| {
-            if self.visible[brick] {
+        self.walk(
+            start,
+            step,
+            span,
+            |brick| self.visible[brick],
+            |_, run| {
                 first = Some(run);
-            }
-            first.is_none()
-        });
+                false
+            },
+        );
         first
     }
 
@@ -186,14 +194,15 @@ impl Occupancy<'_> {
 
     /// Walks the line start + step · t for t in `span` from brick to brick
     /// (Amanatides–Woo), calling `visit(brick, run)` with the whole t of
-    /// each brick it crosses, in order, until `visit` says stop. Each run is
-    /// widened by one at both ends, so rounding at a boundary can only give
-    /// a t to two bricks, never to none.
+    /// each brick it crosses that is `wanted`, in order, until `visit` says
+    /// stop. Each run is widened by one at both ends, so rounding at a
+    /// boundary can only give a t to two bricks, never to none.
     pub fn walk(
         &self,
         start: Vec3,
         step: Vec3,
         span: std::ops::Range<u32>,
+        wanted: impl Fn(usize) -> bool,
         mut visit: impl FnMut(usize, std::ops::Range<u32>) -> bool,
     ) {
         if span.is_empty() {
@@ -225,11 +234,21 @@ impl Occupancy<'_> {
         let mut t = x0;
         let end = span.end as f32;
         while t < end {
-            let k = (0..3).min_by(|&a, &b| t_next[a].total_cmp(&t_next[b])).unwrap_or(0);
+            // The axis whose boundary comes first (the lowest on ties).
+            let k = match (t_next[0] <= t_next[1], t_next[0] <= t_next[2], t_next[1] <= t_next[2]) {
+                (true, true, _) => 0,
+                (false, _, true) => 1,
+                _ => 2,
+            };
             let exit = t_next[k].min(end);
-            let a = ((t - 1.0).max(x0) as u32).max(span.start);
-            let b = ((exit + 2.0).min(end) as u32).min(span.end);
-            if !visit(brick as usize, a..b) || exit >= end {
+            if wanted(brick as usize) {
+                let a = ((t - 1.0).max(x0) as u32).max(span.start);
+                let b = ((exit + 2.0).min(end) as u32).min(span.end);
+                if !visit(brick as usize, a..b) {
+                    return;
+                }
+            }
+            if exit >= end {
                 return;
             }
             // Into the next brick along axis k; past the grid's last brick

@@ -232,18 +232,21 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let visible = self.occupancy.visible_bricks();
         let mut end = slices.start;
         let ts = (n - slices.end).max(span.start)..(n - slices.start).min(span.end);
-        self.occupancy.walk(last, back, ts, |brick, run| {
-            if !visible[brick] {
-                return true;
-            }
-            for i in run.map(|t| n - 1 - t).filter(|i| slices.contains(i)) {
-                if self.row_sample(&self.row(y, i), x).alpha > 0.0 {
-                    end = end.max(i + 1);
-                    return false;
+        self.occupancy.walk(
+            last,
+            back,
+            ts,
+            |brick| visible[brick],
+            |_, run| {
+                for i in run.map(|t| n - 1 - t).filter(|i| slices.contains(i)) {
+                    if self.row_sample(&self.row(y, i), x).alpha > 0.0 {
+                        end = end.max(i + 1);
+                        return false;
+                    }
                 }
-            }
-            true
-        });
+                true
+            },
+        );
         end
     }
 
@@ -605,18 +608,24 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let m = &self.plan.value_map;
         let leaping = m.slope > 0.0;
         let mut best = f32::NEG_INFINITY;
-        self.occupancy.walk(start, step, slices, |brick, run| {
-            if leaping && self.occupancy.brick_max(brick) * m.slope + m.intercept <= best {
-                return true;
-            }
-            for i in run {
-                let idx = start + step * i as f32;
-                if self.inside(idx) && !self.clipped(idx) {
-                    best = best.max(self.physical(idx));
+        self.occupancy.walk(
+            start,
+            step,
+            slices,
+            |_| true,
+            |brick, run| {
+                if leaping && self.occupancy.brick_max(brick) * m.slope + m.intercept <= best {
+                    return true;
                 }
-            }
-            !(leaping && best >= ceiling)
-        });
+                for i in run {
+                    let idx = start + step * i as f32;
+                    if self.inside(idx) && !self.clipped(idx) {
+                        best = best.max(self.physical(idx));
+                    }
+                }
+                !(leaping && best >= ceiling)
+            },
+        );
         best
     }
 
