@@ -182,7 +182,7 @@ fn slices<T: Voxel>(
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
-    let mut open = skipping.then(|| Open::of(visible.ends, w as u32));
+    let mut open = skipping.then(|| Open::of(visible.ends));
     let visible = visible.rects;
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
@@ -243,7 +243,7 @@ fn slices<T: Voxel>(
             }
         }
         // Nothing that can still show reads what is left: the pass is drawn.
-        if open.as_mut().is_some_and(|open| !open.after(step, &rgba, s)) {
+        if open.as_mut().is_some_and(|open| !open.after(step, &rgba)) {
             break;
         }
     }
@@ -466,50 +466,35 @@ impl Visible {
 }
 
 /// The pixels that may still show a sample, drawn front to back with
-/// skipping: those not saturated with a sample of some opacity ahead. Once
-/// none is left, no later sample shows and nothing that shows reads the
-/// opacity buffer: the pass is drawn (the image is the one that drawing
+/// skipping: those not saturated with a visible brick ahead on their ray.
+/// Once none is left, no later sample shows and nothing that shows reads
+/// the opacity buffer: the pass is drawn (the image is the one that drawing
 /// every slice gives, to the bit). A pixel once closed stays closed
 /// (saturation and the slices only go on), so each is dropped once.
+/// (Telling the last pixels their last sample with opacity, sampled along
+/// their rays between slices, ended the head's pass 90 slices sooner but
+/// cost the gecko's frame half as much again: measured and dropped.)
 struct Open {
     /// The pixels not yet found closed, canvas indices.
     pixels: Vec<u32>,
-    /// Per canvas pixel, the end of the slices that may hold its last
-    /// sample with opacity: first its ray's last visible brick
-    /// (`Visible::ends`), then, once the pixel is the one that keeps the
-    /// pass open, its last such sample itself (`exact`).
+    /// Per canvas pixel, the end of the slices whose samples may lie in
+    /// a visible brick (`Visible::ends`).
     ends: Vec<u32>,
-    exact: Vec<bool>,
-    width: u32,
 }
 
 impl Open {
     /// Every pixel with a visible brick somewhere (`Visible::ends`).
-    fn of(ends: Vec<u32>, width: u32) -> Open {
-        let mut pixels: Vec<u32> = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
-        // The deepest first: the pixel told its last sample is the one that
-        // may keep the pass open longest, and a pixel whose bricks end
-        // sooner is told only what lies between the step and their end.
-        pixels.sort_by_key(|&p| ends[p as usize]);
-        Open { pixels, exact: vec![false; ends.len()], ends, width }
+    fn of(ends: Vec<u32>) -> Open {
+        let pixels = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
+        Open { pixels, ends }
     }
 
     /// Whether a pixel may show a sample after `step`: drops closed ones
-    /// until it finds one that does. A pixel open by its bricks alone is
-    /// first told its last sample with opacity: the rays that pass
-    /// visible bricks but miss what is in them (around an object's
-    /// outline) would keep the pass open to their bricks' end.
-    fn after<T: Voxel>(&mut self, step: u32, rgba: &[Vec4], s: &Sampler<T>) -> bool {
+    /// until it finds one that may.
+    fn after(&mut self, step: u32, rgba: &[Vec4]) -> bool {
         while let Some(&p) = self.pixels.last() {
-            let p = p as usize;
-            if self.ends[p] > step + 1 && rgba[p].w < SATURATED {
-                if self.exact[p] {
-                    return true;
-                }
-                let (x, y) = (p as u32 % self.width, p as u32 / self.width);
-                self.ends[p] = s.opacity_end(x, y, step + 1..self.ends[p]);
-                self.exact[p] = true;
-                continue;
+            if self.ends[p as usize] > step + 1 && rgba[p as usize].w < SATURATED {
+                return true;
             }
             self.pixels.pop();
         }
@@ -1313,9 +1298,10 @@ mod tests {
     }
 
     /// A pass drawn front to back stays open exactly while a pixel not
-    /// saturated has a sample with opacity ahead.
+    /// saturated has a visible brick ahead, which holds its last sample
+    /// with opacity.
     #[test]
-    fn a_pass_is_open_while_an_unsaturated_pixel_has_a_sample_with_opacity_ahead() {
+    fn a_pass_is_open_while_an_unsaturated_pixel_has_a_visible_brick_ahead() {
         let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
         let tf = TransferFunction::default_for(v.modality(), v.value_range());
         let lut = tf.bake(v.value_range(), LUT_SIZE);
@@ -1334,9 +1320,17 @@ mod tests {
                     .max()
                     .expect("the clear half shows something");
                 assert!(last + 1 < plan.slice_count, "the scene reaches the last slice");
-                let mut open = Open::of(Visible::of(&s, &plan).ends, w);
+                let ends = Visible::of(&s, &plan).ends;
+                // The pass ends once every clear pixel is past its last visible brick.
+                let beyond = (0..w * h).filter(|p| p % w >= w / 2).map(|p| ends[p as usize]).max().unwrap_or(0);
+                assert!(beyond > last, "a pixel's end lies beyond its last sample with opacity");
+                let mut open = Open::of(ends);
                 for step in 0..plan.slice_count {
-                    assert_eq!(open.after(step, &rgba, &s), step < last, "step {step}, last opaque sample {last}");
+                    assert_eq!(
+                        open.after(step, &rgba),
+                        step + 1 < beyond,
+                        "step {step}, last visible brick ends {beyond}"
+                    );
                 }
             });
         }

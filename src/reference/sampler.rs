@@ -223,33 +223,6 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.occupancy.first_visible_run(last, back, span).map_or(0, |r| (n - r.start + 1).min(n))
     }
 
-    /// The end of the slices in `slices` on which pixel (x, y)'s sample has
-    /// opacity (`slices.start`: none), each sample taken as its row takes it;
-    /// from the back, visible bricks only.
-    pub fn opacity_end(&self, x: u32, y: u32, slices: std::ops::Range<u32>) -> u32 {
-        let n = self.plan.slice_count;
-        let (last, back, span) = self.ray_backwards(x, y);
-        let visible = self.occupancy.visible_bricks();
-        let mut end = slices.start;
-        let ts = (n - slices.end).max(span.start)..(n - slices.start).min(span.end);
-        self.occupancy.walk(
-            last,
-            back,
-            ts,
-            |brick| visible[brick],
-            |_, run| {
-                for i in run.map(|t| n - 1 - t).filter(|i| slices.contains(i)) {
-                    if self.row_sample(&self.row(y, i), x).alpha > 0.0 {
-                        end = end.max(i + 1);
-                        return false;
-                    }
-                }
-                true
-            },
-        );
-        end
-    }
-
     /// Pixel (x, y)'s ray from the last slice to the first: its sample on
     /// the last slice, the step to the slice before (t = n − 1 − slice), and
     /// the t that may lie inside the volume.
