@@ -176,13 +176,13 @@ fn slices<T: Voxel>(
     let rect = plan.footprint;
     let mut rgba = vec![Vec4::ZERO; w * h];
     let model = plan.occlusion_model(pass);
-    let visible = Visible::of(s, plan);
+    let visible = Visible::of(plan, s.occupancy());
     let mut buffer = occlusion.then(|| LightFrame::new(plan, pass));
     let (traversal, share) = (pass.traversal, pass.share);
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
-    let mut open = skipping.then(|| Open::of(visible.ends));
+    let mut open = skipping.then(|| Open::of(s, visible.ends, w));
     let visible = visible.rects;
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
@@ -395,19 +395,18 @@ fn clear_outside(buffer: &mut [f32], width: usize, from: &PixelRect, to: &PixelR
 struct Visible {
     /// Per slice, the pixels (`None`: none).
     rects: Vec<Option<PixelRect>>,
-    /// Per canvas pixel, the end of the slices where it may (0: none),
-    /// along its ray.
+    /// Per canvas pixel, the end of the slices where it may (0: none).
     ends: Vec<u32>,
 }
 
 impl Visible {
-    fn of<T: Voxel>(s: &Sampler<T>, plan: &FramePlan) -> Visible {
+    fn of(plan: &FramePlan, occupancy: &Occupancy<'_>) -> Visible {
         let mut rects: Vec<Option<PixelRect>> = vec![None; plan.slice_count as usize];
         let w = plan.canvas.width as usize;
         let mut ends = vec![0; w * plan.canvas.height as usize];
         let view_from_index = plan.index_from_view.inverse();
         let full = plan.footprint;
-        for (lo, hi) in s.occupancy().visible_boxes() {
+        for (lo, hi) in occupancy.visible_boxes() {
             let corners = (0..8).map(|c| {
                 let pick = |bit: u32, a: f32, b: f32| if c & bit == 0 { a } else { b };
                 let idx = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
@@ -455,12 +454,6 @@ impl Visible {
                 }
             }
         }
-        // Where a box's projection may reach, the pixel's own ray says.
-        ends.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            for (x, end) in row.iter_mut().enumerate().filter(|(_, end)| **end > 0) {
-                *end = s.visible_end(x as u32, y as u32);
-            }
-        });
         Visible { rects, ends }
     }
 }
@@ -478,13 +471,21 @@ struct Open {
     /// The pixels not yet found closed, canvas indices.
     pixels: Vec<u32>,
     /// Per canvas pixel, the end of the slices whose samples may lie in
-    /// a visible brick (`Visible::ends`).
+    /// a visible brick along its ray.
     ends: Vec<u32>,
 }
 
 impl Open {
-    /// Every pixel with a visible brick somewhere (`Visible::ends`).
-    fn of(ends: Vec<u32>) -> Open {
+    /// Every pixel with a visible brick somewhere: where the boxes'
+    /// projection reaches (`Visible::ends`, canvas rows of `width`), its
+    /// own ray, walked, says where the bricks end (the two bounds' nearer).
+    /// Only passes that can end early walk them.
+    fn of<T: Voxel>(s: &Sampler<T>, mut ends: Vec<u32>, width: usize) -> Open {
+        ends.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            for (x, end) in row.iter_mut().enumerate().filter(|(_, end)| **end > 0) {
+                *end = (*end).min(s.visible_end(x as u32, y as u32));
+            }
+        });
         let pixels = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
         Open { pixels, ends }
     }
@@ -1320,11 +1321,10 @@ mod tests {
                     .max()
                     .expect("the clear half shows something");
                 assert!(last + 1 < plan.slice_count, "the scene reaches the last slice");
-                let ends = Visible::of(&s, &plan).ends;
+                let mut open = Open::of(&s, Visible::of(&plan, &occupancy).ends, w as usize);
                 // The pass ends once every clear pixel is past its last visible brick.
-                let beyond = (0..w * h).filter(|p| p % w >= w / 2).map(|p| ends[p as usize]).max().unwrap_or(0);
+                let beyond = (0..w * h).filter(|p| p % w >= w / 2).map(|p| open.ends[p as usize]).max().unwrap_or(0);
                 assert!(beyond > last, "a pixel's end lies beyond its last sample with opacity");
-                let mut open = Open::of(ends);
                 for step in 0..plan.slice_count {
                     assert_eq!(
                         open.after(step, &rgba),

@@ -316,7 +316,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
     }
 
-    /// One pixel's [`Sampler::row_owns`].
+    /// One pixel's [`Sampler::row_owns`] where the lanes do not apply (no
+    /// corrected table: perspective, gradient opacity).
     #[inline(always)]
     fn row_own(&self, row: &Row, x: u32, deeper: f32) -> f32 {
         let x_f = x as f32;
@@ -324,15 +325,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         if !self.inside(idx) || self.clipped(idx) {
             return 0.0;
         }
-        match (&self.corrected, &self.own_occlusion) {
-            (Some(lut), Some(own)) => {
-                let m = &self.plan.value_map;
-                let (i0, i1, f) =
-                    crate::transfer::table_position((self.physical(idx) - m.lut_min) * m.lut_scale, lut.len());
-                own[i0] * (1.0 - f) + own[i1] * f
-            }
-            _ => self.classified_sample(idx, Vec2::new(x_f + 0.5, row.y as f32 + 0.5), row.slice).own,
-        }
+        self.classified_sample(idx, Vec2::new(x_f + 0.5, row.y as f32 + 0.5), row.slice).own
     }
 
     /// `physical_value` at each lane's point, placed in the transfer
