@@ -182,7 +182,7 @@ fn slices<T: Voxel>(
     // Pixels saturate drawn front to back only: back to front, a
     // saturated pixel's later samples lie in front of it.
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
-    let mut open = skipping.then(|| Open::of(s, visible.ends, w));
+    let mut open = skipping.then(|| Open::of(s, visible.ends, w, occlusion));
     let visible = visible.rects;
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
@@ -243,7 +243,7 @@ fn slices<T: Voxel>(
             }
         }
         // Nothing that can still show reads what is left: the pass is drawn.
-        if open.as_mut().is_some_and(|open| !open.after(step, &rgba)) {
+        if open.as_mut().is_some_and(|open| !open.after(s, step, &rgba)) {
             break;
         }
     }
@@ -470,36 +470,87 @@ impl Visible {
 struct Open {
     /// The pixels not yet found closed, canvas indices.
     pixels: Vec<u32>,
-    /// Per canvas pixel, the end of the slices whose samples may lie in
-    /// a visible brick along its ray.
+    /// Per canvas pixel, the end of the slices whose samples may show along
+    /// its ray: where its visible bricks end, then where its cells do.
     ends: Vec<u32>,
+    /// Canvas pixels per row.
+    width: usize,
+    /// Once no more pixels than this are open (checked every
+    /// [`REFINE_EVERY`] slices), their ends are found to the cells of their
+    /// rays ([`Sampler::shown_end`]); 0 once done. The rays around an
+    /// object's outline pass visible bricks but miss what shows in them;
+    /// by then they are most of what keeps the pass open, and few.
+    refine_at: usize,
 }
+
+/// Slices between counts of the open pixels, until their ends are refined.
+const REFINE_EVERY: u32 = 8;
+
+/// The share of the pixels first open at which the rest are refined: the
+/// head's pass is then mostly its outline's rays (a few thousand); the
+/// gecko's, whose pixels stay open to its last slices, never refines.
+const REFINE_SHARE: usize = 8;
 
 impl Open {
     /// Every pixel with a visible brick somewhere: where the boxes'
     /// projection reaches (`Visible::ends`, canvas rows of `width`), its
     /// own ray, walked, says where the bricks end (the two bounds' nearer).
-    /// Only passes that can end early walk them.
-    fn of<T: Voxel>(s: &Sampler<T>, mut ends: Vec<u32>, width: usize) -> Open {
+    /// Only passes that can end early walk them; those `refining` find the
+    /// last open pixels' ends to their cells too: passes with occlusion,
+    /// where each slice costs the buffer's work over the whole footprint
+    /// however few pixels are open (a plain pass's last slices cost those
+    /// pixels' samples, less than walking their rays again).
+    fn of<T: Voxel>(s: &Sampler<T>, mut ends: Vec<u32>, width: usize, refining: bool) -> Open {
         ends.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
             for (x, end) in row.iter_mut().enumerate().filter(|(_, end)| **end > 0) {
                 *end = (*end).min(s.visible_end(x as u32, y as u32));
             }
         });
-        let pixels = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
-        Open { pixels, ends }
+        let pixels: Vec<u32> = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
+        let refine_at = if refining { pixels.len() / REFINE_SHARE } else { 0 };
+        Open { pixels, ends, width, refine_at }
+    }
+
+    /// Whether pixel `p` may show a sample after `step`.
+    fn may_show(&self, p: u32, step: u32, rgba: &[Vec4]) -> bool {
+        self.ends[p as usize] > step + 1 && rgba[p as usize].w < SATURATED
     }
 
     /// Whether a pixel may show a sample after `step`: drops closed ones
     /// until it finds one that may.
-    fn after(&mut self, step: u32, rgba: &[Vec4]) -> bool {
+    fn after<T: Voxel>(&mut self, s: &Sampler<T>, step: u32, rgba: &[Vec4]) -> bool {
+        if self.refine_at > 0 && step.is_multiple_of(REFINE_EVERY) {
+            // Counted on every 16th candidate first: the gecko's 100 000
+            // stay open, and counting them all was 3 % of its frame.
+            let sampled = self.pixels.iter().step_by(16).filter(|&&p| self.may_show(p, step, rgba)).count();
+            if sampled * 16 <= self.refine_at * 2 {
+                let mut pixels = std::mem::take(&mut self.pixels);
+                pixels.retain(|&p| self.may_show(p, step, rgba));
+                if pixels.len() <= self.refine_at {
+                    self.refine(s, &pixels);
+                }
+                self.pixels = pixels;
+            }
+        }
         while let Some(&p) = self.pixels.last() {
-            if self.ends[p as usize] > step + 1 && rgba[p as usize].w < SATURATED {
+            if self.may_show(p, step, rgba) {
                 return true;
             }
             self.pixels.pop();
         }
         false
+    }
+
+    /// `pixels`' ends found to the cells of their rays.
+    fn refine<T: Voxel>(&mut self, s: &Sampler<T>, pixels: &[u32]) {
+        let groups = occupancy::Groups::of(s.occupancy());
+        let w = self.width as u32;
+        let ends: Vec<u32> = pixels.par_iter().map(|&p| s.shown_end(p % w, p / w, &groups)).collect();
+        for (&p, end) in pixels.iter().zip(ends) {
+            let kept = &mut self.ends[p as usize];
+            *kept = (*kept).min(end);
+        }
+        self.refine_at = 0;
     }
 }
 
@@ -1263,7 +1314,8 @@ mod tests {
 
     /// A pixel's `visible_end` bounds its samples in visible bricks: on
     /// every slice from it on, the pixel's sample lies outside the volume
-    /// or in a transparent brick (so its pass may end there).
+    /// or in a transparent brick (so its pass may end there). Its
+    /// `shown_end` bounds its samples with opacity, and is tighter.
     #[test]
     fn no_visible_sample_lies_beyond_a_pixels_visible_end() {
         let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
@@ -1276,11 +1328,14 @@ mod tests {
         {
             let plan = FramePlan::for_volume(&v, &FrameParams { width: 48, height: 40, camera, ..Default::default() });
             let occupancy = bricks.classify(&lut, &plan.value_map);
+            let groups = occupancy::Groups::of(&occupancy);
             crate::with_voxels!(v.voxels(), |values| {
                 let s = Sampler::new(values, &lut, None, None, &occupancy, &plan, None);
-                let (mut ended, mut visible) = (0, 0);
+                let (mut ended, mut visible, mut tighter) = (0, 0, 0);
                 for (x, y) in (0..48).flat_map(|x| (0..40).map(move |y| (x, y))) {
-                    let end = s.visible_end(x, y);
+                    let (end, shown_end) = (s.visible_end(x, y), s.shown_end(x, y, &groups));
+                    assert!(shown_end <= end, "pixel ({x}, {y}): cells end {shown_end} after bricks {end}");
+                    tighter += u32::from(shown_end < end);
                     let sample = |i: u32| s.index_point_of(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), i);
                     let last_visible = (0..plan.slice_count).rev().find(|&i| {
                         let idx = sample(i);
@@ -1291,18 +1346,23 @@ mod tests {
                         visible += 1;
                         ended += u32::from(end < plan.slice_count);
                     }
+                    if let Some(i) = (0..plan.slice_count).rev().find(|&i| s.sample_alpha(x, y, i) > 0.0) {
+                        assert!(i < shown_end, "pixel ({x}, {y}): slice {i} has opacity, cells end {shown_end}");
+                    }
                 }
-                // Not vacuous: visible pixels, many ending before the last slice.
+                // Not vacuous: visible pixels, many ending before the last
+                // slice, and cells ending before bricks.
                 assert!(visible > 100 && ended * 4 > visible, "{visible} visible, {ended} end early");
+                assert!(tighter * 10 > visible, "{tighter} of {visible} end sooner by their cells");
             });
         }
     }
 
     /// A pass drawn front to back stays open exactly while a pixel not
-    /// saturated has a visible brick ahead, which holds its last sample
-    /// with opacity.
+    /// saturated may show a sample ahead (by its bricks, then, once few are
+    /// left, by its cells): never before its last sample with opacity.
     #[test]
-    fn a_pass_is_open_while_an_unsaturated_pixel_has_a_visible_brick_ahead() {
+    fn a_pass_is_open_while_an_unsaturated_pixel_may_show_a_sample_ahead() {
         let v = PhantomKind::ShadowScene.generate([40, 36, 44]);
         let tf = TransferFunction::default_for(v.modality(), v.value_range());
         let lut = tf.bake(v.value_range(), LUT_SIZE);
@@ -1321,17 +1381,18 @@ mod tests {
                     .max()
                     .expect("the clear half shows something");
                 assert!(last + 1 < plan.slice_count, "the scene reaches the last slice");
-                let mut open = Open::of(&s, Visible::of(&plan, &occupancy).ends, w as usize);
-                // The pass ends once every clear pixel is past its last visible brick.
-                let beyond = (0..w * h).filter(|p| p % w >= w / 2).map(|p| open.ends[p as usize]).max().unwrap_or(0);
-                assert!(beyond > last, "a pixel's end lies beyond its last sample with opacity");
+                let mut open = Open::of(&s, Visible::of(&plan, &occupancy).ends, w as usize, true);
+                let beyond = |open: &Open| (0..w * h).filter(|p| p % w >= w / 2).map(|p| open.ends[p as usize]).max();
+                let bricks_end = beyond(&open).unwrap_or(0);
+                let mut refined = false;
                 for step in 0..plan.slice_count {
-                    assert_eq!(
-                        open.after(step, &rgba),
-                        step + 1 < beyond,
-                        "step {step}, last visible brick ends {beyond}"
-                    );
+                    let is_open = open.after(&s, step, &rgba);
+                    refined |= open.refine_at == 0;
+                    let end = beyond(&open).unwrap_or(0);
+                    assert_eq!(is_open, step + 1 < end, "step {step}, the clear pixels' ends {end}");
+                    assert!(is_open || step >= last, "step {step}: closed before slice {last} is drawn");
                 }
+                assert!(refined, "the last open pixels' ends were refined (first {bricks_end})");
             });
         }
     }

@@ -10,8 +10,9 @@
 
 use crate::frame::ValueMap;
 use crate::volume::Voxel;
-use glam::Vec3;
+use glam::{UVec3, Vec3};
 use rayon::prelude::*;
+use std::sync::OnceLock;
 
 /// Cells per brick edge along the finest axis.
 pub const BRICK: usize = 8;
@@ -42,6 +43,7 @@ pub struct ValueBricks {
 pub struct Occupancy<'a> {
     values: &'a ValueBricks,
     visible: Vec<bool>,
+    opaque: Opaque,
 }
 
 impl ValueBricks {
@@ -92,27 +94,46 @@ impl ValueBricks {
         ValueBricks { size: [BRICK; 3], bricks, max_index, ranges }
     }
 
-    /// Classifies every brick: visible when some lookup-table entry that a
-    /// value in its range can reach (interpolation included) has opacity > 0.
+    /// Classifies every brick: visible when a value in its range may be
+    /// ([`Opaque::any`]).
     pub fn classify(&self, lut: &[[f32; 4]], map: &ValueMap) -> Occupancy<'_> {
-        // opaque_before[n]: how many of the first n entries have opacity > 0.
-        let mut opaque_before = Vec::with_capacity(lut.len() + 1);
-        opaque_before.push(0u32);
+        let opaque = Opaque::of(lut, map);
+        let visible = self.ranges.iter().map(|&(lo, hi)| opaque.any(lo, hi)).collect();
+        Occupancy { values: self, visible, opaque }
+    }
+}
+
+/// Which stored values a transfer function can show.
+struct Opaque {
+    /// before[n]: how many of the first n entries have opacity > 0.
+    before: Vec<u32>,
+    map: ValueMap,
+}
+
+impl Opaque {
+    fn of(lut: &[[f32; 4]], map: &ValueMap) -> Opaque {
+        let mut before = Vec::with_capacity(lut.len() + 1);
+        before.push(0u32);
         for entry in lut {
-            opaque_before.push(opaque_before.last().unwrap() + (entry[3] > 0.0) as u32);
+            before.push(before.last().unwrap() + (entry[3] > 0.0) as u32);
         }
-        let last = (lut.len() - 1) as f32;
+        Opaque { before, map: *map }
+    }
+
+    /// Whether a sample whose stored value lies in lo..=hi can have
+    /// opacity > 0: some lookup-table entry the range reaches
+    /// (interpolation included) has.
+    fn any(&self, lo: f32, hi: f32) -> bool {
+        let (map, entries) = (&self.map, self.before.len() - 1);
+        let last = (entries - 1) as f32;
         let entry = |stored: f32| ((stored * map.slope + map.intercept - map.lut_min) * map.lut_scale).clamp(0.0, last);
-        let visible = self
-            .ranges
-            .iter()
-            .map(|&(lo, hi)| {
-                let (a, b) = (entry(lo), entry(hi));
-                let (first, end) = (a.min(b).floor() as usize, (a.max(b).ceil() as usize + 1).min(lut.len()));
-                opaque_before[end] > opaque_before[first]
-            })
-            .collect();
-        Occupancy { values: self, visible }
+        let (a, b) = (entry(lo), entry(hi));
+        let (low, high) = (a.min(b), a.max(b));
+        // Floor and ceiling of positions ≥ 0 by truncation (without SSE4.1
+        // `floor` is a call into libm, and rays test many samples).
+        let (first, below_high) = (low as usize, high as usize);
+        let end = (below_high + (high > below_high as f32) as usize + 1).min(entries);
+        self.before[end] > self.before[first]
     }
 }
 
@@ -282,6 +303,124 @@ impl Occupancy<'_> {
     #[cfg(test)]
     pub fn visible(&self, idx: Vec3) -> bool {
         self.visible[self.brick(idx)]
+    }
+}
+
+/// Groups of cells per brick edge, at most: which groups of a brick may
+/// show fits a 64-bit mask (bit gx + 4 (gy + 4 gz)).
+const GROUPS: usize = 4;
+
+/// The visible bricks' cells in groups of up to [`GROUPS`] per axis (2³
+/// cells in a brick of 8³), and which groups may show, each brick's found
+/// when a ray first asks: a ray is tested against the cells it crosses,
+/// not against its bricks' boxes, which hold far more.
+pub struct Groups<'o, 'a> {
+    occupancy: &'o Occupancy<'a>,
+    /// Cells per group along each axis.
+    size: [usize; 3],
+    /// Per axis and cell: its brick's part of the brick index, and its
+    /// group's part of the bit.
+    brick_part: [Vec<u32>; 3],
+    group_part: [Vec<u8>; 3],
+    masks: Vec<OnceLock<u64>>,
+}
+
+impl<'o, 'a> Groups<'o, 'a> {
+    pub fn of(occupancy: &'o Occupancy<'a>) -> Groups<'o, 'a> {
+        let ValueBricks { size: brick, bricks, max_index, .. } = occupancy.values;
+        let size = brick.map(|n| n.div_ceil(GROUPS));
+        let stride = [1, bricks[0], bricks[0] * bricks[1]];
+        let cells = |k: usize| 0..max_index[k] as usize + 1;
+        let brick_part = [0, 1, 2].map(|k| cells(k).map(|c| ((c / brick[k]) * stride[k]) as u32).collect());
+        let group_part = [0, 1, 2].map(|k| {
+            let shift = [1, GROUPS, GROUPS * GROUPS][k];
+            cells(k).map(|c| ((c % brick[k]) / size[k] * shift) as u8).collect()
+        });
+        let masks = (0..occupancy.visible.len()).map(|_| OnceLock::new()).collect();
+        Groups { occupancy, size, brick_part, group_part, masks }
+    }
+
+    /// The first x in `span` whose point start + step · x may show: of the
+    /// cells of the points within `margin` (index units, each axis, < ½) of
+    /// it, one lies in a visible group. Walks the visible bricks' runs (see
+    /// [`Occupancy::walk`]); `range` gives the least and greatest stored
+    /// value of a box of voxels (first and last corner).
+    pub fn first_shown(
+        &self,
+        (start, step, span): (Vec3, Vec3, std::ops::Range<u32>),
+        margin: f32,
+        range: impl Fn([usize; 3], [usize; 3]) -> (f32, f32),
+    ) -> Option<u32> {
+        let o = self.occupancy;
+        let max = o.values.max_index;
+        let mut first = None;
+        o.walk(
+            start,
+            step,
+            span,
+            |brick| o.visible[brick],
+            |_, run| {
+                first = run.into_iter().find(|&x| {
+                    let p = (start + step * x as f32).clamp(Vec3::ZERO, max);
+                    // Truncation is floor: p ≥ 0.
+                    let cell = p.as_uvec3();
+                    let f = p - cell.as_vec3();
+                    if f.min_element() >= margin && f.max_element() <= 1.0 - margin {
+                        return self.cell_may_show(cell, &range);
+                    }
+                    // Near a cell's face: the cells on both sides.
+                    let lo = (p - margin).max(Vec3::ZERO).as_uvec3();
+                    let hi = (p + margin).min(max).as_uvec3();
+                    (lo.z..hi.z + 1).any(|z| {
+                        (lo.y..hi.y + 1)
+                            .any(|y| (lo.x..hi.x + 1).any(|x| self.cell_may_show(UVec3::new(x, y, z), &range)))
+                    })
+                });
+                first.is_none()
+            },
+        );
+        first
+    }
+
+    /// Whether a sample in cell `c` may show: its brick is visible and its
+    /// group in the brick's mask.
+    fn cell_may_show(&self, c: UVec3, range: &impl Fn([usize; 3], [usize; 3]) -> (f32, f32)) -> bool {
+        let [x, y, z] = c.to_array().map(|v| v as usize);
+        let brick = (self.brick_part[0][x] + self.brick_part[1][y] + self.brick_part[2][z]) as usize;
+        self.occupancy.visible[brick] && {
+            let bit = self.group_part[0][x] + self.group_part[1][y] + self.group_part[2][z];
+            let mask = *self.masks[brick].get_or_init(|| self.mask(brick, range));
+            mask >> bit & 1 == 1
+        }
+    }
+
+    /// Which groups of `brick`'s cells may hold a sample that shows: the
+    /// range of each group's voxels (its cells' and the next along each
+    /// axis; `range` gives a box's, first and last corner) is one the
+    /// transfer function shows ([`Opaque::any`]).
+    fn mask(&self, brick: usize, range: &impl Fn([usize; 3], [usize; 3]) -> (f32, f32)) -> u64 {
+        let ValueBricks { size: cells, bricks, max_index, .. } = self.occupancy.values;
+        let b = [brick % bricks[0], (brick / bricks[0]) % bricks[1], brick / (bricks[0] * bricks[1])];
+        let origin = [0, 1, 2].map(|k| b[k] * cells[k]);
+        // The brick's last voxel along each axis (its cells' and the next;
+        // short of it at the volume's far faces).
+        let last = [0, 1, 2].map(|k| (origin[k] + cells[k]).min(max_index[k] as usize));
+        let size = self.size;
+        let groups = [0, 1, 2].map(|k| (origin[k] + cells[k] - 1).min(last[k]).saturating_sub(origin[k]) / size[k] + 1);
+        let mut mask = 0;
+        for gz in 0..groups[2] {
+            for gy in 0..groups[1] {
+                for gx in 0..groups[0] {
+                    let g = [gx, gy, gz];
+                    let first = [0, 1, 2].map(|k| origin[k] + g[k] * size[k]);
+                    let (lo, hi) = range(first, [0, 1, 2].map(|k| (first[k] + size[k]).min(last[k])));
+                    if self.occupancy.opaque.any(lo, hi) {
+                        mask |= 1 << (gx + GROUPS * (gy + GROUPS * gz));
+                    }
+                }
+            }
+        }
+        mask
     }
 }
 

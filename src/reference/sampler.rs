@@ -3,6 +3,7 @@
 //! Keep in sync with `shaders/common/*.wgsl` (names match).
 
 use super::Occupancy;
+use super::occupancy::Groups;
 use crate::frame::{FramePlan, PixelRect};
 use crate::shading::SurfaceField;
 use crate::transfer::GradientTable;
@@ -37,6 +38,11 @@ pub struct Sampler<'a, T> {
 /// the CPU's slices stop sampling a pixel there in every mode without
 /// occlusion.
 pub const EARLY_TERMINATION_ALPHA: f32 = 1.0 - 0.5 / 255.0;
+
+/// How far (index units, each axis) a pixel's sample found along its ray
+/// may lie from the one its row finds: the two are the same affine map,
+/// evaluated in f32 in different orders (≈ 1e-4 apart in a 512³ volume).
+const RAY_ROUNDING: f32 = 1.0 / 64.0;
 
 /// A classified sample: colour before occlusion, corrected opacity, and
 /// what it adds to the opacity buffer (0 in modes without occlusion).
@@ -223,6 +229,17 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.occupancy.first_visible_run(last, back, span).map_or(0, |r| (n - r.start + 1).min(n))
     }
 
+    /// [`Sampler::visible_end`] to the cells: the end of the slices whose
+    /// samples at pixel (x, y) may lie in a group of cells that may show
+    /// ([`Groups`]), the cells within [`RAY_ROUNDING`] of each sample
+    /// tested. Tighter, and dearer: a ray tests its samples in its visible
+    /// bricks one by one.
+    pub fn shown_end(&self, x: u32, y: u32, groups: &Groups) -> u32 {
+        let n = self.plan.slice_count;
+        let range = |first, last| self.grid.box_range(first, last);
+        groups.first_shown(self.ray_backwards(x, y), RAY_ROUNDING, range).map_or(0, |t| (n - t + 1).min(n))
+    }
+
     /// Pixel (x, y)'s ray from the last slice to the first: its sample on
     /// the last slice, the step to the slice before (t = n − 1 − slice), and
     /// the t that may lie inside the volume.
@@ -348,10 +365,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// Whether each lane's point is inside the volume and kept by the clipping.
     #[inline(always)]
     fn kept_lanes<const L: usize>(&self, idx: &Lanes<L>) -> [bool; L] {
-        std::array::from_fn(|l| {
+        // A loop, not `array::from_fn` (see `Trilinear::stored_lanes`).
+        let mut kept = [false; L];
+        for (l, kept) in kept.iter_mut().enumerate() {
             let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);
-            self.inside(p) && !self.clipped(p)
-        })
+            *kept = self.inside(p) && !self.clipped(p);
+        }
+        kept
     }
 
     /// The index point of `pixel`'s sample on slice `i` (the tests'

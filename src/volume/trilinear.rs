@@ -29,6 +29,23 @@ impl<'a, T: Voxel> Trilinear<'a, T> {
         idx.cmpge(Vec3::splat(-0.5)).all() && idx.cmple(self.max_index + 0.5).all()
     }
 
+    /// The least and greatest stored value of the voxels from `first` to
+    /// `last` (inclusive, each axis).
+    pub fn box_range(&self, first: [usize; 3], last: [usize; 3]) -> (f32, f32) {
+        let [nx, ny, _] = self.dims;
+        let mut range = (f32::INFINITY, f32::NEG_INFINITY);
+        for z in first[2]..=last[2] {
+            for y in first[1]..=last[1] {
+                let row = nx * (y + ny * z);
+                for v in &self.values[row + first[0]..=row + last[0]] {
+                    let v = v.to_f32();
+                    range = (range.0.min(v), range.1.max(v));
+                }
+            }
+        }
+        range
+    }
+
     /// `sample_texel` of `sample_exact.wgsl`: trilinear, clamped at the edges.
     #[inline(always)]
     pub fn stored(&self, idx: Vec3) -> f32 {
@@ -86,8 +103,12 @@ impl<T: Voxel> Trilinear<'_, T> {
         let last = self.values.len() - 1;
         let (mut f, mut base, mut dx, mut dy, mut dz) = ([[0.0f32; L]; 3], [0usize; L], [0; L], [0; L], [0; L]);
         for l in 0..L {
-            let p = [0, 1, 2].map(|k| idx[k][l].max(0.0).min(max[k]));
-            let [(fx, x0), (fy, y0), (fz, z0)] = p.map(floor_small);
+            // Written out, not `[0, 1, 2].map(…)`: `map` is a function of
+            // its own that the compiler inlined or not as the crate changed
+            // (outside the AVX2 version when not: 5 % of the gecko's frame).
+            let clamped = |k: usize| idx[k][l].max(0.0).min(max[k]);
+            let p = [clamped(0), clamped(1), clamped(2)];
+            let ((fx, x0), (fy, y0), (fz, z0)) = (floor_small(p[0]), floor_small(p[1]), floor_small(p[2]));
             let (x0, y0, z0) = (x0 as usize, y0 as usize, z0 as usize);
             f[0][l] = p[0] - fx;
             f[1][l] = p[1] - fy;
