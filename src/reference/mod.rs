@@ -187,13 +187,18 @@ fn slices<T: Voxel>(
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
     let mut held = if occlusion { vec![Held::default(); w * rect.height() as usize] } else { Vec::new() };
+    // Without occlusion nothing but what may show is sampled (with it,
+    // saturated pixels still add to the buffer).
+    let mut spans = Open::spans(open.as_ref().filter(|_| !occlusion), w, h);
     for step in 0..plan.slice_count {
         let i = pass.slice_of_step(step, plan.slice_count);
-        // Row y's samples on this slice, its visible runs in `scratch`.
-        let row_of = |scratch: &mut Scratch, y: usize| {
+        // Row y's samples on this slice within `span`, its visible runs in `scratch`.
+        let row_of = |scratch: &mut Scratch, y: usize, span: &std::ops::Range<u32>| {
             let row = s.row(y as u32, i);
             match visible[i as usize] {
                 Some(v) if (v.y0..v.y1).contains(&(y as u32)) => {
+                    let x0 = v.x0.max(span.start);
+                    let v = PixelRect { x0, x1: v.x1.min(span.end).max(x0), ..v };
                     s.visible_runs(&row, s.row_span(&row, &v), &mut scratch.runs);
                 }
                 _ => scratch.runs.clear(),
@@ -202,12 +207,19 @@ fn slices<T: Voxel>(
         };
         let rgba_rows = rgba.par_chunks_mut(w).enumerate().skip(rect.y0 as usize).take(rect.height() as usize);
         match &mut buffer {
-            None => rgba_rows.for_each_init(Scratch::default, |scratch, (y, rgba_row)| {
-                let row = row_of(scratch, y);
-                let row_pass =
-                    Pass { occlusion: Occlusion::None, model, traversal, share, skipping, step, held: &mut [] };
-                row_pass.row(s, &row, scratch, rgba_row);
-            }),
+            None => {
+                let ends = open.as_ref().map(|open| &open.ends[..]);
+                let spans = spans.par_iter_mut().skip(rect.y0 as usize);
+                rgba_rows.zip(spans).for_each_init(Scratch::default, |scratch, ((y, rgba_row), span)| {
+                    if let Some(ends) = ends {
+                        *span = Open::narrowed(span.clone(), &ends[y * w..(y + 1) * w], rgba_row, step);
+                    }
+                    let row = row_of(scratch, y, span);
+                    let row_pass =
+                        Pass { occlusion: Occlusion::None, model, traversal, share, skipping, step, held: &mut [] };
+                    row_pass.row(s, &row, scratch, rgba_row);
+                });
+            }
             Some(buffer) => {
                 let update = buffer.step(pass.kernel(step));
                 let origin = buffer.origin;
@@ -227,7 +239,7 @@ fn slices<T: Voxel>(
                     .zip(stored_rows)
                     .zip(held_rows)
                     .map_init(Scratch::default, |scratch, (((y, rgba_row), stored_row), held)| {
-                        let row = row_of(scratch, y);
+                        let row = row_of(scratch, y, &(0..w as u32));
                         let occlusion = match &blur {
                             Some((source, blur, blurred)) => {
                                 Occlusion::Blurred { source, blur, blurred: *blurred, origin, next_row: stored_row }
@@ -509,6 +521,23 @@ impl Open {
         let pixels: Vec<u32> = (0..ends.len() as u32).filter(|&p| ends[p as usize] > 0).collect();
         let refine_at = if refining { pixels.len() / REFINE_SHARE } else { 0 };
         Open { pixels, ends, width, refine_at }
+    }
+
+    /// Per canvas row (`width` × `height`), the pixels between its first
+    /// and last with a visible brick ahead (`open`; all without).
+    fn spans(open: Option<&Open>, width: usize, height: usize) -> Vec<std::ops::Range<u32>> {
+        match open {
+            Some(open) => {
+                open.ends.chunks(width).map(|ends| narrowed(0..width as u32, |x| ends[x as usize] > 0)).collect()
+            }
+            None => vec![0..width as u32; height],
+        }
+    }
+
+    /// A row's `span` without the pixels at its ends that can show nothing
+    /// on `step` (the row's `ends` and colours).
+    fn narrowed(span: std::ops::Range<u32>, ends: &[u32], rgba: &[Vec4], step: u32) -> std::ops::Range<u32> {
+        narrowed(span, |x| ends[x as usize] > step && rgba[x as usize].w < SATURATED)
     }
 
     /// Whether pixel `p` may show a sample after `step`.
@@ -859,6 +888,17 @@ impl Default for Held {
     fn default() -> Self {
         Held::exact(0.0, u32::MAX)
     }
+}
+
+/// `span` without the pixels at either end that `may_show` says cannot.
+fn narrowed(mut span: std::ops::Range<u32>, may_show: impl Fn(u32) -> bool) -> std::ops::Range<u32> {
+    while span.start < span.end && !may_show(span.start) {
+        span.start += 1;
+    }
+    while span.end > span.start && !may_show(span.end - 1) {
+        span.end -= 1;
+    }
+    span
 }
 
 /// The smallest range holding both (contiguous, so it may hold more).
@@ -1310,6 +1350,16 @@ mod tests {
                 assert!(a.iter().filter(|p| p.w > 0.5).count() > 50, "{mode}: the test image is nearly empty");
             }
         }
+    }
+
+    /// A row's span loses the pixels at its ends that cannot show, not
+    /// those between.
+    #[test]
+    fn a_span_narrows_to_its_first_and_last_pixel_that_may_show() {
+        let shows = [false, false, true, false, true, false];
+        assert_eq!(narrowed(0..6, |x| shows[x as usize]), 2..5);
+        assert_eq!(narrowed(3..6, |x| shows[x as usize]), 4..5);
+        assert!(narrowed(0..6, |_| false).is_empty());
     }
 
     /// A pixel's `visible_end` bounds its samples in visible bricks: on
