@@ -313,7 +313,9 @@ const GROUPS: usize = 4;
 /// The visible bricks' cells in groups of up to [`GROUPS`] per axis (2³
 /// cells in a brick of 8³), and which groups may show, each brick's found
 /// when a ray first asks: a ray is tested against the cells it crosses,
-/// not against its bricks' boxes, which hold far more.
+/// not against its bricks' boxes, which hold far more — a group's mask
+/// first (a bit), then the cell's own eight voxels. (Groups alone ended the
+/// head's pass 20 slices later; cells alone cost as much again in tests.)
 pub struct Groups<'o, 'a> {
     occupancy: &'o Occupancy<'a>,
     /// Cells per group along each axis.
@@ -382,16 +384,25 @@ impl<'o, 'a> Groups<'o, 'a> {
         first
     }
 
-    /// Whether a sample in cell `c` may show: its brick is visible and its
-    /// group in the brick's mask.
+    /// Whether a sample in cell `c` may show: its brick is visible, its
+    /// group in the brick's mask, and the range of its voxels one the
+    /// transfer function shows.
     fn cell_may_show(&self, c: UVec3, range: &impl Fn([usize; 3], [usize; 3]) -> (f32, f32)) -> bool {
         let [x, y, z] = c.to_array().map(|v| v as usize);
         let brick = (self.brick_part[0][x] + self.brick_part[1][y] + self.brick_part[2][z]) as usize;
-        self.occupancy.visible[brick] && {
-            let bit = self.group_part[0][x] + self.group_part[1][y] + self.group_part[2][z];
-            let mask = *self.masks[brick].get_or_init(|| self.mask(brick, range));
-            mask >> bit & 1 == 1
-        }
+        self.occupancy.visible[brick]
+            && {
+                let bit = self.group_part[0][x] + self.group_part[1][y] + self.group_part[2][z];
+                let mask = *self.masks[brick].get_or_init(|| self.mask(brick, range));
+                mask >> bit & 1 == 1
+            }
+            && {
+                // The cell's own voxels, in a group that may show.
+                let max = self.occupancy.values.max_index;
+                let last = [(x + 1).min(max.x as usize), (y + 1).min(max.y as usize), (z + 1).min(max.z as usize)];
+                let (lo, hi) = range([x, y, z], last);
+                self.occupancy.opaque.any(lo, hi)
+            }
     }
 
     /// Which groups of `brick`'s cells may hold a sample that shows: the

@@ -230,7 +230,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// [`Sampler::visible_end`] to the cells: the end of the slices whose
-    /// samples at pixel (x, y) may lie in a group of cells that may show
+    /// samples at pixel (x, y) may lie in a cell that may show
     /// ([`Groups`]), the cells within [`RAY_ROUNDING`] of each sample
     /// tested. Tighter, and dearer: a ray tests its samples in its visible
     /// bricks one by one.
