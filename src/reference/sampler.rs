@@ -365,7 +365,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// Whether each lane's point is inside the volume and kept by the clipping.
     #[inline(always)]
     fn kept_lanes<const L: usize>(&self, idx: &Lanes<L>) -> [bool; L] {
-        // A loop, not `array::from_fn` (see `Trilinear::stored_lanes`).
+        // A loop, not `array::from_fn` (a function of its own, as `map` in
+        // `Trilinear::stored_lanes`).
         let mut kept = [false; L];
         for (l, kept) in kept.iter_mut().enumerate() {
             let p = Vec3::new(idx[0][l], idx[1][l], idx[2][l]);

@@ -101,18 +101,21 @@ impl<T: Voxel> Trilinear<'_, T> {
         // Every offset below stays within the cell, so within the values:
         // clamping to the last keeps the compiler from a check per load.
         let last = self.values.len() - 1;
-        let (mut f, mut base, mut dx, mut dy, mut dz) = ([[0.0f32; L]; 3], [0usize; L], [0; L], [0; L], [0; L]);
+        // Axis by axis over the lanes, so that the clamp and the floor
+        // vectorise (no `[0, 1, 2].map(…)`: `map` is a function of its own,
+        // which the compiler inlined or not as the crate changed, and
+        // outside the AVX2 version when not).
+        let (mut f, mut cell) = ([[0.0f32; L]; 3], [[0u32; L]; 3]);
+        for k in 0..3 {
+            for l in 0..L {
+                let p = idx[k][l].max(0.0).min(max[k]);
+                let (floor, i) = floor_small(p);
+                (f[k][l], cell[k][l]) = (p - floor, i);
+            }
+        }
+        let (mut base, mut dx, mut dy, mut dz) = ([0usize; L], [0; L], [0; L], [0; L]);
         for l in 0..L {
-            // Written out, not `[0, 1, 2].map(…)`: `map` is a function of
-            // its own that the compiler inlined or not as the crate changed
-            // (outside the AVX2 version when not: 5 % of the gecko's frame).
-            let clamped = |k: usize| idx[k][l].max(0.0).min(max[k]);
-            let p = [clamped(0), clamped(1), clamped(2)];
-            let ((fx, x0), (fy, y0), (fz, z0)) = (floor_small(p[0]), floor_small(p[1]), floor_small(p[2]));
-            let (x0, y0, z0) = (x0 as usize, y0 as usize, z0 as usize);
-            f[0][l] = p[0] - fx;
-            f[1][l] = p[1] - fy;
-            f[2][l] = p[2] - fz;
+            let (x0, y0, z0) = (cell[0][l] as usize, cell[1][l] as usize, cell[2][l] as usize);
             dx[l] = (x0 + 1 < nx) as usize;
             dy[l] = if y0 + 1 < ny { nx } else { 0 };
             dz[l] = if z0 + 1 < nz { nx * ny } else { 0 };
