@@ -105,7 +105,7 @@ impl ValueBricks {
 
 /// Which stored values a transfer function can show.
 struct Opaque {
-    /// before[n]: how many of the first n entries have opacity > 0.
+    /// `before[n]`: how many of the first n entries have opacity > 0.
     before: Vec<u32>,
     map: ValueMap,
 }
