@@ -217,7 +217,11 @@ impl Occupancy<'_> {
     /// (Amanatides–Woo), calling `visit(brick, run)` with the whole t of
     /// each brick it crosses that is `wanted`, in order, until `visit` says
     /// stop. Each run is widened by one at both ends, so rounding at a
-    /// boundary can only give a t to two bricks, never to none.
+    /// boundary can only give a t to two bricks, never to none. Inlined
+    /// into each caller, so that its closures are too (with a fourth
+    /// caller the compiler stopped inlining it into the MIP's ray walk: 3 %
+    /// more instructions there).
+    #[inline(always)]
     pub fn walk(
         &self,
         start: Vec3,
