@@ -471,7 +471,8 @@ impl Visible {
 }
 
 /// The pixels that may still show a sample, drawn front to back with
-/// skipping: those not saturated with a visible brick ahead on their ray.
+/// skipping: those not saturated with a sample ahead on their ray that may
+/// show (by its brick; once few pixels are left, by its cell).
 /// Once none is left, no later sample shows and nothing that shows reads
 /// the opacity buffer: the pass is drawn (the image is the one that drawing
 /// every slice gives, to the bit). A pixel once closed stays closed

@@ -9,7 +9,7 @@
 //! skipping it leaves the image unchanged.
 
 use crate::frame::ValueMap;
-use crate::volume::Voxel;
+use crate::volume::{Trilinear, Voxel};
 use glam::{UVec3, Vec3};
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -46,27 +46,22 @@ pub struct Occupancy<'a> {
     opaque: Opaque,
 }
 
+/// Brick `b`'s place along each axis in a grid of `bricks` (x fastest).
+fn brick_coords(bricks: [usize; 3], b: usize) -> [usize; 3] {
+    [b % bricks[0], (b / bricks[0]) % bricks[1], b / (bricks[0] * bricks[1])]
+}
+
 impl ValueBricks {
     pub fn of<T: Voxel>(values: &[T], dims: [usize; 3], size: [usize; 3]) -> ValueBricks {
         let bricks = [0, 1, 2].map(|k| dims[k].max(1).div_ceil(size[k]));
-        let load = |i: usize, j: usize, k: usize| values[i + dims[0] * (j + dims[1] * k)].to_f32();
+        let grid = Trilinear::new(values, dims);
         let ranges = (0..bricks[0] * bricks[1] * bricks[2])
             .into_par_iter()
             .map(|b| {
-                let (bi, bj, bk) = (b % bricks[0], (b / bricks[0]) % bricks[1], b / (bricks[0] * bricks[1]));
                 // Cells nb…nb+n−1 read voxels nb…nb+n (the last one clamped).
-                let span = |b: usize, axis: usize| b * size[axis]..=((b + 1) * size[axis]).min(dims[axis] - 1);
-                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for k in span(bk, 2) {
-                    for j in span(bj, 1) {
-                        for i in span(bi, 0) {
-                            let v = load(i, j, k);
-                            lo = lo.min(v);
-                            hi = hi.max(v);
-                        }
-                    }
-                }
-                (lo, hi)
+                let b = brick_coords(bricks, b);
+                let first = [0, 1, 2].map(|k| b[k] * size[k]);
+                grid.box_range(first, [0, 1, 2].map(|k| ((b[k] + 1) * size[k]).min(dims[k] - 1)))
             })
             .collect();
         let max_index = Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0);
@@ -166,19 +161,13 @@ impl Occupancy<'_> {
         runs: &mut Vec<std::ops::Range<u32>>,
     ) {
         runs.clear();
-        self.walk(
-            start,
-            step,
-            span,
-            |brick| self.visible[brick],
-            |_, run| {
-                match runs.last_mut() {
-                    Some(last) if last.end >= run.start => last.end = last.end.max(run.end),
-                    _ => runs.push(run),
-                }
-                true
-            },
-        );
+        self.walk_visible(start, step, span, |run| {
+            match runs.last_mut() {
+                Some(last) if last.end >= run.start => last.end = last.end.max(run.end),
+                _ => runs.push(run),
+            }
+            true
+        });
     }
 
     /// The first visible run of the line start + step · x for x in `span`
@@ -190,16 +179,10 @@ impl Occupancy<'_> {
         span: std::ops::Range<u32>,
     ) -> Option<std::ops::Range<u32>> {
         let mut first = None;
-        self.walk(
-            start,
-            step,
-            span,
-            |brick| self.visible[brick],
-            |_, run| {
-                first = Some(run);
-                false
-            },
-        );
+        self.walk_visible(start, step, span, |run| {
+            first = Some(run);
+            false
+        });
         first
     }
 
@@ -211,6 +194,18 @@ impl Occupancy<'_> {
     /// The largest stored value of any brick: no sample exceeds it.
     pub fn max_value(&self) -> f32 {
         self.values.ranges.iter().map(|r| r.1).fold(f32::NEG_INFINITY, f32::max)
+    }
+
+    /// [`Occupancy::walk`] over the visible bricks: `visit(run)` for each.
+    #[inline(always)]
+    fn walk_visible(
+        &self,
+        start: Vec3,
+        step: Vec3,
+        span: std::ops::Range<u32>,
+        mut visit: impl FnMut(std::ops::Range<u32>) -> bool,
+    ) {
+        self.walk(start, step, span, |brick| self.visible[brick], |_, run| visit(run));
     }
 
     /// Walks the line start + step · t for t in `span` from brick to brick
@@ -294,10 +289,10 @@ impl Occupancy<'_> {
     /// a brick's cells lies in its box (its cells, a voxel of margin).
     pub fn visible_boxes(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
         let ValueBricks { size, bricks, .. } = self.values;
-        let [nx, ny, _] = *bricks;
         let size = Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32);
         self.visible.iter().enumerate().filter(|(_, v)| **v).map(move |(b, _)| {
-            let c = Vec3::new((b % nx) as f32, ((b / nx) % ny) as f32, (b / (nx * ny)) as f32) * size;
+            let [bx, by, bz] = brick_coords(*bricks, b);
+            let c = Vec3::new(bx as f32, by as f32, bz as f32) * size;
             (c - 1.0, c + size + 1.0)
         })
     }
@@ -360,31 +355,24 @@ impl<'o, 'a> Groups<'o, 'a> {
         let o = self.occupancy;
         let max = o.values.max_index;
         let mut first = None;
-        o.walk(
-            start,
-            step,
-            span,
-            |brick| o.visible[brick],
-            |_, run| {
-                first = run.into_iter().find(|&x| {
-                    let p = (start + step * x as f32).clamp(Vec3::ZERO, max);
-                    // Truncation is floor: p ≥ 0.
-                    let cell = p.as_uvec3();
-                    let f = p - cell.as_vec3();
-                    if f.min_element() >= margin && f.max_element() <= 1.0 - margin {
-                        return self.cell_may_show(cell, &range);
-                    }
-                    // Near a cell's face: the cells on both sides.
-                    let lo = (p - margin).max(Vec3::ZERO).as_uvec3();
-                    let hi = (p + margin).min(max).as_uvec3();
-                    (lo.z..hi.z + 1).any(|z| {
-                        (lo.y..hi.y + 1)
-                            .any(|y| (lo.x..hi.x + 1).any(|x| self.cell_may_show(UVec3::new(x, y, z), &range)))
-                    })
-                });
-                first.is_none()
-            },
-        );
+        o.walk_visible(start, step, span, |run| {
+            first = run.into_iter().find(|&x| {
+                let p = (start + step * x as f32).clamp(Vec3::ZERO, max);
+                // Truncation is floor: p ≥ 0.
+                let cell = p.as_uvec3();
+                let f = p - cell.as_vec3();
+                if f.min_element() >= margin && f.max_element() <= 1.0 - margin {
+                    return self.cell_may_show(cell, &range);
+                }
+                // Near a cell's face: the cells on both sides.
+                let lo = (p - margin).max(Vec3::ZERO).as_uvec3();
+                let hi = (p + margin).min(max).as_uvec3();
+                (lo.z..hi.z + 1).any(|z| {
+                    (lo.y..hi.y + 1).any(|y| (lo.x..hi.x + 1).any(|x| self.cell_may_show(UVec3::new(x, y, z), &range)))
+                })
+            });
+            first.is_none()
+        });
         first
     }
 
@@ -415,7 +403,7 @@ impl<'o, 'a> Groups<'o, 'a> {
     /// transfer function shows ([`Opaque::any`]).
     fn mask(&self, brick: usize, range: &impl Fn([usize; 3], [usize; 3]) -> (f32, f32)) -> u64 {
         let ValueBricks { size: cells, bricks, max_index, .. } = self.occupancy.values;
-        let b = [brick % bricks[0], (brick / bricks[0]) % bricks[1], brick / (bricks[0] * bricks[1])];
+        let b = brick_coords(*bricks, brick);
         let origin = [0, 1, 2].map(|k| b[k] * cells[k]);
         // The brick's last voxel along each axis (its cells' and the next;
         // short of it at the volume's far faces).
