@@ -149,8 +149,15 @@ pub struct Kernel {
 }
 
 /// Taps lighter than this share of a 1D kernel's largest are dropped
-/// before its variance is fitted.
-const MIN_TAP_SHARE: f64 = 1e-3;
+/// before its variance is fitted (the taps end near 2.3 σ). The variance
+/// stays exact, and a shadow is the sum of many blurs, whose shape tends
+/// to the Gaussian whatever each one's tails: against the oracle
+/// (`penumbra validate`) this cut and one at 1e-3 (3.7 σ) differ by at most
+/// 0.07 levels of mean error and 0.11 px of edge width, while a blur takes
+/// about 40 % fewer taps (BENCHMARKS.md). At 0.1 the light crossing the
+/// view plane (`tests/back_light.rs`) jumped as much as 4° of tilt
+/// elsewhere: no margin left.
+const MIN_TAP_SHARE: f64 = 0.07;
 
 /// Normalised weights on −n..=n with mean 0 and variance exactly
 /// `variance`: a sampled Gaussian whose width is fitted so that the
@@ -159,12 +166,14 @@ pub fn discrete_gaussian(variance: f64) -> Vec<f64> {
     if variance <= 1e-9 {
         return vec![1.0];
     }
-    // On −n..=n with n = 4σ, then without the tails that carry nothing,
-    // fitted again on what is left.
-    let wide = fit_gaussian(variance, (4.0 * variance.sqrt()).ceil().max(1.0) as i32);
+    // On −n..=n with n = 4σ, then without the light tails, fitted again on
+    // what is left: never on fewer than ±2σ, where even flat weights would
+    // fall short of the variance (on −n..=n at most n(n + 1)/3).
+    let sigma = variance.sqrt();
+    let wide = fit_gaussian(variance, (4.0 * sigma).ceil().max(1.0) as i32);
     let max = wide.iter().copied().fold(0.0, f64::max);
     let cut = wide.iter().position(|x| *x >= MIN_TAP_SHARE * max).unwrap_or(0);
-    fit_gaussian(variance, (wide.len() / 2 - cut) as i32)
+    fit_gaussian(variance, (wide.len() / 2 - cut).max((2.0 * sigma).ceil() as usize) as i32)
 }
 
 /// Normalised exp(−t²/2s²) on −n..=n with s chosen for variance `variance`
@@ -296,7 +305,7 @@ mod tests {
 
     #[test]
     fn discrete_gaussians_have_the_asked_variance() {
-        for v in [0.0, 0.01, 0.1, 0.3, 0.9, 2.5, 10.0, 40.0] {
+        for v in [0.0, 0.01, 0.1, 0.3, 0.6, 0.7, 0.9, 2.5, 10.0, 40.0] {
             let w = discrete_gaussian(v);
             let n = (w.len() / 2) as i32;
             let sum: f64 = w.iter().sum();
@@ -307,6 +316,9 @@ mod tests {
             assert!(w.iter().all(|x| *x >= 0.0));
         }
         assert_eq!(discrete_gaussian(0.05).len(), 3, "a sub-pixel spread is three taps");
+        // The light tails are cut: σ = 4 px ends at ±9 (2.3 σ), not at ±15
+        // as a cut at 1e-3 of the peak would.
+        assert_eq!(discrete_gaussian(16.0).len(), 19);
     }
 
     #[test]
