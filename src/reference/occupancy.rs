@@ -51,17 +51,25 @@ fn brick_coords(bricks: [usize; 3], b: usize) -> [usize; 3] {
     [b % bricks[0], (b / bricks[0]) % bricks[1], b / (bricks[0] * bricks[1])]
 }
 
+/// The first and last voxel of brick `b` of `size` cells per axis: cells
+/// nb…nb+n−1 read voxels nb…nb+n, short of it at the volume's far faces
+/// (`last_voxel`, per axis).
+fn brick_voxels(bricks: [usize; 3], size: [usize; 3], last_voxel: [usize; 3], b: usize) -> ([usize; 3], [usize; 3]) {
+    let b = brick_coords(bricks, b);
+    let first = [0, 1, 2].map(|k| b[k] * size[k]);
+    (first, [0, 1, 2].map(|k| (first[k] + size[k]).min(last_voxel[k])))
+}
+
 impl ValueBricks {
     pub fn of<T: Voxel>(values: &[T], dims: [usize; 3], size: [usize; 3]) -> ValueBricks {
         let bricks = [0, 1, 2].map(|k| dims[k].max(1).div_ceil(size[k]));
         let grid = Trilinear::new(values, dims);
+        let last_voxel = dims.map(|d| d - 1);
         let ranges = (0..bricks[0] * bricks[1] * bricks[2])
             .into_par_iter()
             .map(|b| {
-                // Cells nb…nb+n−1 read voxels nb…nb+n (the last one clamped).
-                let b = brick_coords(bricks, b);
-                let first = [0, 1, 2].map(|k| b[k] * size[k]);
-                grid.box_range(first, [0, 1, 2].map(|k| ((b[k] + 1) * size[k]).min(dims[k] - 1)))
+                let (first, last) = brick_voxels(bricks, size, last_voxel, b);
+                grid.box_range(first, last)
             })
             .collect();
         let max_index = Vec3::new(dims[0] as f32 - 1.0, dims[1] as f32 - 1.0, dims[2] as f32 - 1.0);
@@ -403,11 +411,8 @@ impl<'o, 'a> Groups<'o, 'a> {
     /// transfer function shows ([`Opaque::any`]).
     fn mask(&self, brick: usize, range: &impl Fn([usize; 3], [usize; 3]) -> (f32, f32)) -> u64 {
         let ValueBricks { size: cells, bricks, max_index, .. } = self.occupancy.values;
-        let b = brick_coords(*bricks, brick);
-        let origin = [0, 1, 2].map(|k| b[k] * cells[k]);
-        // The brick's last voxel along each axis (its cells' and the next;
-        // short of it at the volume's far faces).
-        let last = [0, 1, 2].map(|k| (origin[k] + cells[k]).min(max_index[k] as usize));
+        let last_voxel = max_index.to_array().map(|m| m as usize);
+        let (origin, last) = brick_voxels(*bricks, *cells, last_voxel, brick);
         let size = self.size;
         let groups = [0, 1, 2].map(|k| (origin[k] + cells[k] - 1).min(last[k]).saturating_sub(origin[k]) / size[k] + 1);
         let mut mask = 0;
