@@ -11,6 +11,18 @@ pub fn mix(a: f32, b: f32, t: f32) -> f32 {
     a * (1.0 - t) + b * t
 }
 
+/// `Trilinear::stored`'s interpolation at fractions `f` in the cell whose
+/// first voxel is `v(o)`: the same mixes in the same order.
+#[inline(always)]
+fn cell(v: &impl Fn(usize, usize, usize) -> f32, o: [usize; 3], f: Vec3) -> f32 {
+    let [i, j, k] = o;
+    let c00 = mix(v(i, j, k), v(i + 1, j, k), f.x);
+    let c10 = mix(v(i, j + 1, k), v(i + 1, j + 1, k), f.x);
+    let c01 = mix(v(i, j, k + 1), v(i + 1, j, k + 1), f.x);
+    let c11 = mix(v(i, j + 1, k + 1), v(i + 1, j + 1, k + 1), f.x);
+    mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z)
+}
+
 /// Stored voxel values on a grid, sampled at fractional voxel indices.
 pub struct Trilinear<'a, T> {
     values: &'a [T],
@@ -90,6 +102,39 @@ pub fn floor_small(p: f32) -> (f32, u32) {
 pub type Lanes<const L: usize> = [[f32; L]; 3];
 
 impl<T: Voxel> Trilinear<'_, T> {
+    /// The central differences of [`Trilinear::stored`] over ±1 voxel at
+    /// `idx`, ((s(p + x) − s(p − x)) / 2, …), with one floor of `idx` and
+    /// the voxels the six samples share loaded once (32, where six samples
+    /// one by one take 48 loads and six floors). The same mixes in the same
+    /// order as each sample; only the fraction along the axis moved is
+    /// `idx`'s own, where `stored` takes it from idx ± 1 (an ulp apart at
+    /// most). `None` within a voxel of the faces, where the samples are
+    /// clamped: there, take them one by one.
+    #[inline(always)]
+    pub fn central_differences(&self, idx: Vec3) -> Option<Vec3> {
+        if !(idx.cmpge(Vec3::ONE).all() && idx.cmplt(self.max_index - Vec3::ONE).all()) {
+            return None;
+        }
+        let [nx, ny, _] = self.dims;
+        let (x0, y0, z0) = (idx.x as i32 as usize, idx.y as i32 as usize, idx.z as i32 as usize);
+        let f = idx - Vec3::new(x0 as f32, y0 as f32, z0 as f32);
+        // The block from (x0 − 1, y0 − 1, z0 − 1) to (x0 + 2, y0 + 2, z0 + 2),
+        // inside by the test above; one bounds check for all of it.
+        let (sy, sz) = (nx, nx * ny);
+        let first = x0 - 1 + sy * (y0 - 1) + sz * (z0 - 1);
+        let block = &self.values[first..=first + 3 + 3 * sy + 3 * sz];
+        // rows[j][k]: the block's row (y0 + j − 1, z0 + k − 1), for the 12
+        // rows the samples read (four voxels each, converted together).
+        let mut rows = [[[0.0f32; 4]; 4]; 4];
+        for (j, k) in [(1, 1), (2, 1), (1, 2), (2, 2), (0, 1), (3, 1), (0, 2), (3, 2), (1, 0), (2, 0), (1, 3), (2, 3)] {
+            let r = &block[j * sy + k * sz..][..4];
+            rows[j][k] = [r[0].to_f32(), r[1].to_f32(), r[2].to_f32(), r[3].to_f32()];
+        }
+        let v = |i: usize, j: usize, k: usize| rows[j][k][i];
+        let d = |plus: [usize; 3], minus: [usize; 3]| (cell(&v, plus, f) - cell(&v, minus, f)) * 0.5;
+        Some(Vec3::new(d([2, 1, 1], [0, 1, 1]), d([1, 2, 1], [1, 0, 1]), d([1, 1, 2], [1, 1, 0])))
+    }
+
     /// [`Trilinear::stored`] of `L` points at once, the same arithmetic
     /// lane by lane, written step by step over the lanes so that each step
     /// vectorises (the loads stay one per voxel: there is no gather of
@@ -149,6 +194,38 @@ mod tests {
         for p in [0.0, 0.5, 0.999_999_94, 1.0, 4_095.0, 4_094.999_5, 8_388_607.0, 8_388_606.5] {
             assert_eq!(floor_small(p), (p as i32 as f32, p as u32), "{p}");
         }
+    }
+
+    /// Away from the faces the shared voxels give the six samples'
+    /// differences (to float rounding: the fraction along the axis moved
+    /// is the point's own); within a voxel of a face, none.
+    #[test]
+    fn central_differences_are_the_six_samples() {
+        let dims = [7, 6, 5];
+        let values: Vec<i16> = (0..210).map(|n| ((n * 7919) % 211) as i16 - 100).collect();
+        let grid = Trilinear::new(&values, dims);
+        let mut inside = 0;
+        for n in 0..500 {
+            let t = n as f32;
+            let p = Vec3::new((t * 0.37) % 6.9 - 0.2, (t * 0.53) % 5.9 - 0.2, (t * 0.29) % 4.9 - 0.2);
+            let six = |axis: Vec3| (grid.stored(p + axis) - grid.stored(p - axis)) * 0.5;
+            let expected = Vec3::new(six(Vec3::X), six(Vec3::Y), six(Vec3::Z));
+            let near_face = p.cmplt(Vec3::ONE).any() || p.cmpge(grid.max_index - Vec3::ONE).any();
+            match grid.central_differences(p) {
+                Some(d) => {
+                    assert!(!near_face, "{p}");
+                    assert!((d - expected).abs().max_element() < 1e-4, "{d} against {expected} at {p}");
+                    inside += 1;
+                }
+                None => assert!(near_face, "{p}"),
+            }
+        }
+        assert!(inside > 50, "{inside} points inside");
+        // On a cell's corner too (integer points, fraction 0).
+        let p = Vec3::new(3.0, 2.0, 2.0);
+        let d = grid.central_differences(p).expect("inside");
+        let x = (grid.stored(p + Vec3::X) - grid.stored(p - Vec3::X)) * 0.5;
+        assert_eq!(d.x, x);
     }
 
     /// Lane by lane, the batch is the single sample to the bit: inside, on
