@@ -17,10 +17,14 @@
 // Bindings: @group(1) @binding(1) accum (premultiplied RGBA per pixel,
 // row-major over the canvas, a canvas per light pass), @group(2)
 // @binding(0) pass_info (x: the step's index over the light passes, pass
-// k's step j at k · slice count + j, by dynamic offset). A slice whose blur is separable is preceded
-// by a cs_blur_rows dispatch over the footprint. Uses blur_occlusion /
-// store_occlusion
-// (common/occlusion.wgsl) and slice_sample (common/volume.wgsl).
+// k's step j at k · slice count + j, by dynamic offset) and @binding(1) the
+// step's kernel block (common/occlusion.wgsl). A slice whose blur is
+// separable is preceded by a row pass over the footprint. The general entry
+// points (cs_occlusion, cs_blur_rows) read the kernels from `taps` and take
+// any; the `_block` and `_moved` ones read the step's block, which
+// `render::passes` picks where the kernel fits it. Uses blur_occlusion /
+// store_occlusion (common/occlusion.wgsl) and slice_sample
+// (common/volume.wgsl).
 
 @group(1) @binding(1) var<storage, read_write> accum: array<vec4<f32>>;
 @group(2) @binding(0) var<uniform> pass_info: vec4<u32>;
@@ -62,6 +66,38 @@ fn cs_occlusion(
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
+    light_step(pixel, index, blur_occlusion(pixel, index));
+}
+
+// cs_occlusion with the column taps from the step's kernel block, for the
+// kernels that fit it (`render::passes`): the same sums.
+@compute @workgroup_size(8, 8, 1)
+fn cs_occlusion_block(@builtin(global_invocation_id) id: vec3<u32>) {
+    let index = pass_info.x;
+    let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
+    if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
+        return;
+    }
+    light_step(pixel, index, sum_block_taps(pixel, blurred_buffer(index, kernel.counts.y > 0u)));
+}
+
+// cs_occlusion for the steps whose kernel only moves the buffer
+// (`Kernel::only_moves`: most steps, between the blurs): its one tap from
+// the block.
+@compute @workgroup_size(8, 8, 1)
+fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
+    let index = pass_info.x;
+    let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
+    if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
+        return;
+    }
+    light_step(pixel, index, occlusion_or_zero(pixel + vec2<i32>(kernel.taps[0].xy), index % 2u));
+}
+
+// A step at `pixel` once the opacity in front is blurred: the sample, its
+// opacity added to the buffer (eq. 14), its colour lit (eq. 13) and
+// composited.
+fn light_step(pixel: vec2<i32>, index: u32, blurred: f32) {
     // The light pass and its step (`LightPass::slice_of_step`).
     let count = u32(frame.slices.z);
     let k = index / count;
@@ -69,7 +105,6 @@ fn cs_occlusion(
     let light = frame.passes[k];
     let from_behind = light.z > 0.5;
     let slice = select(step, count - 1u - step, from_behind);
-    let blurred = blur_occlusion(pixel, index);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
     let own = optical_depth(s.a) * light.y;
     store_occlusion(pixel, index, blurred + own); // eq. 14
@@ -79,6 +114,32 @@ fn cs_occlusion(
     let lit = vec4<f32>(s.rgb * lambda * s.a * light.x, s.a);
     // Under the colour in front, or over the colour behind.
     accum[i] = select(under(accum[i], lit), over(accum[i], lit), from_behind);
+}
+
+// cs_blur_rows with the row taps from the step's kernel block, for the
+// kernels that fit it and the apron, unmagnified (`render::passes`).
+@compute @workgroup_size(64, 1, 1)
+fn cs_blur_rows_block(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(local_invocation_index) local: u32,
+) {
+    let step = pass_info.x; // over the light passes
+    let count = kernel.counts.y;
+    let half = i32(count / 2u);
+    let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
+    let first = pixel.x - i32(local) - half;
+    for (var k = i32(local); k < ROW_RUN + 2 * half; k = k + ROW_RUN) {
+        shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), step % 2u);
+    }
+    workgroupBarrier();
+    if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
+        return;
+    }
+    var sum = 0.0;
+    for (var j = 0u; j < count; j = j + 1u) {
+        sum = sum + kernel.taps[kernel.counts.x + j].z * shared_row[local + j];
+    }
+    store_rows(pixel, sum);
 }
 
 // The row pass of a separable blur, for the slice that follows, on a run

@@ -63,6 +63,30 @@ fn sum_taps(pixel: vec2<i32>, first: u32, count: u32, buffer: u32) -> f32 {
     return sum;
 }
 
+// A step's kernel as one uniform block (`render::uniforms::kernel_blocks`),
+// bound at the kernel's offset for each dispatch of the entry points that
+// read it (`render::passes`): on lavapipe a uniform load at an index the
+// whole dispatch shares is one scalar load, where a storage or workgroup
+// load is a loop over the lanes. Kernels with more taps than a block holds
+// take `taps` and the general entry points.
+struct KernelBlock {
+    // Column taps, row taps (after them in `taps`).
+    counts: vec4<u32>,
+    taps: array<vec4<f32>, 1023>,
+}
+
+@group(2) @binding(1) var<uniform> kernel: KernelBlock;
+
+// `sum_taps` with the block's column taps, straight from `buffer`.
+fn sum_block_taps(pixel: vec2<i32>, buffer: u32) -> f32 {
+    var sum = 0.0;
+    for (var t = 0u; t < kernel.counts.x; t = t + 1u) {
+        let tap = kernel.taps[t];
+        sum = sum + tap.z * occlusion_or_zero(pixel + vec2<i32>(tap.xy), buffer);
+    }
+    return sum;
+}
+
 fn occlusion_or_zero(q: vec2<i32>, buffer: u32) -> f32 {
     let size = vec2<i32>(frame.canvas.xy);
     if (all(q >= vec2<i32>(0)) && all(q < size)) {
@@ -99,13 +123,14 @@ fn blur_rows(pixel: vec2<i32>, step: u32) -> f32 {
     return sum;
 }
 
+// The buffer a step's taps read: the row pass's, if it has one.
+fn blurred_buffer(step: u32, has_rows: bool) -> u32 {
+    return select(step % 2u, ROWS_BUFFER, has_rows);
+}
+
 fn blur_occlusion(pixel: vec2<i32>, step: u32) -> f32 {
     let range = kernel_ranges[step];
-    var buffer = step % 2u;
-    if (range.w > 0u) {
-        buffer = ROWS_BUFFER;
-    }
-    return sum_taps(pixel, range.x, range.y, buffer);
+    return sum_taps(pixel, range.x, range.y, blurred_buffer(step, range.w > 0u));
 }
 
 fn store_occlusion(pixel: vec2<i32>, step: u32, value: f32) {

@@ -21,7 +21,7 @@ pub use context::{AdapterPreference, GpuContext};
 pub use pipelines::Variant;
 pub use renderer::{RenderedFrame, Renderer};
 pub use shaders::{Program, SampleKind, source};
-pub use uniforms::{FrameUniforms, kernel_arrays};
+pub use uniforms::{FrameUniforms, KernelBlocks, kernel_arrays, kernel_blocks};
 pub use upload::{Budget, OverBudget};
 
 /// `PENUMBRA_SIMULATE_GPU_LOSS=1` makes the CLI and the viewer destroy their

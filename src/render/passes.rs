@@ -4,6 +4,7 @@
 use super::pipelines::VariantPipelines;
 use super::targets::Targets;
 use crate::frame::{FramePlan, Mode};
+use crate::shading::Kernel;
 
 /// What the passes draw with, besides the targets.
 pub struct PassInputs<'a> {
@@ -12,6 +13,10 @@ pub struct PassInputs<'a> {
     pub pass_info: &'a wgpu::BindGroup,
     /// Bytes between consecutive steps' entries in the pass-info buffer.
     pub pass_info_stride: u32,
+    /// Per step over the light passes, its kernel's block in the pass
+    /// info's second binding ([`super::KernelBlocks`]); `None`: every step
+    /// with the general pipelines.
+    pub kernel_blocks: Option<&'a [Option<u32>]>,
     pub resolve_texture: &'a wgpu::RenderPipeline,
     pub resolve_buffer: &'a wgpu::RenderPipeline,
 }
@@ -34,6 +39,32 @@ fn render_pass<'e>(
         occlusion_query_set: None,
         multiview_mask: None,
     })
+}
+
+/// `cs_blur_rows`'s apron: keep in sync with `shaders/occlusion.wgsl`.
+const ROW_APRON: usize = 64;
+
+/// The pipelines of a step: its row pass, if it has one, and its column
+/// pass with the light. With the kernel in a uniform block (`in_block`)
+/// they read it from there; else the general ones from `taps`, which take
+/// every kernel.
+fn step_pipelines<'p>(
+    p: &'p VariantPipelines,
+    kernel: &Kernel,
+    in_block: bool,
+) -> (Option<&'p wgpu::ComputePipeline>, &'p wgpu::ComputePipeline) {
+    if !in_block {
+        return ((!kernel.row_taps.is_empty()).then_some(&p.blur_rows), &p.occlusion);
+    }
+    let rows = if kernel.row_taps.is_empty() {
+        None
+    } else if kernel.magnify == 1.0 && kernel.row_taps.len() / 2 <= ROW_APRON {
+        Some(&p.blur_rows_block)
+    } else {
+        Some(&p.blur_rows)
+    };
+    let column = if kernel.only_moves() { &p.occlusion_moved } else { &p.occlusion_block };
+    (rows, column)
 }
 
 pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets, inputs: &PassInputs) {
@@ -63,12 +94,14 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             // separable blur's row pass goes first.
             for step in 0..plan.slice_count {
                 let index = k as u32 * plan.slice_count + step;
-                cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride]);
-                if !pass.kernel(step).row_taps.is_empty() {
-                    cp.set_pipeline(&p.blur_rows);
+                let block = inputs.kernel_blocks.and_then(|offsets| offsets[index as usize]);
+                cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
+                let (rows, column) = step_pipelines(p, pass.kernel(step), block.is_some());
+                if let Some(rows) = rows {
+                    cp.set_pipeline(rows);
                     cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
                 }
-                cp.set_pipeline(&p.occlusion);
+                cp.set_pipeline(column);
                 cp.dispatch_workgroups(groups.0, groups.1, 1);
             }
         }

@@ -7,6 +7,7 @@
 //! passes, by dynamic offset.
 
 use super::shaders::{Program, SampleKind, source};
+use super::uniforms::KERNEL_BLOCK_BYTES;
 use crate::frame::FramePlan;
 use std::collections::HashMap;
 
@@ -121,21 +122,20 @@ pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     layout(device, "occlusion", &[storage(0, false, compute), storage(1, false, compute)])
 }
 
+/// An occlusion dispatch's step index and its kernel's block, each at a
+/// dynamic offset.
 pub fn pass_info_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    layout(
-        device,
-        "pass info",
-        &[wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: true,
-                min_binding_size: wgpu::BufferSize::new(16),
-            },
-            count: None,
-        }],
-    )
+    let entry = |binding, size| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: true,
+            min_binding_size: wgpu::BufferSize::new(size),
+        },
+        count: None,
+    };
+    layout(device, "pass info", &[entry(0, 16), entry(1, KERNEL_BLOCK_BYTES)])
 }
 
 pub fn resolve_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -270,6 +270,12 @@ pub struct VariantPipelines {
     pub occlusion: wgpu::ComputePipeline,
     /// The row pass of a separable occlusion blur.
     pub blur_rows: wgpu::ComputePipeline,
+    /// The same passes with the step's kernel from its uniform block
+    /// (`render::passes`): the column taps, or a kernel that only moves
+    /// the buffer; the row pass.
+    pub occlusion_block: wgpu::ComputePipeline,
+    pub occlusion_moved: wgpu::ComputePipeline,
+    pub blur_rows_block: wgpu::ComputePipeline,
     pub raycast: wgpu::RenderPipeline,
     pub mip: wgpu::RenderPipeline,
 }
@@ -339,6 +345,16 @@ impl VolumePipelines {
         let constants = variant.constants();
         let options = || wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() };
         let accum = self.accum;
+        let compute = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&self.with_occlusion),
+                module: &self.occlusion_module,
+                entry_point: Some(entry),
+                compilation_options: options(),
+                cache: None,
+            })
+        };
         VariantPipelines {
             slice: render_pipeline(
                 device,
@@ -348,22 +364,11 @@ impl VolumePipelines {
                 target(accum, Some(UNDER)),
                 options(),
             ),
-            occlusion: device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("cs_occlusion"),
-                layout: Some(&self.with_occlusion),
-                module: &self.occlusion_module,
-                entry_point: Some("cs_occlusion"),
-                compilation_options: options(),
-                cache: None,
-            }),
-            blur_rows: device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("cs_blur_rows"),
-                layout: Some(&self.with_occlusion),
-                module: &self.occlusion_module,
-                entry_point: Some("cs_blur_rows"),
-                compilation_options: options(),
-                cache: None,
-            }),
+            occlusion: compute("cs_occlusion"),
+            blur_rows: compute("cs_blur_rows"),
+            occlusion_block: compute("cs_occlusion_block"),
+            occlusion_moved: compute("cs_occlusion_moved"),
+            blur_rows_block: compute("cs_blur_rows_block"),
             raycast: render_pipeline(
                 device,
                 &self.frame_only,

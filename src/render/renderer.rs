@@ -5,9 +5,9 @@ use super::passes::{PassInputs, encode};
 use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
 use super::targets::{TargetLayouts, Targets};
-use super::uniforms::MAX_LIGHT_PASSES;
+use super::uniforms::{KERNEL_BLOCK_BYTES, MAX_LIGHT_PASSES};
 use super::upload::{Budget, GpuVolume, OverBudget, upload};
-use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays};
+use super::{FrameUniforms, GpuContext, RenderError, SampleKind, kernel_arrays, kernel_blocks};
 use crate::frame::{FrameParams, FramePlan, MAX_SLICES};
 use crate::mpr::{ResliceRequest, SliceValues};
 use crate::transfer::{GRADIENT_TABLE_SIZE, GradientTable, LUT_SIZE, TransferFunction};
@@ -39,9 +39,14 @@ pub struct Renderer {
     taps: wgpu::Buffer,
     ranges: wgpu::Buffer,
     /// Step indices over the light passes for the occlusion dispatches, one
-    /// per `pass_info_stride` bytes.
-    pass_info: wgpu::BindGroup,
+    /// per `pass_info_stride` bytes (written once), and the frame's kernel
+    /// blocks (`kernel_blocks`), bound together as `pass_info`.
+    pass_info_buffer: wgpu::Buffer,
     pass_info_stride: u32,
+    kernel_blocks: wgpu::Buffer,
+    pass_info: wgpu::BindGroup,
+    /// The current frame's kernel block per step ([`super::KernelBlocks`]).
+    kernel_offsets: Vec<Option<u32>>,
     volume: Option<GpuVolume>,
     frame_bind_group: Option<wgpu::BindGroup>,
     targets: Option<Targets>,
@@ -58,6 +63,23 @@ pub struct Renderer {
     /// A bricked volume planned for another transfer function than the
     /// current one: upload it again before drawing.
     stale_bricks: bool,
+}
+
+/// The pass info's bind group: a step's index and its kernel's block.
+fn pass_info_group(device: &wgpu::Device, indices: &wgpu::Buffer, blocks: &wgpu::Buffer) -> wgpu::BindGroup {
+    let binding = |binding, buffer, size| wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer,
+            offset: 0,
+            size: wgpu::BufferSize::new(size),
+        }),
+    };
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("pass info"),
+        layout: &pipelines::pass_info_layout(device),
+        entries: &[binding(0, indices, 16), binding(1, blocks, KERNEL_BLOCK_BYTES)],
+    })
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -95,18 +117,8 @@ impl Renderer {
             .collect();
         let pass_info_buffer = buffer(device, "pass info", indices.len() as u64, wgpu::BufferUsages::UNIFORM);
         ctx.queue.write_buffer(&pass_info_buffer, 0, &indices);
-        let pass_info = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("pass info"),
-            layout: &pipelines::pass_info_layout(device),
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &pass_info_buffer,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(16),
-                }),
-            }],
-        });
+        let kernel_blocks = buffer(device, "kernel blocks", 4 * KERNEL_BLOCK_BYTES, wgpu::BufferUsages::UNIFORM);
+        let pass_info = pass_info_group(device, &pass_info_buffer, &kernel_blocks);
         Renderer {
             uniforms: buffer(device, "frame", size_of::<FrameUniforms>() as u64, wgpu::BufferUsages::UNIFORM),
             sampler: device.create_sampler(&wgpu::SamplerDescriptor {
@@ -119,7 +131,10 @@ impl Renderer {
             taps: buffer(device, "taps", 1024 * 16, storage),
             ranges: buffer(device, "kernel ranges", 1024 * 8, storage),
             pass_info,
+            pass_info_buffer,
             pass_info_stride: stride,
+            kernel_blocks,
+            kernel_offsets: Vec::new(),
             accum_format,
             occlusion_layout,
             resolve_layout,
@@ -333,6 +348,7 @@ impl Renderer {
             frame: self.frame_bind_group.as_ref().expect("prepared"),
             pass_info: &self.pass_info,
             pass_info_stride: self.pass_info_stride,
+            kernel_blocks: self.specialised.then_some(self.kernel_offsets.as_slice()),
             resolve_texture: &self.resolve_texture,
             resolve_buffer: &self.resolve_buffer,
         };
@@ -390,6 +406,14 @@ impl Renderer {
         let queue = &self.ctx.queue;
         queue.write_buffer(&self.taps, 0, bytemuck::cast_slice(&taps));
         queue.write_buffer(&self.ranges, 0, bytemuck::cast_slice(&ranges));
+        let blocks = kernel_blocks(plan, self.pass_info_stride);
+        if blocks.bytes.len() as u64 > self.kernel_blocks.size() {
+            let size = (blocks.bytes.len() as u64).next_power_of_two();
+            self.kernel_blocks = buffer(&self.ctx.device, "kernel blocks", size, wgpu::BufferUsages::UNIFORM);
+            self.pass_info = pass_info_group(&self.ctx.device, &self.pass_info_buffer, &self.kernel_blocks);
+        }
+        self.ctx.queue.write_buffer(&self.kernel_blocks, 0, &blocks.bytes);
+        self.kernel_offsets = blocks.offsets;
     }
 
     fn create_frame_bind_group(&self) -> wgpu::BindGroup {

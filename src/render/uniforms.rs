@@ -133,3 +133,116 @@ fn kernel_taps(kernels: &[crate::shading::Kernel], taps: &mut Vec<[f32; 4]>) -> 
     }
     starts
 }
+
+/// The taps one kernel block holds, its column and row taps together: keep
+/// in sync with `shaders/common/occlusion.wgsl` (`KernelBlock`).
+pub const BLOCK_TAPS: usize = 1023;
+
+/// A kernel block's size: a header of one vec4 and the taps (16 KiB, the
+/// smallest uniform binding every adapter allows).
+pub const KERNEL_BLOCK_BYTES: u64 = 16 + 16 * BLOCK_TAPS as u64;
+
+/// The kernels of a plan as uniform blocks (`KernelBlock` in
+/// `shaders/common/occlusion.wgsl`: column and row tap counts, then the
+/// column taps and the row taps as in [`kernel_arrays`]),
+/// each at a multiple of `alignment` bytes.
+pub struct KernelBlocks {
+    /// Every block, and room after the last for a whole block's binding.
+    pub bytes: Vec<u8>,
+    /// Per step of each light pass's traversal, one pass after the other:
+    /// its kernel's block, `None` for a kernel with more taps than a block
+    /// holds.
+    pub offsets: Vec<Option<u32>>,
+}
+
+pub fn kernel_blocks(plan: &FramePlan, alignment: u32) -> KernelBlocks {
+    let mut bytes: Vec<u8> = Vec::new();
+    let mut offsets = Vec::with_capacity(plan.passes.len() * plan.slice_count as usize);
+    let mut last = 0;
+    for pass in &plan.passes {
+        let starts: Vec<Option<u32>> = pass
+            .kernels
+            .iter()
+            .map(|k| {
+                if k.taps.len() + k.row_taps.len() > BLOCK_TAPS {
+                    return None;
+                }
+                let start = bytes.len().next_multiple_of(alignment as usize);
+                bytes.resize(start, 0);
+                let counts = [k.taps.len() as u32, k.row_taps.len() as u32, 0, 0];
+                bytes.extend_from_slice(bytemuck::cast_slice(&counts));
+                let half = (k.row_taps.len() / 2) as i32;
+                let column = k.taps.iter().map(|t| [t.dx as f32, t.dy as f32, t.weight, 0.0]);
+                let rows = k.row_taps.iter().enumerate().map(|(j, w)| [(j as i32 - half) as f32, 0.0, *w, k.magnify]);
+                for tap in column.chain(rows) {
+                    bytes.extend_from_slice(bytemuck::cast_slice(&tap));
+                }
+                last = start;
+                Some(start as u32)
+            })
+            .collect();
+        offsets.extend(pass.kernel_of_step.iter().map(|&k| starts[k as usize]));
+    }
+    bytes.resize(last + KERNEL_BLOCK_BYTES as usize, 0);
+    KernelBlocks { bytes, offsets }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{FrameParams, Mode, VolumeGeometry};
+    use crate::shading::{Kernel, Tap};
+
+    fn mdos_plan() -> FramePlan {
+        let dims = [64, 64, 64];
+        let voxels = crate::volume::VoxelData::U8(vec![0; 64 * 64 * 64]);
+        let volume = crate::volume::Volume::axis_aligned(dims, voxels, glam::DVec3::ONE, glam::DVec3::ZERO).unwrap();
+        let params = FrameParams { width: 200, height: 150, mode: Mode::Mdos, ..Default::default() };
+        FramePlan::new(&VolumeGeometry::of(&volume), &params)
+    }
+
+    /// The block's taps of `step` (over the light passes), if it has one.
+    fn block_taps(blocks: &KernelBlocks, step: usize) -> Option<([u32; 2], Vec<[f32; 4]>)> {
+        let start = blocks.offsets[step]? as usize;
+        let block = &blocks.bytes[start..start + KERNEL_BLOCK_BYTES as usize];
+        let counts: [u32; 4] = bytemuck::pod_read_unaligned(&block[..16]);
+        let taps = block[16..16 + 16 * (counts[0] + counts[1]) as usize]
+            .chunks(16)
+            .map(bytemuck::pod_read_unaligned)
+            .collect();
+        Some(([counts[0], counts[1]], taps))
+    }
+
+    #[test]
+    fn every_step_finds_its_kernels_taps_in_its_block() {
+        let plan = mdos_plan();
+        let (taps, ranges) = kernel_arrays(&plan);
+        let blocks = kernel_blocks(&plan, 256);
+        assert_eq!(blocks.offsets.len(), ranges.len());
+        let mut blurs = 0;
+        for (step, range) in ranges.iter().enumerate() {
+            let (counts, in_block) = block_taps(&blocks, step).expect("a small kernel fits its block");
+            assert_eq!(blocks.offsets[step].unwrap() % 256, 0, "aligned for a dynamic offset");
+            assert_eq!(counts, [range[1], range[3]]);
+            let column = &taps[range[0] as usize..(range[0] + range[1]) as usize];
+            let rows = &taps[range[2] as usize..(range[2] + range[3]) as usize];
+            assert_eq!(in_block, [column, rows].concat(), "step {step}");
+            blurs += (range[3] > 0) as usize;
+        }
+        assert!(blurs > 0, "no step blurs: the test would not see a row tap");
+    }
+
+    #[test]
+    fn a_kernel_with_more_taps_than_a_block_has_none() {
+        let mut plan = mdos_plan();
+        let tap = Tap { dx: 0, dy: 0, weight: 1.0 / BLOCK_TAPS as f32 };
+        let pass = &mut plan.passes[0];
+        pass.kernels[0] = Kernel { taps: vec![tap; BLOCK_TAPS], row_taps: vec![1.0], ..Kernel::identity() };
+        let blocks = kernel_blocks(&plan, 256);
+        let pass = &plan.passes[0];
+        assert!(pass.kernel_of_step.contains(&0) && pass.kernel_of_step.iter().any(|&k| k != 0));
+        for (step, &k) in pass.kernel_of_step.iter().enumerate() {
+            assert_eq!(blocks.offsets[step].is_none(), k == 0, "step {step}");
+        }
+    }
+}
