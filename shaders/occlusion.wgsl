@@ -23,7 +23,7 @@
 // points (cs_occlusion, cs_blur_rows) read the kernels from `taps` and take
 // any; the `_block` and `_moved` ones read the step's block, which
 // `render::passes` picks where the kernel fits it. Uses blur_occlusion /
-// store_occlusion (common/occlusion.wgsl) and slice_sample
+// store_opacity (common/occlusion.wgsl) and slice_sample
 // (common/volume.wgsl).
 
 @group(1) @binding(1) var<storage, read_write> accum: array<vec4<f32>>;
@@ -78,7 +78,7 @@ fn cs_occlusion_block(@builtin(global_invocation_id) id: vec3<u32>) {
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_step(pixel, index, sum_block_taps(pixel, blurred_buffer(index, kernel.counts.y > 0u)));
+    light_step(pixel, index, sum_block_taps(pixel));
 }
 
 // cs_occlusion for the steps whose kernel only moves the buffer
@@ -91,7 +91,7 @@ fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_step(pixel, index, occlusion_or_zero(pixel + vec2<i32>(kernel.taps[0].xy), index % 2u));
+    light_step(pixel, index, opacity_at(pixel + vec2<i32>(kernel.taps[0].xy)));
 }
 
 // A step at `pixel` once the opacity in front is blurred: the sample, its
@@ -107,7 +107,7 @@ fn light_step(pixel: vec2<i32>, index: u32, blurred: f32) {
     let slice = select(step, count - 1u - step, from_behind);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
     let own = optical_depth(s.a) * light.y;
-    store_occlusion(pixel, index, blurred + own); // eq. 14
+    store_opacity(pixel, blurred + own); // eq. 14
     let lambda = slab_visibility(blurred, own, light.y, from_behind); // eq. 13
     let canvas = u32(frame.canvas.x) * u32(frame.canvas.y);
     let i = k * canvas + u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
@@ -117,29 +117,21 @@ fn light_step(pixel: vec2<i32>, index: u32, blurred: f32) {
 }
 
 // cs_blur_rows with the row taps from the step's kernel block, for the
-// kernels that fit it and the apron, unmagnified (`render::passes`).
+// kernels that fit it, unmagnified (`render::passes`): each tap a texel
+// fetch, in the same order.
 @compute @workgroup_size(64, 1, 1)
-fn cs_blur_rows_block(
-    @builtin(global_invocation_id) id: vec3<u32>,
-    @builtin(local_invocation_index) local: u32,
-) {
-    let step = pass_info.x; // over the light passes
-    let count = kernel.counts.y;
-    let half = i32(count / 2u);
+fn cs_blur_rows_block(@builtin(global_invocation_id) id: vec3<u32>) {
     let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
-    let first = pixel.x - i32(local) - half;
-    for (var k = i32(local); k < ROW_RUN + 2 * half; k = k + ROW_RUN) {
-        shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), step % 2u);
-    }
-    workgroupBarrier();
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
+    let half = i32(kernel.counts.y / 2u);
     var sum = 0.0;
-    for (var j = 0u; j < count; j = j + 1u) {
-        sum = sum + kernel.taps[kernel.counts.x + j].z * shared_row[local + j];
+    for (var j = 0u; j < kernel.counts.y; j = j + 1u) {
+        let tap = kernel.taps[kernel.counts.x + j];
+        sum = sum + tap.z * opacity_at(pixel + vec2<i32>(i32(j) - half, 0));
     }
-    store_rows(pixel, sum);
+    store_opacity(pixel, sum);
 }
 
 // The row pass of a separable blur, for the slice that follows, on a run
@@ -166,7 +158,7 @@ fn cs_blur_rows(
     if (in_workgroup) {
         let first = pixel.x - i32(local) - half;
         for (var k = i32(local); k < ROW_RUN + 2 * half; k = k + ROW_RUN) {
-            shared_row[k] = occlusion_or_zero(vec2<i32>(first + k, pixel.y), step % 2u);
+            shared_row[k] = opacity_at(vec2<i32>(first + k, pixel.y));
         }
     }
     workgroupBarrier();
@@ -174,12 +166,12 @@ fn cs_blur_rows(
         return;
     }
     if (!in_workgroup) {
-        store_rows(pixel, blur_rows(pixel, step));
+        store_opacity(pixel, blur_rows(pixel, step));
         return;
     }
     var sum = 0.0;
     for (var j = 0u; j < range.w; j = j + 1u) {
         sum = sum + shared_taps[j].z * shared_row[local + j];
     }
-    store_rows(pixel, sum);
+    store_opacity(pixel, sum);
 }

@@ -2,7 +2,7 @@
 //! resolve over the background into the output texture.
 
 use super::pipelines::VariantPipelines;
-use super::targets::Targets;
+use super::targets::{Opacity, Targets};
 use crate::frame::{FramePlan, Mode};
 use crate::shading::Kernel;
 
@@ -41,9 +41,6 @@ fn render_pass<'e>(
     })
 }
 
-/// `cs_blur_rows`'s apron: keep in sync with `shaders/occlusion.wgsl`.
-const ROW_APRON: usize = 64;
-
 /// The pipelines of a step: its row pass, if it has one, and its column
 /// pass with the light. With the kernel in a uniform block (`in_block`)
 /// they read it from there; else the general ones from `taps`, which take
@@ -58,7 +55,7 @@ fn step_pipelines<'p>(
     }
     let rows = if kernel.row_taps.is_empty() {
         None
-    } else if kernel.magnify == 1.0 && kernel.row_taps.len() / 2 <= ROW_APRON {
+    } else if kernel.magnify == 1.0 {
         Some(&p.blur_rows_block)
     } else {
         Some(&p.blur_rows)
@@ -76,15 +73,12 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
         // The colour starts at zero; outside the footprint it stays so.
         encoder.clear_buffer(&t.accum_buffer, 0, None);
         for (k, pass) in plan.passes.iter().enumerate() {
-            // Each light pass starts with an empty opacity buffer.
-            encoder.clear_buffer(&t.occlusion, 0, None);
             if !drawable {
                 continue;
             }
             let mut cp = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("occlusion"), timestamp_writes: None });
             cp.set_bind_group(0, inputs.frame, &[]);
-            cp.set_bind_group(1, &t.occlusion_bind_group, &[]);
             let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
             // The row pass works on runs of 64 pixels of a row (`cs_blur_rows`).
             let row_groups = (rect.width().div_ceil(64), rect.height());
@@ -97,10 +91,14 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
                 let block = inputs.kernel_blocks.and_then(|offsets| offsets[index as usize]);
                 cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
                 let (rows, column) = step_pipelines(p, pass.kernel(step), block.is_some());
+                let mut read = Opacity::before(step);
                 if let Some(rows) = rows {
+                    cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);
                     cp.set_pipeline(rows);
                     cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
+                    read = Opacity::Rows;
                 }
+                cp.set_bind_group(1, t.opacity.group(read, Opacity::written_by(step)), &[]);
                 cp.set_pipeline(column);
                 cp.dispatch_workgroups(groups.0, groups.1, 1);
             }

@@ -119,7 +119,27 @@ impl ReslicePipeline {
 
 pub fn occlusion_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     let compute = wgpu::ShaderStages::COMPUTE;
-    layout(device, "occlusion", &[storage(0, false, compute), storage(1, false, compute)])
+    let opacity_in = wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: compute,
+        ty: wgpu::BindingType::Texture {
+            sample_type: UNFILTERED,
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    };
+    let opacity_out = wgpu::BindGroupLayoutEntry {
+        binding: 2,
+        visibility: compute,
+        ty: wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format: wgpu::TextureFormat::R32Float,
+            view_dimension: wgpu::TextureViewDimension::D2,
+        },
+        count: None,
+    };
+    layout(device, "occlusion", &[opacity_in, storage(1, false, compute), opacity_out])
 }
 
 /// An occlusion dispatch's step index and its kernel's block, each at a

@@ -15,9 +15,8 @@ pub struct Targets {
     /// The compute passes' colour (mdos, dos): premultiplied RGBA per
     /// pixel, a canvas for each light pass, one after the other.
     pub accum_buffer: wgpu::Buffer,
-    /// Three opacity buffers of the canvas's size in f32, one after the other.
-    pub occlusion: wgpu::Buffer,
-    pub occlusion_bind_group: wgpu::BindGroup,
+    /// The opacity buffers, bound two at a time with the colour buffer.
+    pub opacity: OpacityBuffers,
     pub output: wgpu::Texture,
     pub output_view: wgpu::TextureView,
     pub resolve: wgpu::BindGroup,
@@ -71,16 +70,7 @@ impl Targets {
         )
         .create_view(&wgpu::TextureViewDescriptor::default());
         let accum_buffer = storage_buffer(device, "accum", 16 * pixels * passes.max(1) as u64);
-        // Two opacity buffers ping-ponged, and one for a separable blur's row pass.
-        let occlusion = storage_buffer(device, "occlusion", 3 * 4 * pixels);
-        let occlusion_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("occlusion"),
-            layout: layouts.occlusion,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: occlusion.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: accum_buffer.as_entire_binding() },
-            ],
-        });
+        let opacity = OpacityBuffers::new(device, canvas, &accum_buffer, layouts.occlusion);
         let output = texture(
             "output",
             (width, height),
@@ -105,8 +95,7 @@ impl Targets {
             passes,
             accum,
             accum_buffer,
-            occlusion,
-            occlusion_bind_group,
+            opacity,
             output,
             output_view,
             resolve,
@@ -120,7 +109,94 @@ impl Targets {
         let canvas = self.canvas.0 as u64 * self.canvas.1 as u64;
         let accum = canvas * accum_format.block_copy_size(None).unwrap_or(16) as u64;
         let output = self.width as u64 * self.height as u64 * 4;
-        accum + output + self.accum_buffer.size() + self.occlusion.size() + self.readback.size()
+        let opacity = canvas * 4 * Opacity::ALL.len() as u64;
+        accum + output + self.accum_buffer.size() + opacity + self.readback.size()
+    }
+}
+
+/// One of the opacity buffers (`shaders/common/occlusion.wgsl`): the two
+/// a light pass's steps write in turn, the row pass's of a separable blur,
+/// and one never written, which a light pass's first step reads as the
+/// opacity before it (zero: wgpu clears a texture before its first use).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Opacity {
+    Zero,
+    Even,
+    Odd,
+    Rows,
+}
+
+impl Opacity {
+    const ALL: [Opacity; 4] = [Opacity::Zero, Opacity::Even, Opacity::Odd, Opacity::Rows];
+
+    /// The buffer step `step` of a light pass writes.
+    pub fn written_by(step: u32) -> Opacity {
+        if step % 2 == 0 { Opacity::Even } else { Opacity::Odd }
+    }
+
+    /// The buffer step `step` reads its opacity in front from: the one the
+    /// step before wrote.
+    pub fn before(step: u32) -> Opacity {
+        if step == 0 { Opacity::Zero } else { Opacity::written_by(step - 1) }
+    }
+}
+
+/// The opacity buffers as canvas-sized R32Float textures, and a bind group
+/// for each pair a dispatch reads and writes (with the colour buffer).
+pub struct OpacityBuffers {
+    groups: [[Option<wgpu::BindGroup>; 4]; 4],
+}
+
+impl OpacityBuffers {
+    fn new(
+        device: &wgpu::Device,
+        (width, height): (u32, u32),
+        accum: &wgpu::Buffer,
+        layout: &wgpu::BindGroupLayout,
+    ) -> OpacityBuffers {
+        let views = Opacity::ALL.map(|o| {
+            let usage = match o {
+                Opacity::Zero => wgpu::TextureUsages::TEXTURE_BINDING,
+                _ => wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+            };
+            device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some("opacity"),
+                    size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::R32Float,
+                    usage,
+                    view_formats: &[],
+                })
+                .create_view(&wgpu::TextureViewDescriptor::default())
+        });
+        let group = |read: Opacity, write: Opacity| {
+            (read != write && write != Opacity::Zero).then(|| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("occlusion"),
+                    layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: wgpu::BindingResource::TextureView(&views[read as usize]),
+                        },
+                        wgpu::BindGroupEntry { binding: 1, resource: accum.as_entire_binding() },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: wgpu::BindingResource::TextureView(&views[write as usize]),
+                        },
+                    ],
+                })
+            })
+        };
+        OpacityBuffers { groups: Opacity::ALL.map(|read| Opacity::ALL.map(|write| group(read, write))) }
+    }
+
+    /// The bind group of a dispatch that reads `read` and writes `write`.
+    pub fn group(&self, read: Opacity, write: Opacity) -> &wgpu::BindGroup {
+        self.groups[read as usize][write as usize].as_ref().expect("a dispatch writes another buffer than it reads")
     }
 }
 
@@ -135,4 +211,19 @@ pub(super) fn readback_buffer(device: &wgpu::Device, label: &str, width: u32, he
         mapped_at_creation: false,
     });
     (buffer, padded_row)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Opacity;
+
+    #[test]
+    fn each_step_reads_what_the_step_before_wrote() {
+        assert_eq!(Opacity::before(0), Opacity::Zero);
+        for step in 1..6 {
+            assert_eq!(Opacity::before(step), Opacity::written_by(step - 1));
+            assert_ne!(Opacity::written_by(step), Opacity::before(step), "a dispatch reads and writes one buffer");
+            assert_ne!(Opacity::written_by(step), Opacity::Zero);
+        }
+    }
 }
