@@ -131,7 +131,7 @@ impl Opacity {
 
     /// The buffer step `step` of a light pass writes.
     pub fn written_by(step: u32) -> Opacity {
-        if step % 2 == 0 { Opacity::Even } else { Opacity::Odd }
+        if step.is_multiple_of(2) { Opacity::Even } else { Opacity::Odd }
     }
 
     /// The buffer step `step` reads its opacity in front from: the one the
