@@ -2,9 +2,10 @@
 //!
 //! Group 0 (`frame`): uniforms, the volume, the lookup table, kernel taps
 //! and ranges (+ the sampler for filtered volumes). Group 1 (`occlusion`):
-//! the opacity buffers and the compute passes' colour buffer. Group 2
-//! (`pass_info`): an occlusion dispatch's step over the frame's light
-//! passes, by dynamic offset.
+//! the opacity texture a dispatch reads, the compute passes' colour buffer
+//! and the opacity texture it writes. Group 2 (`pass_info`): an occlusion
+//! dispatch's step over the frame's light passes and its kernel's block,
+//! by dynamic offsets.
 
 use super::shaders::{Program, SampleKind, source};
 use super::uniforms::KERNEL_BLOCK_BYTES;
