@@ -137,7 +137,7 @@ fn cs_blur_rows_block(@builtin(global_invocation_id) id: vec3<u32>) {
 // The row pass of a separable blur, for the slice that follows, on a run
 // of 64 pixels of one row: the run and its taps' reach are read into
 // workgroup memory once (each pixel's sum then takes its taps from there, in
-// the same order), not a storage load per tap and pixel. Magnified reads
+// the same order), not a read of the buffer per tap and pixel. Magnified reads
 // (perspective) and kernels wider than the apron take `blur_rows`.
 const ROW_RUN: i32 = 64;
 const ROW_APRON: i32 = 64;
