@@ -22,9 +22,9 @@
 // separable is preceded by a row pass over the footprint. The general entry
 // points (cs_occlusion, cs_blur_rows) read the kernels from `taps` and take
 // any; the `_block` and `_moved` ones read the step's block, which
-// `render::passes` picks where the kernel fits it. Uses blur_occlusion /
-// store_opacity (common/occlusion.wgsl) and slice_sample
-// (common/volume.wgsl).
+// `render::passes` picks where the kernel fits it, and draw RUN steps.
+// Uses blur_occlusion / store_opacity (common/occlusion.wgsl) and
+// slice_sample (common/volume.wgsl).
 
 @group(1) @binding(1) var<storage, read_write> accum: array<vec4<f32>>;
 @group(2) @binding(0) var<uniform> pass_info: vec4<u32>;
@@ -66,11 +66,11 @@ fn cs_occlusion(
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_step(pixel, index, blur_occlusion(pixel, index));
+    light_steps(pixel, index, blur_occlusion(pixel, index));
 }
 
 // cs_occlusion with the column taps from the step's kernel block, for the
-// kernels that fit it (`render::passes`): the same sums.
+// kernels that fit it (`render::passes`): the same sums, and the step's run.
 @compute @workgroup_size(8, 8, 1)
 fn cs_occlusion_block(@builtin(global_invocation_id) id: vec3<u32>) {
     let index = pass_info.x;
@@ -78,12 +78,12 @@ fn cs_occlusion_block(@builtin(global_invocation_id) id: vec3<u32>) {
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_step(pixel, index, sum_block_taps(pixel));
+    light_steps(pixel, index, sum_block_taps(pixel));
 }
 
 // cs_occlusion for the steps whose kernel only moves the buffer
 // (`Kernel::only_moves`: most steps, between the blurs): its one tap from
-// the block.
+// the block, and the step's run.
 @compute @workgroup_size(8, 8, 1)
 fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
     let index = pass_info.x;
@@ -91,29 +91,64 @@ fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_step(pixel, index, opacity_at(pixel + vec2<i32>(kernel.taps[0].xy)));
+    light_steps(pixel, index, opacity_at(pixel + vec2<i32>(kernel.taps[0].xy)));
 }
 
-// A step at `pixel` once the opacity in front is blurred: the sample, its
-// opacity added to the buffer (eq. 14), its colour lit (eq. 13) and
+// The steps a dispatch of the `_block` and `_moved` entry points draws: the
+// step and RUN − 1 after it whose kernel leaves the buffer as it is (a
+// pipeline per count, `LightPass::runs` and `render::passes`); the general
+// entry point draws one. Between them the opacity and the colour stay in
+// registers, where a dispatch per step would store and load them again.
+override RUN: u32 = 1u;
+
+// What a step hands the next at a pixel: the colour so far and the opacity
+// in front of the next slice.
+struct Carried {
+    colour: vec4<f32>,
+    opacity: f32,
+}
+
+// A step at `pixel`, the opacity in front of its slice blurred: the sample,
+// its opacity added to the buffer (eq. 14), its colour lit (eq. 13) and
 // composited.
-fn light_step(pixel: vec2<i32>, index: u32, blurred: f32) {
-    // The light pass and its step (`LightPass::slice_of_step`).
+fn light_step(pixel: vec2<i32>, k: u32, step: u32, before: Carried) -> Carried {
+    // The slice of light pass k's step (`LightPass::slice_of_step`).
     let count = u32(frame.slices.z);
-    let k = index / count;
-    let step = index % count;
     let light = frame.passes[k];
     let from_behind = light.z > 0.5;
     let slice = select(step, count - 1u - step, from_behind);
     let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
     let own = optical_depth(s.a) * light.y;
-    store_opacity(pixel, blurred + own); // eq. 14
-    let lambda = slab_visibility(blurred, own, light.y, from_behind); // eq. 13
-    let canvas = u32(frame.canvas.x) * u32(frame.canvas.y);
-    let i = k * canvas + u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
+    let lambda = slab_visibility(before.opacity, own, light.y, from_behind); // eq. 13
     let lit = vec4<f32>(s.rgb * lambda * s.a * light.x, s.a);
     // Under the colour in front, or over the colour behind.
-    accum[i] = select(under(accum[i], lit), over(accum[i], lit), from_behind);
+    let colour = select(under(before.colour, lit), over(before.colour, lit), from_behind);
+    return Carried(colour, before.opacity + own); // eq. 14
+}
+
+// RUN steps from step `index` (over the light passes) at `pixel`, the
+// opacity in front of the first blurred. Written out rather than as a
+// loop: on lavapipe a loop keeps its lane masks, and whether the compiler
+// unrolls it depends on the size of its body (RUN is a constant, so the
+// steps beyond it are gone from the pipeline).
+fn light_steps(pixel: vec2<i32>, index: u32, blurred: f32) {
+    let count = u32(frame.slices.z);
+    let k = index / count;
+    let first = index % count;
+    let canvas = u32(frame.canvas.x) * u32(frame.canvas.y);
+    let i = k * canvas + u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
+    var c = light_step(pixel, k, first, Carried(accum[i], blurred));
+    if (RUN > 1u) {
+        c = light_step(pixel, k, first + 1u, c);
+    }
+    if (RUN > 2u) {
+        c = light_step(pixel, k, first + 2u, c);
+    }
+    if (RUN > 3u) {
+        c = light_step(pixel, k, first + 3u, c);
+    }
+    store_opacity(pixel, c.opacity);
+    accum[i] = c.colour;
 }
 
 // cs_blur_rows with the row taps from the step's kernel block, for the

@@ -215,6 +215,20 @@ impl LightPass {
     pub fn kernel(&self, step: u32) -> &Kernel {
         &self.kernels[self.kernel_of_step[step as usize] as usize]
     }
+
+    /// Per step, how many steps from it on keep each pixel's opacity its
+    /// own: the step and the steps right after it whose kernel is the
+    /// identity. A GPU dispatch draws them together, the opacity and the
+    /// colour kept per pixel between them (`shaders/occlusion.wgsl`).
+    pub fn runs(&self) -> Vec<u32> {
+        let mut runs = vec![1; self.kernel_of_step.len()];
+        for step in (0..runs.len().saturating_sub(1)).rev() {
+            if self.kernels[self.kernel_of_step[step + 1] as usize].is_identity() {
+                runs[step] += runs[step + 1];
+            }
+        }
+        runs
+    }
 }
 
 /// A part of the cone with less of the light than this is given to the
@@ -661,6 +675,28 @@ mod tests {
             let (moved, _) = totals(&p);
             assert!(moved.distance(wanted) <= 0.5 + 1e-6, "tilt {tilt}°: moved {moved}, the cone's mean {wanted}");
         }
+    }
+
+    #[test]
+    fn a_run_is_a_step_and_the_identity_steps_right_after_it() {
+        let p = mdos(30.0, 135.0, 1.0);
+        let pass = &p.passes[0];
+        let identity = |step: u32| pass.kernel(step).is_identity();
+        let runs = pass.runs();
+        let (mut step, mut fused) = (0, 0);
+        while step < p.slice_count {
+            let run = runs[step as usize];
+            let end = step + run;
+            assert!(
+                (step + 1..end).all(identity),
+                "steps {step}..{end}: a run holds only identity steps after its first"
+            );
+            assert!(end == p.slice_count || !identity(end), "step {end}: the run could go on");
+            fused += run - 1;
+            step = end;
+        }
+        assert_eq!(step, p.slice_count, "the runs cover the steps once");
+        assert!(fused > 0 && fused < p.slice_count - 1, "some steps fused, some not: {fused} of {}", p.slice_count);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Recording a frame: the mode's passes into a colour buffer, then the
 //! resolve over the background into the output texture.
 
-use super::pipelines::VariantPipelines;
+use super::pipelines::{MAX_RUN, VariantPipelines};
 use super::targets::{Opacity, Targets};
 use crate::frame::{FramePlan, Mode};
 use crate::shading::Kernel;
@@ -43,12 +43,14 @@ fn render_pass<'e>(
 
 /// The pipelines of a step: its row pass, if it has one, and its column
 /// pass with the light. With the kernel in a uniform block (`in_block`)
-/// they read it from there; else the general ones from `taps`, which take
-/// every kernel.
+/// they read it from there, and the column pass draws `run` steps (the
+/// step and identity steps after it, `LightPass::runs`); else the general
+/// ones read `taps`, which take every kernel, and draw the step alone.
 fn step_pipelines<'p>(
     p: &'p VariantPipelines,
     kernel: &Kernel,
     in_block: bool,
+    run: u32,
 ) -> (Option<&'p wgpu::ComputePipeline>, &'p wgpu::ComputePipeline) {
     if !in_block {
         return ((!kernel.row_taps.is_empty()).then_some(&p.blur_rows), &p.occlusion);
@@ -60,7 +62,8 @@ fn step_pipelines<'p>(
     } else {
         Some(&p.blur_rows)
     };
-    let column = if kernel.only_moves() { &p.occlusion_moved } else { &p.occlusion_block };
+    let columns = if kernel.only_moves() { &p.occlusion_moved } else { &p.occlusion_block };
+    let column = &columns[run as usize - 1];
     (rows, column)
 }
 
@@ -82,25 +85,32 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
             // The row pass works on runs of 64 pixels of a row (`cs_blur_rows`).
             let row_groups = (rect.width().div_ceil(64), rect.height());
-            // One dispatch per step of the pass's traversal (the shader
-            // finds the pass and the slice from the step's index over all
-            // passes): each reads the opacity the previous one wrote; a
-            // separable blur's row pass goes first.
-            for step in 0..plan.slice_count {
+            // A dispatch per step of the pass's traversal, or, with the
+            // kernel in a block, per run of up to MAX_RUN steps that keep
+            // each pixel's opacity its own (`runs`; the shader finds the
+            // pass and the slice from the step's index over all passes):
+            // each reads the opacity the previous one wrote; a separable
+            // blur's row pass goes first.
+            let runs = pass.runs();
+            let (mut step, mut written) = (0, Opacity::Zero);
+            while step < plan.slice_count {
                 let index = k as u32 * plan.slice_count + step;
                 let block = inputs.kernel_blocks.and_then(|offsets| offsets[index as usize]);
+                let run = if block.is_some() { runs[step as usize].min(MAX_RUN) } else { 1 };
                 cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
-                let (rows, column) = step_pipelines(p, pass.kernel(step), block.is_some());
-                let mut read = Opacity::before(step);
+                let (rows, column) = step_pipelines(p, pass.kernel(step), block.is_some(), run);
+                let mut read = written;
                 if let Some(rows) = rows {
                     cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);
                     cp.set_pipeline(rows);
                     cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
                     read = Opacity::Rows;
                 }
-                cp.set_bind_group(1, t.opacity.group(read, Opacity::written_by(step)), &[]);
+                written = Opacity::after(written);
+                cp.set_bind_group(1, t.opacity.group(read, written), &[]);
                 cp.set_pipeline(column);
                 cp.dispatch_workgroups(groups.0, groups.1, 1);
+                step += run;
             }
         }
         inputs.resolve_buffer

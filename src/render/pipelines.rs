@@ -226,7 +226,8 @@ fn target(format: wgpu::TextureFormat, blend: Option<wgpu::BlendState>) -> wgpu:
 }
 
 /// A kind of frame, for pipelines specialised to it by the shaders'
-/// override constants (SHADING, PERSPECTIVE, CLIPPING, GRADIENT_OPACITY):
+/// override constants (SHADING, PERSPECTIVE, CLIPPING, GRADIENT_OPACITY;
+/// the occlusion program's RUN is set per pipeline, [`MAX_RUN`]):
 /// only the code such
 /// frames run is in them. [`Variant::GENERAL`] decides per frame instead.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -285,6 +286,11 @@ impl Variant {
     }
 }
 
+/// The most steps one occlusion dispatch draws (the shader's RUN, written
+/// out in `light_steps`, shaders/occlusion.wgsl): the step and the steps
+/// after it that leave the buffer as it is (`LightPass::runs`).
+pub const MAX_RUN: u32 = 4;
+
 /// The pipelines of one variant.
 pub struct VariantPipelines {
     pub slice: wgpu::RenderPipeline,
@@ -293,9 +299,10 @@ pub struct VariantPipelines {
     pub blur_rows: wgpu::ComputePipeline,
     /// The same passes with the step's kernel from its uniform block
     /// (`render::passes`): the column taps, or a kernel that only moves
-    /// the buffer; the row pass.
-    pub occlusion_block: wgpu::ComputePipeline,
-    pub occlusion_moved: wgpu::ComputePipeline,
+    /// the buffer, each drawing 1 to [`MAX_RUN`] steps (index: the count
+    /// − 1); the row pass.
+    pub occlusion_block: [wgpu::ComputePipeline; MAX_RUN as usize],
+    pub occlusion_moved: [wgpu::ComputePipeline; MAX_RUN as usize],
     pub blur_rows_block: wgpu::ComputePipeline,
     pub raycast: wgpu::RenderPipeline,
     pub mip: wgpu::RenderPipeline,
@@ -366,16 +373,19 @@ impl VolumePipelines {
         let constants = variant.constants();
         let options = || wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() };
         let accum = self.accum;
-        let compute = |entry: &str| {
+        let compute_run = |entry: &str, run: u32| {
+            let constants: Vec<(&str, f64)> = constants.iter().copied().chain([("RUN", run as f64)]).collect();
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: Some(&self.with_occlusion),
                 module: &self.occlusion_module,
                 entry_point: Some(entry),
-                compilation_options: options(),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
                 cache: None,
             })
         };
+        let compute = |entry: &str| compute_run(entry, 1);
+        let runs = |entry: &str| std::array::from_fn(|i| compute_run(entry, i as u32 + 1));
         VariantPipelines {
             slice: render_pipeline(
                 device,
@@ -387,8 +397,8 @@ impl VolumePipelines {
             ),
             occlusion: compute("cs_occlusion"),
             blur_rows: compute("cs_blur_rows"),
-            occlusion_block: compute("cs_occlusion_block"),
-            occlusion_moved: compute("cs_occlusion_moved"),
+            occlusion_block: runs("cs_occlusion_block"),
+            occlusion_moved: runs("cs_occlusion_moved"),
             blur_rows_block: compute("cs_blur_rows_block"),
             raycast: render_pipeline(
                 device,

@@ -119,16 +119,22 @@ mod tests {
                 if !matches!(program, Program::Slice | Program::Occlusion | Program::Raycast) {
                     continue;
                 }
-                // Every specialisation too, as wgpu makes it at pipeline creation.
-                for variant in super::super::pipelines::Variant::all() {
-                    let constants: naga::back::PipelineConstants =
+                // Every specialisation too, as wgpu makes it at pipeline
+                // creation (the occlusion program's for every RUN).
+                use super::super::pipelines::{MAX_RUN, Variant};
+                let runs = if program == Program::Occlusion { 1..=MAX_RUN } else { 0..=0 };
+                for (variant, run) in Variant::all().flat_map(|v| runs.clone().map(move |r| (v, r))) {
+                    let mut constants: naga::back::PipelineConstants =
                         variant.constants().iter().map(|(name, v)| (name.to_string(), *v)).collect();
+                    if run > 0 {
+                        constants.insert("RUN".to_string(), run as f64);
+                    }
                     let (specialised, _) =
                         naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
-                            .unwrap_or_else(|e| panic!("{program:?}/{kind:?}/{variant:?}: {e}"));
-                    validator()
-                        .validate(&specialised)
-                        .unwrap_or_else(|e| panic!("{program:?}/{kind:?}/{variant:?}: {}", e.emit_to_string(&src)));
+                            .unwrap_or_else(|e| panic!("{program:?}/{kind:?}/{variant:?}/{run}: {e}"));
+                    validator().validate(&specialised).unwrap_or_else(|e| {
+                        panic!("{program:?}/{kind:?}/{variant:?}/{run}: {}", e.emit_to_string(&src))
+                    });
                 }
             }
         }

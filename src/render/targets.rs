@@ -115,7 +115,7 @@ impl Targets {
 }
 
 /// One of the opacity buffers (`shaders/common/occlusion.wgsl`): the two
-/// a light pass's steps write in turn, the row pass's of a separable blur,
+/// a light pass's dispatches write in turn, the row pass's of a separable blur,
 /// and one never written, which a light pass's first step reads as the
 /// opacity before it (zero: wgpu clears a texture before its first use).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -129,15 +129,10 @@ pub enum Opacity {
 impl Opacity {
     const ALL: [Opacity; 4] = [Opacity::Zero, Opacity::Even, Opacity::Odd, Opacity::Rows];
 
-    /// The buffer step `step` of a light pass writes.
-    pub fn written_by(step: u32) -> Opacity {
-        if step.is_multiple_of(2) { Opacity::Even } else { Opacity::Odd }
-    }
-
-    /// The buffer step `step` reads its opacity in front from: the one the
-    /// step before wrote.
-    pub fn before(step: u32) -> Opacity {
-        if step == 0 { Opacity::Zero } else { Opacity::written_by(step - 1) }
+    /// The buffer a dispatch writes when the one before it wrote `before`
+    /// (`Zero` at a light pass's start), which it reads: another.
+    pub fn after(before: Opacity) -> Opacity {
+        if before == Opacity::Even { Opacity::Odd } else { Opacity::Even }
     }
 }
 
@@ -218,12 +213,16 @@ mod tests {
     use super::Opacity;
 
     #[test]
-    fn each_step_reads_what_the_step_before_wrote() {
-        assert_eq!(Opacity::before(0), Opacity::Zero);
-        for step in 1..6 {
-            assert_eq!(Opacity::before(step), Opacity::written_by(step - 1));
-            assert_ne!(Opacity::written_by(step), Opacity::before(step), "a dispatch reads and writes one buffer");
-            assert_ne!(Opacity::written_by(step), Opacity::Zero);
+    fn a_dispatch_writes_another_buffer_than_the_one_before_wrote() {
+        let mut written = Opacity::Zero;
+        for _ in 0..6 {
+            let next = Opacity::after(written);
+            assert_ne!(next, written, "a dispatch reads and writes one buffer");
+            assert!(
+                matches!(next, Opacity::Even | Opacity::Odd),
+                "{next:?}: the zero and the rows' buffers stay theirs"
+            );
+            written = next;
         }
     }
 }

@@ -230,6 +230,12 @@ impl Kernel {
         self.row_taps.is_empty() && self.magnify == 1.0 && self.taps.len() == 1 && self.taps[0].weight == 1.0
     }
 
+    /// Whether the kernel leaves the buffer as it is: each pixel's opacity
+    /// stays its own.
+    pub fn is_identity(&self) -> bool {
+        self.only_moves() && self.offset == IVec2::ZERO
+    }
+
     /// This kernel with its row pass reading the buffer magnified by
     /// `magnify` about the canvas's centre (a row pass of one tap where it
     /// had none).
