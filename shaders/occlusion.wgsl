@@ -91,7 +91,7 @@ fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
     if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
         return;
     }
-    light_steps(pixel, index, opacity_at(pixel + vec2<i32>(kernel.taps[0].xy)));
+    light_steps(pixel, index, opacity_near(pixel + vec2<i32>(kernel.taps[0].xy)));
 }
 
 // The steps a dispatch of the `_block` and `_moved` entry points draws: the
@@ -164,7 +164,7 @@ fn cs_blur_rows_block(@builtin(global_invocation_id) id: vec3<u32>) {
     var sum = 0.0;
     for (var j = 0u; j < kernel.counts.y; j = j + 1u) {
         let tap = kernel.taps[kernel.counts.x + j];
-        sum = sum + tap.z * opacity_at(pixel + vec2<i32>(i32(j) - half, 0));
+        sum = sum + tap.z * opacity_near(pixel + vec2<i32>(i32(j) - half, 0));
     }
     store_opacity(pixel, sum);
 }

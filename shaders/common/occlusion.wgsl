@@ -4,7 +4,8 @@
 // weight; w: a row tap's magnification, 1 for none), @binding(4)
 // kernel_ranges (per step of the traversal: first tap, tap count, first
 // row tap, row tap count), @group(1) @binding(0) opacity_in and
-// @binding(2) opacity_out: canvas-sized R32Float textures, the buffer a
+// @binding(2) opacity_out: R32Float textures (the canvas and an apron,
+// below), the buffer a
 // dispatch reads and the one it writes (`render::passes`: a dispatch reads
 // the one the dispatch before wrote, or its row pass's, and writes another;
 // a light pass's first step reads one never written, zero). Textures, not
@@ -17,11 +18,25 @@
 @group(1) @binding(0) var opacity_in: texture_2d<f32>;
 @group(1) @binding(2) var opacity_out: texture_storage_2d<r32float, write>;
 
-// The buffer read at `q`, 0 outside the footprint: only the footprint is
-// ever written, and a texture keeps what earlier frames left beyond it.
+// The textures hold the canvas with OPACITY_APRON texels around it, canvas
+// pixel p at p + OPACITY_APRON, and are cleared before each frame's
+// passes, which write only the footprint: beyond it they read 0.
+// Keep in sync with `render::targets::OPACITY_APRON`.
+const OPACITY_APRON: i32 = 64;
+
+// The buffer read at `q`, anywhere: 0 outside the footprint.
 fn opacity_at(q: vec2<i32>) -> f32 {
     let inside = all(vec2<f32>(q) >= frame.footprint.xy) && all(vec2<f32>(q) < frame.footprint.zw);
-    return select(0.0, textureLoad(opacity_in, clamp(q, vec2<i32>(0), vec2<i32>(frame.canvas.xy) - 1), 0).x, inside);
+    let texel = clamp(q + vec2<i32>(OPACITY_APRON), vec2<i32>(0), vec2<i32>(textureDimensions(opacity_in)) - 1);
+    return select(0.0, textureLoad(opacity_in, texel, 0).x, inside);
+}
+
+// `opacity_at` for `q` within OPACITY_APRON pixels of the footprint, where
+// the apron's zeros make the test needless (the kernels in blocks,
+// `render::uniforms::kernel_blocks`): on lavapipe the test cost a tenth of
+// a frame.
+fn opacity_near(q: vec2<i32>) -> f32 {
+    return textureLoad(opacity_in, q + vec2<i32>(OPACITY_APRON), 0).x;
 }
 
 // A dispatch's taps, copied into workgroup memory once per workgroup
@@ -79,7 +94,7 @@ fn sum_block_taps(pixel: vec2<i32>) -> f32 {
     var sum = 0.0;
     for (var t = 0u; t < kernel.counts.x; t = t + 1u) {
         let tap = kernel.taps[t];
-        sum = sum + tap.z * opacity_at(pixel + vec2<i32>(tap.xy));
+        sum = sum + tap.z * opacity_near(pixel + vec2<i32>(tap.xy));
     }
     return sum;
 }
@@ -116,5 +131,5 @@ fn blur_occlusion(pixel: vec2<i32>, step: u32) -> f32 {
 
 // Into the buffer written: a step's opacity (eq. 14) or its row pass.
 fn store_opacity(pixel: vec2<i32>, value: f32) {
-    textureStore(opacity_out, pixel, vec4<f32>(value, 0.0, 0.0, 0.0));
+    textureStore(opacity_out, pixel + vec2<i32>(OPACITY_APRON), vec4<f32>(value, 0.0, 0.0, 0.0));
 }

@@ -75,6 +75,7 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
     let resolve = if plan.params.mode.occlusion() {
         // The colour starts at zero; outside the footprint it stays so.
         encoder.clear_buffer(&t.accum_buffer, 0, None);
+        t.opacity.clear(encoder);
         for (k, pass) in plan.passes.iter().enumerate() {
             if !drawable {
                 continue;

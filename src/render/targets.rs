@@ -109,10 +109,16 @@ impl Targets {
         let canvas = self.canvas.0 as u64 * self.canvas.1 as u64;
         let accum = canvas * accum_format.block_copy_size(None).unwrap_or(16) as u64;
         let output = self.width as u64 * self.height as u64 * 4;
-        let opacity = canvas * 4 * Opacity::ALL.len() as u64;
+        let (w, h) = (self.canvas.0 + 2 * OPACITY_APRON, self.canvas.1 + 2 * OPACITY_APRON);
+        let opacity = w as u64 * h as u64 * 4 * Opacity::ALL.len() as u64;
         accum + output + self.accum_buffer.size() + opacity + self.readback.size()
     }
 }
+
+/// The texels of zeros the opacity textures have on each side of the
+/// canvas (`OPACITY_APRON` in `shaders/common/occlusion.wgsl`): kernels
+/// that reach no farther from the footprint read them without a test.
+pub const OPACITY_APRON: u32 = 64;
 
 /// One of the opacity buffers (`shaders/common/occlusion.wgsl`): the two
 /// a light pass's dispatches write in turn, the row pass's of a separable blur,
@@ -136,10 +142,13 @@ impl Opacity {
     }
 }
 
-/// The opacity buffers as canvas-sized R32Float textures, and a bind group
-/// for each pair a dispatch reads and writes (with the colour buffer).
+/// The opacity buffers as R32Float textures of the canvas and the apron,
+/// and a bind group for each pair a dispatch reads and writes (with the
+/// colour buffer).
 pub struct OpacityBuffers {
     groups: [[Option<wgpu::BindGroup>; 4]; 4],
+    /// Those the passes write (all but `Zero`).
+    written: Vec<wgpu::TextureView>,
 }
 
 impl OpacityBuffers {
@@ -149,10 +158,15 @@ impl OpacityBuffers {
         accum: &wgpu::Buffer,
         layout: &wgpu::BindGroupLayout,
     ) -> OpacityBuffers {
+        let (width, height) = (width + 2 * OPACITY_APRON, height + 2 * OPACITY_APRON);
         let views = Opacity::ALL.map(|o| {
             let usage = match o {
                 Opacity::Zero => wgpu::TextureUsages::TEXTURE_BINDING,
-                _ => wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+                _ => {
+                    wgpu::TextureUsages::TEXTURE_BINDING
+                        | wgpu::TextureUsages::STORAGE_BINDING
+                        | wgpu::TextureUsages::RENDER_ATTACHMENT
+                }
             };
             device
                 .create_texture(&wgpu::TextureDescriptor {
@@ -186,7 +200,37 @@ impl OpacityBuffers {
                 })
             })
         };
-        OpacityBuffers { groups: Opacity::ALL.map(|read| Opacity::ALL.map(|write| group(read, write))) }
+        let groups = Opacity::ALL.map(|read| Opacity::ALL.map(|write| group(read, write)));
+        let written = Opacity::ALL.iter().zip(views).filter(|(o, _)| **o != Opacity::Zero).map(|(_, v)| v).collect();
+        OpacityBuffers { groups, written }
+    }
+
+    /// Clears the buffers the passes write: what an earlier frame left
+    /// beyond this one's footprint reads 0 (one render pass for all).
+    pub fn clear(&self, encoder: &mut wgpu::CommandEncoder) {
+        let attachments: Vec<_> = self
+            .written
+            .iter()
+            .map(|view| {
+                Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })
+            })
+            .collect();
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("clear opacity"),
+            color_attachments: &attachments,
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
     }
 
     /// The bind group of a dispatch that reads `read` and writes `write`.

@@ -1,5 +1,6 @@
 //! GPU mirrors of the per-frame data.
 
+use super::targets::OPACITY_APRON;
 use crate::frame::{FramePlan, Traversal};
 use crate::transfer::{GradientTable, LUT_SIZE};
 
@@ -151,7 +152,8 @@ pub struct KernelBlocks {
     pub bytes: Vec<u8>,
     /// Per step of each light pass's traversal, one pass after the other:
     /// its kernel's block, `None` for a kernel with more taps than a block
-    /// holds.
+    /// holds or reaching farther than the opacity textures' apron
+    /// ([`OPACITY_APRON`]: the block's entry points read without a test).
     pub offsets: Vec<Option<u32>>,
 }
 
@@ -164,7 +166,7 @@ pub fn kernel_blocks(plan: &FramePlan, alignment: u32) -> KernelBlocks {
             .kernels
             .iter()
             .map(|k| {
-                if k.taps.len() + k.row_taps.len() > BLOCK_TAPS {
+                if k.taps.len() + k.row_taps.len() > BLOCK_TAPS || k.reach_px() > OPACITY_APRON {
                     return None;
                 }
                 let start = bytes.len().next_multiple_of(alignment as usize);
@@ -230,6 +232,23 @@ mod tests {
             blurs += (range[3] > 0) as usize;
         }
         assert!(blurs > 0, "no step blurs: the test would not see a row tap");
+    }
+
+    #[test]
+    fn a_kernel_reaching_past_the_apron_has_no_block() {
+        let mut plan = mdos_plan();
+        let far = OPACITY_APRON as i32 + 1;
+        plan.passes[0].kernels[0] = Kernel::shift(glam::IVec2::new(far, 0));
+        let blocks = kernel_blocks(&plan, 256);
+        let pass = &plan.passes[0];
+        for (step, &k) in pass.kernel_of_step.iter().enumerate() {
+            assert_eq!(blocks.offsets[step].is_none(), k == 0, "step {step}");
+        }
+        let wgsl = include_str!("../../shaders/common/occlusion.wgsl");
+        assert!(
+            wgsl.contains(&format!("const OPACITY_APRON: i32 = {OPACITY_APRON};")),
+            "the shader's apron is another"
+        );
     }
 
     #[test]
