@@ -5,10 +5,10 @@
 // kernel_ranges (per step of the traversal: first tap, tap count, first
 // row tap, row tap count), @group(1) @binding(0) opacity_in and
 // @binding(2) opacity_out: R32Float textures (the canvas and an apron,
-// below), the buffer a
-// dispatch reads and the one it writes (`render::passes`: a dispatch reads
-// the one the dispatch before wrote, or its row pass's, and writes another;
-// a light pass's first step reads one never written, zero). Textures, not
+// below), the buffer a dispatch reads and the one it writes
+// (`render::passes`: a dispatch reads the one the dispatch before wrote, or
+// its row pass's, and writes another; a light pass's first step reads one
+// never written, zero). Textures, not
 // storage: on lavapipe a texel fetch is a vector gather, a storage load a
 // loop over the lanes. Mirrors `Blur` and `blur_row` in
 // `src/reference/mod.rs`.
