@@ -21,19 +21,26 @@ pub struct PassInputs<'a> {
     pub resolve_buffer: &'a wgpu::RenderPipeline,
 }
 
+/// A render pass into `views`, each loaded with `load` and stored.
 fn render_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
-    view: &wgpu::TextureView,
+    views: &[&wgpu::TextureView],
     load: wgpu::LoadOp<wgpu::Color>,
 ) -> wgpu::RenderPass<'e> {
+    let attachments: Vec<_> = views
+        .iter()
+        .map(|view| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+            })
+        })
+        .collect();
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: None,
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
-        })],
+        color_attachments: &attachments,
         depth_stencil_attachment: None,
         timestamp_writes: None,
         occlusion_query_set: None,
@@ -75,7 +82,9 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
     let resolve = if plan.params.mode.occlusion() {
         // The colour starts at zero; outside the footprint it stays so.
         encoder.clear_buffer(&t.accum_buffer, 0, None);
-        t.opacity.clear(encoder);
+        // And the opacity buffers: what an earlier frame left beyond this
+        // one's footprint reads 0 (one render pass for all).
+        render_pass(encoder, &t.opacity.written(), clear);
         for (k, pass) in plan.passes.iter().enumerate() {
             if !drawable {
                 continue;
@@ -116,7 +125,7 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
         }
         inputs.resolve_buffer
     } else {
-        let mut rp = render_pass(encoder, &t.accum, clear);
+        let mut rp = render_pass(encoder, &[&t.accum], clear);
         if drawable {
             let (pipeline, instances) = match plan.params.mode {
                 Mode::Slicing | Mode::Phong => (&p.slice, plan.slice_count),
@@ -130,7 +139,7 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
         }
         inputs.resolve_texture
     };
-    let mut rp = render_pass(encoder, &t.output_view, clear);
+    let mut rp = render_pass(encoder, &[&t.output_view], clear);
     rp.set_pipeline(resolve);
     rp.set_bind_group(0, &t.resolve, &[]);
     rp.draw(0..3, 0..1);

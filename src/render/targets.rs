@@ -205,32 +205,9 @@ impl OpacityBuffers {
         OpacityBuffers { groups, written }
     }
 
-    /// Clears the buffers the passes write: what an earlier frame left
-    /// beyond this one's footprint reads 0 (one render pass for all).
-    pub fn clear(&self, encoder: &mut wgpu::CommandEncoder) {
-        let attachments: Vec<_> = self
-            .written
-            .iter()
-            .map(|view| {
-                Some(wgpu::RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })
-            })
-            .collect();
-        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("clear opacity"),
-            color_attachments: &attachments,
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+    /// The buffers the passes write (cleared before a frame's passes).
+    pub fn written(&self) -> Vec<&wgpu::TextureView> {
+        self.written.iter().collect()
     }
 
     /// The bind group of a dispatch that reads `read` and writes `write`.
