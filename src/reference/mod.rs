@@ -210,7 +210,7 @@ fn slices<T: Voxel>(
             None => {
                 let ends = open.as_ref().map(|open| &open.ends[..]);
                 let spans = spans.par_iter_mut().skip(rect.y0 as usize);
-                rgba_rows.zip(spans).for_each_init(Scratch::default, |scratch, ((y, rgba_row), span)| {
+                rgba_rows.zip(spans).for_each_init(Reused::take, |Reused(scratch), ((y, rgba_row), span)| {
                     if let Some(ends) = ends {
                         *span = Open::narrowed(span.clone(), &ends[y * w..(y + 1) * w], rgba_row, step);
                     }
@@ -238,7 +238,7 @@ fn slices<T: Voxel>(
                 let lit = rgba_rows
                     .zip(stored_rows)
                     .zip(held_rows)
-                    .map_init(Scratch::default, |scratch, (((y, rgba_row), stored_row), held)| {
+                    .map_init(Reused::take, |Reused(scratch), (((y, rgba_row), stored_row), held)| {
                         let row = row_of(scratch, y, &(0..w as u32));
                         let occlusion = match &blur {
                             Some((source, blur, blurred)) => {
@@ -590,6 +590,29 @@ struct Scratch {
     /// The row's visible runs.
     runs: Vec<std::ops::Range<u32>>,
     taken: Taken,
+}
+
+thread_local! {
+    /// Each thread's [`Scratch`], kept from slice to slice: a fresh one
+    /// for each job of each slice's rows cost their allocations (a slice
+    /// is split into several jobs, a frame has hundreds of slices; 3 % of
+    /// the foot's frame went to malloc and free).
+    static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
+}
+
+/// The thread's [`Scratch`] while a job holds it, handed back when the job ends.
+struct Reused(Scratch);
+
+impl Reused {
+    fn take() -> Reused {
+        Reused(SCRATCH.take())
+    }
+}
+
+impl Drop for Reused {
+    fn drop(&mut self) {
+        SCRATCH.set(std::mem::take(&mut self.0));
+    }
 }
 
 /// The samples a row takes on a slice ([`Pass::take`]).
