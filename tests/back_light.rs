@@ -164,13 +164,17 @@ fn differ(a: &image::RgbaImage, b: &image::RgbaImage) -> (f64, f64) {
 }
 
 /// Crossing the view plane is no jump: tilts 88° and 92° (and 89°/91°),
-/// drawn by different traversals, differ no more than 4° apart elsewhere.
+/// drawn by different traversals, differ no more than 4° apart elsewhere —
+/// among them 4° on either side near the plane, where the light's shift
+/// per slice is as large and the buffer moves on every slice (away from
+/// it, between blurs it may not: `frame::plan`'s `buffer_offsets`).
 #[test]
 fn no_jump_where_the_light_crosses_the_view_plane() {
     let v = PhantomKind::ShadowScene.generate([48, 48, 48]);
     let tf = TransferFunction::default_for(v.modality(), v.value_range());
     let at = |tilt: f64| cpu(&v, &tf, &lit(tilt, 135.0, 0.0, (120, 90)));
-    let elsewhere = [(20.0, 24.0), (50.0, 54.0), (126.0, 130.0)].map(|(a, b)| differ(&at(a), &at(b)));
+    let elsewhere =
+        [(20.0, 24.0), (50.0, 54.0), (80.0, 84.0), (96.0, 100.0), (126.0, 130.0)].map(|(a, b)| differ(&at(a), &at(b)));
     let (mean, p999) = elsewhere.iter().fold((0.0f64, 0.0f64), |(m, p), d| (m.max(d.0), p.max(d.1)));
     for (a, b) in [(88.0, 92.0), (89.0, 91.0)] {
         let (m, p) = differ(&at(a), &at(b));

@@ -465,10 +465,11 @@ fn perspective_reach(view: &View, corners_in_view: &[glam::DVec3; 8]) -> Option<
 }
 
 /// Kernels per step of the traversal (module `shading::kernel`): step j's
-/// moves the buffer by the change of the rounded total shift towards the
-/// light and, every few steps, blurs it by the spread gathered since the
-/// last blur — so the buffer's content has, after any run of slices, the
-/// cone's mean shift (to within half a pixel) and a spread ∝ the distance.
+/// moves the buffer by whole pixels as it follows the total shift towards
+/// the light (`buffer_offsets`) and, every few steps, blurs it by the
+/// spread gathered since the last blur — so the buffer's content has, after
+/// any run of slices, the cone's mean shift (to within `MOVE_AT_PX`) and a
+/// spread ∝ the distance.
 /// `cone` is in the traversal's frame (its z towards the slice drawn
 /// before). In perspective views the pixel size of a slice step changes
 /// with depth (each step is measured at the depth of the slice drawn
@@ -489,39 +490,45 @@ fn kernels(
     let cov_px = DMat2::from_cols(DVec2::new(c.x_axis.x, -c.x_axis.y), DVec2::new(-c.y_axis.x, c.y_axis.y));
     let spacing = stack.spacing;
     let blur_every = ((BLUR_EVERY_OF_DISTANCE * penumbra_distance / spacing).floor() as u32).max(1);
-    let mut kernels: Vec<Kernel> = vec![Kernel::identity()];
-    let mut of_step = Vec::with_capacity(stack.count as usize);
-    let (mut total, mut carried) = (DVec2::ZERO, IVec2::ZERO);
+    // Each step's total shift, blur and magnification first: where the
+    // blurs fall does not depend on how the buffer moves. Step 0 has none:
+    // nothing lies nearer the light than the first slice.
+    let mut steps = Vec::with_capacity(stack.count.saturating_sub(1) as usize);
+    let mut total = DVec2::ZERO;
     let (mut pending, mut since) = (DMat2::ZERO, 0u32);
     let mut magnify = 1.0f64;
-    for j in 0..stack.count {
-        if j == 0 {
-            of_step.push(0); // nothing lies nearer the light than the first slice
-            continue;
-        }
+    for j in 1..stack.count {
         // The step ends on the slice drawn before, one spacing nearer the light.
         let (before, depth) = (stack.depth_of_step(j - 1).max(1e-6), stack.depth_of_step(j));
         let scale = view.pixels_per_mm(before);
         total += mean_px * (spacing * scale);
-        let rounded = total.round().as_ivec2();
-        let by = rounded - carried;
-        carried = rounded;
         pending += cov_px * (spacing * penumbra_distance * scale * scale);
         since += 1;
         if spread_from_centre.is_some() {
             magnify *= depth / before;
         }
         let largest = pending.x_axis.x.max(pending.y_axis.y);
-        let blur = largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6);
-        let magnify_due = spread_from_centre.is_some_and(|r| (magnify - 1.0).abs() * r >= MAGNIFY_AT_PX);
-        let mut kernel = if blur {
+        let blur = (largest >= BLUR_AT_VARIANCE_PX2 || (since >= blur_every && largest > 1e-6)).then(|| {
             since = 0;
-            Kernel::gaussian(std::mem::replace(&mut pending, DMat2::ZERO), by)
-        } else {
-            Kernel::shift(by)
+            std::mem::replace(&mut pending, DMat2::ZERO)
+        });
+        let magnify_due = spread_from_centre.is_some_and(|r| (magnify - 1.0).abs() * r >= MAGNIFY_AT_PX);
+        let magnify = magnify_due.then(|| std::mem::replace(&mut magnify, 1.0) as f32);
+        steps.push((total, blur, magnify));
+    }
+    let totals: Vec<DVec2> = steps.iter().map(|s| s.0).collect();
+    let blurs: Vec<bool> = steps.iter().map(|s| s.1.is_some()).collect();
+    let mut kernels: Vec<Kernel> = vec![Kernel::identity()];
+    let mut of_step = vec![0];
+    let mut carried = IVec2::ZERO;
+    for ((_, blur, magnify), offset) in steps.into_iter().zip(buffer_offsets(&totals, &blurs)) {
+        let by = offset - std::mem::replace(&mut carried, offset);
+        let mut kernel = match blur {
+            Some(spread) => Kernel::gaussian(spread, by),
+            None => Kernel::shift(by),
         };
-        if magnify_due {
-            kernel = kernel.magnified(std::mem::replace(&mut magnify, 1.0) as f32);
+        if let Some(m) = magnify {
+            kernel = kernel.magnified(m);
         }
         let index = kernels.iter().position(|k| *k == kernel).unwrap_or_else(|| {
             kernels.push(kernel);
@@ -530,6 +537,47 @@ fn kernels(
         of_step.push(index as u32);
     }
     (kernels, of_step)
+}
+
+/// How far the buffer may lag or lead the total shift towards the light
+/// between two blurs that it does not move between (whole pixels moved
+/// against the cone's mean; largest axis). Elsewhere it is within half a
+/// pixel.
+const MOVE_AT_PX: f64 = 1.0;
+
+/// Where the buffer lies on each step, in whole pixels, given the total
+/// shift after each (`totals`) and the steps that blur (`blurs`). A move
+/// between blurs takes a step of its own (a dispatch on the GPU), and
+/// where the light's x and y shifts round on different slices there are
+/// twice as many; a blur moves the buffer for free (its taps are offset).
+/// So where the shift drifts by no more than a pixel until the next blur,
+/// the blur moves the buffer to the middle of that drift, rounded, and it
+/// stays there — lagging or leading the shift by at most `MOVE_AT_PX`; a
+/// faster drift moves it on every step to the rounded shift.
+fn buffer_offsets(totals: &[DVec2], blurs: &[bool]) -> Vec<IVec2> {
+    // Per step, the total on the last step before the next blur.
+    let mut last = totals.to_vec();
+    for j in (0..totals.len().saturating_sub(1)).rev() {
+        if !blurs[j + 1] {
+            last[j] = last[j + 1];
+        }
+    }
+    let (mut at, mut held) = (IVec2::ZERO, false);
+    let mut offsets = Vec::with_capacity(totals.len());
+    for (j, total) in totals.iter().enumerate() {
+        if blurs[j] {
+            let drift = last[j] - *total;
+            held = drift.abs().max_element() <= 2.0 * (MOVE_AT_PX - 0.5);
+            if held {
+                at = (*total + drift * 0.5).round().as_ivec2();
+            }
+        }
+        if !held {
+            at = total.round().as_ivec2();
+        }
+        offsets.push(at);
+    }
+    offsets
 }
 
 /// The canvas may hold this many times the view's pixels, or
@@ -673,7 +721,41 @@ mod tests {
             let depth = (p.slice_count - 1) as f64 * p.slice_spacing_mm as f64;
             let wanted = DVec2::new(cone.mean.x, -cone.mean.y) * depth * p.view.pixels_per_mm(1.0);
             let (moved, _) = totals(&p);
-            assert!(moved.distance(wanted) <= 0.5 + 1e-6, "tilt {tilt}°: moved {moved}, the cone's mean {wanted}");
+            let off = (moved - wanted).abs().max_element();
+            assert!(off <= MOVE_AT_PX + 1e-6, "tilt {tilt}°: moved {moved}, the cone's mean {wanted}");
+        }
+    }
+
+    /// A shift drifting `per_step` pixels a step, blurred every `every` steps.
+    fn offsets(per_step: DVec2, every: usize, count: usize) -> (Vec<DVec2>, Vec<bool>, Vec<IVec2>) {
+        let totals: Vec<DVec2> = (1..=count).map(|j| per_step * j as f64).collect();
+        let blurs: Vec<bool> = (1..=count).map(|j| j % every == 0).collect();
+        let offsets = buffer_offsets(&totals, &blurs);
+        (totals, blurs, offsets)
+    }
+
+    #[test]
+    fn the_buffer_holds_still_between_blurs_where_the_shift_drifts_a_pixel_at_most() {
+        // 0.15 px a step, a blur every 4th: a drift of 0.45 px over each.
+        let (totals, blurs, at) = offsets(DVec2::new(0.15, -0.1), 4, 400);
+        for j in 0..totals.len() {
+            let lag = (totals[j] - at[j].as_dvec2()).abs().max_element();
+            assert!(lag <= MOVE_AT_PX + 1e-9, "step {j}: the buffer {} against the shift {}", at[j], totals[j]);
+            if j > 0 && !blurs[j] && blurs[..j].contains(&true) {
+                assert_eq!(at[j], at[j - 1], "step {j}: a move between blurs");
+            }
+        }
+        // Not vacuous: the buffer follows the shift, it moves at blurs.
+        assert!(at.last().unwrap().as_dvec2().distance(*totals.last().unwrap()) <= 1.5);
+        assert!(at.windows(2).filter(|w| w[0] != w[1]).count() > 40);
+    }
+
+    #[test]
+    fn a_faster_drift_moves_the_buffer_to_the_rounded_shift_on_every_step() {
+        // 0.45 px a step: 1.35 px over a blur's interval, too far to hold.
+        let (totals, _, at) = offsets(DVec2::new(0.45, 0.2), 4, 200);
+        for j in 0..totals.len() {
+            assert_eq!(at[j], totals[j].round().as_ivec2(), "step {j}");
         }
     }
 
