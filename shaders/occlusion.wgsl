@@ -147,6 +147,18 @@ fn light_steps(pixel: vec2<i32>, index: u32, blurred: f32) {
     if (RUN > 3u) {
         c = light_step(pixel, k, first + 3u, c);
     }
+    if (RUN > 4u) {
+        c = light_step(pixel, k, first + 4u, c);
+    }
+    if (RUN > 5u) {
+        c = light_step(pixel, k, first + 5u, c);
+    }
+    if (RUN > 6u) {
+        c = light_step(pixel, k, first + 6u, c);
+    }
+    if (RUN > 7u) {
+        c = light_step(pixel, k, first + 7u, c);
+    }
     store_opacity(pixel, c.opacity);
     accum[i] = c.colour;
 }

@@ -1,7 +1,7 @@
 //! Recording a frame: the mode's passes into a colour buffer, then the
 //! resolve over the background into the output texture.
 
-use super::pipelines::{MAX_RUN, VariantPipelines};
+use super::pipelines::{MAX_MOVED_RUN, MAX_RUN, VariantPipelines};
 use super::targets::{Opacity, Targets};
 use crate::frame::{FramePlan, Mode};
 use crate::shading::Kernel;
@@ -106,9 +106,11 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             while step < plan.slice_count {
                 let index = k as u32 * plan.slice_count + step;
                 let block = inputs.kernel_blocks.and_then(|offsets| offsets[index as usize]);
-                let run = if block.is_some() { runs[step as usize].min(MAX_RUN) } else { 1 };
+                let kernel = pass.kernel(step);
+                let most = if kernel.only_moves() { MAX_MOVED_RUN } else { MAX_RUN };
+                let run = if block.is_some() { runs[step as usize].min(most) } else { 1 };
                 cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
-                let (rows, column) = step_pipelines(p, pass.kernel(step), block.is_some(), run);
+                let (rows, column) = step_pipelines(p, kernel, block.is_some(), run);
                 let mut read = written;
                 if let Some(rows) = rows {
                     cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);

@@ -288,8 +288,17 @@ impl Variant {
 
 /// The most steps one occlusion dispatch draws (the shader's RUN, written
 /// out in `light_steps`, shaders/occlusion.wgsl): the step and the steps
-/// after it that leave the buffer as it is (`LightPass::runs`).
-pub const MAX_RUN: u32 = 4;
+/// after it that leave the buffer as it is (`LightPass::runs`). Eight
+/// cover a blur and the steps until the next on the bench's views (four
+/// and five); each length is a pipeline of its own, compiled with the
+/// variant (≈ 0.1 s each on lavapipe).
+pub const MAX_RUN: u32 = 8;
+
+/// The most steps a dispatch draws from a step that only moves the buffer:
+/// where the buffer moves between blurs it moves every few steps
+/// (`frame::plan`'s `buffer_offsets`), so longer runs would be pipelines
+/// that no frame takes.
+pub const MAX_MOVED_RUN: u32 = 4;
 
 /// The pipelines of one variant.
 pub struct VariantPipelines {
@@ -299,10 +308,10 @@ pub struct VariantPipelines {
     pub blur_rows: wgpu::ComputePipeline,
     /// The same passes with the step's kernel from its uniform block
     /// (`render::passes`): the column taps, or a kernel that only moves
-    /// the buffer, each drawing 1 to [`MAX_RUN`] steps (index: the count
-    /// − 1); the row pass.
-    pub occlusion_block: [wgpu::ComputePipeline; MAX_RUN as usize],
-    pub occlusion_moved: [wgpu::ComputePipeline; MAX_RUN as usize],
+    /// the buffer, each drawing 1 to [`MAX_RUN`] (or [`MAX_MOVED_RUN`])
+    /// steps (index: the count − 1); the row pass.
+    pub occlusion_block: Vec<wgpu::ComputePipeline>,
+    pub occlusion_moved: Vec<wgpu::ComputePipeline>,
     pub blur_rows_block: wgpu::ComputePipeline,
     pub raycast: wgpu::RenderPipeline,
     pub mip: wgpu::RenderPipeline,
@@ -385,7 +394,7 @@ impl VolumePipelines {
             })
         };
         let compute = |entry: &str| compute_run(entry, 1);
-        let runs = |entry: &str| std::array::from_fn(|i| compute_run(entry, i as u32 + 1));
+        let runs = |entry: &str, most: u32| (1..=most).map(|run| compute_run(entry, run)).collect();
         VariantPipelines {
             slice: render_pipeline(
                 device,
@@ -397,8 +406,8 @@ impl VolumePipelines {
             ),
             occlusion: compute("cs_occlusion"),
             blur_rows: compute("cs_blur_rows"),
-            occlusion_block: runs("cs_occlusion_block"),
-            occlusion_moved: runs("cs_occlusion_moved"),
+            occlusion_block: runs("cs_occlusion_block", MAX_RUN),
+            occlusion_moved: runs("cs_occlusion_moved", MAX_MOVED_RUN),
             blur_rows_block: compute("cs_blur_rows_block"),
             raycast: render_pipeline(
                 device,
