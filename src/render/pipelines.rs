@@ -291,7 +291,7 @@ impl Variant {
 /// after it that leave the buffer as it is (`LightPass::runs`). Eight
 /// cover a blur and the steps until the next on the bench's views (four
 /// and five); each length is a pipeline of its own, compiled with the
-/// variant (≈ 0.1 s each on lavapipe).
+/// variant.
 pub const MAX_RUN: u32 = 8;
 
 /// The most steps a dispatch draws from a step that only moves the buffer:
