@@ -1,7 +1,7 @@
 //! Recording a frame: the mode's passes into a colour buffer, then the
 //! resolve over the background into the output texture.
 
-use super::pipelines::{MAX_MOVED_RUN, MAX_RUN, VariantPipelines};
+use super::pipelines::VariantPipelines;
 use super::targets::{Opacity, Targets};
 use crate::frame::{FramePlan, Mode};
 use crate::shading::Kernel;
@@ -49,18 +49,19 @@ fn render_pass<'e>(
 }
 
 /// The pipelines of a step: its row pass, if it has one, and its column
-/// pass with the light. With the kernel in a uniform block (`in_block`)
-/// they read it from there, and the column pass draws `run` steps (the
-/// step and identity steps after it, `LightPass::runs`); else the general
-/// ones read `taps`, which take every kernel, and draw the step alone.
+/// pass with the light, and the steps that draws. With the kernel in a
+/// uniform block (`in_block`) they read it from there, and the column pass
+/// draws as many of the `run` steps (the step and identity steps after it,
+/// `LightPass::runs`) as its pipelines go to; else the general ones read
+/// `taps`, which take every kernel, and draw the step alone.
 fn step_pipelines<'p>(
     p: &'p VariantPipelines,
     kernel: &Kernel,
     in_block: bool,
     run: u32,
-) -> (Option<&'p wgpu::ComputePipeline>, &'p wgpu::ComputePipeline) {
+) -> (Option<&'p wgpu::ComputePipeline>, &'p wgpu::ComputePipeline, u32) {
     if !in_block {
-        return ((!kernel.row_taps.is_empty()).then_some(&p.blur_rows), &p.occlusion);
+        return ((!kernel.row_taps.is_empty()).then_some(&p.blur_rows), &p.occlusion, 1);
     }
     let rows = if kernel.row_taps.is_empty() {
         None
@@ -69,9 +70,10 @@ fn step_pipelines<'p>(
     } else {
         Some(&p.blur_rows)
     };
+    // A pipeline per run length, up to MAX_RUN (MAX_MOVED_RUN from a move).
     let columns = if kernel.only_moves() { &p.occlusion_moved } else { &p.occlusion_block };
-    let column = &columns[run as usize - 1];
-    (rows, column)
+    let run = run.min(columns.len() as u32);
+    (rows, &columns[run as usize - 1], run)
 }
 
 pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets, inputs: &PassInputs) {
@@ -106,11 +108,8 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
             while step < plan.slice_count {
                 let index = k as u32 * plan.slice_count + step;
                 let block = inputs.kernel_blocks.and_then(|offsets| offsets[index as usize]);
-                let kernel = pass.kernel(step);
-                let most = if kernel.only_moves() { MAX_MOVED_RUN } else { MAX_RUN };
-                let run = if block.is_some() { runs[step as usize].min(most) } else { 1 };
                 cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
-                let (rows, column) = step_pipelines(p, kernel, block.is_some(), run);
+                let (rows, column, run) = step_pipelines(p, pass.kernel(step), block.is_some(), runs[step as usize]);
                 let mut read = written;
                 if let Some(rows) = rows {
                     cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);
