@@ -521,10 +521,23 @@ fn kernels(
     let mut kernels: Vec<Kernel> = vec![Kernel::identity()];
     let mut of_step = vec![0];
     let mut carried = IVec2::ZERO;
+    // Blurs of one spread differ only in their move (in orthographic views
+    // every blur has one spread): each is fitted once.
+    let mut fitted: Vec<(DMat2, Kernel)> = Vec::new();
     for ((_, blur, magnify), offset) in steps.into_iter().zip(buffer_offsets(&totals, &blurs)) {
         let by = offset - std::mem::replace(&mut carried, offset);
         let mut kernel = match blur {
-            Some(spread) => Kernel::gaussian(spread, by),
+            Some(spread) => {
+                let still = match fitted.iter().find(|(s, _)| *s == spread) {
+                    Some((_, k)) => k.clone(),
+                    None => {
+                        let k = Kernel::gaussian(spread, IVec2::ZERO);
+                        fitted.push((spread, k.clone()));
+                        k
+                    }
+                };
+                still.moved(by)
+            }
             None => Kernel::shift(by),
         };
         if let Some(m) = magnify {

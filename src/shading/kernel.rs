@@ -273,6 +273,15 @@ impl Kernel {
         Kernel { taps, row_taps, magnify: 1.0, offset: by }
     }
 
+    /// This kernel moving the buffer by `by` more: [`Kernel::gaussian`]
+    /// with `by` added is the Gaussian at zero moved.
+    pub fn moved(mut self, by: IVec2) -> Kernel {
+        for t in &mut self.taps {
+            (t.dx, t.dy) = (t.dx + by.x, t.dy + by.y);
+        }
+        Kernel { offset: self.offset + by, ..self }
+    }
+
     /// The farthest any tap reaches, in whole pixels (Chebyshev distance,
     /// the row pass included; a magnified read one pixel more, which the
     /// plan keeps it within over the volume's projection).
@@ -343,6 +352,16 @@ mod tests {
             let err = (got - cov).to_cols_array().iter().fold(0.0f64, |m, e| m.max(e.abs()));
             assert!(err < 2e-3 * cov.x_axis.x.max(cov.y_axis.y).max(0.1), "{got} for {cov}");
         }
+    }
+
+    /// The plan fits each spread once and moves it (`Kernel::moved`).
+    #[test]
+    fn a_gaussian_moved_is_the_gaussian_fitted_with_the_move() {
+        let cov = DMat2::from_cols_array(&[4.0, -2.5, -2.5, 3.0]);
+        for by in [IVec2::new(-2, 3), IVec2::new(1, 0), IVec2::ZERO] {
+            assert_eq!(Kernel::gaussian(cov, IVec2::ZERO).moved(by), Kernel::gaussian(cov, by), "{by}");
+        }
+        assert_eq!(Kernel::shift(IVec2::new(1, 2)).moved(IVec2::new(-1, 1)), Kernel::shift(IVec2::new(0, 3)));
     }
 
     #[test]
