@@ -792,11 +792,11 @@ impl Pass<'_> {
             for x in r.clone() {
                 if shows(x) {
                     shown.push(x);
-                } else if let Some(last) = held.get(x as usize) {
-                    match last.due(step) {
-                        Due::No => own[(x - hull_start) as usize] = last.at(step),
-                        Due::Ahead => ahead.push(x),
-                        Due::Restart => restarted.push(x),
+                } else if let Some(last) = held.get_mut(x as usize) {
+                    match last.on(step) {
+                        Hidden::Adds(o) => own[(x - hull_start) as usize] = o,
+                        Hidden::SampleAhead => ahead.push(x),
+                        Hidden::SampleNow => restarted.push(x),
                     }
                 }
             }
@@ -806,18 +806,15 @@ impl Pass<'_> {
         s.row_owns(row, ahead, (HIDDEN_STRIDE - 1) as f32, ahead_owns);
         for (&x, &o) in ahead.iter().zip(ahead_owns.iter()) {
             let last = &mut held[x as usize];
-            // Across an edge the interpolation would smear it over the
-            // stride: this step and the next take their own samples.
-            if (o - last.last()).abs() > HIDDEN_JUMP {
+            if last.ahead_taken(o, step) {
+                own[(x - hull_start) as usize] = last.at(step);
+            } else {
                 restarted.push(x);
-                continue;
             }
-            *last = last.then(o, step + HIDDEN_STRIDE - 1);
-            own[(x - hull_start) as usize] = last.at(step);
         }
         s.row_owns(row, restarted, 0.0, restarted_owns);
         for (&x, &o) in restarted.iter().zip(restarted_owns.iter()) {
-            held[x as usize] = Held::exact(o, step);
+            held[x as usize].sampled(o, step);
             own[(x - hull_start) as usize] = o;
         }
         for (&x, sample) in shown.iter().zip(samples.iter()) {
@@ -869,6 +866,15 @@ struct Held {
     own_from: f32,
     /// The change per step from `own_from` (0 for one sample).
     per_step: f32,
+    /// A sample taken ahead across an edge, not yet interpolated to.
+    ahead: Option<Ahead>,
+}
+
+/// What a pixel adds to the buffer on a later `step`.
+#[derive(Clone, Copy)]
+struct Ahead {
+    step: u32,
+    own: f32,
 }
 
 /// Whether a pixel behind its saturated colour takes a new sample on a step.
@@ -882,10 +888,62 @@ enum Due {
     Restart,
 }
 
+/// What a pixel behind its saturated colour does on a step ([`Held::on`]).
+enum Hidden {
+    /// Adds this to the buffer, without a sample.
+    Adds(f32),
+    /// Takes a sample `HIDDEN_STRIDE` − 1 steps ahead ([`Held::ahead_taken`]).
+    SampleAhead,
+    /// Takes the step's own sample ([`Held::sampled`]).
+    SampleNow,
+}
+
 impl Held {
+    /// What the pixel does on `step`. Its samples span the step: it adds
+    /// their interpolation. The step after its last: it samples ahead,
+    /// unless it holds a sample taken ahead across an edge, which it
+    /// interpolates to once what lies before no longer jumps (or adds on
+    /// its step); till then each step takes its own. After a gap it
+    /// samples the step.
+    fn on(&mut self, step: u32) -> Hidden {
+        match (self.due(step), self.ahead) {
+            (Due::No, _) => Hidden::Adds(self.at(step)),
+            (Due::Ahead, Some(a)) if a.step == step => {
+                *self = Held::exact(a.own, step);
+                Hidden::Adds(a.own)
+            }
+            (Due::Ahead, Some(a)) if (a.own - self.last()).abs() <= HIDDEN_JUMP => {
+                *self = self.then(a.own, a.step);
+                Hidden::Adds(self.at(step))
+            }
+            (Due::Ahead, Some(_)) | (Due::Restart, _) => Hidden::SampleNow,
+            (Due::Ahead, None) => Hidden::SampleAhead,
+        }
+    }
+
+    /// The sample `own` taken on `step` for `HIDDEN_STRIDE` − 1 steps
+    /// ahead: interpolated to, or, where it jumps from the last (an edge,
+    /// which the interpolation would smear over the stride), kept for later
+    /// and false: the step takes its own sample.
+    fn ahead_taken(&mut self, own: f32, step: u32) -> bool {
+        let to = step + HIDDEN_STRIDE - 1;
+        if (own - self.last()).abs() > HIDDEN_JUMP {
+            self.ahead = Some(Ahead { step: to, own });
+            return false;
+        }
+        *self = self.then(own, to);
+        true
+    }
+
+    /// The step's own sample `own` (a sample held ahead is kept).
+    fn sampled(&mut self, own: f32, step: u32) {
+        let ahead = self.ahead.filter(|a| a.step > step);
+        *self = Held { ahead, ..Held::exact(own, step) };
+    }
+
     /// The sample of a step.
     fn exact(own: f32, step: u32) -> Held {
-        Held { from: step, to: step, own_from: own, per_step: 0.0 }
+        Held { from: step, to: step, own_from: own, per_step: 0.0, ahead: None }
     }
 
     fn due(&self, step: u32) -> Due {
@@ -905,7 +963,7 @@ impl Held {
     /// From the last sample to a new one, `own` on step `to`.
     fn then(self, own: f32, to: u32) -> Held {
         let own_from = self.last();
-        Held { from: self.to, to, own_from, per_step: (own - own_from) / to.wrapping_sub(self.to) as f32 }
+        Held { from: self.to, to, own_from, per_step: (own - own_from) / to.wrapping_sub(self.to) as f32, ahead: None }
     }
 
     /// What it adds on `step` (between `from` and `to`).
@@ -1240,6 +1298,50 @@ mod tests {
             assert!(matches!(held.due(step), Due::No), "step {step}");
         }
         assert!(matches!(held.due(held.to + 1), Due::Ahead));
+    }
+
+    /// Behind a saturated pixel along a ray whose contribution rises
+    /// linearly and jumps at an edge: every step adds what its own sample
+    /// would (the pieces are linear), the edge's steps take one sample each
+    /// (the one taken ahead across it is kept, not taken again), and away
+    /// from it one sample a stride.
+    #[test]
+    fn across_an_edge_each_step_takes_one_sample_and_the_one_ahead_is_kept() {
+        let edge = 40;
+        let truth = |step: u32| 0.002 * step as f32 + if step >= edge { 0.5 } else { 0.0 };
+        let (first, end) = (10, 100);
+        let mut held = Held::exact(truth(first - 1), first - 1);
+        let mut samples = Vec::new();
+        for step in first..end {
+            let adds = match held.on(step) {
+                Hidden::Adds(o) => o,
+                Hidden::SampleAhead => {
+                    samples.push(step + HIDDEN_STRIDE - 1);
+                    if held.ahead_taken(truth(step + HIDDEN_STRIDE - 1), step) {
+                        held.at(step)
+                    } else {
+                        samples.push(step);
+                        held.sampled(truth(step), step);
+                        truth(step)
+                    }
+                }
+                Hidden::SampleNow => {
+                    samples.push(step);
+                    held.sampled(truth(step), step);
+                    truth(step)
+                }
+            };
+            assert!((adds - truth(step)).abs() < 1e-5, "step {step}: {adds} for {}", truth(step));
+        }
+        let near_edge = |s: &&u32| (edge - HIDDEN_STRIDE..=edge).contains(*s);
+        let at_edge: Vec<u32> = samples.iter().filter(near_edge).copied().collect();
+        let mut unique = at_edge.clone();
+        unique.dedup();
+        assert_eq!(unique, at_edge, "a step sampled twice: {samples:?}");
+        assert!(at_edge.len() <= HIDDEN_STRIDE as usize + 1, "{samples:?}");
+        let away = samples.iter().filter(|s| !near_edge(s)).count();
+        let strides = (end - first) as usize / (HIDDEN_STRIDE - 1) as usize;
+        assert!(away <= strides + 2, "{away} samples away from the edge: {samples:?}");
     }
 
     #[test]
