@@ -193,7 +193,14 @@ fn slices<T: Voxel>(
     let visible = visible.rects;
     // Per footprint pixel, its last sample's contribution to the buffer
     // and the step it was taken at (`Held`).
-    let mut held = if occlusion { vec![Held::default(); w * rect.height() as usize] } else { Vec::new() };
+    // Without skipping a placeholder per row. (Filled by both threads: a
+    // few MiB, each page first touched on the frame, cost the foot's frame
+    // 2.6 ms on one.)
+    let held_per_row = if skipping { w } else { 1 };
+    let mut held = Vec::new();
+    if occlusion {
+        held.par_extend(rayon::iter::repeat_n(Held::default(), held_per_row * rect.height() as usize));
+    }
     // Without occlusion nothing but what may show is sampled (with it,
     // saturated pixels still add to the buffer).
     let mut spans = Open::spans(open.as_ref().filter(|_| !occlusion), w, h);
@@ -241,7 +248,7 @@ fn slices<T: Voxel>(
                     }
                 };
                 let stored_rows = stored.par_chunks_mut(*width).skip(origin.y as usize + rect.y0 as usize);
-                let held_rows = held.par_chunks_mut(w);
+                let held_rows = held.par_chunks_mut(held_per_row);
                 let lit = rgba_rows
                     .zip(stored_rows)
                     .zip(held_rows)
@@ -320,9 +327,9 @@ impl LightFrame {
             canvas: UVec2::new(plan.canvas.width, plan.canvas.height),
             footprint: plan.footprint,
             origin: (-lo).as_uvec2(),
-            values: vec![0.0; width * height],
-            next: vec![0.0; width * height],
-            rows: vec![0.0; width * height],
+            values: zeroed(width * height),
+            next: zeroed(width * height),
+            rows: zeroed(width * height),
             reached: None,
         }
     }
@@ -391,6 +398,15 @@ impl LightFrame {
             .filter(|r| !r.is_empty())
             .reduce(|a, b| a.union(&b));
     }
+}
+
+/// `n` zeros, written by both threads: a buffer of a few MiB is fresh
+/// memory each frame, and on this machine's virtual memory each page's
+/// first touch costs a microsecond or more.
+fn zeroed(n: usize) -> Vec<f32> {
+    let mut v = Vec::new();
+    v.par_extend(rayon::iter::repeat_n(0.0, n));
+    v
 }
 
 /// Zeroes the pixels of `from` that are not in `to` (two rectangles of
