@@ -191,16 +191,7 @@ fn slices<T: Voxel>(
     let skipping = sampling == Sampling::Skipping && traversal == Traversal::FrontToBack;
     let mut open = skipping.then(|| Open::of(s, visible.ends, w, occlusion));
     let visible = visible.rects;
-    // Per footprint pixel, its last sample's contribution to the buffer
-    // and the step it was taken at (`Held`).
-    // Without skipping a placeholder per row. (Filled by both threads: a
-    // few MiB, each page first touched on the frame, cost the foot's frame
-    // 2.6 ms on one.)
-    let held_per_row = if skipping { w } else { 1 };
-    let mut held = Vec::new();
-    if occlusion {
-        held.par_extend(rayon::iter::repeat_n(Held::default(), held_per_row * rect.height() as usize));
-    }
+    let (mut held, held_per_row) = Held::per_pixel(occlusion && skipping, w, rect.height() as usize);
     // Without occlusion nothing but what may show is sampled (with it,
     // saturated pixels still add to the buffer).
     let mut spans = Open::spans(open.as_ref().filter(|_| !occlusion), w, h);
@@ -915,6 +906,18 @@ enum Hidden {
 }
 
 impl Held {
+    /// Per pixel of `rows` rows of `width` where `per_pixel` (a pass with
+    /// occlusion, skipping), else a placeholder per row: its last sample's
+    /// contribution to the buffer and the step it was taken at; and the
+    /// entries per row. (Filled by both threads: a few MiB, each page first
+    /// touched on the frame, cost the foot's frame 2.6 ms on one.)
+    fn per_pixel(per_pixel: bool, width: usize, rows: usize) -> (Vec<Held>, usize) {
+        let per_row = if per_pixel { width } else { 1 };
+        let mut held = Vec::new();
+        held.par_extend(rayon::iter::repeat_n(Held::default(), per_row * rows));
+        (held, per_row)
+    }
+
     /// What the pixel does on `step`. Its samples span the step: it adds
     /// their interpolation. The step after its last: it samples ahead,
     /// unless it holds a sample taken ahead across an edge, which it
