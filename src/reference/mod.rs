@@ -1355,8 +1355,9 @@ mod tests {
         let near_edge = |s: &&u32| (edge - HIDDEN_STRIDE..=edge).contains(*s);
         let at_edge: Vec<u32> = samples.iter().filter(near_edge).copied().collect();
         let mut unique = at_edge.clone();
+        unique.sort_unstable();
         unique.dedup();
-        assert_eq!(unique, at_edge, "a step sampled twice: {samples:?}");
+        assert_eq!(unique.len(), at_edge.len(), "a step sampled twice: {samples:?}");
         assert!(at_edge.len() <= HIDDEN_STRIDE as usize + 1, "{samples:?}");
         let away = samples.iter().filter(|s| !near_edge(s)).count();
         let strides = (end - first) as usize / (HIDDEN_STRIDE - 1) as usize;
