@@ -318,9 +318,9 @@ impl LightFrame {
             canvas: UVec2::new(plan.canvas.width, plan.canvas.height),
             footprint: plan.footprint,
             origin: (-lo).as_uvec2(),
-            values: zeroed(width * height),
-            next: zeroed(width * height),
-            rows: zeroed(width * height),
+            values: filled(0.0, width * height),
+            next: filled(0.0, width * height),
+            rows: filled(0.0, width * height),
             reached: None,
         }
     }
@@ -391,12 +391,13 @@ impl LightFrame {
     }
 }
 
-/// `n` zeros, written by both threads: a buffer of a few MiB is fresh
-/// memory each frame, and on this machine's virtual memory each page's
-/// first touch costs a microsecond or more.
-fn zeroed(n: usize) -> Vec<f32> {
+/// `n` copies of `value`, written by both threads: a frame's buffers of a
+/// few MiB are fresh memory each frame, and on this machine's virtual
+/// memory each page's first touch costs a microsecond or more (the foot's
+/// opacity buffers and held samples: 2.5 ms of its frame on one thread).
+fn filled<T: Clone + Send>(value: T, n: usize) -> Vec<T> {
     let mut v = Vec::new();
-    v.par_extend(rayon::iter::repeat_n(0.0, n));
+    v.par_extend(rayon::iter::repeat_n(value, n));
     v
 }
 
@@ -909,13 +910,10 @@ impl Held {
     /// Per pixel of `rows` rows of `width` where `per_pixel` (a pass with
     /// occlusion, skipping), else a placeholder per row: its last sample's
     /// contribution to the buffer and the step it was taken at; and the
-    /// entries per row. (Filled by both threads: a few MiB, each page first
-    /// touched on the frame, cost the foot's frame 2.6 ms on one.)
+    /// entries per row.
     fn per_pixel(per_pixel: bool, width: usize, rows: usize) -> (Vec<Held>, usize) {
         let per_row = if per_pixel { width } else { 1 };
-        let mut held = Vec::new();
-        held.par_extend(rayon::iter::repeat_n(Held::default(), per_row * rows));
-        (held, per_row)
+        (filled(Held::default(), per_row * rows), per_row)
     }
 
     /// What the pixel does on `step`. Its samples span the step: it adds
