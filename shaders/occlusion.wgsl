@@ -164,21 +164,54 @@ fn light_steps(pixel: vec2<i32>, index: u32, blurred: f32) {
 }
 
 // cs_blur_rows with the row taps from the step's kernel block, for the
-// kernels that fit it, unmagnified (`render::passes`): each tap a texel
-// fetch, in the same order.
-@compute @workgroup_size(64, 1, 1)
+// kernels that fit it, unmagnified and reaching at most OPACITY_APRON −
+// ROW_WINDOW + 1 pixels (`render::passes`): an invocation sums ROW_WINDOW
+// pixels side by side, each texel fetched once for all the sums it enters,
+// not once per tap and pixel (on lavapipe a fetch costs far more than the
+// product it feeds). Each sum takes its taps in the same order as a sum
+// of its own would; the weights outside a sum's taps are 0, and every
+// texel read is finite (the apron holds every read), so they add nothing.
+// Keep in sync with `render::pipelines::ROW_WINDOW`.
+const ROW_WINDOW: i32 = 8;
+
+// The weight row pixel `n` of a window gives the window's read `m` (its
+// tap m − n; 0 outside its taps).
+fn row_weight(m: u32, n: u32) -> f32 {
+    let j = m - n; // wraps past the taps where m < n
+    let tap = kernel.taps[kernel.counts.x + min(j, kernel.counts.y - 1u)];
+    return select(0.0, tap.z, j < kernel.counts.y);
+}
+
+fn row_weights(m: u32, n: u32) -> vec4<f32> {
+    return vec4<f32>(row_weight(m, n), row_weight(m, n + 1u), row_weight(m, n + 2u), row_weight(m, n + 3u));
+}
+
+@compute @workgroup_size(8, 8, 1)
 fn cs_blur_rows_block(@builtin(global_invocation_id) id: vec3<u32>) {
-    let pixel = vec2<i32>(id.xy) + vec2<i32>(frame.footprint.xy);
-    if (any(vec2<f32>(pixel) >= frame.footprint.zw)) {
+    let first = vec2<i32>(i32(id.x) * ROW_WINDOW, i32(id.y)) + vec2<i32>(frame.footprint.xy);
+    if (any(vec2<f32>(first) >= frame.footprint.zw)) {
         return;
     }
     let half = i32(kernel.counts.y / 2u);
-    var sum = 0.0;
-    for (var j = 0u; j < kernel.counts.y; j = j + 1u) {
-        let tap = kernel.taps[kernel.counts.x + j];
-        sum = sum + tap.z * opacity_near(pixel + vec2<i32>(i32(j) - half, 0));
+    // The window's sums, pixels 0–3 and 4–7.
+    var low = vec4<f32>(0.0);
+    var high = vec4<f32>(0.0);
+    for (var m = 0u; m < kernel.counts.y + u32(ROW_WINDOW) - 1u; m = m + 1u) {
+        let read = opacity_near(vec2<i32>(first.x + i32(m) - half, first.y));
+        low = low + row_weights(m, 0u) * read;
+        high = high + row_weights(m, 4u) * read;
     }
-    store_opacity(pixel, sum);
+    for (var n = 0; n < 4; n = n + 1) {
+        store_row_sum(first + vec2<i32>(n, 0), low[n]);
+        store_row_sum(first + vec2<i32>(n + 4, 0), high[n]);
+    }
+}
+
+// A window's sum, where its pixel is in the footprint (all a pass writes).
+fn store_row_sum(pixel: vec2<i32>, sum: f32) {
+    if (f32(pixel.x) < frame.footprint.z) {
+        store_opacity(pixel, sum);
+    }
 }
 
 // The row pass of a separable blur, for the slice that follows, on a run

@@ -1,8 +1,8 @@
 //! Recording a frame: the mode's passes into a colour buffer, then the
 //! resolve over the background into the output texture.
 
-use super::pipelines::VariantPipelines;
-use super::targets::{Opacity, Targets};
+use super::pipelines::{ROW_WINDOW, VariantPipelines};
+use super::targets::{OPACITY_APRON, Opacity, Targets};
 use crate::frame::{FramePlan, Mode};
 use crate::shading::Kernel;
 
@@ -48,6 +48,12 @@ fn render_pass<'e>(
     })
 }
 
+/// A row pass's pipeline and the rows a workgroup of it covers: each
+/// covers 64 pixels of a row, the general one (`cs_blur_rows`) in one row,
+/// the block one (`cs_blur_rows_block`, ROW_WINDOW pixels an invocation)
+/// in eight.
+type RowPass<'p> = (&'p wgpu::ComputePipeline, u32);
+
 /// The pipelines of a step: its row pass, if it has one, and its column
 /// pass with the light, and the steps that draws. With the kernel in a
 /// uniform block (`in_block`) they read it from there, and the column pass
@@ -59,16 +65,18 @@ fn step_pipelines<'p>(
     kernel: &Kernel,
     in_block: bool,
     run: u32,
-) -> (Option<&'p wgpu::ComputePipeline>, &'p wgpu::ComputePipeline, u32) {
+) -> (Option<RowPass<'p>>, &'p wgpu::ComputePipeline, u32) {
+    let general_rows = (&p.blur_rows, 1);
     if !in_block {
-        return ((!kernel.row_taps.is_empty()).then_some(&p.blur_rows), &p.occlusion, 1);
+        return ((!kernel.row_taps.is_empty()).then_some(general_rows), &p.occlusion, 1);
     }
     let rows = if kernel.row_taps.is_empty() {
         None
-    } else if kernel.magnify == 1.0 {
-        Some(&p.blur_rows_block)
+    } else if kernel.magnify == 1.0 && kernel.row_taps.len() as u32 / 2 + ROW_WINDOW - 1 <= OPACITY_APRON {
+        // The window's reads stay within the apron.
+        Some((&p.blur_rows_block, 8))
     } else {
-        Some(&p.blur_rows)
+        Some(general_rows)
     };
     // A pipeline per run length, up to MAX_RUN (MAX_MOVED_RUN from a move).
     let columns = if kernel.only_moves() { &p.occlusion_moved } else { &p.occlusion_block };
@@ -95,8 +103,6 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("occlusion"), timestamp_writes: None });
             cp.set_bind_group(0, inputs.frame, &[]);
             let groups = (rect.width().div_ceil(8), rect.height().div_ceil(8));
-            // The row pass works on runs of 64 pixels of a row (`cs_blur_rows`).
-            let row_groups = (rect.width().div_ceil(64), rect.height());
             // A dispatch per step of the pass's traversal, or, with the
             // kernel in a block, per run of up to MAX_RUN steps that keep
             // each pixel's opacity its own (`runs`; the shader finds the
@@ -111,10 +117,10 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
                 cp.set_bind_group(2, inputs.pass_info, &[index * inputs.pass_info_stride, block.unwrap_or(0)]);
                 let (rows, column, run) = step_pipelines(p, pass.kernel(step), block.is_some(), runs[step as usize]);
                 let mut read = written;
-                if let Some(rows) = rows {
+                if let Some((rows, rows_per_group)) = rows {
                     cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);
                     cp.set_pipeline(rows);
-                    cp.dispatch_workgroups(row_groups.0, row_groups.1, 1);
+                    cp.dispatch_workgroups(rect.width().div_ceil(64), rect.height().div_ceil(rows_per_group), 1);
                     read = Opacity::Rows;
                 }
                 written = Opacity::after(written);

@@ -294,6 +294,11 @@ impl Variant {
 /// variant.
 pub const MAX_RUN: u32 = 8;
 
+/// The pixels side by side that one invocation of the block row pass sums
+/// (`cs_blur_rows_block`, shaders/occlusion.wgsl, whose `ROW_WINDOW` this
+/// must equal): each texel it fetches enters all of their sums.
+pub const ROW_WINDOW: u32 = 8;
+
 /// The most steps a dispatch draws from a step that only moves the buffer:
 /// where the buffer moves between blurs it moves every few steps
 /// (`frame::plan`'s `buffer_offsets`), so longer runs would be pipelines
