@@ -102,28 +102,44 @@ fn cs_occlusion_moved(@builtin(global_invocation_id) id: vec3<u32>) {
 override RUN: u32 = 1u;
 
 // What a step hands the next at a pixel: the colour so far and the opacity
-// in front of the next slice.
+// in front of the next slice. The colour is read from `accum` by the first
+// step whose sample may show (`read`), and written back only then: a run
+// in empty space leaves it as it was without touching it (on lavapipe a
+// storage load or store is a loop over the lanes).
 struct Carried {
     colour: vec4<f32>,
     opacity: f32,
+    read: bool,
 }
 
 // A step at `pixel`, the opacity in front of its slice blurred: the sample,
 // its opacity added to the buffer (eq. 14), its colour lit (eq. 13) and
-// composited.
-fn light_step(pixel: vec2<i32>, k: u32, step: u32, before: Carried) -> Carried {
+// composited. Where the sample's brick cannot show (`may_show`) its opacity
+// is 0 and the step changes nothing: the sample and the light are taken in
+// a loop that runs once or not at all (llvmpipe skips a loop that no lane
+// enters; an if measured the same on lavapipe).
+fn light_step(pixel: vec2<i32>, i: u32, k: u32, step: u32, before: Carried) -> Carried {
     // The slice of light pass k's step (`LightPass::slice_of_step`).
     let count = u32(frame.slices.z);
     let light = frame.passes[k];
     let from_behind = light.z > 0.5;
     let slice = select(step, count - 1u - step, from_behind);
-    let s = slice_sample(vec2<f32>(pixel) + vec2<f32>(0.5), slice);
-    let own = optical_depth(s.a) * light.y;
-    let lambda = slab_visibility(before.opacity, own, light.y, from_behind); // eq. 13
-    let lit = vec4<f32>(s.rgb * lambda * s.a * light.x, s.a);
-    // Under the colour in front, or over the colour behind.
-    let colour = select(under(before.colour, lit), over(before.colour, lit), from_behind);
-    return Carried(colour, before.opacity + own); // eq. 14
+    let centre = vec2<f32>(pixel) + vec2<f32>(0.5);
+    var after = before;
+    for (var show = may_show(slice_index(centre, slice)); show; show = false) {
+        var front = before.colour;
+        if (!before.read) {
+            front = accum[i];
+        }
+        let s = slice_sample(centre, slice);
+        let own = optical_depth(s.a) * light.y;
+        let lambda = slab_visibility(before.opacity, own, light.y, from_behind); // eq. 13
+        let lit = vec4<f32>(s.rgb * lambda * s.a * light.x, s.a);
+        // Under the colour in front, or over the colour behind.
+        let colour = select(under(front, lit), over(front, lit), from_behind);
+        after = Carried(colour, before.opacity + own, true); // eq. 14
+    }
+    return after;
 }
 
 // RUN steps from step `index` (over the light passes) at `pixel`, the
@@ -137,30 +153,32 @@ fn light_steps(pixel: vec2<i32>, index: u32, blurred: f32) {
     let first = index % count;
     let canvas = u32(frame.canvas.x) * u32(frame.canvas.y);
     let i = k * canvas + u32(pixel.y) * u32(frame.canvas.x) + u32(pixel.x);
-    var c = light_step(pixel, k, first, Carried(accum[i], blurred));
+    var c = light_step(pixel, i, k, first, Carried(vec4<f32>(0.0), blurred, false));
     if (RUN > 1u) {
-        c = light_step(pixel, k, first + 1u, c);
+        c = light_step(pixel, i, k, first + 1u, c);
     }
     if (RUN > 2u) {
-        c = light_step(pixel, k, first + 2u, c);
+        c = light_step(pixel, i, k, first + 2u, c);
     }
     if (RUN > 3u) {
-        c = light_step(pixel, k, first + 3u, c);
+        c = light_step(pixel, i, k, first + 3u, c);
     }
     if (RUN > 4u) {
-        c = light_step(pixel, k, first + 4u, c);
+        c = light_step(pixel, i, k, first + 4u, c);
     }
     if (RUN > 5u) {
-        c = light_step(pixel, k, first + 5u, c);
+        c = light_step(pixel, i, k, first + 5u, c);
     }
     if (RUN > 6u) {
-        c = light_step(pixel, k, first + 6u, c);
+        c = light_step(pixel, i, k, first + 6u, c);
     }
     if (RUN > 7u) {
-        c = light_step(pixel, k, first + 7u, c);
+        c = light_step(pixel, i, k, first + 7u, c);
     }
     store_opacity(pixel, c.opacity);
-    accum[i] = c.colour;
+    for (var write = c.read; write; write = false) {
+        accum[i] = c.colour;
+    }
 }
 
 // cs_blur_rows with the row taps from the step's kernel block, for the

@@ -5,6 +5,12 @@
 
 @fragment
 fn fs_slice(in: VertexOut) -> @location(0) vec4<f32> {
+    // Nothing to blend where the sample's brick cannot show (`may_show`):
+    // a fragment discarded, not a zero blended, as a software rasteriser
+    // ends a block's shader once every lane of it is discarded.
+    if (!may_show(slice_index(in.position.xy, in.slice))) {
+        discard;
+    }
     let s = slice_sample(in.position.xy, in.slice);
     return vec4<f32>(s.rgb * s.a, s.a);
 }

@@ -1,7 +1,8 @@
 //! Pipelines specialised per kind of frame (the shaders' override
 //! constants SHADING, PERSPECTIVE, CLIPPING, GRADIENT_OPACITY) draw what
 //! the general pipeline draws, for every mode with and without gradient
-//! specular, clipping, perspective and gradient opacity. Every variant's WGSL is validated with naga in the unit
+//! specular, clipping, perspective and gradient opacity; and empty-space
+//! skipping draws what every sample draws. Every variant's WGSL is validated with naga in the unit
 //! tests (src/render/shaders.rs); this checks them on a real driver.
 
 mod common;
@@ -65,4 +66,52 @@ fn every_specialised_pipeline_draws_what_the_general_one_draws() {
     }
     r.set_specialised(true);
     assert!(variants.len() >= 12, "only {} variants exercised", variants.len());
+}
+
+/// Empty-space skipping (the occupancy the shaders test before sampling)
+/// changes no image: every mode, orthographic and in perspective, the light
+/// ahead and behind the view plane, drawn with skipping and with every
+/// sample taken — and again after the transfer function changes what shows,
+/// so that a brick skipped under the first would be drawn under the second.
+#[test]
+fn skipping_empty_bricks_draws_what_every_sample_draws() {
+    let test = "skipping_empty_bricks_draws_what_every_sample_draws";
+    let Some(mut r) = renderer(test) else { return };
+    let v = PhantomKind::SheppLogan.generate([48, 48, 48]);
+    r.set_volume(&v).expect("upload");
+    // Bone alone (the skull: most bricks transparent), then the soft tissue too.
+    let bone = TransferFunction::slicer_ct_bone();
+    let soft = TransferFunction::default_for(v.modality(), v.value_range());
+    for (tf_name, tf) in [("bone", &bone), ("soft", &soft)] {
+        r.set_transfer_function(tf, v.value_range());
+        for mode in Mode::ALL {
+            // The light behind the view plane only where it shades (a light pass from each side).
+            let views: &[(bool, f64)] = if mode.occlusion() {
+                &[(false, 35.0), (true, 35.0), (false, 120.0)]
+            } else {
+                &[(false, 35.0), (true, 35.0)]
+            };
+            for &(perspective, tilt_deg) in views {
+                let mut params: FrameParams = top_view(mode, (96, 80));
+                params.camera.elevation_rad = 0.4;
+                params.light.tilt_rad = f64::to_radians(tilt_deg);
+                if perspective {
+                    params.camera.projection = Projection::Perspective { fov_y_rad: 0.6 };
+                }
+                r.set_empty_space_skipping(true);
+                let skipping = r.render(&params).expect("skipping").image;
+                r.set_empty_space_skipping(false);
+                let every = r.render(&params).expect("every sample").image;
+                let name = format!("skipping-{tf_name}-{mode}-perspective{perspective}-tilt{tilt_deg}");
+                let lit = every.pixels().filter(|p| p[3] > 0 && (p[0] > 8 || p[1] > 8 || p[2] > 8)).count();
+                assert!(lit > 100, "{name}: nearly empty ({lit} lit pixels)");
+                let d = difference(&skipping, &every);
+                if d.max > 0 {
+                    let path = write_diff(&name, &skipping, &every);
+                    panic!("{name}: skipping vs every sample max {} levels; see {}", d.max, path.display());
+                }
+            }
+        }
+    }
+    r.set_empty_space_skipping(true);
 }

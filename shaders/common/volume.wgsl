@@ -5,10 +5,26 @@
 // Needs `sample_texel` (sample_filtered.wgsl or sample_exact.wgsl).
 // Bindings: @group(0) @binding(2) lut (RGBA, linear RGB and opacity per
 // reference distance; then the gradient-opacity table, factors in x); @binding(6) surface (R8Unorm, one texel per 2×2×2
-// voxels: `SurfaceField`).
+// voxels: `SurfaceField`), @binding(7) occupancy (R8Uint, one texel per
+// brick of OCCUPANCY_CELLS³ cells: 0 where no sample can show under the
+// transfer function, src/render/occupancy.rs).
 
 @group(0) @binding(2) var<storage, read> lut: array<vec4<f32>>;
 @group(0) @binding(6) var surface: texture_3d<f32>;
+@group(0) @binding(7) var occupancy: texture_3d<u32>;
+
+// Keep in sync with `render::occupancy::CELLS`.
+const OCCUPANCY_CELLS: u32 = 8u;
+
+// Whether the sample at `idx` can show: the brick of the cell it
+// interpolates in (clamped as the sample is; the texture's last brick for
+// any beyond it, as for the one texel that shows everywhere) is not
+// transparent. Exact: a sample in a transparent brick has opacity 0.
+fn may_show(idx: vec3<f32>) -> bool {
+    let p = clamp(idx, vec3<f32>(0.0), frame.space.volume_max.xyz);
+    let brick = min(vec3<u32>(p) / OCCUPANCY_CELLS, textureDimensions(occupancy) - vec3<u32>(1u));
+    return textureLoad(occupancy, brick, 0).x != 0u;
+}
 
 fn index_point(view: vec3<f32>) -> vec3<f32> {
     return (frame.index_from_view * vec4<f32>(view, 1.0)).xyz;
@@ -176,6 +192,11 @@ fn gradient_specular(idx: vec3<f32>, view: vec3<f32>, known: bool, gradient: vec
         g = gradient_in_view(idx);
     }
     return specular_term(facing_normal(g, eye), eye) * weight;
+}
+
+// Where the sample seen through `pixel` on slice `slice` lies, in index space.
+fn slice_index(pixel: vec2<f32>, slice: u32) -> vec3<f32> {
+    return index_point(view_point(pixel, slice_depth(slice)));
 }
 
 // Colour (before occlusion) and corrected opacity of the sample seen

@@ -136,6 +136,12 @@ impl ConfigResult {
         self.ratio("mdos_back_light", "mdos")
     }
 
+    /// The GPU path's `mode` with every sample taken over the same with
+    /// empty-space skipping: what the skipping saves.
+    pub fn every_sample_over_skipping(&self, mode: &str) -> Option<f64> {
+        self.ratio(&format!("{mode}{EVERY_SAMPLE}"), mode)
+    }
+
     /// The same ratios for the CPU renderer's series.
     pub fn cpu_ratio(&self, a: &str, b: &str) -> Option<f64> {
         self.ratio(&format!("cpu_{a}"), &format!("cpu_{b}"))
@@ -162,6 +168,10 @@ impl BenchOptions {
 
 /// A series' frame parameters in round `i`.
 type Frames = Box<dyn Fn(usize) -> FrameParams>;
+
+/// The GPU series drawn with every sample taken
+/// (`Renderer::set_empty_space_skipping`), named so.
+const EVERY_SAMPLE: &str = "_every_sample";
 
 /// The series (for each backend): each mode with the camera turning 1° per frame, MDOS with
 /// the light turning too, MDOS with the light mirrored behind the view
@@ -196,6 +206,10 @@ fn series(base: FrameParams, default_spacing_mm: f64) -> Vec<(&'static str, Fram
             p
         }),
     ));
+    // The GPU path's unoptimised sampling beside its own: every sample
+    // taken, none skipped in bricks that cannot show (`EVERY_SAMPLE`).
+    list.push(("slicing_every_sample", Box::new(turned(Mode::Slicing))));
+    list.push(("mdos_every_sample", Box::new(turned(Mode::Mdos))));
     list.push((
         "mdos_interactive",
         Box::new(move |i| FrameParams {
@@ -241,11 +255,13 @@ pub fn run(
             renderer.set_volume(volume)?;
             let series = wanted(series(base, default_spacing), opts, "");
             // Bricks (over a budget) stream in for each frame's view, as in the viewer.
-            let frame = |renderer: &mut crate::render::Renderer, p: &FrameParams| {
+            let frame = |renderer: &mut crate::render::Renderer, name: &str, p: &FrameParams| {
+                renderer.set_empty_space_skipping(!name.ends_with(EVERY_SAMPLE));
                 renderer.stream_bricks(volume, p)?;
                 renderer.render_and_wait(p)
             };
-            timings.extend(time_rounds(&series, opts, progress, "GPU", |p| frame(renderer, p))?);
+            timings.extend(time_rounds(&series, opts, progress, "GPU", |name, p| frame(renderer, name, p))?);
+            renderer.set_empty_space_skipping(true);
             renderer.stream_bricks(volume, &base)?;
             gpu_bytes = renderer.gpu_bytes();
             renderer.render(&base)?.image
@@ -256,8 +272,9 @@ pub fn run(
     let coverage =
         image.pixels().filter(|p| p.0 != [0, 0, 0, 255]).count() as f64 / (config.width * config.height) as f64;
     if let (true, Some(prepared)) = (cpu, &prepared) {
-        let series = wanted(series(base, default_spacing), opts, "cpu_");
-        let draw = |p: &FrameParams| {
+        let mut series = wanted(series(base, default_spacing), opts, "cpu_");
+        series.retain(|(name, _)| !name.ends_with(EVERY_SAMPLE));
+        let draw = |_: &str, p: &FrameParams| {
             let start = Instant::now();
             crate::reference::render_prepared(volume, prepared, &tf, &FramePlan::for_volume(volume, p));
             Ok(start.elapsed())
@@ -304,7 +321,7 @@ fn time_rounds(
     opts: &BenchOptions,
     progress: &mut dyn FnMut(&str),
     backend: &str,
-    mut draw: impl FnMut(&FrameParams) -> Result<Duration, RenderError>,
+    mut draw: impl FnMut(&str, &FrameParams) -> Result<Duration, RenderError>,
 ) -> Result<Vec<Timing>, RenderError> {
     let mut first = vec![Duration::ZERO; series.len()];
     let mut times = vec![Vec::with_capacity(opts.frames); series.len()];
@@ -314,8 +331,8 @@ fn time_rounds(
             break;
         }
         progress(&format!("{backend} round {}/{rounds}", round + 1));
-        for (n, (_, f)) in series.iter().enumerate() {
-            let t = draw(&f(round))?;
+        for (n, (name, f)) in series.iter().enumerate() {
+            let t = draw(name, &f(round))?;
             if round == 0 {
                 first[n] = t;
             }

@@ -29,7 +29,8 @@ pub struct BenchArgs {
     config: Option<ConfigName>,
     /// Only these series (slicing, dos, mdos, phong, raycast, mip,
     /// mdos_light_moving, mdos_back_light, mdos_interactive; cpu_ before any of them for the
-    /// CPU renderer's), comma-separated.
+    /// CPU renderer's; slicing_every_sample and mdos_every_sample: the GPU
+    /// path without empty-space skipping), comma-separated.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
     /// Benchmark a file instead (768×407, anterior view).
@@ -266,6 +267,8 @@ fn config_json(r: &ConfigResult) -> serde_json::Value {
             "raycast_over_slicing": r.raycast_over_slicing(),
             "interactive_over_full": r.interactive_over_full(),
             "back_light_over_front": r.back_light_over_front(),
+            "slicing_every_sample_over_skipping": r.every_sample_over_skipping("slicing"),
+            "mdos_every_sample_over_skipping": r.every_sample_over_skipping("mdos"),
             "cpu_mdos_over_slicing": r.cpu_ratio("mdos", "slicing"),
             "cpu_light_moving_over_static": r.cpu_ratio("mdos_light_moving", "mdos"),
             "cpu_interactive_over_full": r.cpu_ratio("mdos_interactive", "mdos"),

@@ -372,6 +372,7 @@ pub fn upload(
         bytes: bricks.bytes(),
         exact: false,
         bricks: Some(Box::new(bricks)),
+        occupancy: super::occupancy::Occupancy::everywhere(&ctx.device, &ctx.queue),
     };
     Ok(Some((gpu, warning.into_iter().collect())))
 }

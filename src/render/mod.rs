@@ -7,6 +7,7 @@ mod brick_pool;
 pub mod bricks;
 mod context;
 pub mod link_cost;
+mod occupancy;
 mod passes;
 mod pipelines;
 mod renderer;

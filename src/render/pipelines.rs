@@ -351,6 +351,7 @@ impl VolumePipelines {
             storage(3, true, read),
             storage(4, true, read),
             texture(6, UNFILTERED, wgpu::TextureViewDimension::D3),
+            texture(7, wgpu::TextureSampleType::Uint, wgpu::TextureViewDimension::D3),
         ];
         if matches!(kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(sampler_entry(5, read));

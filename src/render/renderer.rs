@@ -1,6 +1,7 @@
 //! The `Renderer`: long-lived pipelines, textures and buffers; a frame is
 //! drawn from a plain [`FrameParams`] value.
 
+use super::occupancy::Occupancy;
 use super::passes::{PassInputs, encode};
 use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
@@ -57,6 +58,10 @@ pub struct Renderer {
     reslicer: Reslicer,
     /// Pipelines specialised per kind of frame (else the general ones).
     specialised: bool,
+    /// Samples skipped in bricks that cannot show (`GpuVolume::occupancy`),
+    /// else tested against [`Renderer::everywhere`], which shows everywhere.
+    skip_empty: bool,
+    everywhere: Occupancy,
     /// The most bytes the volume's textures may take (`--gpu-memory`) and
     /// how to keep within them; `None`: as much as the adapter allows.
     volume_budget: Option<Budget>,
@@ -148,6 +153,8 @@ impl Renderer {
             gradient_opacity: None,
             reslicer: Reslicer::default(),
             specialised: true,
+            skip_empty: true,
+            everywhere: Occupancy::everywhere(device, &ctx.queue),
             volume_budget: None,
             stale_bricks: false,
             ctx,
@@ -266,6 +273,9 @@ impl Renderer {
         }
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
+        if let Some(volume) = &self.volume {
+            volume.occupancy.classify(&self.ctx.queue, &lut, &volume.geometry.value_map);
+        }
         self.gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
         if let Some(table) = &self.gradient_opacity {
             let entries: Vec<[f32; 4]> = table.factors.iter().map(|&f| [f, 0.0, 0.0, 0.0]).collect();
@@ -309,6 +319,16 @@ impl Renderer {
     /// the same images, for tests and benchmarks to compare.
     pub fn set_specialised(&mut self, specialised: bool) {
         self.specialised = specialised;
+    }
+
+    /// Whether samples in bricks that cannot show under the transfer
+    /// function are skipped (the default) or all taken: the same images,
+    /// for tests and benchmarks to compare.
+    pub fn set_empty_space_skipping(&mut self, skip: bool) {
+        if skip != self.skip_empty {
+            self.skip_empty = skip;
+            self.frame_bind_group = None;
+        }
     }
 
     /// Renders one frame and reads it back.
@@ -419,6 +439,7 @@ impl Renderer {
     fn create_frame_bind_group(&self) -> wgpu::BindGroup {
         let volume = self.volume.as_ref().expect("a volume is set");
         let layout = &self.pipelines[&volume.kind].frame_layout;
+        let occupancy = if self.skip_empty { &volume.occupancy } else { &self.everywhere };
         let mut entries = vec![
             wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&volume.view) },
@@ -426,6 +447,7 @@ impl Renderer {
             wgpu::BindGroupEntry { binding: 3, resource: self.taps.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 4, resource: self.ranges.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&volume.surface) },
+            wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(occupancy.view()) },
         ];
         if matches!(volume.kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });

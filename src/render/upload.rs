@@ -1,6 +1,7 @@
 //! Volume upload: a 3D texture of the stored values in their own type,
 //! downsampled (with a warning) where it exceeds the adapter's limits or memory.
 
+use super::occupancy::Occupancy;
 use super::{GpuContext, RenderError, SampleKind};
 use crate::frame::{ValueMap, VolumeGeometry};
 use crate::shading::SurfaceField;
@@ -21,6 +22,9 @@ pub struct GpuVolume {
     /// Bricked volumes: the pool (`view`), its page table and what it holds
     /// (`None` for a plain texture).
     pub bricks: Option<Box<super::brick_pool::BrickPool>>,
+    /// Which bricks can show under the transfer function (everywhere for
+    /// bricked volumes, whose page table skips their empty pages).
+    pub occupancy: Occupancy,
 }
 
 /// How a voxel type goes to the GPU.
@@ -163,11 +167,11 @@ pub fn upload(
         }
         let layout = texel_layout(v.voxel_type(), ctx.features);
         match create_and_fill(ctx, v, layout)
-            .and_then(|(t, bytes)| Ok((t, surface_texture(ctx, &SurfaceField::of(v))?, bytes)))
+            .and_then(|(t, bytes)| Ok((t, surface_texture(ctx, &SurfaceField::of(v))?, Occupancy::of(ctx, v)?, bytes)))
         {
-            Ok((texture, (surface, surface_bytes), bytes)) => {
+            Ok((texture, (surface, surface_bytes), occupancy, bytes)) => {
                 let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-                let bytes = bytes + surface_bytes;
+                let bytes = bytes + surface_bytes + occupancy.bytes();
                 let geometry = VolumeGeometry {
                     dims: d,
                     world_from_index: v.world_from_index(),
@@ -186,6 +190,7 @@ pub fn upload(
                     bytes,
                     exact,
                     bricks: None,
+                    occupancy,
                 };
                 return Ok((volume, warnings));
             }
