@@ -115,9 +115,8 @@ struct Carried {
 // A step at `pixel`, the opacity in front of its slice blurred: the sample,
 // its opacity added to the buffer (eq. 14), its colour lit (eq. 13) and
 // composited. Where the sample's brick cannot show (`may_show`) its opacity
-// is 0 and the step changes nothing: the sample and the light are taken in
-// a loop that runs once or not at all (llvmpipe skips a loop that no lane
-// enters; an if measured the same on lavapipe).
+// is 0 and the step changes nothing, so the sample and the light are taken
+// only where it may show.
 fn light_step(pixel: vec2<i32>, i: u32, k: u32, step: u32, before: Carried) -> Carried {
     // The slice of light pass k's step (`LightPass::slice_of_step`).
     let count = u32(frame.slices.z);
@@ -126,7 +125,7 @@ fn light_step(pixel: vec2<i32>, i: u32, k: u32, step: u32, before: Carried) -> C
     let slice = select(step, count - 1u - step, from_behind);
     let centre = vec2<f32>(pixel) + vec2<f32>(0.5);
     var after = before;
-    for (var show = may_show(slice_index(centre, slice)); show; show = false) {
+    if (may_show(slice_index(centre, slice))) {
         var front = before.colour;
         if (!before.read) {
             front = accum[i];
@@ -176,20 +175,13 @@ fn light_steps(pixel: vec2<i32>, index: u32, blurred: f32) {
         c = light_step(pixel, i, k, first + 7u, c);
     }
     store_opacity(pixel, c.opacity);
-    for (var write = c.read; write; write = false) {
+    if (c.read) {
         accum[i] = c.colour;
     }
 }
 
-// cs_blur_rows with the row taps from the step's kernel block, for the
-// kernels that fit it, unmagnified and reaching at most OPACITY_APRON −
-// ROW_WINDOW + 1 pixels (`render::passes`): an invocation sums ROW_WINDOW
-// pixels side by side, each texel fetched once for all the sums it enters,
-// not once per tap and pixel (on lavapipe a fetch costs far more than the
-// product it feeds). Each sum takes its taps in the same order as a sum
-// of its own would; the weights outside a sum's taps are 0, and every
-// texel read is finite (the apron holds every read), so they add nothing.
-// Keep in sync with `render::pipelines::ROW_WINDOW`.
+// The pixels side by side an invocation of cs_blur_rows_block sums. Keep in
+// sync with `render::pipelines::ROW_WINDOW`.
 const ROW_WINDOW: i32 = 8;
 
 // The weight row pixel `n` of a window gives the window's read `m` (its
@@ -204,6 +196,14 @@ fn row_weights(m: u32, n: u32) -> vec4<f32> {
     return vec4<f32>(row_weight(m, n), row_weight(m, n + 1u), row_weight(m, n + 2u), row_weight(m, n + 3u));
 }
 
+// cs_blur_rows with the row taps from the step's kernel block, for the
+// kernels that fit it, unmagnified and reaching at most OPACITY_APRON −
+// ROW_WINDOW + 1 pixels (`render::passes`): an invocation sums ROW_WINDOW
+// pixels side by side, each texel fetched once for all the sums it enters,
+// not once per tap and pixel (on lavapipe a fetch costs far more than the
+// product it feeds). Each sum takes its taps in the same order as a sum
+// of its own would; the weights outside a sum's taps are 0, and every
+// texel read is finite (the apron holds every read), so they add nothing.
 @compute @workgroup_size(8, 8, 1)
 fn cs_blur_rows_block(@builtin(global_invocation_id) id: vec3<u32>) {
     let first = vec2<i32>(i32(id.x) * ROW_WINDOW, i32(id.y)) + vec2<i32>(frame.footprint.xy);

@@ -11,9 +11,8 @@ fn fs_raycast(in: VertexOut) -> @location(0) vec4<f32> {
     var acc = vec4<f32>(0.0);
     let count = u32(frame.slices.z);
     for (var i = 0u; i < count; i = i + 1u) {
-        // Only where the sample's brick may show (`may_show`; a loop that
-        // runs once or not at all, as in `light_step`, shaders/occlusion.wgsl).
-        for (var show = may_show(slice_index(in.position.xy, i)); show; show = false) {
+        // Only where the sample's brick may show (`may_show`).
+        if (may_show(slice_index(in.position.xy, i))) {
             let s = slice_sample(in.position.xy, i);
             acc = under(acc, vec4<f32>(s.rgb * s.a, s.a));
         }

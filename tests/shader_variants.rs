@@ -72,21 +72,31 @@ fn every_specialised_pipeline_draws_what_the_general_one_draws() {
 /// changes no image: every mode, orthographic and in perspective, the light
 /// ahead and behind the view plane, drawn with skipping and with every
 /// sample taken — and again after the transfer function changes what shows,
-/// so that a brick skipped under the first would be drawn under the second.
+/// so that a brick skipped under the first would be drawn under the second;
+/// then with gradient opacity and a clip plane. The volume's sides are no
+/// multiples of the bricks' 8 cells, so its last bricks are partial.
 #[test]
 fn skipping_empty_bricks_draws_what_every_sample_draws() {
     let test = "skipping_empty_bricks_draws_what_every_sample_draws";
     let Some(mut r) = renderer(test) else { return };
-    let v = PhantomKind::SheppLogan.generate([48, 48, 48]);
+    let v = PhantomKind::SheppLogan.generate([45, 50, 37]);
     r.set_volume(&v).expect("upload");
-    // Bone alone (the skull: most bricks transparent), then the soft tissue too.
+    // Bone alone (the skull: most bricks transparent), then the soft tissue
+    // too, then its surfaces alone (gradient opacity), clipped.
     let bone = TransferFunction::slicer_ct_bone();
     let soft = TransferFunction::default_for(v.modality(), v.value_range());
-    for (tf_name, tf) in [("bone", &bone), ("soft", &soft)] {
+    let edges = soft.clone().with_gradient_opacity(vec![OpacityPoint::new(20.0, 0.1), OpacityPoint::new(200.0, 1.0)]);
+    let mut transparent = Vec::new();
+    for (tf_name, tf) in [("bone", &bone), ("soft", &soft), ("edges-clipped", &edges)] {
         r.set_transfer_function(tf, v.value_range());
-        for mode in Mode::ALL {
+        transparent.push(r.transparent_bricks().expect("an occupancy"));
+        let clipped = tf_name == "edges-clipped";
+        let modes: &[Mode] = if clipped { &[Mode::Slicing, Mode::Mdos] } else { &Mode::ALL };
+        for &mode in modes {
             // The light behind the view plane only where it shades (a light pass from each side).
-            let views: &[(bool, f64)] = if mode.occlusion() {
+            let views: &[(bool, f64)] = if clipped {
+                &[(false, 35.0)]
+            } else if mode.occlusion() {
                 &[(false, 35.0), (true, 35.0), (false, 120.0)]
             } else {
                 &[(false, 35.0), (true, 35.0)]
@@ -97,6 +107,11 @@ fn skipping_empty_bricks_draws_what_every_sample_draws() {
                 params.light.tilt_rad = f64::to_radians(tilt_deg);
                 if perspective {
                     params.camera.projection = Projection::Perspective { fov_y_rad: 0.6 };
+                }
+                if clipped {
+                    params
+                        .clipping
+                        .push(ClipPlane::new(glam::DVec3::new(0.0, 0.0, 5.0), glam::DVec3::new(0.2, 0.1, -1.0)));
                 }
                 r.set_empty_space_skipping(true);
                 let skipping = r.render(&params).expect("skipping").image;
@@ -114,4 +129,10 @@ fn skipping_empty_bricks_draws_what_every_sample_draws() {
         }
     }
     r.set_empty_space_skipping(true);
+    // Something was skipped under each, and the bricks were classified
+    // again when the transfer function changed.
+    assert!(
+        transparent.iter().all(|&n| n > 0) && transparent[0] != transparent[1],
+        "transparent bricks {transparent:?}"
+    );
 }

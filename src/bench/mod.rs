@@ -154,7 +154,8 @@ pub struct BenchOptions {
     pub warmup: usize,
     pub frames: usize,
     /// Only these series (mode names, `mdos_light_moving`, each also with
-    /// `cpu_` before it); all when empty.
+    /// `cpu_` before it; `slicing_every_sample`, `mdos_every_sample` without);
+    /// all when empty.
     pub only: Vec<String>,
     /// Whether `auto` would draw on the GPU here (a hardware adapter).
     pub auto_uses_gpu: bool,
@@ -173,7 +174,8 @@ type Frames = Box<dyn Fn(usize) -> FrameParams>;
 /// (`Renderer::set_empty_space_skipping`), named so.
 const EVERY_SAMPLE: &str = "_every_sample";
 
-/// The series (for each backend): each mode with the camera turning 1° per frame, MDOS with
+/// The series (for each backend; those named `*_every_sample`, the GPU
+/// path's alone): each mode with the camera turning 1° per frame, MDOS with
 /// the light turning too, MDOS with the light mirrored behind the view
 /// plane (tilt 180° − the default's: slices back to front), and MDOS as the
 /// viewer draws it while the camera moves (half the resolution, twice the

@@ -100,7 +100,15 @@ impl ValueBricks {
     /// Classifies every brick: visible when a value in its range may be
     /// ([`Opaque::any`]).
     pub fn classify(&self, lut: &[[f32; 4]], map: &ValueMap) -> Occupancy<'_> {
-        let opaque = Opaque::of(lut, map);
+        self.classify_with_margin(lut, map, 0)
+    }
+
+    /// [`ValueBricks::classify`], a brick visible also when a table entry
+    /// within `margin` entries of its range has opacity: for samplers whose
+    /// value may stray a rounding outside the range its voxels span (the
+    /// GPU's, `render::occupancy`).
+    pub fn classify_with_margin(&self, lut: &[[f32; 4]], map: &ValueMap, margin: usize) -> Occupancy<'_> {
+        let opaque = Opaque::of(lut, map, margin);
         let visible = self.ranges.iter().map(|&(lo, hi)| opaque.any(lo, hi)).collect();
         Occupancy { values: self, visible, opaque }
     }
@@ -111,16 +119,18 @@ struct Opaque {
     /// `before[n]`: how many of the first n entries have opacity > 0.
     before: Vec<u32>,
     map: ValueMap,
+    /// Entries either side of a range that count as reached too.
+    margin: usize,
 }
 
 impl Opaque {
-    fn of(lut: &[[f32; 4]], map: &ValueMap) -> Opaque {
+    fn of(lut: &[[f32; 4]], map: &ValueMap, margin: usize) -> Opaque {
         let mut before = Vec::with_capacity(lut.len() + 1);
         before.push(0u32);
         for entry in lut {
             before.push(before.last().unwrap() + (entry[3] > 0.0) as u32);
         }
-        Opaque { before, map: *map }
+        Opaque { before, map: *map, margin }
     }
 
     /// Whether a sample whose stored value lies in lo..=hi can have
@@ -135,8 +145,8 @@ impl Opaque {
         // Floor and ceiling of positions ≥ 0 by truncation (without SSE4.1
         // `floor` is a call into libm, and rays test many samples).
         let (first, below_high) = (low as usize, high as usize);
-        let end = (below_high + (high > below_high as f32) as usize + 1).min(entries);
-        self.before[end] > self.before[first]
+        let end = (below_high + (high > below_high as f32) as usize + 1 + self.margin).min(entries);
+        self.before[end] > self.before[first.saturating_sub(self.margin)]
     }
 }
 
@@ -508,6 +518,19 @@ mod tests {
         let occ = bricks.classify(&lut, &map());
         assert!(occ.visible(Vec3::new(0.0, 0.0, 3.5)) && occ.visible(Vec3::new(0.0, 0.0, 4.5)));
         assert!(!occ.visible(Vec3::new(0.0, 0.0, 1.0)) && !occ.visible(Vec3::new(0.0, 0.0, 7.0)));
+    }
+
+    #[test]
+    fn a_margin_reaches_the_entries_beside_the_range() {
+        // Every voxel 100: entry 100 transparent, 101 and 99 opaque in turn.
+        let values = vec![100u8; 512];
+        let bricks = ValueBricks::of(&values, [8, 8, 8], [BRICK; 3]);
+        for beside in [99, 101] {
+            let mut lut = vec![[0.0; 4]; 256];
+            lut[beside][3] = 1.0;
+            assert!(!bricks.classify(&lut, &map()).visible_bricks()[0], "entry {beside}, no margin");
+            assert!(bricks.classify_with_margin(&lut, &map(), 1).visible_bricks()[0], "entry {beside}, margin 1");
+        }
     }
 
     #[test]

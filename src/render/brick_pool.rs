@@ -372,7 +372,7 @@ pub fn upload(
         bytes: bricks.bytes(),
         exact: false,
         bricks: Some(Box::new(bricks)),
-        occupancy: super::occupancy::Occupancy::everywhere(&ctx.device, &ctx.queue),
+        occupancy: None,
     };
     Ok(Some((gpu, warning.into_iter().collect())))
 }

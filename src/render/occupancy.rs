@@ -18,13 +18,18 @@ use crate::volume::Volume;
 /// shaders/common/volume.wgsl.
 pub const CELLS: usize = 8;
 
+/// Table entries either side of a brick's value range that count as
+/// reached: the GPU's sample may stray a rounding outside the range its
+/// voxels span (a normalised texel scaled back, the sampler's weights in
+/// float giving a voxel beyond the cell a weight of ~1e-7), which could
+/// tip it into the next entry.
+const MARGIN_ENTRIES: usize = 1;
+
 /// The occupancy texture and what it is classified from.
 pub struct Occupancy {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
-    /// The value ranges of the bricks (`None`: the one texel that shows
-    /// everywhere, [`Occupancy::everywhere`]).
-    values: Option<ValueBricks>,
+    values: ValueBricks,
 }
 
 impl Occupancy {
@@ -38,45 +43,17 @@ impl Occupancy {
         let shown = vec![1u8; bricks.iter().product()];
         let texture = filled_texture(ctx, "occupancy", bricks, wgpu::TextureFormat::R8Uint, 1, &shown)?;
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        Ok(Occupancy { texture, view, values: Some(values) })
-    }
-
-    /// One brick that shows everywhere (the shaders clamp to the texture):
-    /// for volumes drawn from bricks, whose page table skips their empty
-    /// pages, and for frames drawn without skipping.
-    pub fn everywhere(device: &wgpu::Device, queue: &wgpu::Queue) -> Occupancy {
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("occupancy everywhere"),
-            size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::R8Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let occupancy = Occupancy { view: texture.create_view(&Default::default()), texture, values: None };
-        occupancy.write(queue, &[1]);
-        occupancy
+        Ok(Occupancy { texture, view, values })
     }
 
     /// Marks the bricks where a sample can be visible under `lut` (the
-    /// baked colour table) with `map`.
-    pub fn classify(&self, queue: &wgpu::Queue, lut: &[[f32; 4]], map: &ValueMap) {
-        if let Some(values) = &self.values {
-            let shown: Vec<u8> = values.classify(lut, map).visible_bricks().iter().map(|&v| v as u8).collect();
-            self.write(queue, &shown);
-        }
-    }
-
-    fn write(&self, queue: &wgpu::Queue, shown: &[u8]) {
-        let size = self.texture.size();
-        let layout = wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(size.width),
-            rows_per_image: Some(size.height),
-        };
-        queue.write_texture(self.texture.as_image_copy(), shown, layout, size);
+    /// baked colour table) with `map`, and returns how many cannot. A
+    /// table entry beside a brick's range counts too (`MARGIN_ENTRIES`).
+    pub fn classify(&self, queue: &wgpu::Queue, lut: &[[f32; 4]], map: &ValueMap) -> usize {
+        let occupancy = self.values.classify_with_margin(lut, map, MARGIN_ENTRIES);
+        let shown: Vec<u8> = occupancy.visible_bricks().iter().map(|&v| v as u8).collect();
+        write(queue, &self.texture, &shown);
+        shown.iter().filter(|&&v| v == 0).count()
     }
 
     pub fn view(&self) -> &wgpu::TextureView {
@@ -88,4 +65,29 @@ impl Occupancy {
         let size = self.texture.size();
         size.width as u64 * size.height as u64 * size.depth_or_array_layers as u64
     }
+}
+
+/// One brick that shows everywhere (the shaders clamp to the texture): for
+/// volumes drawn from bricks, whose page table skips their empty pages,
+/// and for frames drawn without skipping.
+pub fn everywhere(device: &wgpu::Device, queue: &wgpu::Queue) -> wgpu::TextureView {
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("occupancy everywhere"),
+        size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::R8Uint,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    write(queue, &texture, &[1]);
+    texture.create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+fn write(queue: &wgpu::Queue, texture: &wgpu::Texture, shown: &[u8]) {
+    let size = texture.size();
+    let layout =
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(size.width), rows_per_image: Some(size.height) };
+    queue.write_texture(texture.as_image_copy(), shown, layout, size);
 }

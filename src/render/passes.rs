@@ -48,10 +48,12 @@ fn render_pass<'e>(
     })
 }
 
-/// A row pass's pipeline and the rows a workgroup of it covers: each
-/// covers 64 pixels of a row, the general one (`cs_blur_rows`) in one row,
-/// the block one (`cs_blur_rows_block`, ROW_WINDOW pixels an invocation)
-/// in eight.
+/// The pixels of a row a row pass's workgroup covers: 64 invocations of a
+/// pixel each in one row (`cs_blur_rows`), or 8 × 8 of ROW_WINDOW pixels
+/// each (`cs_blur_rows_block`), 64 / ROW_WINDOW of them a row.
+const ROW_GROUP_PIXELS: u32 = 64;
+
+/// A row pass's pipeline and the rows a workgroup of it covers.
 type RowPass<'p> = (&'p wgpu::ComputePipeline, u32);
 
 /// The pipelines of a step: its row pass, if it has one, and its column
@@ -74,7 +76,7 @@ fn step_pipelines<'p>(
         None
     } else if kernel.magnify == 1.0 && kernel.row_taps.len() as u32 / 2 + ROW_WINDOW - 1 <= OPACITY_APRON {
         // The window's reads stay within the apron.
-        Some((&p.blur_rows_block, 8))
+        Some((&p.blur_rows_block, 64 / (ROW_GROUP_PIXELS / ROW_WINDOW)))
     } else {
         Some(general_rows)
     };
@@ -120,7 +122,8 @@ pub fn encode(encoder: &mut wgpu::CommandEncoder, plan: &FramePlan, t: &Targets,
                 if let Some((rows, rows_per_group)) = rows {
                     cp.set_bind_group(1, t.opacity.group(read, Opacity::Rows), &[]);
                     cp.set_pipeline(rows);
-                    cp.dispatch_workgroups(rect.width().div_ceil(64), rect.height().div_ceil(rows_per_group), 1);
+                    let groups_x = rect.width().div_ceil(ROW_GROUP_PIXELS);
+                    cp.dispatch_workgroups(groups_x, rect.height().div_ceil(rows_per_group), 1);
                     read = Opacity::Rows;
                 }
                 written = Opacity::after(written);

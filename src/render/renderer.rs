@@ -1,7 +1,7 @@
 //! The `Renderer`: long-lived pipelines, textures and buffers; a frame is
 //! drawn from a plain [`FrameParams`] value.
 
-use super::occupancy::Occupancy;
+use super::occupancy;
 use super::passes::{PassInputs, encode};
 use super::pipelines::{self, Variant, VolumePipelines};
 use super::reslice::Reslicer;
@@ -61,7 +61,10 @@ pub struct Renderer {
     /// Samples skipped in bricks that cannot show (`GpuVolume::occupancy`),
     /// else tested against [`Renderer::everywhere`], which shows everywhere.
     skip_empty: bool,
-    everywhere: Occupancy,
+    everywhere: wgpu::TextureView,
+    /// The bricks of the volume that cannot show under the transfer
+    /// function (`None`: no occupancy, a bricked volume).
+    transparent_bricks: Option<usize>,
     /// The most bytes the volume's textures may take (`--gpu-memory`) and
     /// how to keep within them; `None`: as much as the adapter allows.
     volume_budget: Option<Budget>,
@@ -154,7 +157,8 @@ impl Renderer {
             reslicer: Reslicer::default(),
             specialised: true,
             skip_empty: true,
-            everywhere: Occupancy::everywhere(device, &ctx.queue),
+            everywhere: occupancy::everywhere(device, &ctx.queue),
+            transparent_bricks: None,
             volume_budget: None,
             stale_bricks: false,
             ctx,
@@ -242,6 +246,7 @@ impl Renderer {
     pub fn set_volume(&mut self, volume: &Volume) -> Result<Vec<String>, RenderError> {
         self.volume = None;
         self.frame_bind_group = None;
+        self.transparent_bricks = None;
         self.ctx.check()?;
         let tf = self
             .transfer
@@ -273,9 +278,10 @@ impl Renderer {
         }
         let lut = tf.bake(range, LUT_SIZE);
         self.ctx.queue.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
-        if let Some(volume) = &self.volume {
-            volume.occupancy.classify(&self.ctx.queue, &lut, &volume.geometry.value_map);
-        }
+        self.transparent_bricks = self.volume.as_ref().and_then(|volume| {
+            let occupancy = volume.occupancy.as_ref()?;
+            Some(occupancy.classify(&self.ctx.queue, &lut, &volume.geometry.value_map))
+        });
         self.gradient_opacity = tf.bake_gradient_opacity(GRADIENT_TABLE_SIZE);
         if let Some(table) = &self.gradient_opacity {
             let entries: Vec<[f32; 4]> = table.factors.iter().map(|&f| [f, 0.0, 0.0, 0.0]).collect();
@@ -319,6 +325,12 @@ impl Renderer {
     /// the same images, for tests and benchmarks to compare.
     pub fn set_specialised(&mut self, specialised: bool) {
         self.specialised = specialised;
+    }
+
+    /// How many bricks of the volume (8³ cells each) the shaders skip
+    /// under the current transfer function (`None` for a bricked volume).
+    pub fn transparent_bricks(&self) -> Option<usize> {
+        self.transparent_bricks
     }
 
     /// Whether samples in bricks that cannot show under the transfer
@@ -439,7 +451,7 @@ impl Renderer {
     fn create_frame_bind_group(&self) -> wgpu::BindGroup {
         let volume = self.volume.as_ref().expect("a volume is set");
         let layout = &self.pipelines[&volume.kind].frame_layout;
-        let occupancy = if self.skip_empty { &volume.occupancy } else { &self.everywhere };
+        let occupancy = volume.occupancy.as_ref().filter(|_| self.skip_empty).map_or(&self.everywhere, |o| o.view());
         let mut entries = vec![
             wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&volume.view) },
@@ -447,7 +459,7 @@ impl Renderer {
             wgpu::BindGroupEntry { binding: 3, resource: self.taps.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 4, resource: self.ranges.as_entire_binding() },
             wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&volume.surface) },
-            wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(occupancy.view()) },
+            wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(occupancy) },
         ];
         if matches!(volume.kind, SampleKind::Filtered | SampleKind::Bricked) {
             entries.push(wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) });

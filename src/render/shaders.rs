@@ -140,6 +140,17 @@ mod tests {
         }
     }
 
+    /// The constants the shaders and the Rust side must agree on.
+    #[test]
+    fn the_shared_constants_match() {
+        use super::super::{occupancy, pipelines};
+        let occlusion = include_str!("../../shaders/occlusion.wgsl");
+        let window = pipelines::ROW_WINDOW;
+        assert!(occlusion.contains(&format!("const ROW_WINDOW: i32 = {window};")), "the row window is another");
+        let cells = occupancy::CELLS;
+        assert!(VOLUME.contains(&format!("const OCCUPANCY_CELLS: u32 = {cells}u;")), "the bricks are another size");
+    }
+
     fn validator() -> wgpu::naga::valid::Validator {
         use wgpu::naga::valid::{Capabilities, ValidationFlags, Validator};
         Validator::new(ValidationFlags::all(), Capabilities::all())

@@ -22,9 +22,9 @@ pub struct GpuVolume {
     /// Bricked volumes: the pool (`view`), its page table and what it holds
     /// (`None` for a plain texture).
     pub bricks: Option<Box<super::brick_pool::BrickPool>>,
-    /// Which bricks can show under the transfer function (everywhere for
+    /// Which bricks can show under the transfer function (`None` for
     /// bricked volumes, whose page table skips their empty pages).
-    pub occupancy: Occupancy,
+    pub occupancy: Option<Occupancy>,
 }
 
 /// How a voxel type goes to the GPU.
@@ -190,7 +190,7 @@ pub fn upload(
                     bytes,
                     exact,
                     bricks: None,
-                    occupancy,
+                    occupancy: Some(occupancy),
                 };
                 return Ok((volume, warnings));
             }
