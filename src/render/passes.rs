@@ -50,8 +50,12 @@ fn render_pass<'e>(
 
 /// The pixels of a row a row pass's workgroup covers: 64 invocations of a
 /// pixel each in one row (`cs_blur_rows`), or 8 × 8 of ROW_WINDOW pixels
-/// each (`cs_blur_rows_block`), 64 / ROW_WINDOW of them a row.
+/// each (`cs_blur_rows_block`) in BLOCK_ROW_GROUP_ROWS rows.
 const ROW_GROUP_PIXELS: u32 = 64;
+
+/// The rows a workgroup of `cs_blur_rows_block` covers (its
+/// `@workgroup_size(8, 8, 1)`).
+const BLOCK_ROW_GROUP_ROWS: u32 = 8;
 
 /// A row pass's pipeline and the rows a workgroup of it covers.
 type RowPass<'p> = (&'p wgpu::ComputePipeline, u32);
@@ -76,7 +80,7 @@ fn step_pipelines<'p>(
         None
     } else if kernel.magnify == 1.0 && kernel.row_taps.len() as u32 / 2 + ROW_WINDOW - 1 <= OPACITY_APRON {
         // The window's reads stay within the apron.
-        Some((&p.blur_rows_block, 64 / (ROW_GROUP_PIXELS / ROW_WINDOW)))
+        Some((&p.blur_rows_block, BLOCK_ROW_GROUP_ROWS))
     } else {
         Some(general_rows)
     };
